@@ -1,0 +1,143 @@
+"""The Conro module's numbers and geometry, in one place.
+
+Every physical number of the testbed lives here, with its source or marked ASSUMPTION.
+Module frame: origin at the module's geometric centre, +x from the passive end (port 3)
+towards the active connector (port 1), +z out of the back ("belly-down" means -z faces
+the floor), +y completes a right-handed frame. Lengths in metres, masses in kg, angles in
+radians unless a name says otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# --- Overall size and mass -------------------------------------------------------------
+LENGTH = 0.108  # m, passive end face to active face. Source: the paper, Sec. 2.
+MASS = 0.115  # kg. Source: the paper, Sec. 2.
+HALF_LENGTH = LENGTH / 2
+
+# --- Segments ---------------------------------------------------------------------------
+# Passive connector: a 1 in delrin cube. Source: ISI Conro page "Second CONRO prototype".
+PASSIVE_SIZE = (0.0254, 0.0254, 0.0254)
+PASSIVE_CENTER_X = -HALF_LENGTH + PASSIVE_SIZE[0] / 2
+# Active connector (latch + pin holes): ASSUMPTION, 26 mm long, the cube's cross-section.
+ACTIVE_SIZE = (0.0256, 0.0254, 0.0254)
+ACTIVE_CENTER_X = HALF_LENGTH - ACTIVE_SIZE[0] / 2
+
+# Segment masses: ASSUMPTION split of the paper's 115 g (delrin cube of 16.4 cm^3 at
+# 1.41 g/cm^3 is 23 g solid, lightened by its pin and IR pockets; two micro servos of
+# about 20 g plus battery and board in the body; latch mechanism in the active connector).
+PASSIVE_MASS = 0.020
+BODY_MASS = 0.070
+ACTIVE_MASS = 0.025
+assert abs(PASSIVE_MASS + BODY_MASS + ACTIVE_MASS - MASS) < 1e-12
+
+SEGMENTS = ("passive", "body", "active")
+
+# --- Joints -----------------------------------------------------------------------------
+# Yaw between passive connector and body, pitch between body and active connector.
+# Source for the order: ISI Conro page "Second CONRO prototype (HARDWARE)".
+YAW_AXIS = (0.0, 0.0, 1.0)
+YAW_X = -HALF_LENGTH + PASSIVE_SIZE[0] + 0.001  # 1 mm behind the cube. ASSUMPTION.
+PITCH_AXIS = (0.0, 1.0, 0.0)
+PITCH_X = HALF_LENGTH - ACTIVE_SIZE[0] - 0.001  # 1 mm before the connector. ASSUMPTION.
+# Joint ranges: ASSUMPTION, the +-90 deg travel of a 180 deg hobby servo.
+YAW_RANGE_DEG = (-90.0, 90.0)
+PITCH_RANGE_DEG = (-90.0, 90.0)
+# Body (two servos, battery, electronics): ASSUMPTION, filling the space between the two
+# joint axes less 1 mm each side; 30 mm wide, 25.4 mm high.
+BODY_SIZE = (PITCH_X - YAW_X - 0.002, 0.030, 0.0254)
+BODY_CENTER_X = (PITCH_X + YAW_X) / 2
+JOINTS = ("yaw", "pitch")
+JOINT_RANGE_DEG = {"yaw": YAW_RANGE_DEG, "pitch": PITCH_RANGE_DEG}
+
+# --- Servo (position actuator) ----------------------------------------------------------
+# ASSUMPTION: a micro hobby servo, e.g. TowerPro MG90S datasheet: 2.2 kg*cm stall torque
+# at 4.8 V (0.216 N*m), 0.1 s/60 deg no-load speed (10.5 rad/s). Conro's own servo model
+# is not published.
+SERVO_TORQUE = 0.22  # N*m, actuator force limit
+SERVO_SPEED = math.radians(60.0) / 0.10  # rad/s, target slew-rate limit
+# ASSUMPTION: proportional gain saturating the torque at about 8 deg of error, a gearbox
+# reflected inertia (armature) and viscous damping typical of geared micro servos.
+SERVO_KP = 1.6  # N*m/rad
+JOINT_ARMATURE = 2.0e-5  # kg*m^2
+JOINT_DAMPING = 0.02  # N*m*s/rad
+
+# --- Contact ----------------------------------------------------------------------------
+# ASSUMPTION: plastic (delrin) on a rough floor; sliding, torsional, rolling coefficients.
+FRICTION = (0.8, 0.005, 0.0001)
+
+# --- Simulation -------------------------------------------------------------------------
+# ASSUMPTION (numerics, not hardware): 2 ms steps with the implicit-in-velocity
+# integrator keep the 20 g cube on its servo spring stable.
+TIMESTEP = 0.002
+GRAVITY = (0.0, 0.0, -9.81)
+DROP_HEIGHT = 0.003  # m, gap between the lowest point and the floor at the start.
+
+# --- Ports ------------------------------------------------------------------------------
+# Numbering from the paper's Fig. 9 (see README): 1 = active connector face,
+# 2 and 4 = passive side faces (+y and -y), 3 = passive end face.
+PORTS = (1, 2, 3, 4)
+ACTIVE_PORT = 1
+PASSIVE_PORTS = (2, 3, 4)
+
+
+@dataclass(frozen=True)
+class Port:
+    """A docking face: its segment, centre and outward normal in the module frame."""
+
+    number: int
+    segment: str
+    center: tuple[float, float, float]
+    normal: tuple[float, float, float]
+
+
+_PC = PASSIVE_CENTER_X
+_PH = PASSIVE_SIZE[0] / 2
+PORT_GEOMETRY = {
+    1: Port(1, "active", (HALF_LENGTH, 0.0, 0.0), (1.0, 0.0, 0.0)),
+    2: Port(2, "passive", (_PC, _PH, 0.0), (0.0, 1.0, 0.0)),
+    3: Port(3, "passive", (-HALF_LENGTH, 0.0, 0.0), (-1.0, 0.0, 0.0)),
+    4: Port(4, "passive", (_PC, -_PH, 0.0), (0.0, -1.0, 0.0)),
+}
+
+# --- Infrared pairs ---------------------------------------------------------------------
+# Each face carries an emitter and a receiver side by side, IR_OFFSET either side of the
+# face centre along lateral = up x normal. Two faces that meet with both modules the same
+# way up put each emitter on the other's receiver; with one module belly-up the emitters
+# meet (the paper, Sec. 4).
+IR_OFFSET = 0.006  # m. ASSUMPTION: 12 mm between emitter and receiver on a 25.4 mm face.
+IR_RANGE = 0.020  # m. ASSUMPTION: short-range serial link, reliable to 2 cm.
+IR_BEAM_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: emitter half-power half-angle.
+IR_ACCEPT_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: receiver field of view, half-angle.
+# Link protocol over the IR pair. ASSUMPTION: 9600 baud 8N1 serial (10 bits per byte),
+# 1 ms processing per hop in the module firmware.
+IR_BIT_RATE = 9600.0  # bit/s
+IR_BITS_PER_BYTE = 10
+HOP_LATENCY = 0.001  # s
+MESSAGE_TIMEOUT = 0.050  # s a sender waits for a reply before retrying. ASSUMPTION.
+MAX_RETRIES = 8  # per message. ASSUMPTION: bounds discovery time under loss.
+
+
+def face_frame(port: int) -> np.ndarray:
+    """3x3 rotation whose columns are (normal, lateral, up) of a port face, module frame."""
+    n = np.array(PORT_GEOMETRY[port].normal)
+    up = np.array([0.0, 0.0, 1.0])
+    lateral = np.cross(up, n)
+    return np.column_stack([n, lateral, up])
+
+
+def ir_sites(port: int) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (emitter, receiver) of a port's IR pair in the module frame."""
+    c = np.array(PORT_GEOMETRY[port].center)
+    lateral = face_frame(port)[:, 1]
+    return c + IR_OFFSET * lateral, c - IR_OFFSET * lateral
+
+
+def joint_range(joint: str) -> tuple[float, float]:
+    """A joint's range in radians."""
+    lo, hi = JOINT_RANGE_DEG[joint]
+    return math.radians(lo), math.radians(hi)
