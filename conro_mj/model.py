@@ -1,0 +1,287 @@
+"""Assembly -> MJCF (dm_control PyMJCF) -> compiled MjModel, with name lookups.
+
+Each module is its own MJCF model (namespace `m<ID>/`) composed by attaching it at a dock
+site of its parent. The body tree is a breadth-first spanning tree of the docks taken in
+port order from the configuration's centre, so it depends on structure only (never on IDs
+or file order); a dock that closes a loop becomes a weld equality.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from dm_control import mjcf
+
+from conro_mj import geometry
+from conro_mj import module as mod
+from conro_mj.assembly import Assembly, validate
+
+ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
+ROOT_JOINT = "root"
+ENTRY_CHAIN = {
+    # entry segment -> [(parent segment, child segment, joint, axis sign)]
+    "body": [("body", "passive", "yaw", 1.0), ("body", "active", "pitch", 1.0)],
+    "passive": [("passive", "body", "yaw", -1.0), ("body", "active", "pitch", 1.0)],
+    "active": [("active", "body", "pitch", -1.0), ("body", "passive", "yaw", 1.0)],
+}
+JOINT_POS = {"yaw": (mod.YAW_X, 0, 0), "pitch": (mod.PITCH_X, 0, 0)}
+JOINT_AXIS = {"yaw": np.array(mod.YAW_AXIS), "pitch": np.array(mod.PITCH_AXIS)}
+SEGMENT_MASS = {"passive": mod.PASSIVE_MASS, "body": mod.BODY_MASS, "active": mod.ACTIVE_MASS}
+SEGMENT_RGBA = {"passive": (0.85, 0.85, 0.8, 1), "body": (0.2, 0.35, 0.7, 1),
+                "active": (0.85, 0.55, 0.15, 1)}
+# Geom groups: 0 collision boxes, 1 visual meshes, 3 port faces, 4 IR emitters/receivers.
+COLLISION_GROUP, VISUAL_GROUP, PORT_GROUP, IR_GROUP = 0, 1, 3, 4
+
+
+def namespace(module_id: int) -> str:
+    return f"m{module_id}"
+
+
+def _pose_attrs(t: np.ndarray) -> dict:
+    return {"pos": t[:3, 3].tolist(), "quat": geometry.rotation_to_quat(t[:3, :3]).tolist()}
+
+
+def module_mjcf(module_id: int, entry: str = "body") -> mjcf.RootElement:
+    """One module as an MJCF model, its body tree entered through segment `entry`.
+
+    Joint axes are flipped where the tree runs against the module (e.g. body child of
+    the passive connector), so yaw/pitch angles mean the same in every variant.
+    """
+    root = mjcf.RootElement(model=namespace(module_id))
+    meshes = {
+        seg: root.asset.add("mesh", name=seg, file=mjcf.Asset(
+            (ASSETS_DIR / f"{seg}.stl").read_bytes(), ".stl"))
+        for seg in mod.SEGMENTS
+    }
+    bodies = {entry: root.worldbody.add("body", name=entry)}
+    for parent, child, joint, sign in ENTRY_CHAIN[entry]:
+        b = bodies[parent].add("body", name=child)
+        b.add("joint", name=joint, type="hinge", pos=JOINT_POS[joint],
+              axis=(sign * JOINT_AXIS[joint]).tolist(), range=mod.joint_range(joint),
+              limited=True, armature=mod.JOINT_ARMATURE, damping=mod.JOINT_DAMPING)
+        bodies[child] = b
+    for seg, b in bodies.items():
+        b.add("geom", name=f"{seg}_box", type="box", group=COLLISION_GROUP,
+              size=(np.array(geometry.SEGMENT_SIZE[seg]) / 2).tolist(),
+              pos=(geometry.SEGMENT_CENTER_X[seg], 0, 0), mass=SEGMENT_MASS[seg],
+              friction=mod.FRICTION, rgba=(*SEGMENT_RGBA[seg][:3], 0.3))
+        b.add("geom", name=f"{seg}_mesh", type="mesh", mesh=meshes[seg], group=VISUAL_GROUP,
+              contype=0, conaffinity=0, density=0, rgba=SEGMENT_RGBA[seg])
+    for port, g in mod.PORT_GEOMETRY.items():
+        b = bodies[g.segment]
+        b.add("site", name=f"port{port}", type="box", size=(0.0005, 0.01, 0.01),
+              group=PORT_GROUP, **_pose_attrs(geometry.face_pose(port)), rgba=(0, 1, 0, 0.5))
+        emitter, receiver = mod.ir_sites(port)
+        b.add("site", name=f"port{port}_emitter", type="sphere", size=(0.0015,),
+              pos=emitter.tolist(), group=IR_GROUP, rgba=(1, 0, 0, 1))
+        b.add("site", name=f"port{port}_receiver", type="sphere", size=(0.0015,),
+              pos=receiver.tolist(), group=IR_GROUP, rgba=(0, 0, 1, 1))
+    for joint in mod.JOINTS:
+        root.actuator.add("position", name=joint, joint=joint, kp=mod.SERVO_KP,
+                          ctrlrange=mod.joint_range(joint), ctrllimited=True,
+                          forcerange=(-mod.SERVO_TORQUE, mod.SERVO_TORQUE), forcelimited=True)
+    return root
+
+
+@dataclass
+class ModuleHandle:
+    """Compiled-model indices of one module: bodies, geoms, joints, actuators, sites."""
+
+    id: int
+    spare: bool
+    body: dict[str, int]
+    geom: dict[str, int]
+    joint: dict[str, int]
+    qpos: dict[str, int]
+    dof: dict[str, int]
+    actuator: dict[str, int]
+    port_site: dict[int, int]
+    emitter_site: dict[int, int]
+    receiver_site: dict[int, int]
+
+
+@dataclass
+class Robot:
+    """A compiled robot: the MJCF, the MjModel, lookups and the initial state."""
+
+    assembly: Assembly
+    mjcf_model: mjcf.RootElement
+    model: mujoco.MjModel
+    root: int
+    modules: dict[int, ModuleHandle]
+    init_qpos: np.ndarray
+    welds: list[tuple[int, int]] = field(default_factory=list)
+
+    @property
+    def docked_ids(self) -> list[int]:
+        return [m for m, h in self.modules.items() if not h.spare]
+
+    def module_of_body(self) -> np.ndarray:
+        """Array body id -> module id (-1 for world and frames)."""
+        owner = np.full(self.model.nbody, -1, dtype=int)
+        for m, h in self.modules.items():
+            for b in h.body.values():
+                owner[b] = m
+        return owner
+
+    def save(self, path: str | Path) -> Path:
+        """Write the MJCF XML and its mesh assets into path's folder; returns the XML path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        xml = self.mjcf_model.to_xml_string()
+        for name, data in self.mjcf_model.get_assets().items():
+            (path.parent / name).write_bytes(data)
+        path.write_text(xml)
+        return path
+
+
+def _scene(name: str) -> mjcf.RootElement:
+    root = mjcf.RootElement(model=name)
+    root.compiler.angle = "radian"
+    root.option.timestep = mod.TIMESTEP
+    root.option.gravity = mod.GRAVITY
+    root.option.integrator = "implicitfast"
+    root.visual.headlight.ambient = (0.4, 0.4, 0.4)
+    root.asset.add("texture", name="grid", type="2d", builtin="checker", width=256,
+                   height=256, rgb1=(0.75, 0.75, 0.72), rgb2=(0.65, 0.65, 0.62))
+    root.asset.add("material", name="grid", texture="grid", texrepeat=(8, 8), reflectance=0)
+    root.worldbody.add("geom", name="floor", type="plane", size=(5, 5, 0.05),
+                       material="grid", friction=mod.FRICTION)
+    root.worldbody.add("light", pos=(0, 0, 2), dir=(0, 0, -1), directional=True)
+    return root
+
+
+def _placement(assembly: Assembly, root: int) -> tuple[dict[int, np.ndarray], np.ndarray]:
+    """World poses of the robot's modules: turned by euler_deg, lowest point DROP_HEIGHT up."""
+    turn = geometry.transform(geometry.euler_xyz_deg(assembly.euler_deg))
+    joints = assembly.joint_angles()
+    poses, _ = geometry.module_poses(assembly.configuration(), joints, root, turn)
+    corners, centres = [], []
+    for m, pose in poses.items():
+        centres.append(pose[:3, 3])
+        for box in geometry.module_boxes(pose, *joints.get(m, (0.0, 0.0))).values():
+            signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+            corners.append(box.center + (signs * box.half) @ box.rotation.T)
+    lift = mod.DROP_HEIGHT - np.vstack(corners)[:, 2].min()
+    shift = np.array([*(-np.mean(centres, axis=0)[:2]), lift])
+    for pose in poses.values():
+        pose[:3, 3] += shift
+    return poses, shift
+
+
+def build_mjcf(assembly: Assembly) -> tuple[mjcf.RootElement, int, dict, list]:
+    """Compose the scene: floor, robot tree, welds, excludes, spares.
+
+    Returns (mjcf root, root module id, module id -> name prefix in the compiled model,
+    loop-closing docks). Attached models nest their namespaces, so module 9 docked on
+    module 7 docked on root module 2 is named "m2/m7/m9/..."."""
+    validate(assembly)
+    config = assembly.configuration()
+    root = geometry.choose_root(config)
+    poses, _ = _placement(assembly, root)
+    scene = _scene("conro_robot")
+    adj = geometry.port_adjacency(config)
+    order, tree = geometry.port_order_bfs(adj, root)
+    entry = {root: "body"}
+    for e in tree:
+        entry[e.v] = geometry.SEGMENT_OF_PORT[e.port_v]
+    models = {m: module_mjcf(m, entry[m]) for m in order}
+    frame = scene.worldbody.attach(models[root])
+    frame.add("freejoint", name=ROOT_JOINT)
+    frame.pos, frame.quat = (_pose_attrs(poses[root])[k] for k in ("pos", "quat"))
+    tree_ports = set()
+    for e in tree:  # BFS order, so every parent is attached before its children
+        seg_u = geometry.SEGMENT_OF_PORT[e.port_u]
+        site = models[e.u].find("body", seg_u).add(
+            "site", name=f"dock{e.port_u}", group=PORT_GROUP, size=(0.001,),
+            **_pose_attrs(geometry.dock_pose(e.port_u, e.orientation, e.port_v)))
+        site.attach(models[e.v])
+        _exclude(scene, models, e)
+        tree_ports |= {(e.u, e.port_u), (e.v, e.port_v)}
+    loops = []
+    for c in config.connections:
+        if (c.a, c.port_a) in tree_ports:
+            continue
+        e = geometry.Edge(c.a, c.port_a, c.b, c.port_b, c.orientation)
+        seg_u, seg_v = geometry.SEGMENT_OF_PORT[e.port_u], geometry.SEGMENT_OF_PORT[e.port_v]
+        rel = geometry.dock_pose(e.port_u, e.orientation, e.port_v)
+        attrs = _pose_attrs(rel)
+        scene.equality.add("weld", name=f"loop_m{e.u}p{e.port_u}_m{e.v}p{e.port_v}",
+                           body1=models[e.u].find("body", seg_u),
+                           body2=models[e.v].find("body", seg_v),
+                           relpose=attrs["pos"] + attrs["quat"], solref=(0.004, 1))
+        _exclude(scene, models, e)
+        loops.append((e.u, e.v))
+    for s in assembly.spare:
+        m = module_mjcf(s.id, "body")
+        models[s.id] = m
+        f = scene.worldbody.attach(m)
+        f.add("freejoint", name=f"spare{s.id}")
+        f.pos = list(s.position)
+        f.quat = geometry.rotation_to_quat(geometry.euler_xyz_deg(s.euler_deg)).tolist()
+    prefixes = {m: mm.find("body", "body").full_identifier[: -len("body")]
+                for m, mm in models.items()}
+    return scene, root, prefixes, loops
+
+
+def _exclude(scene, models, e: geometry.Edge) -> None:
+    """No contact between the two mating segments of a dock (their faces touch)."""
+    seg_u, seg_v = geometry.SEGMENT_OF_PORT[e.port_u], geometry.SEGMENT_OF_PORT[e.port_v]
+    scene.contact.add("exclude", body1=models[e.u].find("body", seg_u),
+                      body2=models[e.v].find("body", seg_v))
+
+
+def compile_mjcf(scene: mjcf.RootElement) -> mujoco.MjModel:
+    return mujoco.MjModel.from_xml_string(scene.to_xml_string(), assets=scene.get_assets())
+
+
+def build_model(assembly: Assembly) -> Robot:
+    """Validate, compose and compile an assembly; the result has the initial state ready."""
+    scene, root, prefixes, loops = build_mjcf(assembly)
+    model = compile_mjcf(scene)
+    spare_ids = {s.id for s in assembly.spare}
+    handles = {m: _handle(model, m, prefixes[m], m in spare_ids)
+               for m in assembly.ids + sorted(spare_ids)}
+    qpos = model.qpos0.copy()
+    for m, angles in assembly.joint_angles().items():
+        for j, a in zip(mod.JOINTS, angles, strict=True):
+            qpos[handles[m].qpos[j]] = a
+    # Kept in the MJCF so that a saved XML starts from the same state.
+    scene.keyframe.add("key", name="init", qpos=qpos.tolist())
+    model = compile_mjcf(scene)
+    return Robot(assembly, scene, model, root, handles, qpos, loops)
+
+
+def _handle(model: mujoco.MjModel, m: int, ns: str, spare: bool) -> ModuleHandle:
+    def idx(kind, name):
+        i = mujoco.mj_name2id(model, kind, ns + name)
+        if i < 0:
+            raise KeyError(f"{ns}{name} not in model")
+        return i
+
+    joint = {j: idx(mujoco.mjtObj.mjOBJ_JOINT, j) for j in mod.JOINTS}
+    return ModuleHandle(
+        id=m,
+        spare=spare,
+        body={s: idx(mujoco.mjtObj.mjOBJ_BODY, s) for s in mod.SEGMENTS},
+        geom={s: idx(mujoco.mjtObj.mjOBJ_GEOM, f"{s}_box") for s in mod.SEGMENTS},
+        joint=joint,
+        qpos={j: int(model.jnt_qposadr[i]) for j, i in joint.items()},
+        dof={j: int(model.jnt_dofadr[i]) for j, i in joint.items()},
+        actuator={j: idx(mujoco.mjtObj.mjOBJ_ACTUATOR, j) for j in mod.JOINTS},
+        port_site={p: idx(mujoco.mjtObj.mjOBJ_SITE, f"port{p}") for p in mod.PORTS},
+        emitter_site={p: idx(mujoco.mjtObj.mjOBJ_SITE, f"port{p}_emitter") for p in mod.PORTS},
+        receiver_site={p: idx(mujoco.mjtObj.mjOBJ_SITE, f"port{p}_receiver") for p in mod.PORTS},
+    )
+
+
+def joint_degrees(robot: Robot, qpos: np.ndarray) -> dict[int, dict[str, float]]:
+    """Joint angles in degrees per module from a qpos vector."""
+    return {
+        m: {j: math.degrees(qpos[h.qpos[j]]) for j in mod.JOINTS}
+        for m, h in robot.modules.items()
+    }

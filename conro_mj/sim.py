@@ -1,0 +1,136 @@
+"""The one owner of MjModel/MjData: reset, servo targets, stepping, divergence checks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from conro_mj import module as mod
+from conro_mj.model import Robot
+
+REST_LINEAR_SPEED = 0.005  # m/s: a body slower than this is at rest
+REST_ANGULAR_SPEED = 0.1  # rad/s: a joint or body turning slower than this is at rest
+
+
+class PhysicsDiverged(RuntimeError):
+    """The simulation produced NaN/Inf or MuJoCo raised an instability warning."""
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A contact between geoms of two different modules (or a module and the floor)."""
+
+    module_a: int  # -1 for the floor / world
+    module_b: int
+    depth: float  # penetration, m (positive = interpenetrating)
+
+
+class Sim:
+    """Simulation of one compiled Robot. Servo targets are slew-limited to SERVO_SPEED."""
+
+    def __init__(self, robot: Robot):
+        self.robot = robot
+        self.model = robot.model
+        self.data = mujoco.MjData(self.model)
+        self._owner = robot.module_of_body()
+        self._targets = np.zeros(self.model.nu)
+        self.reset()
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def reset(self) -> None:
+        """Back to the assembly's initial pose, targets at the initial joint angles."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = self.robot.init_qpos
+        for h in self.robot.modules.values():
+            for j in mod.JOINTS:
+                self.data.ctrl[h.actuator[j]] = self.robot.init_qpos[h.qpos[j]]
+        self._targets[:] = self.data.ctrl
+        mujoco.mj_forward(self.model, self.data)
+
+    def set_targets(self, targets: dict[int, dict[str, float]]) -> None:
+        """Joint targets in radians per module id; reached at most at the servo speed."""
+        lo, hi = self.model.actuator_ctrlrange.T
+        for m, joints in targets.items():
+            h = self.robot.modules[m]
+            for j, angle in joints.items():
+                a = h.actuator[j]
+                self._targets[a] = min(max(angle, lo[a]), hi[a])
+
+    def step(self, n: int = 1) -> None:
+        """Advance n physics steps, moving each servo command toward its target."""
+        max_delta = mod.SERVO_SPEED * self.model.opt.timestep
+        for _ in range(n):
+            self.data.ctrl[:] += np.clip(self._targets - self.data.ctrl, -max_delta, max_delta)
+            mujoco.mj_step(self.model, self.data)
+        self.check()
+
+    def run(self, seconds: float) -> None:
+        self.step(int(round(seconds / self.model.opt.timestep)))
+
+    def check(self) -> None:
+        """Raise PhysicsDiverged on NaN/Inf state or a MuJoCo instability warning."""
+        bad = not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
+        warn = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        if bad or warn:
+            raise PhysicsDiverged(
+                f"simulation diverged at t={self.time:.3f} s "
+                f"({'NaN/Inf in state' if bad else 'MuJoCo bad-acceleration warning'})"
+            )
+
+    def at_rest(self) -> bool:
+        """All bodies slower than REST_LINEAR_SPEED and all turning below REST_ANGULAR_SPEED."""
+        vel = np.zeros(6)
+        for b in range(1, self.model.nbody):
+            mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, b, vel, 0)
+            if np.linalg.norm(vel[3:]) > REST_LINEAR_SPEED or np.linalg.norm(vel[:3]) > (
+                REST_ANGULAR_SPEED
+            ):
+                return False
+        return True
+
+    def settle(self, max_seconds: float = 2.0, check_every: float = 0.1) -> float:
+        """Step until at rest (or max_seconds); returns the simulated time it took."""
+        start = self.time
+        while self.time - start < max_seconds:
+            self.run(check_every)
+            if self.at_rest():
+                break
+        return self.time - start
+
+    def module_contacts(self) -> list[Contact]:
+        """Active contacts, by module (floor = -1), with penetration depth."""
+        out = []
+        for c in self.data.contact[: self.data.ncon]:
+            a = self._owner[self.model.geom_bodyid[c.geom1]]
+            b = self._owner[self.model.geom_bodyid[c.geom2]]
+            out.append(Contact(int(min(a, b)), int(max(a, b)), float(-c.dist)))
+        return out
+
+    def max_interpenetration(self) -> float:
+        """Deepest penetration between geoms of two different modules, m (0 if none)."""
+        depths = [c.depth for c in self.module_contacts()
+                  if c.module_a >= 0 and c.module_a != c.module_b]
+        return max(depths, default=0.0)
+
+    def lowest_point(self) -> float:
+        """Lowest z of any collision box corner, m."""
+        low = np.inf
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        for h in self.robot.modules.values():
+            for g in h.geom.values():
+                r = self.data.geom_xmat[g].reshape(3, 3)
+                corners = self.data.geom_xpos[g] + (signs * self.model.geom_size[g]) @ r.T
+                low = min(low, corners[:, 2].min())
+        return float(low)
+
+    def com(self, modules: list[int] | None = None) -> np.ndarray:
+        """Centre of mass of the given modules (default: the docked robot), world frame."""
+        ids = self.robot.docked_ids if modules is None else modules
+        bodies = [b for m in ids for b in self.robot.modules[m].body.values()]
+        mass = self.model.body_mass[bodies]
+        return (self.data.xipos[bodies] * mass[:, None]).sum(axis=0) / mass.sum()
