@@ -118,8 +118,24 @@ IR_ACCEPT_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: receiver field of view, half-angl
 IR_BIT_RATE = 9600.0  # bit/s
 IR_BITS_PER_BYTE = 10
 HOP_LATENCY = 0.001  # s
-MESSAGE_TIMEOUT = 0.050  # s a sender waits for a reply before retrying. ASSUMPTION.
-MAX_RETRIES = 8  # per message. ASSUMPTION: bounds discovery time under loss.
+# ASSUMPTION: s a sender waits, after the end of its frame, for the answer (the ack of a
+# relayed frame, the ID reply to a GETID) before sending again.
+MESSAGE_TIMEOUT = 0.050
+# Retransmissions per hop (link-level stop-and-wait ARQ; GETID probes alike). ASSUMPTION,
+# sized for 30% loss: an attempt succeeds when frame and answer both arrive, 0.7**2 = 0.49,
+# so a hop fails with 0.51**(1 + MAX_RETRIES) = 7e-7; a 30-module snake discovered from one
+# end needs ~1000 hop exchanges, so the whole run fails with probability below 1e-3. Also
+# bounds the time a free port is probed: (1 + MAX_RETRIES) timeouts.
+MAX_RETRIES = 20
+# End-to-end repeats of a GETADJLIST the host gets no answer to. ASSUMPTION: per-hop ARQ
+# already makes hop failures rare; one repeat covers a transient, not a dead module.
+E2E_RETRIES = 1
+# Frame layout. ASSUMPTION: start byte, type, sequence number, checksum around each
+# payload; module IDs 2 bytes (0xFFFF = "no module"); source routes packed 2 bits per port
+# behind a 1-byte length.
+FRAME_OVERHEAD_BYTES = 4
+ID_BYTES = 2
+PORTS_PER_BYTE = 4
 
 
 def face_frame(port: int) -> np.ndarray:
