@@ -1,4 +1,5 @@
-"""Configuration discovery as the paper's Sec. 4: BUILDADJLIST, AUXADJLIST, BUILDCONFIGURATIONMATRIX.
+"""Configuration discovery as the paper's Sec. 4: BUILDADJLIST, AUXADJLIST and
+BUILDCONFIGURATIONMATRIX.
 
 The host learns the robot only from the answers to GETID() and GETADJLIST() that the
 firmware network (firmware.py) carries over the IR links. A module's index is its position in
@@ -250,16 +251,10 @@ def _key(c: Connection) -> tuple[tuple[int, int], tuple[int, int]]:
     return tuple(sorted(((c.a, c.port_a), (c.b, c.port_b))))
 
 
-def _missing_line(c: Connection, found: Configuration) -> str:
+def _missing_line(c: Connection) -> str:
     if c.port_b == M.ACTIVE_PORT and c.port_a != M.ACTIVE_PORT:
         c = Connection(c.b, c.port_b, c.a, c.port_a, c.orientation)
-    if c.orientation == BELLY_UP:
-        hint = "flipped module: IR emitters meet"
-    elif c.a not in found.modules or c.b not in found.modules:
-        lost = c.a if c.a not in found.modules else c.b
-        hint = f"module {lost} not discovered"
-    else:
-        hint = "flipped module?"
+    hint = "flipped module: IR emitters meet" if c.orientation == BELLY_UP else "flipped module?"
     if c.port_a == M.ACTIVE_PORT:
         return f"module {c.a} docked to module {c.b} port {c.port_b} is not seen ({hint})"
     return (f"module {c.a} port {c.port_a} joined to module {c.b} port {c.port_b} "
@@ -289,7 +284,7 @@ def differences(plan: Configuration, found: Configuration) -> list[str]:
             raise ValueError(f"{name} must be a Configuration, got {type(conf).__name__}")
     planned = {_key(c): c for c in plan.connections}
     seen = {_key(c): c for c in found.connections}
-    lines = [_missing_line(planned[k], found) for k in sorted(planned.keys() - seen.keys())]
+    lines = [_missing_line(planned[k]) for k in sorted(planned.keys() - seen.keys())]
     lines += [_extra_line(seen[k], plan, found) for k in sorted(seen.keys() - planned.keys())]
     lines += [f"module {m} of the plan is not discovered"
               for m in sorted(plan.modules.keys() - found.modules.keys())]

@@ -52,7 +52,7 @@ class IdReply:
 
 @dataclass(frozen=True)
 class GetAdjList:
-    """GETADJLIST(m_id, s_id) on its way: `route` = ports still to take, `back` = ports it came in by."""
+    """GETADJLIST(m_id, s_id) on its way: `route` ports still to take, `back` ports come in by."""
 
     m_id: int
     s_id: int
@@ -293,7 +293,7 @@ class _Node:
 
 
 class ModuleFirmware(_Node):
-    """A Conro module: probes its 4 ports on power-up, answers GETID, relays and answers GETADJLIST."""
+    """A Conro module: probes its ports on power-up, answers GETID, relays/answers GETADJLIST."""
 
     def __init__(self, node_id: int, net: Network):
         super().__init__(node_id, net)

@@ -1,0 +1,334 @@
+"""Discovery (the paper's Sec. 4) on hand-made IR links: Fig. 9, random trees, loops, faults.
+
+FIG9_* are typed from the paper block by block (not computed by the code under test), so the
+MuJoCo-IR version of the Fig. 9 test can reuse them.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conro_mj import module as M
+from conro_mj.configuration import BELLY_UP, Configuration, Connection
+from conro_mj.discovery import differences, pair_ports, run_discovery
+from conro_mj.firmware import MAX_ID, Fault, Network
+from conro_mj.ir import HOST_ID, HOST_PORT, IRLinks
+
+# --- The paper's Fig. 9, typed from the paper ---------------------------------------------------
+P_EQ1 = np.array([[0, 1, 1, 1],
+                  [0, 0, 1, 1],
+                  [0, 0, 0, 1],
+                  [0, 0, 0, 0]])
+
+
+def S(u: int, v: int) -> np.ndarray:
+    """The paper's S_{u,v}: a 4x4 block with a single 1 at row u, column v (1-based)."""
+    s = np.zeros((4, 4), dtype=int)
+    s[u - 1, v - 1] = 1
+    return s
+
+
+def blocks(rows) -> np.ndarray:
+    """A configuration matrix from rows of blocks: "P", 0, or (u, v) for S_{u,v}."""
+    def one(b):
+        if isinstance(b, str):
+            return P_EQ1
+        return np.zeros((4, 4), dtype=int) if b == 0 else S(*b)
+    return np.block([[one(b) for b in row] for row in rows])
+
+
+FIG9_IDS = [2, 7, 3, 9, 1, 5]
+FIG9_ORDER = [0, 2, 7, 3, 9, 1, 5]
+FIG9_HOST = (2, 3)  # the host cable is on port 3 of module 2
+# (active module, port 1) docked into (passive module, port)
+FIG9_DOCKS = [(2, 7, 3), (3, 7, 2), (9, 7, 4), (1, 2, 2), (5, 2, 4)]
+#                  0       2       7       3       9       1       5
+FIG9_C1 = blocks([
+    ["P",    (1, 3), 0,      0,      0,      0,      0],       # 0
+    [(3, 1), "P",    (1, 3), 0,      0,      (2, 1), (4, 1)],  # 2
+    [0,      (3, 1), "P",    (2, 1), (4, 1), 0,      0],       # 7
+    [0,      0,      (1, 2), "P",    0,      0,      0],       # 3
+    [0,      0,      (1, 4), 0,      "P",    0,      0],       # 9
+    [0,      (1, 2), 0,      0,      0,      "P",    0],       # 1
+    [0,      (1, 4), 0,      0,      0,      0,      "P"],     # 5
+])
+#                  2       7       3       9       1       5
+FIG9_C2 = blocks([
+    ["P",    (1, 3), 0,      0,      (2, 1), (4, 1)],  # 2
+    [(3, 1), "P",    (2, 1), (4, 1), 0,      0],       # 7
+    [0,      (1, 2), "P",    0,      0,      0],       # 3
+    [0,      (1, 4), 0,      "P",    0,      0],       # 9
+    [(1, 2), 0,      0,      0,      "P",    0],       # 1
+    [(1, 4), 0,      0,      0,      0,      "P"],     # 5
+])
+
+
+def make_links(conf: Configuration, host: tuple[int, int] | None,
+               extra=()) -> IRLinks:
+    """IRLinks for every belly-down connection of `conf`, the host cable and `extra` pairs."""
+    pairs = [((c.a, c.port_a), (c.b, c.port_b)) for c in conf.connections
+             if c.orientation != BELLY_UP]
+    if host is not None:
+        pairs.append(((HOST_ID, HOST_PORT), host))
+    peer = {}
+    for a, b in [*pairs, *extra]:
+        peer[a], peer[b] = b, a
+    return IRLinks(peer)
+
+
+def plan(ids, docks, orientation=None) -> Configuration:
+    """A plan: docks (active module, passive module, passive port), all belly-down unless
+    `orientation` maps an active module to another orientation."""
+    orientation = orientation or {}
+    conns = tuple(Connection(a, 1, b, p, orientation.get(a, "belly-down")) for a, b, p in docks)
+    return Configuration(dict.fromkeys(ids, "conro"), conns)
+
+
+FIG9_PLAN = plan(FIG9_IDS, FIG9_DOCKS)
+
+
+def fig9(**kw):
+    return run_discovery(make_links(FIG9_PLAN, FIG9_HOST), FIG9_IDS, **kw)
+
+
+def with_host(conf: Configuration, host: tuple[int, int]) -> dict:
+    """The adjacency lists discovery should report: the plan's plus the host cable."""
+    adj = {m: list(v) for m, v in conf.ports().items()}
+    adj[host[0]][host[1] - 1] = HOST_ID
+    adj[HOST_ID] = [host[0], None, None, None]
+    return adj
+
+
+def s_entries(c: np.ndarray) -> int:
+    """Number of port-to-port entries: all ones outside the diagonal P blocks."""
+    return int(c.sum()) - (c.shape[0] // 4) * int(P_EQ1.sum())
+
+
+# --- Fig. 9 ------------------------------------------------------------------------------------
+def test_fig9_order_and_matrices_equal_the_paper():
+    r = fig9()
+    assert r.complete and not r.missing and not r.notes
+    assert r.order == FIG9_ORDER
+    np.testing.assert_array_equal(r.C1, FIG9_C1)
+    np.testing.assert_array_equal(r.C2, FIG9_C2)
+    np.testing.assert_array_equal(r.C2, FIG9_C1[4:, 4:])  # the paper: C2 is C1 less the host
+    assert r.adjacency == with_host(FIG9_PLAN, FIG9_HOST)
+    assert r.adjacency[2] == [7, 1, 0, 5]  # Fig. 9.b
+
+
+def test_fig9_counts_and_link_time():
+    r = fig9()
+    # 25 GETIDs (24 module ports + host), 12 IDs (each linked port end), 6 GETADJLIST, 6 ADJLIST
+    assert r.messages == 25 + 12 + 6 + 6
+    # GETADJLIST / ADJLIST travel 1 hop to 2, 2 hops to 7, 3 and 9, 2 hops to 1 and 5
+    assert r.hops == 25 + 12 + 2 * (1 + 2 + 3 + 3 + 2 + 2)
+    free_ports = 24 - 11
+    assert r.retries == r.stats.idle_probe_retries == free_ports * M.MAX_RETRIES
+    # a free port is known free after 1 + MAX_RETRIES timeouts; the rest is the search
+    assert (1 + M.MAX_RETRIES) * M.MESSAGE_TIMEOUT < r.link_time_s < 3.0
+
+
+def test_result_json_and_configuration():
+    r = fig9()
+    d = r.to_json()
+    assert {"order", "adjacency", "C1", "C2", "messages", "hops", "retries", "link_time_s",
+            "complete"} <= d.keys()
+    assert json.loads(json.dumps(d))["adjacency"]["7"] == [None, 3, 2, 9]
+    assert d["C1"] == FIG9_C1.tolist()
+    conf = r.configuration()
+    assert conf.order == tuple(FIG9_ORDER[1:])
+    assert conf.ports() == FIG9_PLAN.ports()
+    assert differences(FIG9_PLAN, conf) == []
+
+
+# --- Random trees --------------------------------------------------------------------------------
+@st.composite
+def trees(draw, max_modules: int = 30):
+    """A random tree plan (random IDs, random passive ports) and a random free host port."""
+    n = draw(st.integers(1, max_modules))
+    ids = draw(st.lists(st.integers(1, MAX_ID), min_size=n, max_size=n, unique=True))
+    free = {ids[0]: [2, 3, 4]}
+    docks = []
+    for child in ids[1:]:
+        parent = draw(st.sampled_from([m for m, ports in free.items() if ports]))
+        port = draw(st.sampled_from(free[parent]))
+        free[parent].remove(port)
+        free[child] = [2, 3, 4]
+        docks.append((child, parent, port))
+    conf = plan(ids, docks)
+    open_ports = [(ids[0], 1)] + [(m, p) for m, ports in free.items() for p in ports]
+    return conf, open_ports
+
+
+def permutation(order_a, order_b) -> np.ndarray:
+    """Q with (Q C_a Q^T) = C_b when module orders are `order_a` and `order_b`."""
+    n = len(order_a)
+    q = np.zeros((4 * n, 4 * n), dtype=int)
+    where_a = {m: i for i, m in enumerate(order_a)}
+    for ib, m in enumerate(order_b):
+        for p in range(4):
+            q[4 * ib + p, 4 * where_a[m] + p] = 1
+    return q
+
+
+FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+@FAST
+@given(trees(), st.data())
+def test_random_tree_adjacency_equals_plan(tree, data):
+    conf, open_ports = tree
+    host = data.draw(st.sampled_from(open_ports))
+    r = run_discovery(make_links(conf, host), conf.modules)
+    assert r.complete
+    assert sorted(r.order[1:]) == sorted(conf.modules) and len(set(r.order)) == len(r.order)
+    assert r.adjacency == with_host(conf, host)
+    assert r.configuration().ports() == conf.ports()
+    assert differences(conf, r.configuration()) == []
+    assert s_entries(r.C2) == 2 * len(conf.connections)
+
+
+@FAST
+@given(trees(), st.data())
+def test_two_host_ports_give_permuted_c2(tree, data):
+    conf, open_ports = tree
+    h1, h2 = data.draw(st.lists(st.sampled_from(open_ports), min_size=2, max_size=2,
+                                unique=True))
+    a = run_discovery(make_links(conf, h1), conf.modules)
+    b = run_discovery(make_links(conf, h2), conf.modules)
+    q = permutation(a.order[1:], b.order[1:])
+    np.testing.assert_array_equal(q @ a.C2 @ q.T, b.C2)
+
+
+# --- Loops and double docks ----------------------------------------------------------------------
+def test_ring_of_six_is_discovered_once_each():
+    ids = [11, 12, 13, 14, 15, 16]
+    ring = plan(ids, [(ids[k], ids[(k + 1) % 6], 3) for k in range(6)])
+    r = run_discovery(make_links(ring, (11, 2)), ids)
+    assert r.complete and r.order[0] == 0 and sorted(r.order[1:]) == ids
+    assert r.order == [0, 11, 12, 13, 14, 15, 16]
+    assert r.adjacency == with_host(ring, (11, 2))
+    assert s_entries(r.C2) == 12
+    assert r.configuration().ports() == ring.ports()
+
+
+def test_two_docks_between_two_modules_give_exactly_two_s_entries():
+    # 4.1 into 8.2 and 8.1 into 4.3: the pair closes a loop of two
+    twin = plan([4, 8], [(4, 8, 2), (8, 4, 3)])
+    r = run_discovery(make_links(twin, (4, 2)), [4, 8])
+    assert r.order == [0, 4, 8]
+    block = r.C2[0:4, 4:8]
+    np.testing.assert_array_equal(block, S(1, 2) + S(3, 1))
+    np.testing.assert_array_equal(r.C2[4:8, 0:4], block.T)
+    assert s_entries(r.C2) == 4  # two entries each way
+    assert r.configuration().ports() == twin.ports()
+
+
+def test_pair_ports_is_deterministic():
+    assert pair_ports([1, 3], [1, 2]) == [(1, 2), (3, 1)]
+    assert pair_ports([3], [1]) == [(3, 1)]
+    assert pair_ports([1], [1]) == [(1, 1)]  # active faces aligned (not a dock)
+    assert pair_ports([2], [4]) == [(2, 4)]  # passive faces aligned
+    assert pair_ports([4, 2], [3, 2]) == [(2, 2), (4, 3)]
+    assert pair_ports([2, 3], [4]) == [(2, 4)]
+
+
+# --- Loss, faults, determinism -------------------------------------------------------------------
+def test_thirty_percent_loss_gives_the_same_result():
+    base = fig9()
+    for seed in range(4):
+        r = fig9(loss=0.3, seed=seed)
+        assert r.complete and r.order == base.order
+        np.testing.assert_array_equal(r.C1, base.C1)
+        assert r.stats.lost > 0 and r.retries > base.retries
+        assert r.stats.dropped == 0
+        # each first transmission is repeated at most MAX_RETRIES times
+        assert r.stats.link_retries + r.stats.probe_retries <= M.MAX_RETRIES * r.hops
+
+
+@settings(max_examples=15, deadline=None)
+@given(trees(), st.data(), st.integers(0, 2**32 - 1))
+def test_thirty_percent_loss_on_random_trees(tree, data, seed):
+    conf, open_ports = tree
+    links = make_links(conf, data.draw(st.sampled_from(open_ports)))
+    base = run_discovery(links, conf.modules)
+    r = run_discovery(links, conf.modules, loss=0.3, seed=seed)
+    assert r.complete and r.order == base.order and r.adjacency == base.adjacency
+    np.testing.assert_array_equal(r.C1, base.C1)
+    assert r.stats.e2e_retries <= M.E2E_RETRIES * len(conf.modules)
+
+
+def test_same_seed_same_counts():
+    a, b, c = fig9(loss=0.3, seed=7), fig9(loss=0.3, seed=7), fig9(loss=0.3, seed=8)
+    assert a.to_json() == b.to_json() and a.stats == b.stats
+    assert a.stats != c.stats
+
+
+def test_module_dead_mid_discovery_gives_partial_result():
+    base = fig9()
+    # 7 answers its neighbours' GETIDs at power-up, then dies before the host asks for its list
+    r = fig9(dead={7: 0.5})
+    assert not r.complete and r.missing == [7]
+    assert r.order == [0, 2, 7, 1, 5]
+    assert r.adjacency[7] is None and r.adjacency[2] == [7, 1, 0, 5]
+    assert any("module 7" in n for n in r.notes)
+    net = Network(make_links(FIG9_PLAN, FIG9_HOST), FIG9_IDS)
+    bound = base.link_time_s + (M.E2E_RETRIES + 1) * net.e2e_timeout(2)
+    assert r.link_time_s <= bound
+    assert s_entries(r.C2) == 2 * 2  # only 2-1 and 2-5 are known from both sides
+
+
+def test_dead_relay_after_k_messages_never_hangs():
+    seen_relay_death = False
+    for k in range(0, 9):
+        r = fig9(dead=[Fault(7, after_messages=k)])
+        assert len(set(r.order)) == len(r.order)
+        assert set(r.order) <= {0, *FIG9_IDS}
+        assert r.complete == (not r.missing)
+        assert r.link_time_s < 60.0
+        if r.missing and 7 not in r.missing:
+            seen_relay_death = True  # 7 sent its list, then stopped relaying for 3 and 9
+            assert r.missing == [3, 9] and r.order == FIG9_ORDER
+    assert seen_relay_death
+    assert fig9(dead=[Fault(7, after_messages=100)]).complete
+
+
+# --- Plan against discovery --------------------------------------------------------------------
+def test_differences_flipped_module():
+    # module 9 docked belly-up: IR emitters meet, so the dock has no link
+    flipped = plan(FIG9_IDS, FIG9_DOCKS, orientation={9: BELLY_UP})
+    r = run_discovery(make_links(flipped, FIG9_HOST), FIG9_IDS)
+    assert r.complete and 9 not in r.order
+    assert differences(flipped, r.configuration()) == [
+        "module 9 docked to module 7 port 4 is not seen (flipped module: IR emitters meet)",
+        "module 9 of the plan is not discovered",
+    ]
+    # the same link missing while the plan says belly-down
+    assert differences(FIG9_PLAN, r.configuration())[0] == (
+        "module 9 docked to module 7 port 4 is not seen (flipped module?)")
+
+
+def test_differences_spare_module():
+    # spare module 12 held with its end face (port 3) aligned to module 3's free side port 2
+    links = make_links(FIG9_PLAN, FIG9_HOST, extra=[((12, 3), (3, 2))])
+    r = run_discovery(links, [*FIG9_IDS, 12])
+    assert r.complete and r.order == [0, 2, 7, 3, 12, 9, 1, 5]
+    assert differences(FIG9_PLAN, r.configuration()) == [
+        "module 12 seen on module 3 port 2 but not docked in the plan (spare module?)",
+        "module 12 is discovered but not in the plan",
+    ]
+
+
+def test_bad_input():
+    links = make_links(FIG9_PLAN, FIG9_HOST)
+    with pytest.raises(ValueError, match="unique"):
+        run_discovery(links, [2, 2])
+    with pytest.raises(ValueError, match="Fault"):
+        run_discovery(links, FIG9_IDS, dead=[7])
+    with pytest.raises(ValueError, match="Configuration"):
+        differences(FIG9_PLAN, {})
