@@ -14,6 +14,14 @@ REST_LINEAR_SPEED = 0.005  # m/s: a body slower than this is at rest
 REST_ANGULAR_SPEED = 0.1  # rad/s: a joint or body turning slower than this is at rest
 
 
+_INSTABILITY_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADCTRL,
+)
+
+
 class PhysicsDiverged(RuntimeError):
     """The simulation produced NaN/Inf or MuJoCo raised an instability warning."""
 
@@ -75,12 +83,44 @@ class Sim:
     def check(self) -> None:
         """Raise PhysicsDiverged on NaN/Inf state or a MuJoCo instability warning."""
         bad = not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
-        warn = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
-        if bad or warn:
-            raise PhysicsDiverged(
-                f"simulation diverged at t={self.time:.3f} s "
-                f"({'NaN/Inf in state' if bad else 'MuJoCo bad-acceleration warning'})"
-            )
+        # MuJoCo resets the state itself when it meets NaN/Inf, leaving only a warning.
+        warned = [w.name for w in _INSTABILITY_WARNINGS if self.data.warning[w].number]
+        if bad or warned:
+            what = "NaN/Inf in state" if bad else "MuJoCo warning " + ", ".join(warned)
+            raise PhysicsDiverged(f"simulation diverged at t={self.time:.3f} s ({what})")
+
+    def place_free_module(self, module: int, pose: np.ndarray) -> None:
+        """Hold a spare (free) module at a world pose (4x4), e.g. aligned with a port."""
+        h = self.robot.modules[module]
+        if not h.spare:
+            raise ValueError(f"module {module} is docked; only spare modules can be placed")
+        from conro_mj.geometry import rotation_to_quat
+
+        adr = self._free_qpos_adr(h.body["body"])
+        self.data.qpos[adr : adr + 3] = pose[:3, 3]
+        self.data.qpos[adr + 3 : adr + 7] = rotation_to_quat(pose[:3, :3])
+        self.data.qvel[self.model.jnt_dofadr[self._free_joint(h.body["body"])] :][:6] = 0
+        mujoco.mj_forward(self.model, self.data)
+
+    def module_pose(self, module: int) -> np.ndarray:
+        """World pose (4x4) of a module's frame (its body segment)."""
+        b = self.robot.modules[module].body["body"]
+        t = np.eye(4)
+        t[:3, :3] = self.data.xmat[b].reshape(3, 3)
+        t[:3, 3] = self.data.xpos[b]
+        return t
+
+    def _free_joint(self, body: int) -> int:
+        while body > 0:
+            for j in range(self.model.body_jntadr[body],
+                           self.model.body_jntadr[body] + self.model.body_jntnum[body]):
+                if self.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+                    return j
+            body = self.model.body_parentid[body]
+        raise ValueError("no free joint above this body")
+
+    def _free_qpos_adr(self, body: int) -> int:
+        return int(self.model.jnt_qposadr[self._free_joint(body)])
 
     def at_rest(self) -> bool:
         """All bodies slower than REST_LINEAR_SPEED and all turning below REST_ANGULAR_SPEED."""

@@ -1,0 +1,134 @@
+"""The virtual IR layer: links from geometry only, with the paper's polarity rule."""
+
+import dataclasses
+
+import mujoco
+import numpy as np
+
+from conro_mj import geometry, shapes
+from conro_mj.assembly import Assembly, Dock, ModuleSpec, Spare, from_dict
+from conro_mj.ir import HOST_ID, IRSensor
+from conro_mj.model import build_model, compile_mjcf
+from conro_mj.sim import Sim
+
+
+def robot_links(assembly, settle=0.0):
+    robot = build_model(assembly)
+    sim = Sim(robot)
+    if settle:
+        sim.settle(settle)
+    return robot, sim, IRSensor(robot).links(sim.data)
+
+
+def module_pairs(links):
+    return [p for p in links.pairs() if p[0][0] != HOST_ID]
+
+
+def planned_pairs(assembly, skip=()):
+    return sorted(tuple(sorted(((d.active, 1), (d.passive, d.port))))
+                  for d in assembly.docks if d.active not in skip)
+
+
+def test_every_belly_down_dock_links_and_host_cable():
+    for name in shapes.BUILDERS:
+        a = shapes.BUILDERS[name]()
+        _, _, links = robot_links(a, settle=0.5)
+        assert module_pairs(links) == planned_pairs(a), name
+        assert links.across(HOST_ID, 1) == (a.host.module, a.host.port)
+
+
+def test_belly_up_module_on_belly_down_robot_does_not_link():
+    d = shapes.quadruped().to_dict()
+    d["docks"][1]["orientation"] = "belly-up"  # leg 3 on module 7 turned over
+    a = from_dict(d)
+    _, _, links = robot_links(a)
+    assert module_pairs(links) == planned_pairs(a, skip={3})
+    assert links.across(3, 1) is None
+
+
+def test_whole_robot_upside_down_links_normally():
+    d = shapes.quadruped().to_dict()
+    d["euler_deg"] = [180, 0, 0]
+    a = from_dict(d)
+    _, sim, links = robot_links(a, settle=0.5)
+    assert module_pairs(links) == planned_pairs(a)
+    assert sim.module_pose(2)[2, 2] < -0.99  # really on its back
+
+
+def test_all_docks_belly_up_alternate_and_do_not_link():
+    a = Assembly((ModuleSpec(1), ModuleSpec(2), ModuleSpec(3)),
+                 (Dock(1, 2, 3, "belly-up"), Dock(2, 3, 3, "belly-up")))
+    _, _, links = robot_links(a)
+    assert module_pairs(links) == []
+
+
+def spare_snake():
+    """A 2-snake with a spare module 12 lying far away, to be placed by hand."""
+    a = shapes.snake(2)
+    return dataclasses.replace(a, spare=(Spare(12, (0.5, 0.5, 0.02)),))
+
+
+def hold_spare(sim, gap, yaw=0.0):
+    """Put spare 12's passive end face (port 3) in front of module 2's free active port."""
+    pose = sim.module_pose(2) @ geometry.dock_pose(1, "belly-down", 3)
+    pose = pose @ geometry.transform(None, [gap, 0, 0])  # back off along the dock axis
+    face = geometry.face_pose(3)
+    turn = face @ geometry.transform(geometry.rot_z(yaw)) @ np.linalg.inv(face)
+    sim.place_free_module(12, pose @ turn)
+
+
+def test_spare_aligned_a_few_mm_away_links_like_a_dock():
+    robot = build_model(spare_snake())
+    sim = Sim(robot)
+    ir = IRSensor(robot)
+    hold_spare(sim, gap=0.004)
+    assert ir.links(sim.data).across(2, 1) == (12, 3)
+
+
+def test_spare_moved_away_or_turned_does_not_link():
+    robot = build_model(spare_snake())
+    sim = Sim(robot)
+    ir = IRSensor(robot)
+    hold_spare(sim, gap=0.03)
+    assert ir.links(sim.data).across(2, 1) is None
+    hold_spare(sim, gap=0.004, yaw=np.radians(60))
+    assert ir.links(sim.data).across(2, 1) is None
+    hold_spare(sim, gap=0.004)  # and links again once aligned: links follow the state
+    assert ir.links(sim.data).across(2, 1) == (12, 3)
+
+
+def test_links_come_from_geometry_not_the_dock_list():
+    a = shapes.hexapod()
+    robot = build_model(a)
+    sim = Sim(robot)
+    truth = IRSensor(robot).links(sim.data)
+    lying = dataclasses.replace(robot, assembly=dataclasses.replace(a, docks=()))
+    assert IRSensor(lying).links(sim.data) == truth
+
+
+def test_obstacle_between_faces_blocks_the_beam():
+    robot = build_model(spare_snake())
+    sim = Sim(robot)
+    hold_spare(sim, gap=0.015)
+    assert IRSensor(robot).links(sim.data).across(2, 1) == (12, 3)
+    # A 2 mm plate standing in the 15 mm gap between the two faces.
+    face = robot.modules[2].port_site[1]
+    centre = sim.data.site_xpos[face] + 0.0075 * sim.data.site_xmat[face].reshape(3, 3)[:, 0]
+    robot.mjcf_model.worldbody.add("geom", type="box", size=(0.001, 0.03, 0.03),
+                                   pos=centre.tolist(), contype=0, conaffinity=0)
+    blocked = dataclasses.replace(robot, model=compile_mjcf(robot.mjcf_model))
+    sim2 = Sim(blocked)
+    sim2.data.qpos[:] = sim.data.qpos
+    mujoco.mj_forward(blocked.model, sim2.data)
+    assert IRSensor(blocked).links(sim2.data).across(2, 1) is None
+
+
+def test_rate_limited_update_caches_between_periods():
+    robot = build_model(shapes.snake(3))
+    sim = Sim(robot)
+    ir = IRSensor(robot, period=0.1)
+    first = ir.update(sim.data)
+    sim.run(0.05)
+    assert ir.update(sim.data) is first and ir.calls == 1
+    sim.run(0.06)
+    assert ir.update(sim.data) is not first and ir.calls == 2

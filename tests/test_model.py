@@ -1,0 +1,131 @@
+"""MJCF generation: mass, coincident dock faces, saved XML, structure-only body tree."""
+
+import math
+import random
+
+import mujoco
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+from conro_mj import module as mod
+from conro_mj import shapes
+from conro_mj.assembly import Assembly, from_dict
+from conro_mj.model import build_model
+from conro_mj.sim import Sim
+from tests.strategies import random_trees
+
+FACE_TOLERANCE = 1e-4  # m
+NORMAL_TOLERANCE_DEG = 0.5
+
+
+def dock_face_errors(robot, data):
+    """(centre distance, normal angle from opposite in deg) for every dock in the plan."""
+    out = []
+    for d in robot.assembly.docks:
+        a, b = robot.modules[d.active], robot.modules[d.passive]
+        sa, sb = a.port_site[1], b.port_site[d.port]
+        dist = np.linalg.norm(data.site_xpos[sa] - data.site_xpos[sb])
+        na = data.site_xmat[sa].reshape(3, 3)[:, 0]
+        nb = data.site_xmat[sb].reshape(3, 3)[:, 0]
+        angle = math.degrees(math.acos(np.clip(-(na @ nb), -1, 1)))
+        out.append((dist, angle))
+    return out
+
+
+def robot_mass(robot):
+    return sum(robot.model.body_mass[b] for h in robot.modules.values() for b in h.body.values())
+
+
+@pytest.mark.parametrize("name", sorted(shapes.BUILDERS))
+def test_builders_mass_and_faces(name):
+    robot = build_model(shapes.BUILDERS[name]())
+    assert robot_mass(robot) == pytest.approx(mod.MASS * len(robot.modules), abs=1e-9)
+    sim = Sim(robot)
+    for dist, angle in dock_face_errors(robot, sim.data):
+        assert dist < FACE_TOLERANCE and angle < NORMAL_TOLERANCE_DEG
+
+
+def test_loops_become_welds_and_hold():
+    for n in (6, 8):
+        robot = build_model(shapes.loop(n))
+        assert len(robot.welds) == 1 and robot.model.neq == 1
+        sim = Sim(robot)
+        sim.settle(2.0)
+        for dist, angle in dock_face_errors(robot, sim.data):
+            assert dist < 1e-3 and angle < 2.0  # a weld is soft, but holds within 1 mm
+
+
+def test_saved_xml_loads_in_plain_mujoco(tmp_path):
+    robot = build_model(shapes.quadruped())
+    path = robot.save(tmp_path / "out" / "robot.xml")
+    model = mujoco.MjModel.from_xml_path(str(path))
+    assert (model.nbody, model.nq, model.nu) == (robot.model.nbody, robot.model.nq, robot.model.nu)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    np.testing.assert_allclose(data.qpos, robot.init_qpos)
+    mujoco.mj_step(model, data, 100)
+    assert np.isfinite(data.qpos).all()
+
+
+def test_root_at_centre_of_snake():
+    robot = build_model(shapes.snake(9))
+    assert robot.root == 5
+    depth = max(name.count("/") for name in
+                (robot.model.body(i).name for i in range(robot.model.nbody)))
+    assert depth <= 6  # 4 modules each way, not 8
+
+
+def relabelled_quadruped(seed):
+    """The Fig. 9 quadruped with other IDs and its file entries shuffled."""
+    rng = random.Random(seed)
+    new = rng.sample(range(20, 90), 6)
+    ren = dict(zip((2, 7, 3, 9, 1, 5), new, strict=True))
+    d = shapes.quadruped().to_dict()
+    d["modules"] = [{"id": ren[m["id"]]} for m in d["modules"]]
+    d["docks"] = [dict(k, active=ren[k["active"]], passive=ren[k["passive"]]) for k in d["docks"]]
+    d["host"]["module"] = ren[d["host"]["module"]]
+    rng.shuffle(d["modules"])
+    rng.shuffle(d["docks"])
+    return from_dict(d), ren
+
+
+def simulate(robot, ids_in_role_order, seconds=0.5):
+    sim = Sim(robot)
+    states = []
+    for k in range(int(seconds / 0.05)):
+        sim.set_targets({m: {"pitch": 0.3 * math.sin(k + i), "yaw": 0.2}
+                         for i, m in enumerate(ids_in_role_order)})
+        sim.run(0.05)
+        states.append(np.concatenate([sim.data.xpos[robot.modules[m].body["body"]]
+                                      for m in ids_in_role_order]))
+    return np.array(states)
+
+
+def test_other_ids_and_shuffled_file_simulate_identically():
+    base = build_model(shapes.quadruped())
+    roles = [2, 7, 3, 9, 1, 5]
+    ref = simulate(base, roles)
+    other, ren = relabelled_quadruped(seed=3)
+    got = simulate(build_model(other), [ren[m] for m in roles])
+    np.testing.assert_array_equal(got, ref)
+
+
+def test_model_is_deterministic():
+    a = simulate(build_model(shapes.hexapod()), list(range(1, 10)))
+    b = simulate(build_model(shapes.hexapod()), list(range(1, 10)))
+    np.testing.assert_array_equal(a, b)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_trees(max_modules=20))
+def test_random_trees_build_weigh_coincide_and_settle(assembly: Assembly):
+    robot = build_model(assembly)
+    assert robot_mass(robot) == pytest.approx(mod.MASS * len(assembly.modules), abs=1e-9)
+    sim = Sim(robot)
+    for dist, angle in dock_face_errors(robot, sim.data):
+        assert dist < FACE_TOLERANCE and angle < NORMAL_TOLERANCE_DEG
+    took = sim.settle(2.0)
+    assert took <= 2.0 + 1e-9 and sim.at_rest()
+    assert sim.lowest_point() > -0.001
+    assert sim.max_interpenetration() < 0.001

@@ -1,0 +1,48 @@
+"""Physical sanity: every builder's robot settles; servo limits; divergence is reported."""
+
+import numpy as np
+import pytest
+
+from conro_mj import module as mod
+from conro_mj import shapes
+from conro_mj.model import build_model
+from conro_mj.sim import PhysicsDiverged, Sim
+
+
+@pytest.mark.parametrize("name", sorted(shapes.BUILDERS))
+def test_builders_settle_within_two_seconds(name):
+    sim = Sim(build_model(shapes.BUILDERS[name]()))
+    took = sim.settle(2.0)
+    assert took <= 2.0 + 1e-9 and sim.at_rest()
+    assert sim.lowest_point() > -0.001
+    assert sim.max_interpenetration() < 0.001
+
+
+def test_servo_slew_rate_and_torque_limit():
+    robot = build_model(shapes.snake(3))
+    sim = Sim(robot)
+    a = robot.modules[2].actuator["pitch"]
+    sim.set_targets({2: {"pitch": 1.5}})
+    sim.step(1)
+    assert sim.data.ctrl[a] == pytest.approx(mod.SERVO_SPEED * mod.TIMESTEP)
+    sim.run(0.3)
+    assert np.abs(sim.data.actuator_force).max() <= mod.SERVO_TORQUE + 1e-9
+    sim.set_targets({2: {"pitch": 9.0}})  # clipped to the joint range
+    sim.run(0.5)
+    assert sim.data.ctrl[a] == pytest.approx(np.radians(mod.PITCH_RANGE_DEG[1]))
+
+
+def test_nan_is_detected_and_reported():
+    sim = Sim(build_model(shapes.snake(2)))
+    sim.data.qvel[0] = np.nan
+    with pytest.raises(PhysicsDiverged, match="diverged at t="):
+        sim.step(1)
+
+
+def test_reset_restores_initial_pose():
+    robot = build_model(shapes.loop(6))
+    sim = Sim(robot)
+    sim.run(0.2)
+    sim.reset()
+    np.testing.assert_allclose(sim.data.qpos, robot.init_qpos)
+    assert sim.time == 0.0
