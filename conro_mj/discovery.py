@@ -16,7 +16,7 @@ import numpy as np
 
 from . import module as M
 from .configuration import BELLY_DOWN, BELLY_UP, Configuration, Connection
-from .firmware import AskAdjList, AskId, Fault, HostCall, LinkStats, Network
+from .firmware import AskAdjList, AskId, Fault, HostCall, LinkEvent, LinkStats, Network
 from .ir import HOST_ID, HOST_PORT, IRLinks
 
 MODULE_TYPE = "conro"
@@ -158,6 +158,8 @@ class DiscoveryResult:
     missing: list[int] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     stats: LinkStats = field(default_factory=LinkStats)
+    routes: dict[int, tuple[int, ...]] = field(default_factory=dict)  # id -> ports from host
+    trace: list[LinkEvent] = field(default_factory=list)  # frames on the air, if asked for
 
     def connections(self) -> list[Connection]:
         """The robot's port-to-port links read off C2, active side first, belly-down."""
@@ -214,12 +216,13 @@ def _faults(dead: Iterable[Fault] | Mapping[int, float] | None) -> list[Fault]:
 def run_discovery(links: IRLinks, module_ids: Iterable[int], loss: float = 0.0, seed: int = 0,
                   dead: Iterable[Fault] | Mapping[int, float] | None = None, *,
                   max_retries: int = M.MAX_RETRIES,
-                  timeout: float = M.MESSAGE_TIMEOUT) -> DiscoveryResult:
+                  timeout: float = M.MESSAGE_TIMEOUT, trace: bool = False) -> DiscoveryResult:
     """Power up the modules `module_ids` on the IR links, discover the robot from the host.
 
-    `dead`: Fault records, or {module id: link time at which it stops answering}."""
+    `dead`: Fault records, or {module id: link time at which it stops answering};
+    `trace`: keep every frame as a LinkEvent in the result (for recording)."""
     net = Network(links, module_ids, loss, seed, _faults(dead),
-                  max_retries=max_retries, timeout=timeout)
+                  max_retries=max_retries, timeout=timeout, trace=trace)
     modules: list[ListedModule] = []
     net.run(build_adjlist(modules))
     return _result(modules, net)
@@ -243,7 +246,8 @@ def _result(modules: list[ListedModule], net: Network) -> DiscoveryResult:
         adjacency={m.id: (None if m.ids is None else list(m.ids)) for m in modules},
         C1=c1, C2=c1[4:, 4:].copy(),
         messages=s.messages, hops=s.hops, retries=s.retries,
-        link_time_s=net.now, complete=not missing, missing=missing, notes=notes, stats=s)
+        link_time_s=net.now, complete=not missing, missing=missing, notes=notes, stats=s,
+        routes={m.id: m.route for m in modules}, trace=net.trace or [])
 
 
 # --- Plan against discovery ---------------------------------------------------------------------

@@ -146,6 +146,18 @@ class Fault:
             raise ValueError(f"fault of module {self.module_id}: after_messages must be >= 0")
 
 
+@dataclass(frozen=True)
+class LinkEvent:
+    """One frame on the air, for recording: when, from where, to where, what, and if lost."""
+
+    start: float
+    end: float
+    sender: tuple[int, int]
+    receiver: tuple[int, int] | None
+    kind: str
+    lost: bool
+
+
 # --- Host program calls ---------------------------------------------------------------------
 @dataclass(frozen=True)
 class AskId:
@@ -433,7 +445,7 @@ def _check_links(links: IRLinks) -> None:
     for (m, p), far in links.peer.items():
         if not (isinstance(far, tuple) and len(far) == 2):
             raise ValueError(f"IR link of module {m} port {p}: far end {far!r} is not (id, port)")
-        if m == HOST_ID and p != HOST_PORT or far[0] == HOST_ID and far[1] != HOST_PORT:
+        if (m == HOST_ID and p != HOST_PORT) or (far[0] == HOST_ID and far[1] != HOST_PORT):
             raise ValueError(f"IR link {(m, p)} <-> {far}: the host has only port {HOST_PORT}")
         for mm, pp in ((m, p), far):
             if mm != HOST_ID and pp not in M.PORTS:
@@ -471,7 +483,8 @@ class Network:
 
     def __init__(self, links: IRLinks, module_ids: Iterable[int], loss: float = 0.0,
                  seed: int = 0, faults: Iterable[Fault] = (), *,
-                 max_retries: int = M.MAX_RETRIES, timeout: float = M.MESSAGE_TIMEOUT):
+                 max_retries: int = M.MAX_RETRIES, timeout: float = M.MESSAGE_TIMEOUT,
+                 trace: bool = False):
         if not isinstance(links, IRLinks):
             raise ValueError(f"links must be IRLinks, got {type(links).__name__}")
         _check_links(links)
@@ -486,6 +499,7 @@ class Network:
         self.max_retries, self.timeout = int(max_retries), float(timeout)
         self.rng = np.random.default_rng(seed)
         self.stats = LinkStats()
+        self.trace: list[LinkEvent] | None = [] if trace else None
         self.now = 0.0
         self._events: list[_Event] = []
         self._order = itertools.count()
@@ -537,13 +551,16 @@ class Network:
         self._busy[(sender, port)] = end
         self.stats.frames += 1
         far = self.links.across(sender, port)
-        if far is not None:
-            if self.loss and self.rng.random() < self.loss:
-                self.stats.lost += 1
-            else:
-                node = self.nodes.get(far[0])
-                if node is not None:
-                    self.at(end + M.HOP_LATENCY, far[0], lambda: node.on_frame(far[1], frame))
+        lost = far is not None and self.loss > 0 and self.rng.random() < self.loss
+        if lost:
+            self.stats.lost += 1
+        elif far is not None:
+            node = self.nodes.get(far[0])
+            if node is not None:
+                self.at(end + M.HOP_LATENCY, far[0], lambda: node.on_frame(far[1], frame))
+        if self.trace is not None:
+            kind = type(frame.payload).__name__
+            self.trace.append(LinkEvent(start, end, (sender, port), far, kind, lost))
         return end
 
     def e2e_timeout(self, hops: int) -> float:

@@ -131,6 +131,18 @@ def test_fig9_counts_and_link_time():
     assert r.retries == r.stats.idle_probe_retries == free_ports * M.MAX_RETRIES
     # a free port is known free after 1 + MAX_RETRIES timeouts; the rest is the search
     assert (1 + M.MAX_RETRIES) * M.MESSAGE_TIMEOUT < r.link_time_s < 3.0
+    # source routes learnt by the search: the ports each request takes from the host
+    assert r.routes == {0: (), 2: (1,), 7: (1, 1), 3: (1, 1, 2), 9: (1, 1, 4), 1: (1, 2),
+                        5: (1, 4)}
+
+
+def test_trace_records_every_frame():
+    r = fig9(loss=0.3, seed=1, trace=True)
+    assert len(r.trace) == r.stats.frames
+    assert sum(e.lost for e in r.trace) == r.stats.lost
+    assert {e.kind for e in r.trace} == {"GetId", "IdReply", "GetAdjList", "AdjList", "Ack"}
+    assert all(e.receiver is None for e in r.trace if e.sender == (7, 1))  # 7's free port
+    assert fig9().trace == []
 
 
 def test_result_json_and_configuration():
