@@ -43,6 +43,13 @@ class ListedModule:
 Search = Generator[HostCall, object, None]
 
 
+@dataclass(frozen=True)
+class _Recurse:
+    """AUXADJLIST's recursive call (line 9), run by `_trampoline` without Python recursion."""
+
+    mod: ListedModule
+
+
 def build_adjlist(modules: list[ListedModule]) -> Search:
     """BUILDADJLIST: the host's list, then the robot depth first from the module on its cable.
 
@@ -54,12 +61,12 @@ def build_adjlist(modules: list[ListedModule]) -> Search:
     if first is not None:
         adj = ListedModule(first, len(modules), (HOST_PORT,))
         modules.append(adj)
-        yield from aux_adjlist(adj, modules, {HOST_ID: master, first: adj})
+        yield from _trampoline(adj, modules, {HOST_ID: master, first: adj})
         master.port[HOST_PORT - 1] = adj.idx
 
 
 def aux_adjlist(mod: ListedModule, modules: list[ListedModule],
-                index: dict[int, ListedModule]) -> Search:
+                index: dict[int, ListedModule]) -> Generator[HostCall | _Recurse, object, None]:
     """AUXADJLIST: ask `mod` for its list; add each new neighbour and recurse; link known ones."""
     ids = yield AskAdjList(mod.id, mod.route)
     if ids is None:
@@ -73,8 +80,28 @@ def aux_adjlist(mod: ListedModule, modules: list[ListedModule],
             adj = ListedModule(id_i, len(modules), mod.route + (i,))
             modules.append(adj)
             index[id_i] = adj
-            yield from aux_adjlist(adj, modules, index)
+            yield _Recurse(adj)
         mod.port[i - 1] = adj.idx
+
+
+def _trampoline(mod: ListedModule, modules: list[ListedModule],
+                index: dict[int, ListedModule]) -> Search:
+    """Run AUXADJLIST(mod) with an explicit stack of calls, so a 1000-module snake does not
+    exhaust Python's recursion limit; passes the host calls through."""
+    stack = [aux_adjlist(mod, modules, index)]
+    value: object = None
+    while stack:
+        try:
+            call = stack[-1].send(value)
+        except StopIteration:
+            stack.pop()
+            value = None
+            continue
+        if isinstance(call, _Recurse):
+            stack.append(aux_adjlist(call.mod, modules, index))
+            value = None
+        else:
+            value = yield call
 
 
 def pair_ports(mine: Iterable[int], theirs: Iterable[int]) -> list[tuple[int, int]]:

@@ -7,6 +7,7 @@ MuJoCo-IR version of the Fig. 9 test can reuse them.
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -344,3 +345,17 @@ def test_bad_input():
         run_discovery(links, FIG9_IDS, dead=[7])
     with pytest.raises(ValueError, match="Configuration"):
         differences(FIG9_PLAN, {})
+
+
+def test_long_snake_needs_no_deep_recursion():
+    # AUXADJLIST recurses once per module along a snake; the search keeps its own stack
+    ids = list(range(1, 201))
+    snake = plan(ids, [(ids[k], ids[k + 1], 3) for k in range(len(ids) - 1)])
+    links = make_links(snake, (ids[0], 3))
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(150)
+    try:
+        r = run_discovery(links, ids)
+    finally:
+        sys.setrecursionlimit(limit)
+    assert r.complete and r.order == [0, *ids]
