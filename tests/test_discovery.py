@@ -189,7 +189,7 @@ def permutation(order_a, order_b) -> np.ndarray:
     return q
 
 
-FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FAST = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 @FAST
@@ -260,11 +260,13 @@ def test_thirty_percent_loss_gives_the_same_result():
         np.testing.assert_array_equal(r.C1, base.C1)
         assert r.stats.lost > 0 and r.retries > base.retries
         assert r.stats.dropped == 0
+        assert r.stats.frames == (r.hops + r.stats.link_retries + r.stats.probe_retries
+                                  + r.stats.acks)
         # each first transmission is repeated at most MAX_RETRIES times
         assert r.stats.link_retries + r.stats.probe_retries <= M.MAX_RETRIES * r.hops
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(trees(), st.data(), st.integers(0, 2**32 - 1))
 def test_thirty_percent_loss_on_random_trees(tree, data, seed):
     conf, open_ports = tree
@@ -274,6 +276,32 @@ def test_thirty_percent_loss_on_random_trees(tree, data, seed):
     assert r.complete and r.order == base.order and r.adjacency == base.adjacency
     np.testing.assert_array_equal(r.C1, base.C1)
     assert r.stats.e2e_retries <= M.E2E_RETRIES * len(conf.modules)
+
+
+def random_tree(rng: np.random.Generator, n: int) -> Configuration:
+    """A seeded random tree plan of `n` modules with random IDs and passive ports."""
+    ids = [int(i) for i in rng.choice(np.arange(1, MAX_ID + 1), size=n, replace=False)]
+    free = {ids[0]: [2, 3, 4]}
+    docks = []
+    for child in ids[1:]:
+        parent = rng.choice([m for m, ports in free.items() if ports])
+        port = free[parent].pop(int(rng.integers(len(free[parent]))))
+        free[child] = [2, 3, 4]
+        docks.append((child, int(parent), port))
+    return plan(ids, docks)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_thirty_module_tree_at_thirty_percent_loss(seed):
+    conf = random_tree(np.random.default_rng(seed), 30)
+    links = make_links(conf, (conf.order[0], 1))
+    base = run_discovery(links, conf.modules)
+    r = run_discovery(links, conf.modules, loss=0.3, seed=seed)
+    assert base.complete and r.complete and r.order == base.order
+    assert r.adjacency == base.adjacency == with_host(conf, (conf.order[0], 1))
+    np.testing.assert_array_equal(r.C1, base.C1)
+    assert 0 < r.stats.link_retries <= M.MAX_RETRIES * r.hops
+    assert r.stats.dropped == 0
 
 
 def test_same_seed_same_counts():
