@@ -1,0 +1,143 @@
+"""The catalog of known configurations: one JSON file per robot in `catalog/`.
+
+A file holds the robot's reference assembly, a role name per module and a role-based gait
+(see README, "Adding a catalog robot"). Loading validates everything and indexes the
+entries by canonical key, so identification is one lookup.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from conro_mj import assembly as asm
+from conro_mj import module as mod
+from conro_mj.gait import Gait, JointWave
+from conro_mj.identify import Catalog, CatalogEntry
+
+CATALOG_DIR = Path(__file__).resolve().parent.parent / "catalog"
+WAVE_KEYS = {"amplitude_deg", "offset_deg", "phase"}
+
+
+class CatalogError(ValueError):
+    """A catalog file that cannot be used; the message names the file and the entry."""
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """What a catalog entry carries besides its configuration: plan, roles, gait."""
+
+    name: str
+    description: str
+    assembly: asm.Assembly
+    roles: dict[int, str]
+    gait: Gait
+    path: Path
+
+
+def _wave(data, where: str) -> JointWave:
+    if not isinstance(data, dict) or not set(data) <= WAVE_KEYS:
+        raise CatalogError(f"{where} must be an object with keys from {sorted(WAVE_KEYS)}")
+    for k, v in data.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise CatalogError(f"{where}.{k} must be a finite number, got {v!r}")
+    return JointWave(math.radians(data.get("amplitude_deg", 0.0)),
+                     math.radians(data.get("offset_deg", 0.0)), float(data.get("phase", 0.0)))
+
+
+def parse_gait(data, role_names: set[str], where: str) -> Gait:
+    """A Gait from its JSON form; every role must be a role of the entry."""
+    if not isinstance(data, dict):
+        raise CatalogError(f"{where} must be an object")
+    for key in ("period_s", "heading", "roles"):
+        if key not in data:
+            raise CatalogError(f"{where} is missing key {key!r}")
+    unknown = set(data) - {"period_s", "heading", "roles", "ramp_s", "rolls"}
+    if unknown:
+        raise CatalogError(f"{where} has unknown key {sorted(unknown)[0]!r}")
+    period = data["period_s"]
+    if isinstance(period, bool) or not isinstance(period, (int, float)) or period <= 0:
+        raise CatalogError(f"{where}.period_s must be a positive number, got {period!r}")
+    heading = data["heading"]
+    if not isinstance(heading, dict) or heading.get("role") not in role_names:
+        raise CatalogError(f"{where}.heading.role must name one of the entry's roles")
+    roles = {}
+    for role, joints in data["roles"].items():
+        if role not in role_names:
+            raise CatalogError(f"{where}.roles: {role!r} is not a role of this entry")
+        if not isinstance(joints, dict) or not set(joints) <= set(mod.JOINTS):
+            raise CatalogError(f"{where}.roles.{role} must map joints {mod.JOINTS} to waves")
+        roles[role] = {j: _wave(w, f"{where}.roles.{role}.{j}") for j, w in joints.items()}
+        for j, w in roles[role].items():
+            lo, hi = mod.joint_range(j)
+            if abs(w.offset) + abs(w.amplitude) > max(-lo, hi) + 1e-9:
+                raise CatalogError(f"{where}.roles.{role}.{j}: offset + amplitude exceeds the "
+                                   f"joint range {mod.JOINT_RANGE_DEG[j]} deg")
+    return Gait(float(period), roles, heading["role"], float(heading.get("deg", 0.0)),
+                float(data.get("ramp_s", 1.0)), bool(data.get("rolls", False)))
+
+
+def load_robot(path: str | Path) -> RobotSpec:
+    """Read and validate one catalog file."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except OSError as e:
+        raise CatalogError(f"cannot read {path}: {e.strerror}") from None
+    except json.JSONDecodeError as e:
+        raise CatalogError(f"{path.name}: not valid JSON ({e.msg} at line {e.lineno})") from None
+    if not isinstance(data, dict):
+        raise CatalogError(f"{path.name}: must hold a JSON object")
+    for key in ("name", "assembly", "roles", "gait"):
+        if key not in data:
+            raise CatalogError(f"{path.name}: missing key {key!r}")
+    try:
+        assembly = asm.from_dict(data["assembly"])
+    except asm.AssemblyError as e:
+        raise CatalogError(f"{path.name}: assembly: {e}") from None
+    if not isinstance(data["roles"], dict):
+        raise CatalogError(f"{path.name}: roles must map module ids to role names")
+    roles = {}
+    for k, role in data["roles"].items():
+        if not k.isdigit() or int(k) not in assembly.ids:
+            raise CatalogError(f"{path.name}: roles: {k!r} is not a module of the assembly")
+        roles[int(k)] = str(role)
+    missing = set(assembly.ids) - set(roles)
+    if missing:
+        raise CatalogError(f"{path.name}: roles: module {min(missing)} has no role")
+    if len(set(roles.values())) != len(roles):
+        raise CatalogError(f"{path.name}: roles: role names must be unique")
+    gait = parse_gait(data["gait"], set(roles.values()), f"{path.name}: gait")
+    return RobotSpec(str(data["name"]), str(data.get("description", "")), assembly, roles,
+                     gait, path)
+
+
+def load_catalog(directory: str | Path = CATALOG_DIR) -> Catalog:
+    """All `*.json` robots of a directory, indexed by canonical key (sorted by file name)."""
+    directory = Path(directory)
+    files = sorted(directory.glob("*.json"))
+    if not files:
+        raise CatalogError(f"no catalog files (*.json) in {directory}")
+    catalog = Catalog()
+    names = set()
+    for f in files:
+        spec = load_robot(f)
+        if spec.name in names:
+            raise CatalogError(f"{f.name}: the name {spec.name!r} is used by another entry")
+        names.add(spec.name)
+        try:
+            catalog.add(CatalogEntry(spec.name, spec.assembly.configuration(), spec.roles, spec))
+        except ValueError as e:
+            raise CatalogError(f"{f.name}: {e}") from None
+    return catalog
+
+
+def find(catalog: Catalog, name: str) -> RobotSpec:
+    """The entry called `name`; CatalogError listing the names if there is none."""
+    for entry in catalog:
+        if entry.name == name:
+            return entry.data
+    names = ", ".join(sorted(e.name for e in catalog))
+    raise CatalogError(f"no catalog entry named {name!r} (known: {names})")

@@ -1,0 +1,142 @@
+"""Role-based gaits: each role a cyclic joint motion, driven through a module -> role mapping.
+
+In the spirit of Conro's role-based control (Stoy, Shen & Will 2002): a role is a cyclic
+joint motion with a period, and a module's phase delay relative to its neighbours is part
+of its role. Here every joint of a role follows offset + amplitude * sin(2 pi (t/T + phase)).
+The controller never reads the assembly plan: who does what comes from the mapping alone.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from conro_mj import module as mod
+from conro_mj.sim import Sim
+
+TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
+CONTROL_PERIOD = 0.01  # s between target updates (100 Hz servo commands). ASSUMPTION.
+
+
+@dataclass(frozen=True)
+class JointWave:
+    """target = offset + amplitude * sin(2 pi (t / period + phase)); angles in radians."""
+
+    amplitude: float = 0.0
+    offset: float = 0.0
+    phase: float = 0.0  # in cycles (0..1)
+
+    def at(self, cycles: float, ramp: float = 1.0) -> float:
+        return ramp * (self.offset + self.amplitude * math.sin(2 * math.pi * (cycles + self.phase)))
+
+
+@dataclass(frozen=True)
+class Gait:
+    """A periodic gait: per role, per joint, a JointWave; the heading it walks along.
+
+    `heading_role` names the module whose frame defines forward; `heading_deg` is the
+    direction of travel in that module's x-y plane (0 = its +x, towards its active end).
+    `rolls` marks a loop that rolls (tipping is not judged, distance is its diameter).
+    """
+
+    period: float
+    roles: dict[str, dict[str, JointWave]]
+    heading_role: str
+    heading_deg: float = 0.0
+    ramp_s: float = 1.0
+    rolls: bool = False
+
+    def targets(self, t: float, mapping: dict[int, str]) -> dict[int, dict[str, float]]:
+        """Joint targets (rad) for every mapped module at gait time t."""
+        cycles = t / self.period
+        ramp = min(1.0, t / self.ramp_s) if self.ramp_s > 0 else 1.0
+        out = {}
+        for m, role in mapping.items():
+            waves = self.roles.get(role, {})
+            out[m] = {j: waves[j].at(cycles, ramp) if j in waves else 0.0 for j in mod.JOINTS}
+        return out
+
+
+@dataclass
+class WalkResult:
+    """Locomotion metrics over a run (after settling)."""
+
+    seconds: float
+    distance_m: float  # centre-of-mass displacement along the heading
+    displacement_m: float  # total horizontal displacement
+    heading_error_deg: float
+    speed_mps: float
+    tipped: bool
+    max_tilt_deg: float
+    mean_power_w: float
+    cost_of_transport: float
+    max_interpenetration_m: float
+    com_path: np.ndarray = field(repr=False)
+    times: np.ndarray = field(repr=False)
+
+
+def up_tilt_deg(sim: Sim, module: int) -> float:
+    """Angle between a module body's up axis and the world vertical, degrees."""
+    z = sim.data.xmat[sim.robot.modules[module].body["body"]].reshape(3, 3)[:, 2]
+    return math.degrees(math.acos(float(np.clip(z[2], -1, 1))))
+
+
+def heading_vector(sim: Sim, module: int, heading_deg: float) -> np.ndarray:
+    """Unit horizontal vector of a direction given in a module's x-y plane."""
+    r = sim.data.xmat[sim.robot.modules[module].body["body"]].reshape(3, 3)
+    a = math.radians(heading_deg)
+    v = r @ np.array([math.cos(a), math.sin(a), 0.0])
+    v[2] = 0.0
+    n = np.linalg.norm(v)
+    if n < 1e-6:
+        raise ValueError(f"module {module}'s heading is vertical; cannot define a heading")
+    return v / n
+
+
+def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
+             on_control=None) -> WalkResult:
+    """Drive the mapped modules with the gait for `seconds` and measure the locomotion.
+
+    `on_control(sim, t, targets)` is called at every control update (recording hooks).
+    """
+    ref = next((m for m, r in mapping.items() if r == gait.heading_role), None)
+    if ref is None:
+        raise ValueError(f"no module is mapped to the heading role {gait.heading_role!r}")
+    heading = heading_vector(sim, ref, gait.heading_deg)
+    start_com = sim.com()
+    steps_per_control = max(1, round(CONTROL_PERIOD / sim.model.opt.timestep))
+    n_controls = int(round(seconds / (steps_per_control * sim.model.opt.timestep)))
+    dofs = [h.dof[j] for m in mapping for h in [sim.robot.modules[m]] for j in mod.JOINTS]
+    acts = [h.actuator[j] for m in mapping for h in [sim.robot.modules[m]] for j in mod.JOINTS]
+    energy, max_tilt, max_pen = 0.0, 0.0, 0.0
+    com_path, times = [start_com], [0.0]
+    t0 = sim.time
+    dt = sim.model.opt.timestep
+    for _ in range(n_controls):
+        t = sim.time - t0
+        targets = gait.targets(t, mapping)
+        sim.set_targets(targets)
+        if on_control is not None:
+            on_control(sim, t, targets)
+        for _ in range(steps_per_control):
+            sim.step(1)
+            energy += float(np.abs(sim.data.actuator_force[acts] * sim.data.qvel[dofs]).sum()) * dt
+        if not gait.rolls:
+            max_tilt = max(max_tilt, max(up_tilt_deg(sim, m) for m in mapping))
+        max_pen = max(max_pen, sim.max_interpenetration())
+        com_path.append(sim.com())
+        times.append(sim.time - t0)
+    moved = com_path[-1] - start_com
+    moved[2] = 0.0
+    along = float(moved @ heading)
+    total = float(np.linalg.norm(moved))
+    err = math.degrees(math.acos(np.clip(along / total, -1, 1))) if total > 1e-9 else 180.0
+    elapsed = sim.time - t0
+    power = energy / elapsed if elapsed > 0 else 0.0
+    mass = sum(sim.model.body_mass[b] for m in mapping for b in sim.robot.modules[m].body.values())
+    speed = along / elapsed if elapsed > 0 else 0.0
+    cot = power / (mass * 9.81 * speed) if speed > 1e-9 else math.inf
+    return WalkResult(elapsed, along, total, err, speed, max_tilt > TIPPED_DEG, max_tilt, power,
+                      cot, max_pen, np.array(com_path), np.array(times))
