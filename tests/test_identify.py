@@ -1,0 +1,383 @@
+"""Canonical keys, catalog lookup, module mapping and the Sec. 6 feature vector."""
+
+import itertools
+import random
+from collections import defaultdict
+
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from conro_mj.configuration import BELLY_DOWN, BELLY_UP, Configuration, Connection
+from conro_mj.enumerate import enumerate_configurations, random_tree, relabelled, ring
+from conro_mj.graphs import (
+    PASSIVE_PORTS,
+    configuration_from_matrix,
+    configuration_matrix,
+    matching_graph,
+    vf2pp_isomorphic,
+)
+from conro_mj.identify import (
+    Catalog,
+    CatalogEntry,
+    canonical_form,
+    canonical_key,
+    characteristic_polynomial,
+    feature_vector,
+    identify,
+    module_correspondence,
+    similarity,
+)
+
+SETTINGS = settings(max_examples=150, deadline=None)
+
+# The paper's Fig. 9 quadruped: module 2's port 1 into module 7's port 3; legs 3 and 9 in
+# module 7's ports 2 and 4; legs 1 and 5 in module 2's ports 2 and 4.
+QUADRUPED = Configuration(
+    {2: "conro", 7: "conro", 3: "conro", 9: "conro", 1: "conro", 5: "conro"},
+    (Connection(2, 1, 7, 3), Connection(3, 1, 7, 2), Connection(9, 1, 7, 4),
+     Connection(1, 1, 2, 2), Connection(5, 1, 2, 4)),
+    (2, 7, 3, 9, 1, 5),
+)
+QUADRUPED_ROLES = {7: "front_spine", 2: "rear_spine", 3: "front_left", 9: "front_right",
+                   1: "rear_left", 5: "rear_right"}
+
+
+def snake(n: int) -> Configuration:
+    return Configuration({i: "conro" for i in range(n)},
+                         tuple(Connection(i + 1, 1, i, 3) for i in range(n - 1)))
+
+
+def catalog() -> Catalog:
+    return Catalog([
+        CatalogEntry("quadruped", QUADRUPED, QUADRUPED_ROLES),
+        CatalogEntry("snake6", snake(6), {i: f"seg{i}" for i in range(6)}),
+        CatalogEntry("loop6", ring(6), {i: f"link{i}" for i in range(6)}),
+        CatalogEntry("loop8", ring(8)),
+    ])
+
+
+def keys_agree_with_vf2pp(a: Configuration, b: Configuration, orientations: bool) -> None:
+    same_key = canonical_key(a, orientations) == canonical_key(b, orientations)
+    assert same_key == vf2pp_isomorphic(a, b, orientations)
+
+
+def subtree(config: Configuration, top: int) -> set[int]:
+    """Modules below `top` (itself included) in a dock tree."""
+    children = defaultdict(list)
+    for c in config.connections:
+        children[c.b].append(c.a)
+    out, stack = set(), [top]
+    while stack:
+        m = stack.pop()
+        out.add(m)
+        stack += children[m]
+    return out
+
+
+def with_loop(config: Configuration, rng: random.Random) -> Configuration:
+    """Close a loop: the root's free port 1 into a random free passive port of another module."""
+    root = next(m for m in config.modules if config.ports()[m][0] is None)
+    free = [(m, p) for m, ports in config.ports().items() if m != root
+            for p in PASSIVE_PORTS if ports[p - 1] is None]
+    m, p = rng.choice(free)
+    return Configuration(config.modules, config.connections + (Connection(root, 1, m, p),))
+
+
+# --- invariance and separation ----------------------------------------------------------------
+
+
+@SETTINGS
+@given(st.integers(1, 25), st.integers(0, 10**6), st.booleans())
+def test_relabelling_keeps_key(n, seed, orientations):
+    config = random_tree(n, seed, orientations=orientations)
+    other = relabelled(config, seed + 1)
+    assert canonical_key(config, orientations) == canonical_key(other, orientations)
+    assert canonical_key(other, orientations) == canonical_key(other, orientations)
+
+
+@SETTINGS
+@given(st.integers(2, 12), st.integers(0, 10**6), st.booleans())
+def test_single_dock_change_changes_key_unless_isomorphic(n, seed, orientations):
+    rng = random.Random(seed)
+    config = random_tree(n, rng, orientations=orientations)
+    k = rng.randrange(len(config.connections))
+    c = config.connections[k]
+    if orientations and rng.random() < 0.5:
+        flipped = BELLY_UP if c.orientation == BELLY_DOWN else BELLY_DOWN
+        new = Connection(c.a, c.port_a, c.b, c.port_b, flipped)
+    else:
+        below = subtree(config, c.a)
+        ports = config.ports()
+        free = [(m, p) for m in config.modules if m not in below
+                for p in PASSIVE_PORTS if ports[m][p - 1] is None]
+        m, p = rng.choice(free)
+        new = Connection(c.a, 1, m, p, c.orientation)
+    changed = Configuration(config.modules,
+                            config.connections[:k] + (new,) + config.connections[k + 1:])
+    keys_agree_with_vf2pp(config, changed, orientations)
+    keys_agree_with_vf2pp(relabelled(config, seed), changed, orientations)
+
+
+def test_tree_and_general_paths_agree_on_all_small_trees():
+    """Both key paths separate all 341 trees of <= 5 modules and agree on relabelled copies."""
+    e = enumerate_configurations(5)
+    for level in e.configurations.values():
+        general = {canonical_form(c, method="general").key for c in level}
+        assert len(general) == len(level)
+        for i, c in enumerate(level[:60]):
+            other = relabelled(c, i)
+            assert canonical_form(other, method="general").key == canonical_form(
+                c, method="general").key
+            assert canonical_form(c, method="general").automorphisms == 1
+
+
+def test_random_pairs_against_vf2pp():
+    rng = random.Random(4)
+    pool = [random_tree(6, rng) for _ in range(40)]
+    pool += [relabelled(c, i) for i, c in enumerate(pool[:20])]
+    for a, b in itertools.combinations(pool, 2):
+        keys_agree_with_vf2pp(a, b, False)
+        general = canonical_form(a, method="general").key == canonical_form(
+            b, method="general").key
+        assert general == (canonical_key(a) == canonical_key(b))
+
+
+# --- loops and odd connections -----------------------------------------------------------------
+
+
+def test_rings():
+    r6, r8 = ring(6), ring(8)
+    assert canonical_key(r6) == canonical_key(relabelled(r6, 1))
+    assert canonical_key(r8) == canonical_key(relabelled(r8, 2))
+    assert canonical_key(r6) != canonical_key(r8)
+    assert canonical_form(r6).automorphisms == 6
+    assert canonical_form(r8).automorphisms == 8
+    result = identify(relabelled(r8, 3), catalog())
+    assert result.match == "loop8" and result.automorphisms == 8
+    assert identify(relabelled(r6, 3), catalog()).match == "loop6"
+
+
+def test_random_loops_against_vf2pp():
+    rng = random.Random(7)
+    pool = [with_loop(random_tree(n, rng), rng) for n in (3, 4, 4, 5) for _ in range(10)]
+    pool += [relabelled(c, i) for i, c in enumerate(pool[:15])]
+    for a, b in itertools.combinations(pool, 2):
+        keys_agree_with_vf2pp(a, b, False)
+
+
+def test_loop_automorphisms_against_vf2pp():
+    rng = random.Random(11)
+    configs = [ring(4), ring(5)] + [with_loop(random_tree(5, rng), rng) for _ in range(10)]
+    for c in configs:
+        g = matching_graph(c)
+        count = sum(1 for _ in nx.vf2pp_all_isomorphisms(g, g, node_label="label"))
+        assert canonical_form(c).automorphisms == count
+
+
+def test_non_dock_links_are_encoded():
+    """An IR link passive-to-passive (port 2 <-> 3), as discovery may report, never crashes."""
+    base = snake(4)
+    link = Configuration(base.modules, base.connections + (Connection(0, 2, 3, 3),))
+    assert canonical_key(link) != canonical_key(base)
+    assert canonical_key(link) == canonical_key(relabelled(link, 5))
+    other = Configuration(base.modules, base.connections + (Connection(0, 4, 3, 3),))
+    keys_agree_with_vf2pp(link, other, False)
+    ones = Configuration({0: "c", 1: "c"}, (Connection(0, 1, 1, 1),))
+    assert canonical_form(ones).automorphisms == 2
+
+
+def test_disconnected_configurations():
+    spare = Configuration({**QUADRUPED.modules, 42: "conro"}, QUADRUPED.connections)
+    assert canonical_key(spare) != canonical_key(QUADRUPED)
+    assert canonical_key(spare) == canonical_key(relabelled(spare, 3))
+    pair = Configuration({0: "conro", 1: "conro"}, ())
+    assert canonical_form(pair).automorphisms == 2
+    assert canonical_form(Configuration({}, ())).automorphisms == 1
+
+
+def test_types_are_part_of_the_key():
+    a = Configuration({0: "conro", 1: "heavy"}, (Connection(1, 1, 0, 3),))
+    b = Configuration({0: "heavy", 1: "conro"}, (Connection(1, 1, 0, 3),))
+    assert canonical_key(a) != canonical_key(b)
+    assert canonical_key(a) == canonical_key(relabelled(a, 1))
+
+
+# --- identification and mapping ------------------------------------------------------------------
+
+
+def test_quadruped_mapping_after_relabelling():
+    rng = random.Random(9)
+    for seed in range(5):
+        physical = relabelled(QUADRUPED, rng.randrange(10**6))
+        result = identify(physical, catalog())
+        assert result.match == "quadruped"
+        assert result.automorphisms == 1
+        ref = module_correspondence(physical, QUADRUPED)
+        assert result.mapping == {m: QUADRUPED_ROLES[ref[m]] for m in physical.modules}
+        # the mapping is an isomorphism: port-for-port the same connections
+        assert {(ref[c.a], c.port_a, ref[c.b], c.port_b) for c in physical.connections} | {
+            (ref[c.b], c.port_b, ref[c.a], c.port_a) for c in physical.connections} >= {
+            (c.a, c.port_a, c.b, c.port_b) for c in QUADRUPED.connections}
+        del seed
+
+
+def test_quadruped_legs_by_hand():
+    """Renamed 2->20, 7->70, 3->30, 9->90, 1->10, 5->50: each keeps its role."""
+    ren = {2: 20, 7: 70, 3: 30, 9: 90, 1: 10, 5: 50}
+    physical = Configuration(
+        {ren[m]: t for m, t in QUADRUPED.modules.items()},
+        tuple(Connection(ren[c.a], c.port_a, ren[c.b], c.port_b) for c in QUADRUPED.connections),
+        (90, 10, 20, 30, 70, 50))
+    result = identify(physical, catalog())
+    assert result.mapping == {ren[m]: role for m, role in QUADRUPED_ROLES.items()}
+
+
+def fig9_c2() -> np.ndarray:
+    """C2 of Fig. 9 typed in from the paper (rows 2, 7, 3, 9, 1, 5)."""
+    def s(u, v):
+        b = np.zeros((4, 4), dtype=int)
+        b[u - 1, v - 1] = 1
+        return b
+
+    p, z = np.triu(np.ones((4, 4), dtype=int), 1), np.zeros((4, 4), dtype=int)
+    return np.block([
+        [p, s(1, 3), z, z, s(2, 1), s(4, 1)],
+        [s(3, 1), p, s(2, 1), s(4, 1), z, z],
+        [z, s(1, 2), p, z, z, z],
+        [z, s(1, 4), z, p, z, z],
+        [s(1, 2), z, z, z, p, z],
+        [s(1, 4), z, z, z, z, p],
+    ])
+
+
+def test_identify_paper_matrix_and_discovery_like_objects():
+    c2 = fig9_c2()
+    result = identify(c2, catalog())
+    assert result.match == "quadruped"
+    config = configuration_from_matrix(c2, ids=[2, 7, 3, 9, 1, 5])
+
+    class Discovered:
+        def configuration(self):
+            return config
+
+    assert identify(Discovered(), catalog()).mapping == QUADRUPED_ROLES
+    with pytest.raises(TypeError, match="cannot identify"):
+        identify("quadruped", catalog())
+
+
+def test_symmetric_mapping_is_deterministic_and_an_isomorphism():
+    physical = relabelled(ring(6), 17)
+    first = identify(physical, catalog())
+    assert first.mapping == identify(physical, catalog()).mapping
+    ref = module_correspondence(physical, ring(6))
+    assert first.mapping == {m: f"link{ref[m]}" for m in physical.modules}
+    # the smallest physical ID sits at canonical position 0
+    assert canonical_form(physical).order[0] == min(physical.modules)
+    for c in physical.connections:
+        assert ring(6).ports()[ref[c.a]][c.port_a - 1] == ref[c.b]
+
+
+def test_unknown_lists_nearest():
+    three_legs = Configuration(
+        {m: "conro" for m in (2, 7, 3, 9, 1)},
+        tuple(c for c in QUADRUPED.connections if c.a != 5))
+    result = identify(three_legs, catalog())
+    assert result.match is None and result.mapping == {}
+    assert result.nearest[0][0] == "quadruped"
+    assert 0 < result.nearest[0][1] < 1
+    assert [s for _, s in result.nearest] == sorted((s for _, s in result.nearest), reverse=True)
+    assert similarity(QUADRUPED, relabelled(QUADRUPED, 2)) == 1.0
+    assert result.as_dict()["match"] is None
+
+
+def test_catalog_views_and_errors():
+    with pytest.raises(ValueError, match="same configuration"):
+        Catalog([CatalogEntry("a", snake(3)), CatalogEntry("b", relabelled(snake(3), 1))])
+    with pytest.raises(ValueError, match="roles name modules"):
+        Catalog([CatalogEntry("a", snake(3), {5: "x"})])
+    up = Configuration({0: "conro", 1: "conro"}, (Connection(1, 1, 0, 3, BELLY_UP),))
+    down = Configuration({0: "conro", 1: "conro"}, (Connection(1, 1, 0, 3, BELLY_DOWN),))
+    multi = Catalog([CatalogEntry("up", up), CatalogEntry("down", down)], orientations=True)
+    assert identify(relabelled(up, 1), multi).match == "up"
+    assert identify(down, multi).match == "down"
+    with pytest.raises(ValueError, match="same configuration"):
+        Catalog([CatalogEntry("up", up), CatalogEntry("down", down)])
+    plain = {e_key: e for e_key, e in catalog().by_key.items()}
+    assert identify(QUADRUPED, plain).match == "quadruped"
+    assert identify(QUADRUPED).match is None
+
+
+# --- the feature vector of Sec. 6 ----------------------------------------------------------
+
+
+def test_characteristic_polynomial_exact():
+    rng = np.random.default_rng(1)
+    a = rng.integers(0, 2, (8, 8))
+    assert characteristic_polynomial(a) == tuple(int(round(c)) for c in np.poly(a))
+    ones = np.ones((40, 40), dtype=int)  # overflows int64: falls back to Python ints
+    assert characteristic_polynomial(ones) == (1, -40) + (0,) * 39
+
+
+def test_feature_vector_fields():
+    fv = feature_vector(QUADRUPED)
+    assert fv.vertices == 24 and fv.edges == 6 * 6 + 2 * 5
+    assert fv.determinant == 0
+    assert sorted({round(re) for re, _ in fv.spectrum}) == [-1, 0, 1]
+    assert fv == feature_vector(configuration_matrix(QUADRUPED))
+
+
+def unicyclic(level: list[Configuration]) -> list[Configuration]:
+    """Every one-loop configuration (N docks on N modules) from the trees of a level: the
+    root's free port 1 into each free passive port of another module, deduplicated by key."""
+    out = {}
+    for c in level:
+        ports = c.ports()
+        root = next(m for m in c.modules if ports[m][0] is None)
+        for m in c.modules:
+            for p in PASSIVE_PORTS:
+                if m != root and ports[m][p - 1] is None:
+                    loop = Configuration(c.modules, c.connections + (Connection(root, 1, m, p),))
+                    out.setdefault(canonical_key(loop), loop)
+    return list(out.values())
+
+
+def collision_stats(configs: list[Configuration]) -> tuple[int, int, int, int]:
+    """(configurations, distinct feature vectors, colliding groups, largest group); checks on
+    the way that a relabelled, reordered copy gets the same vector (no false rejection)."""
+    groups = defaultdict(int)
+    for i, config in enumerate(configs):
+        fv = feature_vector(config)
+        if i % 5 == 0:
+            assert feature_vector(relabelled(config, i)) == fv
+        groups[fv] += 1
+    sizes = list(groups.values())
+    return len(configs), len(groups), sum(1 for s in sizes if s > 1), max(sizes)
+
+
+def test_feature_vector_collisions_trees():
+    """Collision search over all 1772 trees of 1..6 modules: 6 distinct feature vectors, one per
+    size. Every Conro tree of N modules has the same C2 spectrum, x^(2N+2) (x^2 - 1)^(N-1):
+    the module digraphs are acyclic, so in a tree the only cycles of C2's digraph are the 2-cycles
+    of the connections, and they are vertex-disjoint. The Sec. 6 vector tells nothing but size.
+    """
+    e = enumerate_configurations(6)
+    for n, level in e.configurations.items():
+        assert collision_stats(level) == (len(level), 1, int(len(level) > 1), len(level))
+        x = (1,) + (0,) * (2 * n + 2)
+        poly = np.polynomial.polynomial.polypow([-1, 0, 1], n - 1)[::-1]  # (x^2 - 1)^(n-1)
+        expected = np.convolve(poly, x)
+        assert feature_vector(level[-1]).charpoly == tuple(int(c) for c in expected)
+
+
+def test_feature_vector_collisions_loops():
+    """Collision search over all one-loop configurations of 2..5 modules (1103 of them). Found:
+    2 modules: 6 configurations, 5 vectors (1 colliding group, largest 2); 3: 29, 15 (9 groups,
+    largest 3); 4: 162, 32 (26, 15); 5: 906, 57 (50, 75). With loops C2's spectrum says more,
+    but far from enough to identify."""
+    e = enumerate_configurations(5)
+    found = {n: collision_stats(unicyclic(e.configurations[n])) for n in (2, 3, 4, 5)}
+    assert found == {2: (6, 5, 1, 2), 3: (29, 15, 9, 3), 4: (162, 32, 26, 15),
+                     5: (906, 57, 50, 75)}
