@@ -11,8 +11,11 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from conro_mj import shapes
 from conro_mj.assembly import Assembly, AssemblyError, load_assembly
+from conro_mj.sim import PhysicsDiverged
 
 EXIT_BAD_INPUT = 2
 EXIT_UNKNOWN = 3
@@ -54,30 +57,237 @@ def cmd_assemble(args) -> int:
     return 0
 
 
+def cmd_discover(args) -> int:
+    from conro_mj import pipeline
+
+    if not 0.0 <= args.loss < 1.0:
+        raise UsageError(f"--loss must be in [0, 1), got {args.loss}")
+    result = pipeline.discover(robot_from_arg(args.robot), loss=args.loss, seed=args.seed)
+    if args.json:
+        print(json.dumps(result.to_json()))
+        return 0
+    print(f"order (DFS from the host): {' '.join(map(str, result.order))}")
+    for m in result.order:
+        ports = result.adjacency[m]
+        shown = "no answer" if ports is None else "  ".join(
+            f"{p}:{'-' if x is None else x}" for p, x in enumerate(ports, 1))
+        print(f"  module {m:>3}  {shown}")
+    print(f"{result.messages} messages, {result.hops} hops, {result.retries} retries, "
+          f"{result.link_time_s:.3f} s of link time, complete: {result.complete}")
+    for line in result.differences:
+        print(f"  differs from the plan: {line}")
+    return 0
+
+
+def cmd_identify(args) -> int:
+    from conro_mj import catalog as cat
+    from conro_mj import pipeline
+
+    catalog = cat.load_catalog(args.catalog)
+    worst = 0
+    for f in args.files:
+        who = pipeline.identify(load_assembly(f), catalog)
+        if args.json:
+            d = who.as_dict()
+            print(json.dumps({"file": f, "match": d["match"], "mapping": d["mapping"],
+                              "key": d["key"], "nearest": d["nearest"],
+                              "automorphisms": d["automorphisms"]}))
+        elif who.match:
+            roles = ", ".join(f"{m}={r}" for m, r in sorted(who.mapping.items()))
+            print(f"{f}: {who.match} ({roles})")
+        else:
+            near = ", ".join(f"{n} ({s:.2f})" for n, s in who.nearest)
+            print(f"{f}: unknown configuration; nearest: {near}")
+        if who.match is None:
+            worst = EXIT_UNKNOWN
+    return worst
+
+
+def cmd_walk(args) -> int:
+    from conro_mj import catalog as cat
+    from conro_mj import pipeline
+
+    if args.seconds <= 0:
+        raise UsageError(f"--seconds must be positive, got {args.seconds}")
+    assembly = robot_from_arg(args.robot)
+    catalog = cat.load_catalog(args.catalog)
+    run = pipeline.walk(assembly, seconds=args.seconds, catalog=catalog)
+    who = run.identification
+    if who.match is None:
+        near = [[n, s] for n, s in who.nearest]
+        if args.json:
+            print(json.dumps({"identified": None, "mapping": {}, "nearest": near}))
+        else:
+            print("unknown configuration: the catalog has no gait for it; nearest entries: "
+                  + ", ".join(f"{n} (similarity {s:.2f})" for n, s in who.nearest))
+        return EXIT_UNKNOWN
+    w = run.walk
+    summary = {
+        "identified": who.match,
+        "mapping": {str(m): r for m, r in sorted(who.mapping.items())},
+        "distance_m": round(w.distance_m, 4),
+        "speed_mps": round(w.speed_mps, 4),
+        "seconds": round(w.seconds, 3),
+        "tipped": w.tipped,
+        "cost_of_transport": round(w.cost_of_transport, 3),
+        "heading_error_deg": round(w.heading_error_deg, 2),
+        "mean_power_w": round(w.mean_power_w, 4),
+        "robot_length_m": round(run.robot_length_m, 4),
+        "discovery": {"order": run.discovery.order, "messages": run.discovery.messages,
+                      "link_time_s": round(run.discovery.link_time_s, 4),
+                      "complete": run.discovery.complete},
+    }
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    d = run.discovery
+    print(f"discovered {len(d.order) - 1} modules in DFS order {' '.join(map(str, d.order))} "
+          f"({d.messages} messages, {d.link_time_s:.2f} s of link time)")
+    roles = ", ".join(f"{m}={r}" for m, r in sorted(who.mapping.items()))
+    print(f"identified: {who.match} ({roles})")
+    lengths = w.distance_m / run.robot_length_m if run.robot_length_m else 0.0
+    print(f"walked {w.distance_m:.3f} m in {w.seconds:.1f} s: {w.speed_mps:.3f} m/s "
+          f"({w.speed_mps / run.robot_length_m:.3f} robot lengths/s, {lengths:.1f} lengths), "
+          f"heading error {w.heading_error_deg:.1f} deg, tipped: {w.tipped}")
+    print(f"mean mechanical power {w.mean_power_w:.3f} W, "
+          f"cost of transport {w.cost_of_transport:.2f}")
+    return 0
+
+
+def cmd_enumerate(args) -> int:
+    from conro_mj import enumerate as en
+
+    if args.max_modules < 1:
+        raise UsageError(f"--max-modules must be at least 1, got {args.max_modules}")
+    data = en.count_configurations(args.max_modules, args.orientations,
+                                   progress=not args.json or sys.stderr.isatty(),
+                                   buildable=not args.no_buildable)
+    if args.json:
+        print(json.dumps(data))
+        return 0
+    view = "belly-up/down told apart" if args.orientations else "orientations ignored"
+    print(f"non-isomorphic Conro trees ({view}):")
+    print(f"{'modules':>8} {'configurations':>15} {'straight-buildable':>19}")
+    for n, c in data["counts"].items():
+        b = "-" if data["straight_buildable"] is None else data["straight_buildable"][n]
+        print(f"{n:>8} {c:>15} {b:>19}")
+    return 0
+
+
+def cmd_catalog(args) -> int:
+    from conro_mj import catalog as cat
+
+    catalog = cat.load_catalog(args.catalog)
+    if args.action == "list":
+        rows = [{"name": e.name, "modules": len(e.configuration.modules),
+                 "file": e.data.path.name, "description": e.data.description}
+                for e in sorted(catalog, key=lambda e: e.name)]
+        if args.json:
+            print(json.dumps(rows))
+        else:
+            for r in rows:
+                print(f"{r['name']:<12} {r['modules']:>2} modules  {r['description']}")
+        return 0
+    if not args.name:
+        raise UsageError("catalog show needs a NAME (see: conro-mj catalog list)")
+    spec = cat.find(catalog, args.name)
+    data = json.loads(spec.path.read_text())
+    if args.json:
+        print(json.dumps(data))
+    else:
+        print(f"{spec.name}: {spec.description}")
+        print(f"file: {spec.path}")
+        print(f"gait: period {spec.gait.period:.3f} s, heading {spec.gait.heading_deg:g} deg "
+              f"of role {spec.gait.heading_role}")
+        for m, role in spec.roles.items():
+            waves = spec.gait.roles.get(role, {})
+            shown = "  ".join(
+                f"{j} {np.degrees(w.offset):+.1f}{np.degrees(w.amplitude):+.1f}sin(.+{w.phase:.2f})"
+                for j, w in waves.items())
+            print(f"  module {m:>3} {role:<20} {shown}")
+    return 0
+
+
+def _robot_arg(p) -> None:
+    p.add_argument("robot", help="assembly JSON file or robot name "
+                   f"({', '.join(shapes.BUILDERS)})")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="conro-mj",
-        description="Conro modular robots in MuJoCo: assemble, discover, identify, walk.",
+        description="Conro modular robots in MuJoCo: assemble a robot, let it discover its "
+        "configuration over infrared links, identify it against the catalog, and walk it.",
+        epilog="Exit codes: 0 ok, 2 bad input, 3 unknown configuration, 4 physics diverged.",
     )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     a = sub.add_parser("assemble", help="write the MJCF model of an assembly",
                        description="Validate an assembly and write its MJCF XML (and meshes).")
-    a.add_argument("robot", help="assembly JSON file or robot name "
-                   f"({', '.join(shapes.BUILDERS)})")
+    _robot_arg(a)
     a.add_argument("--out", default="robot.xml", help="output XML path (default robot.xml)")
     a.add_argument("--json", action="store_true", help="print a JSON summary")
     a.set_defaults(func=cmd_assemble)
+
+    d = sub.add_parser("discover", help="discover the configuration over IR links",
+                       description="Build and settle the robot, derive IR links from the "
+                       "geometry, run GETID/GETADJLIST discovery from the host (ID 0).")
+    _robot_arg(d)
+    d.add_argument("--loss", type=float, default=0.0, help="message loss rate in [0, 1)")
+    d.add_argument("--seed", type=int, default=0, help="seed of the loss draws")
+    d.add_argument("--json", action="store_true", help="print one JSON object")
+    d.set_defaults(func=cmd_discover)
+
+    i = sub.add_parser("identify", help="identify assembly files against the catalog",
+                       description="For each file: IR layer, discovery, canonical key, lookup.")
+    i.add_argument("files", nargs="+", metavar="FILE.json")
+    i.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
+    i.add_argument("--json", action="store_true", help="one JSON object per line per file")
+    i.set_defaults(func=cmd_identify)
+
+    w = sub.add_parser("walk", help="discover, identify and run the catalog gait",
+                       description="The whole pipeline: build, settle, IR links, discovery, "
+                       "identification, then the identified entry's gait through the mapping.")
+    _robot_arg(w)
+    w.add_argument("--seconds", type=float, default=20.0, help="gait duration (default 20)")
+    w.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
+    w.add_argument("--json", action="store_true", help="print one JSON object")
+    w.set_defaults(func=cmd_walk)
+
+    e = sub.add_parser("enumerate", help="count non-isomorphic Conro trees",
+                       description="Every non-isomorphic tree of 1..N modules, by docking and "
+                       "canonical keys; also how many build with straight joints.")
+    e.add_argument("--max-modules", type=int, required=True, metavar="N")
+    e.add_argument("--orientations", action="store_true",
+                   help="count belly-up and belly-down docks as different")
+    e.add_argument("--no-buildable", action="store_true", help="skip the geometry check")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.set_defaults(func=cmd_enumerate)
+
+    c = sub.add_parser("catalog", help="list or show catalog entries",
+                       description="The known configurations in catalog/ and their gaits.")
+    c.add_argument("action", choices=["list", "show"])
+    c.add_argument("name", nargs="?", help="entry to show")
+    c.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
+    c.add_argument("--json", action="store_true", help="print JSON")
+    c.set_defaults(func=cmd_catalog)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "catalog", None) is None and hasattr(args, "catalog"):
+        from conro_mj.catalog import CATALOG_DIR
+
+        args.catalog = CATALOG_DIR
     try:
         return args.func(args)
     except (AssemblyError, UsageError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except PhysicsDiverged as e:
+        print(f"error: {e}", file=sys.stderr)
+        return EXIT_DIVERGED
 
 
 if __name__ == "__main__":

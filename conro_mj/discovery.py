@@ -187,6 +187,7 @@ class DiscoveryResult:
     stats: LinkStats = field(default_factory=LinkStats)
     routes: dict[int, tuple[int, ...]] = field(default_factory=dict)  # id -> ports from host
     trace: list[LinkEvent] = field(default_factory=list)  # frames on the air, if asked for
+    differences: list[str] = field(default_factory=list)  # against a plan, filled by the testbed
 
     def connections(self) -> list[Connection]:
         """The robot's port-to-port links read off C2, active side first, belly-down."""
@@ -225,6 +226,7 @@ class DiscoveryResult:
             "complete": self.complete,
             "missing": list(self.missing),
             "notes": list(self.notes),
+            "differences": list(self.differences),
         }
 
 

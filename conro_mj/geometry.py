@@ -286,3 +286,42 @@ def find_overlap(
                     if box_penetration(ba, bb) > OVERLAP_TOLERANCE:
                         return a, b
     return None
+
+
+FACE_MATCH_TOLERANCE = 0.001  # m: faces this close, normals opposite, meet like a dock
+
+
+def port_face_world(pose: np.ndarray, port: int, yaw: float = 0.0, pitch: float = 0.0):
+    """World (centre, outward normal, up) of a port face of a module at `pose`."""
+    t = pose @ segment_pose(SEGMENT_OF_PORT[port], yaw, pitch) @ face_pose(port)
+    return t[:3, 3], t[:3, 0], t[:3, 2]
+
+
+def coincident_free_faces(
+    config: Configuration,
+    joints: dict[int, tuple[float, float]] | None = None,
+    poses: dict[int, np.ndarray] | None = None,
+) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """Pairs of free ports of different modules whose faces meet as if docked.
+
+    The plan does not dock them, but nothing tells an aligned face from a latched one
+    (an IR pair would link across them), so callers may want to know.
+    """
+    joints = joints or {}
+    if poses is None:
+        poses, _ = module_poses(config, joints)
+    used = {(c.a, c.port_a) for c in config.connections} | {
+        (c.b, c.port_b) for c in config.connections
+    }
+    faces = [
+        ((m, p), *port_face_world(poses[m], p, *joints.get(m, (0.0, 0.0))))
+        for m in sorted(poses)
+        for p in mod.PORTS
+        if (m, p) not in used
+    ]
+    out = []
+    for i, (a, ca, na, _) in enumerate(faces):
+        for b, cb, nb, _ in faces[i + 1 :]:
+            if a[0] != b[0] and np.linalg.norm(ca - cb) < FACE_MATCH_TOLERANCE and na @ nb < -0.999:
+                out.append((a, b))
+    return out

@@ -52,7 +52,7 @@ def gait_of(template: dict, x: np.ndarray, slots: list) -> dict:
     for value, slot in zip(x[1:], slots[1:], strict=True):
         role, joint, key = slot
         g["roles"].setdefault(role, {}).setdefault(joint, {})[key] = round(float(value), 3)
-    for role, joints in g["roles"].items():
+    for joints in g["roles"].values():
         for joint, w in joints.items():
             r = mod.JOINT_RANGE_DEG[joint][1]
             a, o = abs(w.get("amplitude_deg", 0.0)), w.get("offset_deg", 0.0)
@@ -78,8 +78,9 @@ def score(spec: cat.RobotSpec, robot, gait_json: dict, seconds: float) -> tuple[
         s -= r.displacement_m * (r.heading_error_deg - 15) / 30
     if r.max_interpenetration_m > 0.001:
         s -= 0.5
-    info = {"distance_m": round(r.distance_m, 3), "heading_error_deg": round(r.heading_error_deg, 1),
-            "tipped": r.tipped, "cot": round(r.cost_of_transport, 2)}
+    info = {"distance_m": round(r.distance_m, 3),
+            "heading_error_deg": round(r.heading_error_deg, 1),
+            "tipped": r.tipped, "cot": round(float(r.cost_of_transport), 2)}
     return s, info
 
 

@@ -11,7 +11,8 @@ from conro_mj.configuration import ORIENTATIONS
 def random_trees(draw, max_modules=20, orientations=True, host=True):
     """A random tree: each new module's port 1 into a free port 2/3/4 of an earlier one.
 
-    Attachments that would overlap an existing module are skipped, so the tree is valid.
+    Attachments that would overlap an existing module, or put a free face against another
+    module's free face (an unplanned contact the IR layer would rightly see), are skipped.
     """
     n = draw(st.integers(1, max_modules))
     ids = draw(st.lists(st.integers(1, 10_000), min_size=n, max_size=n, unique=True))
@@ -25,7 +26,8 @@ def random_trees(draw, max_modules=20, orientations=True, host=True):
         orientation = draw(st.sampled_from(ORIENTATIONS)) if orientations else ORIENTATIONS[0]
         trial = Assembly(tuple(ModuleSpec(m) for m in modules + [mid]),
                          tuple(docks + [Dock(mid, parent, port, orientation)]))
-        if geometry.find_overlap(trial.configuration()) is not None:
+        config = trial.configuration()
+        if geometry.find_overlap(config) is not None or geometry.coincident_free_faces(config):
             free[parent].remove(port)
             continue
         modules.append(mid)

@@ -38,10 +38,16 @@ def test_unknown_robot_name_exits_2(capsys):
     assert capsys.readouterr().err.startswith("error: 'octopus' is neither")
 
 
-def test_main_script_builds_and_settles_the_quadruped():
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "assemble_and_walk.py"),
-                        "quadruped", "--json"], capture_output=True, text=True, cwd=ROOT)
-    assert r.returncode == 0, r.stderr
-    summary = json.loads(r.stdout)
-    assert summary["modules"] == [2, 7, 3, 9, 1, 5]
-    assert summary["at_rest"] is True
+def test_discover_json_has_the_documented_keys(capsys):
+    assert cli.main(["discover", "quadruped", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("order", "adjacency", "C1", "C2", "messages", "link_time_s", "complete",
+                "differences"):
+        assert key in out
+    assert out["order"] == [0, 2, 7, 3, 9, 1, 5]
+    assert out["adjacency"]["7"] == [None, 3, 2, 9]
+
+
+def test_discover_bad_loss_is_an_input_error(capsys):
+    assert cli.main(["discover", "quadruped", "--loss", "1.5"]) == 2
+    assert "error: --loss must be in [0, 1)" in capsys.readouterr().err

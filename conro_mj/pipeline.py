@@ -1,0 +1,106 @@
+"""The stages composed: assembly -> model -> settle -> IR links -> discovery -> identify -> walk.
+
+Each function takes the previous stage's plain result and passes it on; only this module
+(and the command line) knows the whole chain. Discovery sees only the IR links, and
+identification only the discovery result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from conro_mj import catalog as cat
+from conro_mj import identify as ident
+from conro_mj.assembly import Assembly
+from conro_mj.discovery import DiscoveryResult, differences, run_discovery
+from conro_mj.gait import WalkResult, run_gait
+from conro_mj.ir import IRLinks, IRSensor
+from conro_mj.model import Robot, build_model
+from conro_mj.sim import Sim
+
+SETTLE_S = 1.0  # simulated seconds the robot lies still before sensing
+
+
+@dataclass
+class Sensed:
+    """A built, settled robot and the IR links seen at the end of settling."""
+
+    robot: Robot
+    sim: Sim
+    links: IRLinks
+
+
+def sense(assembly: Assembly, settle_s: float = SETTLE_S) -> Sensed:
+    """Build the model, let it settle, and read the IR links from the simulated geometry."""
+    robot = build_model(assembly)
+    sim = Sim(robot)
+    sim.settle(settle_s)
+    return Sensed(robot, sim, IRSensor(robot).links(sim.data))
+
+
+def discover_links(sensed: Sensed, loss: float = 0.0, seed: int = 0, dead=None,
+                   trace: bool = False) -> DiscoveryResult:
+    """Run the modules' firmware on the sensed links; compare with the plan afterwards."""
+    powered = sensed.robot.docked_ids + [s.id for s in sensed.robot.assembly.spare]
+    result = run_discovery(sensed.links, powered, loss=loss, seed=seed, dead=dead, trace=trace)
+    result.differences = differences(sensed.robot.assembly.configuration(),
+                                     result.configuration())
+    return result
+
+
+def discover(assembly: Assembly, loss: float = 0.0, seed: int = 0, dead=None,
+             settle_s: float = SETTLE_S, trace: bool = False) -> DiscoveryResult:
+    """Build, settle, sense and discover an assembly (conro_mj.discover)."""
+    return discover_links(sense(assembly, settle_s), loss, seed, dead, trace)
+
+
+def identify(config, catalog: ident.Catalog | None = None, **kwargs) -> ident.Identification:
+    """Identify a discovery result, a configuration matrix, a Configuration, or an Assembly
+    (which then goes through the IR layer and discovery). Default catalog: `catalog/`."""
+    if isinstance(config, Assembly):
+        config = discover(config)
+    return ident.identify(config, cat.load_catalog() if catalog is None else catalog, **kwargs)
+
+
+@dataclass
+class Walked:
+    """One full run: what was discovered and identified, and how the robot walked."""
+
+    discovery: DiscoveryResult
+    identification: ident.Identification
+    walk: WalkResult | None
+    robot_length_m: float = 0.0
+    sensed: Sensed | None = field(default=None, repr=False)
+
+
+def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | None = None,
+         settle_s: float = SETTLE_S, on_control=None) -> Walked:
+    """Discover and identify the robot, then run the identified entry's gait through the
+    mapping. An unknown robot comes back with walk=None."""
+    catalog = cat.load_catalog() if catalog is None else catalog
+    sensed = sense(assembly, settle_s)
+    found = discover_links(sensed)
+    who = ident.identify(found, catalog)
+    if who.match is None:
+        return Walked(found, who, None, sensed=sensed)
+    gait = who.entry.data.gait
+    length = robot_extent(sensed.sim, who.mapping, gait)
+    result = run_gait(sensed.sim, gait, who.mapping, seconds, on_control=on_control)
+    return Walked(found, who, result, length, sensed)
+
+
+def robot_extent(sim: Sim, mapping: dict[int, str], gait) -> float:
+    """The robot's length along its gait heading: extent of its module boxes, m."""
+    from conro_mj.gait import heading_vector
+
+    ref = next(m for m, r in mapping.items() if r == gait.heading_role)
+    h = heading_vector(sim, ref, gait.heading_deg)
+    extents = []
+    signs = [(sx, sy, sz) for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+    for m in mapping:
+        for g in sim.robot.modules[m].geom.values():
+            r = sim.data.geom_xmat[g].reshape(3, 3)
+            for s in signs:
+                corner = sim.data.geom_xpos[g] + r @ (sim.model.geom_size[g] * s)
+                extents.append(float(corner @ h))
+    return max(extents) - min(extents)

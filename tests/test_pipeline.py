@@ -1,0 +1,92 @@
+"""Discovery through the simulated IR layer: the paper's Fig. 9, random robots, plan diffs."""
+
+import dataclasses
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conro_mj import pipeline, shapes
+from conro_mj.assembly import Host, Spare, from_dict
+from conro_mj.ir import HOST_ID
+from conro_mj.model import build_model
+from conro_mj.sim import Sim
+from tests.strategies import random_trees
+from tests.test_discovery import FIG9_C1, FIG9_C2, FIG9_ORDER
+
+
+def test_fig9_through_mujoco_equals_the_paper():
+    result = pipeline.discover(shapes.quadruped())
+    assert result.order == FIG9_ORDER
+    np.testing.assert_array_equal(result.C1, FIG9_C1)
+    np.testing.assert_array_equal(result.C2, FIG9_C2)
+    assert result.complete and result.differences == []
+
+
+def plan_adjacency(assembly):
+    ports = assembly.configuration().ports()
+    ports[assembly.host.module][assembly.host.port - 1] = HOST_ID
+    return ports
+
+
+def permutation_between(order_a, order_b):
+    """Q with Q C_a Q^T = C_b, for module lists order_a, order_b (4 rows per module)."""
+    n = len(order_a)
+    q = np.zeros((4 * n, 4 * n), dtype=int)
+    for i, m in enumerate(order_b):
+        j = order_a.index(m)
+        q[4 * i:4 * i + 4, 4 * j:4 * j + 4] = np.eye(4, dtype=int)
+    return q
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_trees(max_modules=30, orientations=False), st.data())
+def test_random_robots_discovered_through_ir_equal_the_plan(assembly, data):
+    sensed = pipeline.sense(assembly, settle_s=0.2)
+    result = pipeline.discover_links(sensed)
+    assert result.complete
+    got = {m: result.adjacency[m] for m in assembly.ids}
+    assert got == plan_adjacency(assembly)
+    used = {(d.active, 1) for d in assembly.docks} | {(d.passive, d.port) for d in assembly.docks}
+    free = [(m, p) for m in assembly.ids for p in (1, 2, 3, 4) if (m, p) not in used]
+    other = data.draw(st.sampled_from(free))
+    moved = dataclasses.replace(assembly, host=Host(*other))
+    sensed2 = pipeline.Sensed(sensed.robot, sensed.sim, dataclasses.replace(
+        sensed.links, peer={k: v for k, v in sensed.links.peer.items()
+                            if HOST_ID not in (k[0], v[0])} | {other: (HOST_ID, 1),
+                                                               (HOST_ID, 1): other}))
+    sensed2.robot = dataclasses.replace(sensed.robot, assembly=moved)
+    result2 = pipeline.discover_links(sensed2)
+    q = permutation_between(result.order[1:], result2.order[1:])
+    np.testing.assert_array_equal(q @ result.C2 @ q.T, result2.C2)
+
+
+def test_flipped_module_is_reported_against_the_plan():
+    d = shapes.quadruped().to_dict()
+    d["docks"][1]["orientation"] = "belly-up"  # module 3 on port 2 of module 7
+    result = pipeline.discover(from_dict(d))
+    assert 3 not in result.order
+    assert result.differences == [
+        "module 3 docked to module 7 port 2 is not seen (flipped module: IR emitters meet)",
+        "module 3 of the plan is not discovered"]
+
+
+def test_spare_module_aligned_with_a_free_port_is_taken_for_a_docked_one():
+    base = shapes.snake(2)
+    sim = Sim(build_model(base))
+    pose = sim.module_pose(2)
+    gap = 0.004
+    spare = Spare(12, tuple((pose[:3, 3] + pose[:3, 0] * (0.108 + gap)).tolist()))
+    result = pipeline.discover(dataclasses.replace(base, spare=(spare,)))
+    assert result.order == [0, 1, 2, 12]
+    assert result.adjacency[2][0] == 12
+    assert any("module 12" in line and "spare" in line for line in result.differences)
+
+
+def test_discovery_is_repeatable_with_loss_and_seed():
+    a = pipeline.discover(shapes.hexapod(), loss=0.3, seed=5)
+    b = pipeline.discover(shapes.hexapod(), loss=0.3, seed=5)
+    clean = pipeline.discover(shapes.hexapod())
+    assert (a.messages, a.retries, a.link_time_s) == (b.messages, b.retries, b.link_time_s)
+    assert a.order == clean.order and np.array_equal(a.C1, clean.C1)
+    assert a.retries > clean.retries
