@@ -17,6 +17,7 @@ from conro_mj import module as mod
 from conro_mj.sim import Sim
 
 TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
+# (for a rolling ring: its plane further than this from vertical has fallen over)
 CONTROL_PERIOD = 0.01  # s between target updates (100 Hz servo commands). ASSUMPTION.
 
 
@@ -38,7 +39,8 @@ class Gait:
 
     `heading_role` names the module whose frame defines forward; `heading_deg` is the
     direction of travel in that module's x-y plane (0 = its +x, towards its active end).
-    `rolls` marks a loop that rolls (tipping is not judged, distance is its diameter).
+    `rolls` marks a ring that rolls: its modules turn over by design, so "tipped" means the
+    ring itself fell on its side.
     """
 
     period: float
@@ -83,6 +85,13 @@ def up_tilt_deg(sim: Sim, module: int) -> float:
     return math.degrees(math.acos(float(np.clip(z[2], -1, 1))))
 
 
+def fall_deg(sim: Sim, module: int) -> float:
+    """How far a rolling ring has fallen over: tilt of a module's pitch axis (the ring's
+    normal) out of the horizontal plane, degrees (0 = ring standing upright)."""
+    y = sim.data.xmat[sim.robot.modules[module].body["body"]].reshape(3, 3)[:, 1]
+    return math.degrees(math.asin(float(np.clip(abs(y[2]), 0, 1))))
+
+
 def heading_vector(sim: Sim, module: int, heading_deg: float) -> np.ndarray:
     """Unit horizontal vector of a direction given in a module's x-y plane."""
     r = sim.data.xmat[sim.robot.modules[module].body["body"]].reshape(3, 3)
@@ -123,8 +132,8 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
         for _ in range(steps_per_control):
             sim.step(1)
             energy += float(np.abs(sim.data.actuator_force[acts] * sim.data.qvel[dofs]).sum()) * dt
-        if not gait.rolls:
-            max_tilt = max(max_tilt, max(up_tilt_deg(sim, m) for m in mapping))
+        tilt = fall_deg if gait.rolls else up_tilt_deg
+        max_tilt = max(max_tilt, max(tilt(sim, m) for m in mapping))
         max_pen = max(max_pen, sim.max_interpenetration())
         com_path.append(sim.com())
         times.append(sim.time - t0)

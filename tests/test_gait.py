@@ -1,0 +1,54 @@
+"""Role-based gaits: wave maths, mapping-driven targets, locomotion metrics."""
+
+import math
+
+import numpy as np
+import pytest
+
+from conro_mj import shapes
+from conro_mj.gait import Gait, JointWave, run_gait
+from conro_mj.model import build_model
+from conro_mj.sim import Sim
+
+
+def test_joint_wave_and_ramp():
+    w = JointWave(amplitude=0.5, offset=0.1, phase=0.25)
+    assert w.at(0.0) == pytest.approx(0.6)
+    assert w.at(0.5) == pytest.approx(-0.4)
+    assert w.at(0.0, ramp=0.5) == pytest.approx(0.3)
+
+
+def test_targets_follow_the_mapping_not_the_ids():
+    g = Gait(1.0, {"a": {"pitch": JointWave(0, 0.3)}, "b": {"yaw": JointWave(0, -0.2)}},
+             heading_role="a", ramp_s=0)
+    assert g.targets(0.0, {5: "a", 9: "b"}) == {5: {"yaw": 0.0, "pitch": 0.3},
+                                                9: {"yaw": -0.2, "pitch": 0.0}}
+    assert g.targets(0.0, {5: "b", 9: "a"})[9]["pitch"] == 0.3
+
+
+def test_still_gait_goes_nowhere_and_costs_little():
+    robot = build_model(shapes.snake(3))
+    sim = Sim(robot)
+    sim.settle(0.5)
+    g = Gait(1.0, {}, heading_role="head")
+    r = run_gait(sim, g, {1: "tail", 2: "mid", 3: "head"}, 1.0)
+    assert abs(r.distance_m) < 1e-3 and not r.tipped
+    assert r.mean_power_w < 0.01
+    assert len(r.com_path) == len(r.times) == 101
+
+
+def test_heading_role_must_be_mapped():
+    sim = Sim(build_model(shapes.snake(2)))
+    with pytest.raises(ValueError, match="heading role 'head'"):
+        run_gait(sim, Gait(1.0, {}, heading_role="head"), {1: "a", 2: "b"}, 0.1)
+
+
+def test_caterpillar_wave_moves_along_the_heading():
+    robot = build_model(shapes.snake(4))
+    sim = Sim(robot)
+    sim.settle(0.5)
+    roles = {f"s{k}": {"pitch": JointWave(math.radians(50), 0, -0.25 * k)} for k in range(4)}
+    r = run_gait(sim, Gait(0.6, roles, heading_role="s3"), {k + 1: f"s{k}" for k in range(4)},
+                 3.0)
+    assert r.distance_m > 0.1 and r.heading_error_deg < 20 and not r.tipped
+    assert r.mean_power_w > 0 and np.isfinite(r.cost_of_transport)
