@@ -73,19 +73,35 @@ class Walked:
     sensed: Sensed | None = field(default=None, repr=False)
 
 
+IR_PERIOD_S = 0.1  # how often the IR layer recomputes links during a walk (10 Hz)
+
+
 def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | None = None,
-         settle_s: float = SETTLE_S, on_control=None) -> Walked:
+         settle_s: float = SETTLE_S, on_control=None, trace: bool = False,
+         ir_period_s: float = IR_PERIOD_S) -> Walked:
     """Discover and identify the robot, then run the identified entry's gait through the
-    mapping. An unknown robot comes back with walk=None."""
+    mapping. An unknown robot comes back with walk=None.
+
+    During the gait the IR layer recomputes the links every `ir_period_s` of simulated time;
+    `on_control(sim, t, targets, links)` sees them at every control update (recording).
+    `trace` keeps every discovery frame in the result.
+    """
     catalog = cat.load_catalog() if catalog is None else catalog
     sensed = sense(assembly, settle_s)
-    found = discover_links(sensed)
+    found = discover_links(sensed, trace=trace)
     who = ident.identify(found, catalog)
     if who.match is None:
         return Walked(found, who, None, sensed=sensed)
     gait = who.entry.data.gait
     length = robot_extent(sensed.sim, who.mapping, gait)
-    result = run_gait(sensed.sim, gait, who.mapping, seconds, on_control=on_control)
+    ir = IRSensor(sensed.robot, period=ir_period_s)
+
+    def control(sim, t, targets):
+        links = ir.update(sim.data)
+        if on_control is not None:
+            on_control(sim, t, targets, links)
+
+    result = run_gait(sensed.sim, gait, who.mapping, seconds, on_control=control)
     return Walked(found, who, result, length, sensed)
 
 
