@@ -51,3 +51,34 @@ def test_discover_json_has_the_documented_keys(capsys):
 def test_discover_bad_loss_is_an_input_error(capsys):
     assert cli.main(["discover", "quadruped", "--loss", "1.5"]) == 2
     assert "error: --loss must be in [0, 1)" in capsys.readouterr().err
+
+
+def test_identify_json_one_line_per_file(tmp_path, capsys):
+    shapes.quadruped().save(tmp_path / "q.json")
+    shapes.snake(5).save(tmp_path / "s5.json")
+    code = cli.main(["identify", str(tmp_path / "q.json"), str(tmp_path / "s5.json"), "--json"])
+    assert code == 3  # one of them is unknown
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert [x["file"] for x in lines] == [str(tmp_path / "q.json"), str(tmp_path / "s5.json")]
+    q, s5 = lines
+    assert set(q) >= {"file", "match", "mapping", "key", "nearest"}
+    assert q["match"] == "quadruped" and q["mapping"]["2"] == "spine_rear"
+    assert s5["match"] is None and s5["nearest"][0][0] in ("snake6", "snake8")
+    assert isinstance(s5["key"], str) and s5["key"] != q["key"]
+
+
+def test_enumerate_json_counts(capsys):
+    assert cli.main(["enumerate", "--max-modules", "4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["counts"] == {"1": 1, "2": 3, "3": 12, "4": 55}
+    assert out["straight_buildable"] == {"1": 1, "2": 3, "3": 12, "4": 55}
+
+
+def test_catalog_list_and_show(capsys):
+    assert cli.main(["catalog", "list", "--json"]) == 0
+    names = {r["name"] for r in json.loads(capsys.readouterr().out)}
+    assert {"quadruped", "hexapod", "snake6", "snake8", "loop8"} <= names
+    assert cli.main(["catalog", "show", "quadruped", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["name"] == "quadruped"
+    assert cli.main(["catalog", "show", "octopus"]) == 2
+    assert "no catalog entry named 'octopus'" in capsys.readouterr().err
