@@ -12,6 +12,8 @@ import pytest
 from conro_mj import catalog as cat
 from conro_mj import pipeline, shapes
 from conro_mj.assembly import from_dict
+from conro_mj.gait import run_gait
+from conro_mj.identify import identify
 
 ROOT = Path(__file__).resolve().parent.parent
 SECONDS = 5.0  # the 20 s runs are in scripts/bench_gaits.py; thresholds scale with time
@@ -63,12 +65,11 @@ def test_mapping_decides_who_does_what():
     spec = cat.find(CATALOG, "quadruped")
     sensed = pipeline.sense(spec.assembly)
     found = pipeline.discover_links(sensed)
-    who = pipeline.ident.identify(found, CATALOG)
+    who = identify(found, CATALOG)
     swapped = dict(who.mapping)
     inv = {r: m for m, r in swapped.items()}
     a, b = inv["leg_front_left"], inv["spine_rear"]
     swapped[a], swapped[b] = swapped[b], swapped[a]
-    from conro_mj.gait import run_gait
     good = run_gait(pipeline.sense(spec.assembly).sim, spec.gait, who.mapping, 2.0)
     bad = run_gait(sensed.sim, spec.gait, swapped, 2.0)
     assert abs(good.distance_m - bad.distance_m) > 0.05
