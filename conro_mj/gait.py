@@ -9,6 +9,7 @@ The controller never reads the assembly plan: who does what comes from the mappi
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,6 +60,41 @@ class Gait:
             waves = self.roles.get(role, {})
             out[m] = {j: waves[j].at(cycles, ramp) if j in waves else 0.0 for j in mod.JOINTS}
         return out
+
+    def wave_arrays(self, mapping: dict[int, str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(amplitude, offset, phase) per mapped joint, in mapping order x mod.JOINTS; the
+        vectorised form of `targets` (joints without a wave: all zero, target 0)."""
+        amp, off, ph = [], [], []
+        for role in mapping.values():
+            waves = self.roles.get(role, {})
+            for j in mod.JOINTS:
+                w = waves.get(j, JointWave())
+                amp.append(w.amplitude)
+                off.append(w.offset)
+                ph.append(w.phase)
+        return np.array(amp), np.array(off), np.array(ph)
+
+
+class _LazyTargets(Mapping):
+    """Gait.targets(t, mapping), built only if a control hook looks at it."""
+
+    def __init__(self, gait: Gait, t: float, mapping: dict[int, str]):
+        self._args, self._data = (gait, t, mapping), None
+
+    def _get(self) -> dict:
+        if self._data is None:
+            gait, t, mapping = self._args
+            self._data = gait.targets(t, mapping)
+        return self._data
+
+    def __getitem__(self, key):
+        return self._get()[key]
+
+    def __iter__(self):
+        return iter(self._get())
+
+    def __len__(self):
+        return len(self._get())
 
 
 @dataclass
@@ -118,25 +154,37 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     steps_per_control = max(1, round(CONTROL_PERIOD / sim.model.opt.timestep))
     n_controls = int(round(seconds / (steps_per_control * sim.model.opt.timestep)))
     dofs = [h.dof[j] for m in mapping for h in [sim.robot.modules[m]] for j in mod.JOINTS]
-    acts = [h.actuator[j] for m in mapping for h in [sim.robot.modules[m]] for j in mod.JOINTS]
-    energy, max_tilt, max_pen = 0.0, 0.0, 0.0
+    acts = np.array([h.actuator[j] for m in mapping for h in [sim.robot.modules[m]]
+                     for j in mod.JOINTS], dtype=int)
+    amp, off, phase = gait.wave_arrays(mapping)
+    bodies = np.array([sim.robot.modules[m].body["body"] for m in mapping], dtype=int)
+    # tilt: angle of the body's up axis (xmat column z, its world-z entry R[2,2]) from the
+    # vertical; rolling ring: asin |R[2,1]| (pitch axis out of the horizontal plane)
+    tilt_entry = 7 if gait.rolls else 8
+    xmat = sim.data.xmat
+    sim.meter_power(acts, dofs)  # |actuator force * joint velocity| after every physics step
+    max_tilt, max_pen = 0.0, 0.0
     com_path, times = [start_com], [0.0]
     t0 = sim.time
-    dt = sim.model.opt.timestep
+    two_pi = 2 * math.pi
     for _ in range(n_controls):
         t = sim.time - t0
-        targets = gait.targets(t, mapping)
-        sim.set_targets(targets)
+        ramp = min(1.0, t / gait.ramp_s) if gait.ramp_s > 0 else 1.0
+        sim.set_target_array(acts, ramp * (off + amp * np.sin(two_pi * (t / gait.period + phase))))
         if on_control is not None:
-            on_control(sim, t, targets)
-        for _ in range(steps_per_control):
-            sim.step(1)
-            energy += float(np.abs(sim.data.actuator_force[acts] * sim.data.qvel[dofs]).sum()) * dt
-        tilt = fall_deg if gait.rolls else up_tilt_deg
-        max_tilt = max(max_tilt, max(tilt(sim, m) for m in mapping))
+            on_control(sim, t, _LazyTargets(gait, t, mapping))
+        sim.step(steps_per_control)
+        r = xmat[bodies, tilt_entry]
+        if gait.rolls:
+            tilt = math.degrees(math.asin(float(np.clip(np.abs(r).max(), 0, 1))))
+        else:
+            tilt = math.degrees(math.acos(float(np.clip(r.min(), -1, 1))))
+        max_tilt = max(max_tilt, tilt)
         max_pen = max(max_pen, sim.max_interpenetration())
         com_path.append(sim.com())
         times.append(sim.time - t0)
+    energy = sim.work
+    sim.meter_power()
     moved = com_path[-1] - start_com
     moved[2] = 0.0
     along = float(moved @ heading)

@@ -139,10 +139,10 @@ class Robot:
         return path
 
 
-def _scene(name: str) -> mjcf.RootElement:
+def _scene(name: str, timestep: float = mod.TIMESTEP) -> mjcf.RootElement:
     root = mjcf.RootElement(model=name)
     root.compiler.angle = "radian"
-    root.option.timestep = mod.TIMESTEP
+    root.option.timestep = timestep
     root.option.gravity = mod.GRAVITY
     root.option.integrator = "implicitfast"
     root.visual.headlight.ambient = (0.4, 0.4, 0.4)
@@ -173,17 +173,29 @@ def _placement(assembly: Assembly, root: int) -> tuple[dict[int, np.ndarray], np
     return poses, shift
 
 
-def build_mjcf(assembly: Assembly) -> tuple[mjcf.RootElement, int, dict, list]:
+def default_timestep(assembly: Assembly) -> float:
+    """Physics step for an assembly: module.LARGE_TIMESTEP for a loop-free robot of at least
+    LARGE_ROBOT_MODULES docked modules, else module.TIMESTEP (see module.py for why)."""
+    config = assembly.configuration()  # connected (validated), so a tree has n - 1 docks
+    loop_free = len(config.connections) == len(config.modules) - 1
+    if loop_free and len(config.modules) >= mod.LARGE_ROBOT_MODULES:
+        return mod.LARGE_TIMESTEP
+    return mod.TIMESTEP
+
+
+def build_mjcf(assembly: Assembly, timestep: float | None = None
+               ) -> tuple[mjcf.RootElement, int, dict, list]:
     """Compose the scene: floor, robot tree, welds, excludes, spares.
 
     Returns (mjcf root, root module id, module id -> name prefix in the compiled model,
     loop-closing docks). Attached models nest their namespaces, so module 9 docked on
-    module 7 docked on root module 2 is named "m2/m7/m9/..."."""
+    module 7 docked on root module 2 is named "m2/m7/m9/...". `timestep` None: see
+    default_timestep."""
     validate(assembly)
     config = assembly.configuration()
     root = geometry.choose_root(config)
     poses, _ = _placement(assembly, root)
-    scene = _scene("conro_robot")
+    scene = _scene("conro_robot", default_timestep(assembly) if timestep is None else timestep)
     adj = geometry.port_adjacency(config)
     order, tree = geometry.port_order_bfs(adj, root)
     entry = {root: "body"}
@@ -239,9 +251,10 @@ def compile_mjcf(scene: mjcf.RootElement) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(scene.to_xml_string(), assets=scene.get_assets())
 
 
-def build_model(assembly: Assembly) -> Robot:
-    """Validate, compose and compile an assembly; the result has the initial state ready."""
-    scene, root, prefixes, loops = build_mjcf(assembly)
+def build_model(assembly: Assembly, timestep: float | None = None) -> Robot:
+    """Validate, compose and compile an assembly; the result has the initial state ready.
+    `timestep` None picks default_timestep(assembly)."""
+    scene, root, prefixes, loops = build_mjcf(assembly, timestep)
     model = compile_mjcf(scene)
     spare_ids = {s.id for s in assembly.spare}
     handles = {m: _handle(model, m, prefixes[m], m in spare_ids)

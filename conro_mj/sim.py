@@ -20,6 +20,15 @@ _INSTABILITY_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADCTRL,
 )
+_WARNING_INDEX = np.array([int(w) for w in _INSTABILITY_WARNINGS])
+
+
+def _as_index(idx) -> slice | np.ndarray:
+    """A contiguous, increasing index list as a slice (a view, cheaper than fancy indexing)."""
+    a = np.asarray(idx, dtype=int)
+    if a.size and np.array_equal(a, np.arange(a[0], a[0] + a.size)):
+        return slice(int(a[0]), int(a[0]) + a.size)
+    return a
 
 
 class PhysicsDiverged(RuntimeError):
@@ -36,14 +45,25 @@ class Contact:
 
 
 class Sim:
-    """Simulation of one compiled Robot. Servo targets are slew-limited to SERVO_SPEED."""
+    """Simulation of one compiled Robot. Servo targets are slew-limited to SERVO_SPEED.
+
+    Optionally meters the servos' mechanical work (`meter_power`): sum over the metered
+    actuators of |force * joint velocity| * timestep, sampled after every physics step.
+    """
 
     def __init__(self, robot: Robot):
         self.robot = robot
         self.model = robot.model
         self.data = mujoco.MjData(self.model)
         self._owner = robot.module_of_body()
+        self._geom_owner = self._owner[self.model.geom_bodyid]
         self._targets = np.zeros(self.model.nu)
+        self._lo, self._hi = self.model.actuator_ctrlrange.T.copy()
+        self._meter: tuple | None = None
+        self.work = 0.0  # J, metered mechanical work since meter_power()
+        docked = [b for m in robot.docked_ids for b in robot.modules[m].body.values()]
+        self._com_bodies = np.array(docked, dtype=int)
+        self._com_mass = self.model.body_mass[self._com_bodies]
         self.reset()
 
     @property
@@ -69,12 +89,45 @@ class Sim:
                 a = h.actuator[j]
                 self._targets[a] = min(max(angle, lo[a]), hi[a])
 
+    def set_target_array(self, actuators, angles: np.ndarray) -> None:
+        """Joint targets (rad) by actuator index, vectorised; same clipping as set_targets."""
+        a = actuators
+        self._targets[a] = np.clip(angles, self._lo[a], self._hi[a])
+
+    def meter_power(self, actuators=None, dofs=None) -> None:
+        """Start metering |force * velocity| of these actuators (on these dofs) from work = 0;
+        without arguments, stop metering (work keeps its value)."""
+        if actuators is None:
+            self._meter = None
+            return
+        self._meter = (_as_index(actuators), _as_index(dofs))
+        self.work = 0.0
+
     def step(self, n: int = 1) -> None:
-        """Advance n physics steps, moving each servo command toward its target."""
-        max_delta = mod.SERVO_SPEED * self.model.opt.timestep
-        for _ in range(n):
-            self.data.ctrl[:] += np.clip(self._targets - self.data.ctrl, -max_delta, max_delta)
-            mujoco.mj_step(self.model, self.data)
+        """Advance n physics steps, moving each servo command toward its target.
+
+        Every physics step moves each command at most SERVO_SPEED * timestep toward its
+        target; since the targets are fixed during one call, the command after step i is
+        ctrl0 + clip(target - ctrl0, +-i * max_delta), computed for all steps at once.
+        """
+        m, d = self.model, self.data
+        dt = m.opt.timestep
+        max_delta = mod.SERVO_SPEED * dt
+        ctrl = d.ctrl
+        start = ctrl.copy()
+        gap = self._targets - start
+        meter = self._meter
+        if meter is not None:
+            acts, dofs = meter
+            force, qvel = d.actuator_force, d.qvel
+        work = 0.0
+        for i in range(1, n + 1):
+            lim = i * max_delta
+            ctrl[:] = start + np.clip(gap, -lim, lim)
+            mujoco.mj_step(m, d)
+            if meter is not None:
+                work += float(np.abs(force[acts] * qvel[dofs]).sum())
+        self.work += work * dt
         self.check()
 
     def run(self, seconds: float) -> None:
@@ -84,6 +137,8 @@ class Sim:
         """Raise PhysicsDiverged on NaN/Inf state or a MuJoCo instability warning."""
         bad = not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
         # MuJoCo resets the state itself when it meets NaN/Inf, leaving only a warning.
+        if not bad and not self.data.warning.number[_WARNING_INDEX].any():
+            return
         warned = [w.name for w in _INSTABILITY_WARNINGS if self.data.warning[w].number]
         if bad or warned:
             what = "NaN/Inf in state" if bad else "MuJoCo warning " + ", ".join(warned)
@@ -153,9 +208,12 @@ class Sim:
 
     def max_interpenetration(self) -> float:
         """Deepest penetration between geoms of two different modules, m (0 if none)."""
-        depths = [c.depth for c in self.module_contacts()
-                  if c.module_a >= 0 and c.module_a != c.module_b]
-        return max(depths, default=0.0)
+        if self.data.ncon == 0:
+            return 0.0
+        c = self.data.contact
+        owners = self._geom_owner[c.geom]
+        mine = (owners.min(axis=1) >= 0) & (owners[:, 0] != owners[:, 1])
+        return float((-c.dist[mine]).max()) if mine.any() else 0.0
 
     def lowest_point(self) -> float:
         """Lowest z of any collision box corner, m."""
@@ -170,7 +228,9 @@ class Sim:
 
     def com(self, modules: list[int] | None = None) -> np.ndarray:
         """Centre of mass of the given modules (default: the docked robot), world frame."""
-        ids = self.robot.docked_ids if modules is None else modules
-        bodies = [b for m in ids for b in self.robot.modules[m].body.values()]
-        mass = self.model.body_mass[bodies]
-        return (self.data.xipos[bodies] * mass[:, None]).sum(axis=0) / mass.sum()
+        if modules is None:
+            bodies, mass = self._com_bodies, self._com_mass
+        else:
+            bodies = [b for m in modules for b in self.robot.modules[m].body.values()]
+            mass = self.model.body_mass[bodies]
+        return mass @ self.data.xipos[bodies] / mass.sum()
