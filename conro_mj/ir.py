@@ -77,6 +77,9 @@ class IRSensor:
         self._groups[COLLISION_GROUP] = 1
         host = robot.assembly.host
         self.host = None if host is None else (host.module, host.port)
+        self._module = np.array([m for m, _ in self.ports])
+        self._offsets = np.array([(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1)
+                                  for z in (-1, 0, 1)], dtype=np.int64)
         self._cache: IRLinks | None = None
         self.calls = 0
 
@@ -90,59 +93,74 @@ class IRSensor:
         """Recompute all links from the geometry in `data`."""
         self.calls += 1
         centres = data.site_xpos[self._face]
-        normals = data.site_xmat[self._face].reshape(-1, 3, 3)[:, :, 0]
+        normals = data.site_xmat[self._face][:, [0, 3, 6]]  # column x of each face frame
         emitters, receivers = data.site_xpos[self._emit], data.site_xpos[self._recv]
+        i, j = self._nearby(centres)
+        keep = self._module[i] != self._module[j]
+        # faces turned towards each other
+        keep &= np.einsum("ij,ij->i", normals[i], normals[j]) <= -self._cos_accept
+        i, j = i[keep], j[keep]
+        d_ij, ray_ij = self._beams(i, j, emitters, receivers, normals)
+        d_ji, ray_ji = self._beams(j, i, emitters, receivers, normals)
+        ok = np.isfinite(d_ij) & np.isfinite(d_ji)
         candidates = []
-        for i, j in self._nearby(centres):
-            if self.ports[i][0] == self.ports[j][0]:
+        for k in np.flatnonzero(ok):
+            a, b = int(i[k]), int(j[k])
+            if ray_ij[k] and not self._clear(data, a, b, emitters, receivers, d_ij[k]):
                 continue
-            if normals[i] @ normals[j] > -self._cos_accept:
-                continue  # faces not turned towards each other
-            d_ij = self._beam(data, i, j, emitters, receivers, normals)
-            d_ji = self._beam(data, j, i, emitters, receivers, normals)
-            if d_ij is not None and d_ji is not None:
-                candidates.append((max(d_ij, d_ji), i, j))
+            if ray_ji[k] and not self._clear(data, b, a, emitters, receivers, d_ji[k]):
+                continue
+            candidates.append((max(float(d_ij[k]), float(d_ji[k])), a, b))
         peer: dict[PortRef, PortRef] = {}
-        for _, i, j in sorted(candidates):  # a port talks to its nearest partner only
-            a, b = self.ports[i], self.ports[j]
-            if a not in peer and b not in peer:
-                peer[a], peer[b] = b, a
+        for _, a, b in sorted(candidates):  # a port talks to its nearest partner only
+            pa, pb = self.ports[a], self.ports[b]
+            if pa not in peer and pb not in peer:
+                peer[pa], peer[pb] = pb, pa
         if self.host is not None:
             peer[self.host] = (HOST_ID, HOST_PORT)
             peer[(HOST_ID, HOST_PORT)] = self.host
         return IRLinks(peer, float(data.time))
 
-    def _nearby(self, centres: np.ndarray):
-        """Index pairs (i < j) of faces in the same or adjacent hash cells."""
-        cells: dict[tuple, list[int]] = {}
-        keys = np.floor(centres / self._cell).astype(int)
-        for i, k in enumerate(map(tuple, keys)):
-            cells.setdefault(k, []).append(i)
-        offsets = [(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1)]
-        for k, members in cells.items():
-            for dx, dy, dz in offsets:
-                other = cells.get((k[0] + dx, k[1] + dy, k[2] + dz))
-                if not other:
-                    continue
-                for i in members:
-                    for j in other:
-                        if i < j and np.sum((centres[i] - centres[j]) ** 2) <= self._cell**2:
-                            yield i, j
+    def _nearby(self, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Index pairs (i < j) of faces in the same or adjacent hash cells, within one cell
+        size of each other: a spatial hash in numpy, so the cost grows linearly."""
+        keys = np.floor(centres / self._cell).astype(np.int64)
+        keys -= keys.min(axis=0) - 1  # all >= 1, so key + offset >= 0
+        span = int(keys.max()) + 2
+        code = (keys[:, 0] * span + keys[:, 1]) * span + keys[:, 2]
+        order = np.argsort(code, kind="stable")
+        sorted_code = code[order]
+        probe = code[:, None] + (self._offsets[:, 0] * span + self._offsets[:, 1]) * span \
+            + self._offsets[:, 2]  # (faces, 27) codes of neighbouring cells
+        lo = np.searchsorted(sorted_code, probe, side="left").ravel()
+        hi = np.searchsorted(sorted_code, probe, side="right").ravel()
+        counts = hi - lo
+        total = int(counts.sum())
+        owner = np.repeat(np.repeat(np.arange(len(code)), probe.shape[1]), counts)
+        starts = np.repeat(lo - np.concatenate(([0], np.cumsum(counts)[:-1])), counts)
+        other = order[np.arange(total) + starts]
+        keep = owner < other
+        i, j = owner[keep], other[keep]
+        close = ((centres[i] - centres[j]) ** 2).sum(axis=1) <= self._cell**2
+        return i[close], j[close]
 
-    def _beam(self, data, i, j, emitters, receivers, normals) -> float | None:
-        """Distance from emitter i to receiver j if the beam arrives, else None."""
+    def _beams(self, i, j, emitters, receivers, normals):
+        """Distances emitter i -> receiver j where the beam geometry works (else inf), and
+        whether a ray cast must still confirm nothing stands in between."""
         v = receivers[j] - emitters[i]
-        dist = float(np.linalg.norm(v))
-        if dist > self._range:
-            return None
-        if dist < _CONTACT_DISTANCE:
-            return dist
-        u = v / dist
-        if normals[i] @ u < self._cos_beam or -(normals[j] @ u) < self._cos_accept:
-            return None
+        dist = np.sqrt((v**2).sum(axis=1))
+        touching = dist < _CONTACT_DISTANCE
+        u = v / np.where(touching, 1.0, dist)[:, None]
+        aimed = (np.einsum("ij,ij->i", normals[i], u) >= self._cos_beam) & (
+            -np.einsum("ij,ij->i", normals[j], u) >= self._cos_accept)
+        ok = (dist <= self._range) & (touching | aimed)
+        return np.where(ok, dist, np.inf), ok & ~touching
+
+    def _clear(self, data, i, j, emitters, receivers, dist) -> bool:
+        """No collision geom between emitter i and receiver j (a ray cast)."""
+        u = (receivers[j] - emitters[i]) / dist
         geom = np.zeros(1, dtype=np.int32)
         hit = self._mujoco.mj_ray(self.model, data, emitters[i], u, self._groups, 1,
                                   int(self._body[i]), geom)
-        if 0 <= hit < dist - _CONTACT_DISTANCE and self.model.geom_bodyid[geom[0]] != self._body[j]:
-            return None  # something stands between emitter and receiver
-        return dist
+        return not (0 <= hit < dist - _CONTACT_DISTANCE
+                    and self.model.geom_bodyid[geom[0]] != self._body[j])
