@@ -148,7 +148,10 @@ class Fault:
 
 @dataclass(frozen=True)
 class LinkEvent:
-    """One frame on the air, for recording: when, from where, to where, what, and if lost."""
+    """One frame on the air, for recording: when, from where, to where, what, and if lost.
+
+    `message` marks the frame that puts a message counted in `LinkStats.messages` on the air
+    (so their number equals it); `frame` is the frame itself (payload fields for display)."""
 
     start: float
     end: float
@@ -156,6 +159,8 @@ class LinkEvent:
     receiver: tuple[int, int] | None
     kind: str
     lost: bool
+    message: bool = False
+    frame: Frame | None = None
 
 
 # --- Host program calls ---------------------------------------------------------------------
@@ -182,14 +187,16 @@ class _ArqSender:
 
     def __init__(self, node: _Node, port: int):
         self.node, self.port = node, port
-        self.queue: deque[Message] = deque()
+        self.queue: deque[tuple[Message, bool]] = deque()  # (message, counted in messages)
         self.seq = 0
         self.in_flight: Frame | None = None
+        self.counted = False
         self.attempts = 0
         self.token = 0
 
-    def send(self, message: Message) -> None:
-        self.queue.append(message)
+    def send(self, message: Message, counted: bool = False) -> None:
+        """Queue `message`; `counted` when it is a new message (not a relay) for the trace."""
+        self.queue.append((message, counted))
         if self.in_flight is None:
             self._next()
 
@@ -198,7 +205,8 @@ class _ArqSender:
             self.in_flight = None
             return
         self.seq = (self.seq + 1) % 256
-        self.in_flight = Frame(self.queue.popleft(), self.seq)
+        message, self.counted = self.queue.popleft()
+        self.in_flight = Frame(message, self.seq)
         self.attempts = 0
         self._transmit()
 
@@ -211,7 +219,8 @@ class _ArqSender:
             net.stats.link_retries += 1
         self.attempts += 1
         self.token += 1
-        end = net.transmit(self.node.id, self.port, self.in_flight)
+        end = net.transmit(self.node.id, self.port, self.in_flight,
+                           message=self.counted and self.attempts == 1)
         token = self.token
         net.at(end + net.timeout, self.node.id, lambda: self._timeout(token))
 
@@ -342,7 +351,8 @@ class ModuleFirmware(_Node):
     def _answer(self, req: GetAdjList) -> None:
         back = tuple(reversed(req.back))
         self.net.stats.messages += 1
-        self.senders[back[0]].send(AdjList(req.m_id, self.id, self.local_list(), back[1:]))
+        self.senders[back[0]].send(AdjList(req.m_id, self.id, self.local_list(), back[1:]),
+                                   counted=True)
 
     def _relay_reply(self, reply: AdjList) -> None:
         if reply.route:
@@ -412,7 +422,7 @@ class HostFirmware(_Node):
             net.stats.e2e_retries += 1
         self._e2e_attempts += 1
         net.stats.messages += 1
-        self.senders[HOST_PORT].send(GetAdjList(self.id, call.s_id, call.route[1:]))
+        self.senders[HOST_PORT].send(GetAdjList(self.id, call.s_id, call.route[1:]), counted=True)
         self._e2e_token += 1
         token = self._e2e_token
         net.at(net.now + net.e2e_timeout(len(call.route)), self.id,
@@ -536,16 +546,18 @@ class Network:
     def send_raw(self, sender: int, port: int, message: Message, *, ack: bool = False,
                  repeat: bool = False) -> float:
         """Put an unacknowledged frame (GETID, ID, ack) on the air; returns its end time."""
+        counted = not ack and not repeat
         if ack:
             self.stats.acks += 1
-        elif not repeat:
+        elif counted:
             self.stats.messages += 1
             self.stats.hops += 1
-        return self.transmit(sender, port, Frame(message))
+        return self.transmit(sender, port, Frame(message), message=counted)
 
-    def transmit(self, sender: int, port: int, frame: Frame) -> float:
+    def transmit(self, sender: int, port: int, frame: Frame, message: bool = False) -> float:
         """Send one frame through `port`: serialised on the port's transmitter, maybe lost,
-        delivered to whatever the IR link joins it to. Returns when the frame has left."""
+        delivered to whatever the IR link joins it to. Returns when the frame has left.
+        `message`: this frame originates a counted message (kept in the trace)."""
         start = max(self.now, self._busy.get((sender, port), 0.0))
         end = start + transmit_time(frame_bytes(frame))
         self._busy[(sender, port)] = end
@@ -560,7 +572,8 @@ class Network:
                 self.at(end + M.HOP_LATENCY, far[0], lambda: node.on_frame(far[1], frame))
         if self.trace is not None:
             kind = type(frame.payload).__name__
-            self.trace.append(LinkEvent(start, end, (sender, port), far, kind, lost))
+            self.trace.append(LinkEvent(start, end, (sender, port), far, kind, lost, message,
+                                        frame))
         return end
 
     def e2e_timeout(self, hops: int) -> float:

@@ -1,0 +1,239 @@
+"""Rerun recordings read back with rerun.chunk.RrdReader; the mp4 clip read back with imageio."""
+
+import dataclasses
+
+import numpy as np
+import pyarrow as pa
+import pytest
+from rerun.chunk import RrdReader
+
+from conro_mj import catalog as cat
+from conro_mj import module as mod
+from conro_mj import pipeline, record, shapes
+from conro_mj.ir import HOST_ID, IRLinks
+
+SECONDS = 1.5
+RATE = 25.0
+
+
+@pytest.fixture(scope="module")
+def catalog():
+    return cat.load_catalog()
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory, catalog):
+    """The paper's quadruped (branching discovery), recorded for SECONDS of gait."""
+    path = tmp_path_factory.mktemp("rec") / "quadruped.rrd"
+    walked, out = record.record_walk(cat.find(catalog, "quadruped").assembly, path, SECONDS,
+                                     catalog, rate_hz=RATE)
+    return walked, out
+
+
+def chunks(path, entity):
+    """The chunks of exactly `entity` (the filter also matches its children)."""
+    return [c for c in RrdReader(path).stream().filter(content=entity).to_chunks()
+            if c.entity_path == entity]
+
+
+def rows(path, entity, column, timeline=None, mono=False):
+    """(time in s or None, value) of every row with `column`, sorted by time on `timeline`;
+    `mono`: the component holds one value per row (text), unwrapped."""
+    out = []
+    for c in chunks(path, entity):
+        b = c.to_record_batch()
+        if column not in b.schema.names:
+            continue
+        if timeline is None:
+            times = [None] * b.num_rows
+        elif timeline in b.schema.names:
+            times = [None if v is None else v / 1e9
+                     for v in b.column(timeline).cast(pa.int64()).to_pylist()]
+        else:
+            continue
+        values = b.column(column).to_pylist()
+        if mono:
+            values = [v[0] if v else None for v in values]
+        out += [(t, v) for t, v in zip(times, values, strict=True)
+                if timeline is None or t is not None]
+    return sorted(out, key=lambda r: r[0] if r[0] is not None else -1.0)
+
+
+def entities(path):
+    return {c.entity_path for c in RrdReader(path).stream().to_chunks()}
+
+
+def test_expected_entities_exist(run):
+    walked, path = run
+    got = entities(path)
+    robot = walked.sensed.robot
+    want = {"/world", "/world/host", "/world/host_cable", "/world/com", "/world/com_path",
+            "/discovery/messages", "/discovery/frames", "/discovery/graph", "/discovery/C1",
+            "/discovery/C2", "/discovery/summary", "/identification", "/gait/speed",
+            "/gait/power", "/gait/summary"}
+    for m in robot.modules:
+        want |= {f"/world/robot/m{m}/{seg}" for seg in mod.SEGMENTS}
+        want.add(f"/world/robot/m{m}/body/label")
+        want |= {f"/gait/{j}/m{m}/{w}" for j in mod.JOINTS for w in ("target", "measured")}
+    want |= {f"/world/ir/{record.link_name(a, b)}" for a, b in record.ir_pairs(
+        walked.sensed.links)}
+    assert want <= got, sorted(want - got)
+    assert len(record.ir_pairs(walked.sensed.links)) == 5  # the quadruped's five docks
+    mesh = rows(path, f"/world/robot/m{robot.assembly.ids[0]}/passive", "Mesh3D:vertex_positions")
+    assert len(mesh) == 1 and len(mesh[0][1]) == len(record.segment_meshes()["passive"][0])
+    store = RrdReader(path).recordings()[0]
+    assert store.recording_id == record.recording_id(robot.assembly, SECONDS,
+                                                    extra=f"rate={RATE}|settle=None")
+    assert RrdReader(path).blueprints(), "the default blueprint is in the file"
+
+
+def test_message_events_equal_the_discovery_message_count(run):
+    walked, path = run
+    d = walked.discovery
+    msgs = rows(path, "/discovery/messages", "TextLog:text", "link_time", mono=True)
+    frames = rows(path, "/discovery/frames", "TextLog:text", "link_time", mono=True)
+    assert len(msgs) == d.messages == 49
+    assert len(frames) == len(d.trace) == d.stats.frames
+    assert len(frames) > len(msgs) + d.stats.acks  # probe repeats are frames, not messages
+    texts = [t for _, t in msgs]
+    asked = [t for t in texts if t.startswith("GETADJLIST")]
+    assert len(asked) == len(d.order) - 1 and all("host ->" in t for t in asked)
+    assert sum(t.startswith("ADJLIST") for t in texts) == len(d.order) - 1
+
+
+def test_message_count_exact_under_loss_and_retries(tmp_path):
+    """With 30 % loss, ARQ retransmissions and end-to-end repeats are frames; only what
+    LinkStats.messages counts becomes a message event."""
+    sensed = pipeline.sense(shapes.quadruped(), settle_s=0.3)
+    d = pipeline.discover_links(sensed, loss=0.3, seed=1, trace=True)
+    assert d.stats.link_retries > 0 and d.stats.lost > 0
+    rec = record.Recorder(tmp_path / "lossy.rrd", recording_id="lossy")
+    rec.start(sensed.sim, sensed.links)
+    rec.log_discovery(d)
+    path = rec.close()
+    msgs = rows(path, "/discovery/messages", "TextLog:text", "link_time", mono=True)
+    frames = rows(path, "/discovery/frames", "TextLog:level", "link_time", mono=True)
+    assert len(msgs) == d.messages
+    assert len(frames) == d.stats.frames
+    assert sum(level == "WARN" for _, level in frames) == d.stats.lost
+    arrows = sum(len(v) for e in entities(path) if e.startswith("/world/discovery/")
+                 for _, v in rows(path, e, "Arrows3D:vectors", "link_time"))
+    assert arrows == len(d.trace)  # one arrow per frame on the air
+
+
+def test_transforms_cover_the_simulated_time(run):
+    walked, path = run
+    period = 1.0 / RATE
+    end = walked.walk.seconds
+    for m in walked.sensed.robot.modules:
+        for seg in mod.SEGMENTS:
+            t = [r[0] for r in rows(path, f"/world/robot/m{m}/{seg}", "Transform3D:translation",
+                                    "sim_time")]
+            assert t[0] <= period and t[-1] >= end - period, (m, seg, t[0], t[-1])
+            assert np.max(np.diff(t)) <= period + 1e-6
+            assert len(t) <= end * RATE + 3  # at the recording rate, not the control rate
+            settled = rows(path, f"/world/robot/m{m}/{seg}", "Transform3D:translation",
+                           "link_time")
+            assert [r[0] for r in settled] == [0.0]  # the discovery timeline sees the robot
+
+
+def test_final_graph_equals_the_discovered_adjacency(run):
+    walked, path = run
+    d = walked.discovery
+    graph = rows(path, "/discovery/graph", "GraphEdges:edges", "link_time")
+    nodes = rows(path, "/discovery/graph", "GraphNodes:node_ids", "link_time")
+    want = set()
+    for m, ids in d.adjacency.items():
+        for n in ids:
+            if n is not None:
+                want.add(frozenset((str(m), str(n))))
+    assert {frozenset((e["first"], e["second"])) for e in graph[-1][1]} == want
+    assert nodes[-1][1] == [str(m) for m in d.order]
+    grown = []  # nodes in order of first appearance: the DFS order
+    for _, ids in nodes:
+        grown += [n for n in ids if n not in grown]
+    assert grown == [str(m) for m in d.order]
+    assert len({tuple(n) for _, n in nodes}) == len(d.order)  # it grows one node at a time
+
+
+def test_labels_carry_the_roles(run):
+    walked, path = run
+    mapping = walked.identification.mapping
+    assert walked.identification.match == "quadruped"
+    for m, role in mapping.items():
+        at_start = rows(path, f"/world/robot/m{m}/body/label", "Points3D:labels", "sim_time")
+        assert at_start == [(0.0, [f"{m} {role}"])]
+        during = rows(path, f"/world/robot/m{m}/body/label", "Points3D:labels", "link_time")
+        assert during[0] == (0.0, [str(m)])
+    doc = rows(path, "/identification", "TextDocument:text", mono=True)[0][1]
+    assert "quadruped" in doc and all(r in doc for r in mapping.values())
+
+
+def test_ir_links_appear_and_vanish(tmp_path):
+    """A link missing from one IR snapshot gets an empty row, then its strip again."""
+    sensed = pipeline.sense(shapes.snake(3), settle_s=0.2)
+    links = sensed.links
+    (a, b) = record.ir_pairs(links)[0]
+    cut = IRLinks({k: v for k, v in links.peer.items() if k not in (a, b)}, 0.1)
+    rec = record.Recorder(tmp_path / "ir.rrd", rate_hz=10.0)
+    targets = {m: dict.fromkeys(mod.JOINTS, 0.0) for m in sensed.robot.modules}
+    for t, snap in ((0.0, links), (0.05, links), (0.1, cut), (0.15, cut),
+                    (0.2, dataclasses.replace(links, time=0.2))):
+        rec.on_control(sensed.sim, t, targets, snap)
+    path = rec.close()
+    got = rows(path, f"/world/ir/{record.link_name(a, b)}", "LineStrips3D:strips", "sim_time")
+    assert [(t, len(s)) for t, s in got] == [(0.0, 1), (0.1, 0), (0.2, 1)]
+    other = record.ir_pairs(links)[1]
+    kept = rows(path, f"/world/ir/{record.link_name(*other)}", "LineStrips3D:strips", "sim_time")
+    assert all(len(s) == 1 for _, s in kept)
+    assert HOST_ID not in {p[0] for pair in record.ir_pairs(links) for p in pair}
+
+
+def test_unknown_robot_is_recorded_without_a_gait(tmp_path, catalog):
+    walked, path = record.record_walk(shapes.snake(3), tmp_path / "u.rrd", 1.0, catalog)
+    assert walked.walk is None
+    got = entities(path)
+    assert "/world/robot/m1/body" in got and "/discovery/graph" in got
+    assert not any(e.startswith("/gait/yaw") for e in got)
+    assert len(rows(path, "/discovery/messages", "TextLog:text", "link_time", mono=True)) == \
+        walked.discovery.messages
+    assert "Unknown" in rows(path, "/identification", "TextDocument:text", mono=True)[0][1]
+
+
+def test_recording_id_is_a_function_of_the_run():
+    a, b = shapes.quadruped(), shapes.snake(3)
+    assert record.recording_id(a, 2.0) == record.recording_id(shapes.quadruped(), 2.0)
+    assert record.recording_id(a, 2.0) != record.recording_id(b, 2.0)
+    assert record.recording_id(a, 2.0) != record.recording_id(a, 3.0)
+
+
+def content(path):
+    """Every chunk's entity and data, without rerun's time-based row ids."""
+    out = []
+    for c in RrdReader(path).stream().to_chunks():
+        b = c.to_record_batch()
+        cols = {n: (b.column(n).cast(pa.int64()) if pa.types.is_duration(b.column(n).type)
+                    else b.column(n)).to_pylist()
+                for n in b.schema.names if n != "rerun.controls.RowId"}
+        out.append((c.entity_path, repr(cols)))
+    return sorted(out)
+
+
+def test_same_run_same_recorded_content(tmp_path, catalog):
+    a = cat.find(catalog, "snake6").assembly
+    _, p1 = record.record_walk(a, tmp_path / "a.rrd", 0.5, catalog)
+    _, p2 = record.record_walk(a, tmp_path / "b.rrd", 0.5, catalog)
+    assert content(p1) == content(p2)
+
+
+def test_video_has_frames(tmp_path, catalog):
+    imageio = pytest.importorskip("imageio.v2")
+    walked, path = record.render_video(cat.find(catalog, "quadruped").assembly,
+                                       tmp_path / "clip.mp4", 0.5, fps=30, width=64, height=48,
+                                       catalog=catalog)
+    assert path.exists() and path.stat().st_size > 0
+    reader = imageio.get_reader(path)
+    frames = [f for f in reader]
+    reader.close()
+    assert len(frames) == 15 and frames[0].shape == (48, 64, 3)
+    assert np.ptp(np.asarray(frames[0], dtype=int)) > 0  # not a blank picture
