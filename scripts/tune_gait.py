@@ -3,8 +3,9 @@
 An evolution strategy over every wave parameter of the gait (period, and per role and joint
 amplitude, offset, phase), starting from the gait in the catalog file. A candidate scores
 its centre-of-mass distance along the heading over `--seconds` of simulated time, minus
-penalties for tipping over, for leaving the heading by more than 15 degrees and for
-interpenetration. `--write` stores the best gait back into the catalog file.
+penalties for tipping over, for a body tilting past 45 degrees, for leaving the heading by
+more than 10 degrees and for interpenetration. `--write` stores the best gait back into
+the catalog file.
 
     python scripts/tune_gait.py quadruped --evals 300 --seconds 8 --write
 """
@@ -27,6 +28,8 @@ from conro_mj.model import build_model
 from conro_mj.sim import PhysicsDiverged, Sim
 
 SETTLE_S = 1.0
+TILT_MARGIN_DEG = 45.0
+HEADING_MARGIN_DEG = 10.0
 
 
 def params_of(gait_json: dict) -> tuple[np.ndarray, list, np.ndarray, np.ndarray]:
@@ -74,8 +77,10 @@ def score(spec: cat.RobotSpec, robot, gait_json: dict, seconds: float) -> tuple[
     s = r.distance_m
     if r.tipped:
         s -= 1.0
-    if r.heading_error_deg > 15:
-        s -= r.displacement_m * (r.heading_error_deg - 15) / 30
+    if r.max_tilt_deg > TILT_MARGIN_DEG:  # keep well clear of the 60 degree tipping line
+        s -= r.displacement_m * (r.max_tilt_deg - TILT_MARGIN_DEG) / 15
+    if r.heading_error_deg > HEADING_MARGIN_DEG:
+        s -= r.displacement_m * (r.heading_error_deg - HEADING_MARGIN_DEG) / 30
     if r.max_interpenetration_m > 0.001:
         s -= 0.5
     info = {"distance_m": round(r.distance_m, 3),
