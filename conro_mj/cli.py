@@ -111,15 +111,34 @@ def cmd_walk(args) -> int:
         raise UsageError(f"--seconds must be positive, got {args.seconds}")
     assembly = robot_from_arg(args.robot)
     catalog = cat.load_catalog(args.catalog)
-    run = pipeline.walk(assembly, seconds=args.seconds, catalog=catalog)
+    if args.viewer and args.no_record:
+        raise UsageError("--viewer shows the recording; it cannot go with --no-record")
+    name = Path(args.robot).stem
+    recording = None
+    if not args.no_record:
+        from conro_mj import record
+
+        recording = Path(args.record) if args.record else record.default_path(name)
+        run, recording = record.record_walk(assembly, recording, args.seconds, catalog,
+                                            spawn_viewer=args.viewer, name=name,
+                                            video=args.video)
+    elif args.video:
+        from conro_mj import record
+
+        run, _ = record.render_video(assembly, args.video, args.seconds, catalog=catalog)
+    else:
+        run = pipeline.walk(assembly, seconds=args.seconds, catalog=catalog)
     who = run.identification
     if who.match is None:
         near = [[n, s] for n, s in who.nearest]
         if args.json:
-            print(json.dumps({"identified": None, "mapping": {}, "nearest": near}))
+            print(json.dumps({"identified": None, "mapping": {}, "nearest": near,
+                              "recording": None if recording is None else str(recording)}))
         else:
             print("unknown configuration: the catalog has no gait for it; nearest entries: "
                   + ", ".join(f"{n} (similarity {s:.2f})" for n, s in who.nearest))
+            if recording is not None:
+                print(f"recording (discovery only): {recording}")
         return EXIT_UNKNOWN
     w = run.walk
     summary = {
@@ -136,6 +155,8 @@ def cmd_walk(args) -> int:
         "discovery": {"order": run.discovery.order, "messages": run.discovery.messages,
                       "link_time_s": round(run.discovery.link_time_s, 4),
                       "complete": run.discovery.complete},
+        "recording": None if recording is None else str(recording),
+        "video": args.video,
     }
     if args.json:
         print(json.dumps(summary))
@@ -151,6 +172,10 @@ def cmd_walk(args) -> int:
           f"heading error {w.heading_error_deg:.1f} deg, tipped: {w.tipped}")
     print(f"mean mechanical power {w.mean_power_w:.3f} W, "
           f"cost of transport {w.cost_of_transport:.2f}")
+    if recording is not None:
+        print(f"recording: {recording}  (open with: rerun {recording})")
+    if args.video:
+        print(f"video: {args.video}")
     return 0
 
 
@@ -251,6 +276,13 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--seconds", type=float, default=20.0, help="gait duration (default 20)")
     w.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
     w.add_argument("--json", action="store_true", help="print one JSON object")
+    w.add_argument("--record", metavar="PATH", help="rerun recording path "
+                   "(default runs/<time>_<robot>.rrd)")
+    w.add_argument("--no-record", action="store_true", help="do not write a recording")
+    w.add_argument("--viewer", action="store_true",
+                   help="also open the rerun viewer (where a display exists)")
+    w.add_argument("--video", metavar="OUT.mp4",
+                   help="render a tracking-camera clip with MuJoCo's renderer")
     w.set_defaults(func=cmd_walk)
 
     e = sub.add_parser("enumerate", help="count non-isomorphic Conro trees",

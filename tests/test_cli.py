@@ -82,3 +82,20 @@ def test_catalog_list_and_show(capsys):
     assert json.loads(capsys.readouterr().out)["name"] == "quadruped"
     assert cli.main(["catalog", "show", "octopus"]) == 2
     assert "no catalog entry named 'octopus'" in capsys.readouterr().err
+
+
+def test_walk_writes_a_recording_where_asked(tmp_path, capsys):
+    rrd = tmp_path / "run.rrd"
+    code = cli.main(["walk", "snake6", "--seconds", "0.5", "--record", str(rrd), "--json"])
+    assert code == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["recording"] == str(rrd) and rrd.stat().st_size > 0
+
+
+def test_walk_no_record_writes_nothing(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["walk", "snake6", "--seconds", "0.5", "--no-record", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["recording"] is None
+    assert not (tmp_path / "runs").exists()
+    assert cli.main(["walk", "snake6", "--no-record", "--viewer"]) == 2
+    assert "cannot go with --no-record" in capsys.readouterr().err
