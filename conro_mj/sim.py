@@ -60,6 +60,7 @@ class Sim:
         self._targets = np.zeros(self.model.nu)
         self._lo, self._hi = self.model.actuator_ctrlrange.T.copy()
         self._meter: tuple | None = None
+        self._ctrl = self.data.ctrl  # a view of MjData's buffer
         self.work = 0.0  # J, metered mechanical work since meter_power()
         docked = [b for m in robot.docked_ids for b in robot.modules[m].body.values()]
         self._com_bodies = np.array(docked, dtype=int)
@@ -100,7 +101,14 @@ class Sim:
         if actuators is None:
             self._meter = None
             return
-        self._meter = (_as_index(actuators), _as_index(dofs))
+        acts, dofs = _as_index(actuators), _as_index(dofs)
+        force, qvel = self.data.actuator_force, self.data.qvel  # views, fixed for MjData's life
+        if isinstance(acts, slice) and isinstance(dofs, slice):
+            fv, vv = force[acts], qvel[dofs]  # views too: no copy per step
+            self._meter = (lambda: fv, lambda: vv, fv.size)
+        else:
+            width = len(np.arange(self.model.nu)[acts])
+            self._meter = (lambda: force[acts], lambda: qvel[dofs], width)
         self.work = 0.0
 
     def step(self, n: int = 1) -> None:
@@ -108,26 +116,28 @@ class Sim:
 
         Every physics step moves each command at most SERVO_SPEED * timestep toward its
         target; since the targets are fixed during one call, the command after step i is
-        ctrl0 + clip(target - ctrl0, +-i * max_delta), computed for all steps at once.
+        ctrl0 + clip(target - ctrl0, +-i * max_delta), computed for all steps at once. A
+        metered power is stored per step and summed once.
         """
         m, d = self.model, self.data
         dt = m.opt.timestep
-        max_delta = mod.SERVO_SPEED * dt
-        ctrl = d.ctrl
-        start = ctrl.copy()
-        gap = self._targets - start
+        ctrl = self._ctrl
+        lim = (mod.SERVO_SPEED * dt) * np.arange(1, n + 1)[:, None]
+        rows = ctrl + np.clip(self._targets - ctrl, -lim, lim)  # command after each step
         meter = self._meter
-        if meter is not None:
-            acts, dofs = meter
-            force, qvel = d.actuator_force, d.qvel
-        work = 0.0
-        for i in range(1, n + 1):
-            lim = i * max_delta
-            ctrl[:] = start + np.clip(gap, -lim, lim)
-            mujoco.mj_step(m, d)
-            if meter is not None:
-                work += float(np.abs(force[acts] * qvel[dofs]).sum())
-        self.work += work * dt
+        step = mujoco.mj_step
+        if meter is None:
+            for row in rows:
+                ctrl[:] = row
+                step(m, d)
+        else:
+            force, qvel, width = meter
+            power = np.empty((n, width))
+            for row, out in zip(rows, power, strict=True):
+                ctrl[:] = row
+                step(m, d)
+                np.multiply(force(), qvel(), out=out)
+            self.work += float(np.abs(power).sum()) * dt
         self.check()
 
     def run(self, seconds: float) -> None:

@@ -1,0 +1,229 @@
+"""Throughput and scale benchmark: every figure a ratio measured side by side in one run.
+
+Robots: catalog snake6 with its gait; 30- and 100-module snakes with a caterpillar gait built
+here from the catalog's snake8 gait (the same pitch wave, its period and amplitude, each
+module a role with the next phase lag of the wave). Keys of the JSON (`--json`):
+
+- `pipeline_vs_bare`: physics steps per second of the full pipeline (conro_mj.gait.run_gait
+  driving the gait at 100 Hz, the IR layer recomputing links at 10 Hz as in pipeline.walk)
+  over bare MuJoCo (mujoco.rollout, one thread) replaying the very same control sequence from
+  the same state on the same compiled model; best of `--repeat` alternating passes of each.
+- `realtime_factor`: simulated seconds per wall second of that pipeline run (best pass).
+- `ir_linear`: IR cost per module per call at 100 modules over that at 6 (<= ~1: linear).
+- `key_vs_vf2pp`: time of conro_mj.identify.canonical_key (both keys and the comparison)
+  over networkx vf2pp on the same pair of random trees (bench_identify.bench_pair), 10, 100,
+  1000 modules.
+- `discovery_messages`: messages and hops of pipeline discovery over the paper's count for
+  the same robot (see `paper_count`).
+
+Usage: python scripts/bench.py [--json] [--seconds S] [--repeat N]. Runs in ~3-5 minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections import deque
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_identify import bench_pair  # noqa: E402
+
+from conro_mj import catalog as cat  # noqa: E402
+from conro_mj import pipeline, shapes  # noqa: E402
+from conro_mj.enumerate import random_tree, relabelled  # noqa: E402
+from conro_mj.gait import Gait, JointWave, run_gait  # noqa: E402
+from conro_mj.ir import IRSensor  # noqa: E402
+from conro_mj.model import build_model  # noqa: E402
+from conro_mj.sim import Sim  # noqa: E402
+
+SETTLE_S = 0.5
+STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # incl. ctrl and the solver's warm start
+PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS  # what mujoco.rollout starts from
+
+
+def caterpillar(n: int, template: Gait) -> tuple[dict[int, str], Gait]:
+    """An n-module snake's roles and gait from a catalog caterpillar (snake8): the tail's
+    pitch wave, and each module one more lag of the template's wave (its phase step)."""
+    tail = template.roles["tail"]["pitch"]
+    lag = (tail.phase - template.roles["segment_2"]["pitch"].phase) % 1.0
+    names = ["tail"] + [f"segment_{k}" for k in range(2, n)] + ["head"]
+    roles = {name: {"pitch": JointWave(tail.amplitude, tail.offset, (tail.phase - k * lag) % 1.0)}
+             for k, name in enumerate(names)}
+    gait = Gait(template.period, roles, "head", template.heading_deg, template.ramp_s)
+    return dict(zip(range(1, n + 1), names, strict=True)), gait
+
+
+def paper_count(config, host_module: int) -> tuple[int, int]:
+    """The paper's discovery cost for a robot of N modules, as (messages, hops):
+
+    - at power-up every module sends one GETID on each of its 4 ports: 4N messages, each one
+      hop (the ID replies are not counted);
+    - the host then sends one GETADJLIST to every module and gets one ADJLIST reply, both
+      relayed along the module's source route: 2N messages, 2 * d(m) hops for module m, where
+      d(m) = 1 (the host cable) + the number of docks between the host's module and m.
+    So messages = 6N and hops = 4N + 2 * sum_m d(m). No losses, so no retries."""
+    adj: dict[int, list[int]] = {m: [] for m in config.modules}
+    for c in config.connections:
+        adj[c.a].append(c.b)
+        adj[c.b].append(c.a)
+    depth = {host_module: 1}
+    queue = deque([host_module])
+    while queue:
+        u = queue.popleft()
+        for v in adj[u]:
+            if v not in depth:
+                depth[v] = depth[u] + 1
+                queue.append(v)
+    n = len(config.modules)
+    return 6 * n, 4 * n + 2 * sum(depth.values())
+
+
+def best_per_call(fn, repeat: int = 30) -> float:
+    best = math.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(repeat):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / repeat)
+    return best
+
+
+def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int) -> dict:
+    """Pipeline vs bare rollout of the same controls, realtime factor, IR cost, discovery."""
+    robot = build_model(assembly)
+    model = robot.model
+    sim = Sim(robot)
+    sim.settle(SETTLE_S, check_every=SETTLE_S)
+    settled = np.empty(mujoco.mj_stateSize(model, STATE))
+    mujoco.mj_getState(model, sim.data, settled, STATE)
+    physics = np.empty(mujoco.mj_stateSize(model, PHYSICS))
+    mujoco.mj_getState(model, sim.data, physics, PHYSICS)
+    warmstart = sim.data.qacc_warmstart.copy()
+    acts = np.arange(model.nu)
+
+    def restore():
+        mujoco.mj_setState(model, sim.data, settled, STATE)
+        mujoco.mj_forward(model, sim.data)
+        sim.set_target_array(acts, sim.data.ctrl.copy())
+
+    def pipeline_pass():
+        ir = IRSensor(robot, period=pipeline.IR_PERIOD_S)
+        restore()
+        t0 = time.perf_counter()
+        walk = run_gait(sim, gait, mapping, seconds,
+                        on_control=lambda s, t, targets: ir.update(s.data))
+        return time.perf_counter() - t0, walk
+
+    # an untimed pass records the control of every physics step (and checks for NaN: Sim
+    # raises PhysicsDiverged); bare MuJoCo then replays exactly these controls
+    controls = []
+    real_step = mujoco.mj_step
+
+    def recording_step(m, d):
+        controls.append(d.ctrl.copy())
+        real_step(m, d)
+
+    mujoco.mj_step = recording_step
+    try:
+        _, walk = pipeline_pass()
+    finally:
+        mujoco.mj_step = real_step
+    control = np.array(controls)[None]
+    steps = control.shape[1]
+    bare_data = mujoco.MjData(model)
+
+    def bare_pass():
+        t0 = time.perf_counter()
+        rollout.rollout([model], [bare_data], physics[None], control, nstep=steps,
+                        initial_warmstart=warmstart[None], skip_checks=True)
+        return time.perf_counter() - t0
+
+    t_pipe, t_bare = math.inf, math.inf
+    for _ in range(repeat):  # alternating, so both see the same machine load
+        t_pipe = min(t_pipe, pipeline_pass()[0])
+        t_bare = min(t_bare, bare_pass())
+    restore()
+    ir = IRSensor(robot)
+    links = ir.links(sim.data)
+    ir_call = best_per_call(lambda: ir.links(sim.data))
+    found = pipeline.discover_links(pipeline.Sensed(robot, sim, links))
+    host = robot.assembly.host.module
+    paper_msgs, paper_hops = paper_count(robot.assembly.configuration(), host)
+    n = len(robot.docked_ids)
+    return {
+        "robot": name, "modules": n, "timestep_s": model.opt.timestep, "steps": steps,
+        "pipeline_steps_per_s": steps / t_pipe, "bare_steps_per_s": steps / t_bare,
+        "pipeline_vs_bare": t_bare / t_pipe, "realtime_factor": seconds / t_pipe,
+        "bare_realtime_factor": seconds / t_bare, "distance_m": walk.distance_m,
+        "tipped": walk.tipped, "ir_call_us": ir_call * 1e6, "ir_us_per_module": ir_call * 1e6 / n,
+        "links": len(links.pairs()),
+        "discovery": {"messages": found.messages, "hops": found.hops,
+                      "paper_messages": paper_msgs, "paper_hops": paper_hops,
+                      "messages_ratio": found.messages / paper_msgs,
+                      "hops_ratio": found.hops / paper_hops, "complete": found.complete},
+    }
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--seconds", type=float, default=20.0, help="simulated s of gait per pass")
+    p.add_argument("--repeat", type=int, default=2, help="timed passes of each kind")
+    args = p.parse_args(argv)
+    start = time.perf_counter()
+    catalog = cat.load_catalog()
+    snake6 = cat.find(catalog, "snake6")
+    template = cat.find(catalog, "snake8").gait
+    robots = [("snake6", snake6.assembly, snake6.roles, snake6.gait)]
+    for n in (30, 100):
+        mapping, gait = caterpillar(n, template)
+        robots.append((f"snake{n}", shapes.snake(n), mapping, gait))
+    rows = [bench_robot(*r, seconds=args.seconds, repeat=args.repeat) for r in robots]
+    keys = []
+    for n in (10, 100, 1000):
+        tree = random_tree(n, n)
+        r = bench_pair(f"random tree {n}", tree, relabelled(tree, 1), 3)
+        keys.append({"modules": n, "key_s": r["key_s"], "vf2pp_s": r["vf2pp_s"],
+                     "key_vs_vf2pp": r["key_s"] / r["vf2pp_s"]})
+    by_n = {r["modules"]: r for r in rows}
+    out = {
+        "pipeline_vs_bare": {str(r["modules"]): round(r["pipeline_vs_bare"], 3) for r in rows},
+        "realtime_factor": {str(r["modules"]): round(r["realtime_factor"], 3) for r in rows},
+        "ir_linear": round(by_n[100]["ir_us_per_module"] / by_n[6]["ir_us_per_module"], 3),
+        "key_vs_vf2pp": {str(k["modules"]): round(k["key_vs_vf2pp"], 4) for k in keys},
+        "discovery_messages": {str(r["modules"]): {
+            "messages": round(r["discovery"]["messages_ratio"], 3),
+            "hops": round(r["discovery"]["hops_ratio"], 3)} for r in rows},
+        "robots": rows, "identify": keys,
+        "wall_s": round(time.perf_counter() - start, 1),
+    }
+    if args.json:
+        print(json.dumps(out, indent=1))
+        return 0
+    print(f"{'robot':>9} {'dt ms':>6} {'pipe/bare':>10} {'RTF':>6} {'bare RTF':>9} "
+          f"{'dist m':>7} {'IR us/mod':>10} {'msgs/paper':>11} {'hops/paper':>11}")
+    for r in rows:
+        d = r["discovery"]
+        print(f"{r['robot']:>9} {r['timestep_s'] * 1e3:>6.1f} {r['pipeline_vs_bare']:>10.3f} "
+              f"{r['realtime_factor']:>6.2f} {r['bare_realtime_factor']:>9.2f} "
+              f"{r['distance_m']:>7.3f} {r['ir_us_per_module']:>10.1f} "
+              f"{d['messages_ratio']:>11.3f} {d['hops_ratio']:>11.3f}")
+    print(f"IR cost per module, 100 vs 6 modules: {out['ir_linear']}")
+    print(f"{'modules':>8} {'key ms':>9} {'vf2pp ms':>9} {'key/vf2pp':>10}")
+    for k in keys:
+        print(f"{k['modules']:>8} {k['key_s'] * 1e3:>9.3f} {k['vf2pp_s'] * 1e3:>9.3f} "
+              f"{k['key_vs_vf2pp']:>10.4f}")
+    print(f"wall {out['wall_s']} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
