@@ -1,12 +1,23 @@
-"""conro_mj: a physics-simulated testbed for Conro modular robots."""
+"""conro_mj: a physics-simulated testbed for Conro modular robots.
+
+The pipeline, top to bottom: `load_assembly` -> `build_model` -> `Sim` -> IR links ->
+`discover` -> `identify` -> `walk` (gait through the identified mapping).
+"""
 
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede dm_control
 
 from conro_mj.assembly import Assembly, AssemblyError, load_assembly  # noqa: E402
+from conro_mj.catalog import load_catalog  # noqa: E402
+from conro_mj.discovery import DiscoveryResult  # noqa: E402
+from conro_mj.identification import Identification  # noqa: E402
 from conro_mj.model import Robot, build_model  # noqa: E402
+from conro_mj.pipeline import discover, identify, sense, walk  # noqa: E402
 from conro_mj.sim import PhysicsDiverged, Sim  # noqa: E402
 
-__all__ = ["Assembly", "AssemblyError", "PhysicsDiverged", "Robot", "Sim", "build_model",
-           "load_assembly"]
+__all__ = [
+    "Assembly", "AssemblyError", "DiscoveryResult", "Identification", "PhysicsDiverged",
+    "Robot", "Sim", "build_model", "discover", "identify", "load_assembly", "load_catalog",
+    "sense", "walk",
+]

@@ -15,7 +15,7 @@ from pathlib import Path
 from conro_mj import assembly as asm
 from conro_mj import module as mod
 from conro_mj.gait import Gait, JointWave
-from conro_mj.identify import Catalog, CatalogEntry
+from conro_mj.identification import Catalog, CatalogEntry
 
 CATALOG_DIR = Path(__file__).resolve().parent.parent / "catalog"
 WAVE_KEYS = {"amplitude_deg", "offset_deg", "phase"}

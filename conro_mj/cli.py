@@ -233,6 +233,12 @@ def cmd_catalog(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from conro_mj.sweep import main_sweep
+
+    return main_sweep(args)
+
+
 def _robot_arg(p) -> None:
     p.add_argument("robot", help="assembly JSON file or robot name "
                    f"({', '.join(shapes.BUILDERS)})")
@@ -302,6 +308,18 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
     c.add_argument("--json", action="store_true", help="print JSON")
     c.set_defaults(func=cmd_catalog)
+
+    sw = sub.add_parser("sweep", help="evaluate robots x scaled gaits in parallel -> CSV",
+                        description="Run catalog robots with their gaits' period and "
+                        "amplitude scaled over a grid, in worker processes on all cores; "
+                        "spec format: see conro_mj/sweep.py and the README.")
+    sw.add_argument("spec", help="sweep spec JSON")
+    sw.add_argument("--out", required=True, help="results CSV path")
+    sw.add_argument("--workers", type=int, default=None,
+                    help="worker processes (default: all cores)")
+    sw.add_argument("--seed", type=int, default=None, help="overrides the spec's seed")
+    sw.add_argument("--json", action="store_true", help="also print the rows as JSON")
+    sw.set_defaults(func=cmd_sweep)
     return p
 
 

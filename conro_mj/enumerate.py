@@ -23,7 +23,7 @@ import numpy as np
 
 from conro_mj.configuration import BELLY_DOWN, BELLY_UP, Configuration, Connection
 from conro_mj.graphs import ACTIVE_PORT, DEFAULT_TYPE, PASSIVE_PORTS
-from conro_mj.identify import canonical_key
+from conro_mj.identification import canonical_key
 
 Progress = Callable[[str, int, int], None]  # (stage, done, total)
 OverlapFn = Callable[[Configuration], "tuple[int, int] | None"]

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from conro_mj import catalog as cat
-from conro_mj import identify as ident
+from conro_mj import identification as ident
 from conro_mj.assembly import Assembly
 from conro_mj.discovery import DiscoveryResult, differences, run_discovery
 from conro_mj.gait import WalkResult, run_gait

@@ -43,7 +43,13 @@ JITTER_DEG = 0.5  # start-pose perturbation per joint, degrees (0 with seed=None
 
 def load_spec(path: str | Path) -> dict:
     """Read and check a sweep spec; returns it with defaults filled in."""
-    spec = json.loads(Path(path).read_text())
+    try:
+        spec = json.loads(Path(path).read_text())
+    except OSError as e:
+        raise ValueError(f"cannot read sweep spec {path}: {e.strerror}") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"sweep spec {path}: not valid JSON ({e.msg} at line {e.lineno})"
+                         ) from None
     return check_spec(spec)
 
 

@@ -10,7 +10,7 @@ module a role with the next phase lag of the wave). Keys of the JSON (`--json`):
   the same state on the same compiled model; best of `--repeat` alternating passes of each.
 - `realtime_factor`: simulated seconds per wall second of that pipeline run (best pass).
 - `ir_linear`: IR cost per module per call at 100 modules over that at 6 (<= ~1: linear).
-- `key_vs_vf2pp`: time of conro_mj.identify.canonical_key (both keys and the comparison)
+- `key_vs_vf2pp`: time of conro_mj.identification.canonical_key (both keys and the comparison)
   over networkx vf2pp on the same pair of random trees (bench_identify.bench_pair), 10, 100,
   1000 modules.
 - `discovery_messages`: messages and hops of pipeline discovery over the paper's count for

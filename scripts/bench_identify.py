@@ -17,7 +17,7 @@ import networkx as nx
 
 from conro_mj.enumerate import random_tree, relabelled, ring
 from conro_mj.graphs import matching_graph
-from conro_mj.identify import canonical_key
+from conro_mj.identification import canonical_key
 
 
 def best_of(fn, repeats: int) -> float:

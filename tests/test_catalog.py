@@ -7,7 +7,7 @@ import pytest
 
 from conro_mj import catalog as cat
 from conro_mj import shapes
-from conro_mj.identify import canonical_key
+from conro_mj.identification import canonical_key
 
 REQUIRED = {"snake6", "snake8", "quadruped", "hexapod", "loop8"}
 

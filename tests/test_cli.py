@@ -99,3 +99,14 @@ def test_walk_no_record_writes_nothing(tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "runs").exists()
     assert cli.main(["walk", "snake6", "--no-record", "--viewer"]) == 2
     assert "cannot go with --no-record" in capsys.readouterr().err
+
+
+def test_sweep_cli_writes_the_csv(tmp_path, capsys):
+    spec = tmp_path / "spec.json"
+    spec.write_text(json.dumps({"robots": ["snake6"], "seconds": 0.5, "settle_s": 0.2,
+                                "grid": {"period_scale": [1.0], "amplitude_scale": [0.5, 1.0]}}))
+    out = tmp_path / "r.csv"
+    assert cli.main(["sweep", str(spec), "--out", str(out), "--workers", "1"]) == 0
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith("robot,") and len(lines) == 3
+    assert cli.main(["sweep", str(tmp_path / "missing.json"), "--out", str(out)]) == 2

@@ -16,7 +16,7 @@ from conro_mj.enumerate import (
     ring,
     straight_buildable,
 )
-from conro_mj.identify import canonical_form, canonical_key
+from conro_mj.identification import canonical_form, canonical_key
 
 
 def fuss_catalan(n: int) -> int:

@@ -19,7 +19,7 @@ from conro_mj.graphs import (
     port_table,
     vf2pp_isomorphic,
 )
-from conro_mj.identify import canonical_key
+from conro_mj.identification import canonical_key
 
 
 def three(port_first: int, port_second: int, types=("conro", "conro", "conro")) -> Configuration:

@@ -90,3 +90,17 @@ def test_discovery_is_repeatable_with_loss_and_seed():
     assert (a.messages, a.retries, a.link_time_s) == (b.messages, b.retries, b.link_time_s)
     assert a.order == clean.order and np.array_equal(a.C1, clean.C1)
     assert a.retries > clean.retries
+
+
+def test_package_level_discover_and_identify():
+    import conro_mj
+
+    q = shapes.quadruped()
+    found = conro_mj.discover(q)
+    assert isinstance(found, conro_mj.DiscoveryResult) and found.complete
+    by_result = conro_mj.identify(found)
+    by_matrix = conro_mj.identify(found.C2)
+    by_assembly = conro_mj.identify(q)
+    assert by_result.match == by_matrix.match == by_assembly.match == "quadruped"
+    assert by_result.mapping == by_assembly.mapping
+    assert by_result.mapping[7] == "spine_front"

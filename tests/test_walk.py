@@ -13,10 +13,11 @@ from conro_mj import catalog as cat
 from conro_mj import pipeline, shapes
 from conro_mj.assembly import from_dict
 from conro_mj.gait import run_gait
-from conro_mj.identify import identify
+from conro_mj.identification import identify
 
 ROOT = Path(__file__).resolve().parent.parent
 SECONDS = 5.0  # the 20 s runs are in scripts/bench_gaits.py; thresholds scale with time
+GAIT_SECONDS = 10.0  # long enough for the heading to mean something after the ramp-in
 FULL = 20.0
 CATALOG = cat.load_catalog()
 
@@ -24,11 +25,11 @@ CATALOG = cat.load_catalog()
 @pytest.mark.parametrize("name", sorted(e.name for e in CATALOG))
 def test_catalog_gait_moves_straight_without_tipping(name):
     spec = cat.find(CATALOG, name)
-    run = pipeline.walk(spec.assembly, seconds=SECONDS, catalog=CATALOG)
+    run = pipeline.walk(spec.assembly, seconds=GAIT_SECONDS, catalog=CATALOG)
     assert run.identification.match == name
     w = run.walk
     # One robot length (the loop: its diameter) in 20 s, scaled to the shorter run.
-    assert w.distance_m >= run.robot_length_m * SECONDS / FULL
+    assert w.distance_m >= run.robot_length_m * GAIT_SECONDS / FULL
     assert w.heading_error_deg <= 20.0
     assert not w.tipped
     assert w.max_interpenetration_m < 0.001

@@ -19,7 +19,7 @@ from conro_mj.graphs import (
     matching_graph,
     vf2pp_isomorphic,
 )
-from conro_mj.identify import (
+from conro_mj.identification import (
     Catalog,
     CatalogEntry,
     canonical_form,
