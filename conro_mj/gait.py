@@ -19,7 +19,8 @@ from conro_mj.sim import Sim
 
 TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
 # (for a rolling ring: its plane further than this from vertical has fallen over)
-CONTROL_PERIOD = 0.01  # s between target updates (100 Hz servo commands). ASSUMPTION.
+CONTROL_PERIOD = mod.SERVO_COMMAND_PERIOD  # s between target updates (50 Hz)
+MONITOR_PERIOD = 0.1  # s between samples of the COM path and interpenetration (10 Hz)
 
 
 @dataclass(frozen=True)
@@ -111,8 +112,10 @@ class WalkResult:
     mean_power_w: float
     cost_of_transport: float
     max_interpenetration_m: float
-    com_path: np.ndarray = field(repr=False)
+    com_path: np.ndarray = field(repr=False)  # sampled every MONITOR_PERIOD and at the end
     times: np.ndarray = field(repr=False)
+    heading: np.ndarray = field(default=None, repr=False)  # unit horizontal vector
+    max_lateral_m: float = 0.0  # furthest the COM strays sideways from the heading line
 
 
 def up_tilt_deg(sim: Sim, module: int) -> float:
@@ -167,7 +170,8 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     com_path, times = [start_com], [0.0]
     t0 = sim.time
     two_pi = 2 * math.pi
-    for _ in range(n_controls):
+    monitor_every = max(1, round(MONITOR_PERIOD / (steps_per_control * sim.model.opt.timestep)))
+    for k in range(1, n_controls + 1):
         t = sim.time - t0
         ramp = min(1.0, t / gait.ramp_s) if gait.ramp_s > 0 else 1.0
         sim.set_target_array(acts, ramp * (off + amp * np.sin(two_pi * (t / gait.period + phase))))
@@ -180,13 +184,16 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
         else:
             tilt = math.degrees(math.acos(float(np.clip(r.min(), -1, 1))))
         max_tilt = max(max_tilt, tilt)
-        max_pen = max(max_pen, sim.max_interpenetration())
-        com_path.append(sim.com())
-        times.append(sim.time - t0)
+        if k % monitor_every == 0 or k == n_controls:
+            max_pen = max(max_pen, sim.max_interpenetration())
+            com_path.append(sim.com())
+            times.append(sim.time - t0)
     energy = sim.work
     sim.meter_power()
     moved = com_path[-1] - start_com
     moved[2] = 0.0
+    path = np.array(com_path) - start_com
+    lateral = float(np.abs(path[:, :2] @ np.array([-heading[1], heading[0]])).max())
     along = float(moved @ heading)
     total = float(np.linalg.norm(moved))
     err = math.degrees(math.acos(np.clip(along / total, -1, 1))) if total > 1e-9 else 180.0
@@ -196,4 +203,4 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     speed = along / elapsed if elapsed > 0 else 0.0
     cot = power / (mass * 9.81 * speed) if speed > 1e-9 else math.inf
     return WalkResult(elapsed, along, total, err, speed, max_tilt > TIPPED_DEG, max_tilt, power,
-                      cot, max_pen, np.array(com_path), np.array(times))
+                      cot, max_pen, np.array(com_path), np.array(times), heading, lateral)

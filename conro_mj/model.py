@@ -81,9 +81,14 @@ def module_mjcf(module_id: int, entry: str = "body") -> mjcf.RootElement:
         b.add("site", name=f"port{port}_receiver", type="sphere", size=(0.0015,),
               pos=receiver.tolist(), group=IR_GROUP, rgba=(0, 0, 1, 1))
     for joint in mod.JOINTS:
-        root.actuator.add("position", name=joint, joint=joint, kp=mod.SERVO_KP,
-                          ctrlrange=mod.joint_range(joint), ctrllimited=True,
-                          forcerange=(-mod.SERVO_TORQUE, mod.SERVO_TORQUE), forcelimited=True)
+        # A rate-limited position servo: the activation is the commanded angle, driven by
+        # the control (a slew velocity within +-SERVO_SPEED); force kp * (act - q).
+        root.actuator.add("general", name=joint, joint=joint, dyntype="integrator",
+                          gainprm=[mod.SERVO_KP, 0, 0], biastype="affine",
+                          biasprm=[0, -mod.SERVO_KP, 0], ctrllimited=True,
+                          ctrlrange=(-mod.SERVO_SPEED, mod.SERVO_SPEED), actlimited=True,
+                          actrange=mod.joint_range(joint), forcelimited=True,
+                          forcerange=(-mod.SERVO_TORQUE, mod.SERVO_TORQUE))
     return root
 
 
@@ -115,6 +120,7 @@ class Robot:
     modules: dict[int, ModuleHandle]
     init_qpos: np.ndarray
     welds: list[tuple[int, int]] = field(default_factory=list)
+    init_act: np.ndarray | None = None  # servo commands (activations) at the start
 
     @property
     def docked_ids(self) -> list[int]:
@@ -263,10 +269,14 @@ def build_model(assembly: Assembly, timestep: float | None = None) -> Robot:
     for m, angles in assembly.joint_angles().items():
         for j, a in zip(mod.JOINTS, angles, strict=True):
             qpos[handles[m].qpos[j]] = a
+    act = np.zeros(model.na)  # servo commands start at the initial joint angles
+    for h in handles.values():
+        for j in mod.JOINTS:
+            act[model.actuator_actadr[h.actuator[j]]] = qpos[h.qpos[j]]
     # Kept in the MJCF so that a saved XML starts from the same state.
-    scene.keyframe.add("key", name="init", qpos=qpos.tolist())
+    scene.keyframe.add("key", name="init", qpos=qpos.tolist(), act=act.tolist())
     model = compile_mjcf(scene)
-    return Robot(assembly, scene, model, root, handles, qpos, loops)
+    return Robot(assembly, scene, model, root, handles, qpos, loops, act)
 
 
 def _handle(model: mujoco.MjModel, m: int, ns: str, spare: bool) -> ModuleHandle:

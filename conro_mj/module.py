@@ -60,6 +60,10 @@ JOINT_RANGE_DEG = {"yaw": YAW_RANGE_DEG, "pitch": PITCH_RANGE_DEG}
 # is not published.
 SERVO_TORQUE = 0.22  # N*m, actuator force limit
 SERVO_SPEED = math.radians(60.0) / 0.10  # rad/s, target slew-rate limit
+# Servo command rate: hobby servos take a new position in every 20 ms PWM frame (50 Hz);
+# source: the standard RC servo signal (1-2 ms pulse, 20 ms frame). The gait controller
+# updates its targets at this rate; the slew limit still applies every physics step.
+SERVO_COMMAND_PERIOD = 0.02  # s
 # ASSUMPTION: proportional gain saturating the torque at about 8 deg of error, a gearbox
 # reflected inertia (armature) and viscous damping typical of geared micro servos.
 SERVO_KP = 1.6  # N*m/rad
@@ -126,6 +130,7 @@ IR_OFFSET = 0.006  # m. ASSUMPTION: 12 mm between emitter and receiver on a 25.4
 IR_RANGE = 0.020  # m. ASSUMPTION: short-range serial link, reliable to 2 cm.
 IR_BEAM_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: emitter half-power half-angle.
 IR_ACCEPT_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: receiver field of view, half-angle.
+IR_UPDATE_PERIOD = 0.2  # s between IR link recomputations during a run (5 Hz). ASSUMPTION.
 # Link protocol over the IR pair. ASSUMPTION: 9600 baud 8N1 serial (10 bits per byte),
 # 1 ms processing per hop in the module firmware.
 IR_BIT_RATE = 9600.0  # bit/s

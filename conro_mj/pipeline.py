@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 from conro_mj import catalog as cat
 from conro_mj import identification as ident
+from conro_mj import module as mod
 from conro_mj.assembly import Assembly
 from conro_mj.discovery import DiscoveryResult, differences, run_discovery
 from conro_mj.gait import WalkResult, run_gait
@@ -73,7 +74,7 @@ class Walked:
     sensed: Sensed | None = field(default=None, repr=False)
 
 
-IR_PERIOD_S = 0.1  # how often the IR layer recomputes links during a walk (10 Hz)
+IR_PERIOD_S = mod.IR_UPDATE_PERIOD  # how often the IR layer recomputes links during a walk
 
 
 def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | None = None,

@@ -47,8 +47,13 @@ class Contact:
 class Sim:
     """Simulation of one compiled Robot. Servo targets are slew-limited to SERVO_SPEED.
 
-    Optionally meters the servos' mechanical work (`meter_power`): sum over the metered
-    actuators of |force * joint velocity| * timestep, sampled after every physics step.
+    Each servo is a MuJoCo integrator actuator: its activation is the commanded angle and
+    its control the slew velocity. `step(n)` sets, once per call, the velocity that brings
+    each command to its target by the end of the n steps, within +-SERVO_SPEED, then runs
+    the n steps in one MuJoCo call. Optionally meters the servos' mechanical work
+    (`meter_power`): |force * joint velocity| summed over the metered actuators, sampled
+    at the end of each `step` call and held over its n steps (a Riemann sum at the
+    command rate; see README for its measured agreement with per-step sampling).
     """
 
     def __init__(self, robot: Robot):
@@ -75,11 +80,13 @@ class Sim:
         """Back to the assembly's initial pose, targets at the initial joint angles."""
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:] = self.robot.init_qpos
-        for h in self.robot.modules.values():
-            for j in mod.JOINTS:
-                self.data.ctrl[h.actuator[j]] = self.robot.init_qpos[h.qpos[j]]
-        self._targets[:] = self.data.ctrl
+        self.data.act[:] = self.robot.init_act
+        self._targets[:] = self.commands()
         mujoco.mj_forward(self.model, self.data)
+
+    def commands(self) -> np.ndarray:
+        """The servos' current commanded angles (rad), by actuator index."""
+        return self.data.act[self.model.actuator_actadr]
 
     def set_targets(self, targets: dict[int, dict[str, float]]) -> None:
         """Joint targets in radians per module id; reached at most at the servo speed."""
@@ -112,32 +119,19 @@ class Sim:
         self.work = 0.0
 
     def step(self, n: int = 1) -> None:
-        """Advance n physics steps, moving each servo command toward its target.
+        """Advance n physics steps, each servo command slewing toward its target.
 
-        Every physics step moves each command at most SERVO_SPEED * timestep toward its
-        target; since the targets are fixed during one call, the command after step i is
-        ctrl0 + clip(target - ctrl0, +-i * max_delta), computed for all steps at once. A
-        metered power is stored per step and summed once.
+        The slew velocity (target - command) / (n * timestep), clipped to +-SERVO_SPEED, is
+        held for the n steps (MuJoCo clamps the command to the joint range).
         """
         m, d = self.model, self.data
         dt = m.opt.timestep
-        ctrl = self._ctrl
-        lim = (mod.SERVO_SPEED * dt) * np.arange(1, n + 1)[:, None]
-        rows = ctrl + np.clip(self._targets - ctrl, -lim, lim)  # command after each step
-        meter = self._meter
-        step = mujoco.mj_step
-        if meter is None:
-            for row in rows:
-                ctrl[:] = row
-                step(m, d)
-        else:
-            force, qvel, width = meter
-            power = np.empty((n, width))
-            for row, out in zip(rows, power, strict=True):
-                ctrl[:] = row
-                step(m, d)
-                np.multiply(force(), qvel(), out=out)
-            self.work += float(np.abs(power).sum()) * dt
+        np.clip((self._targets - self.commands()) / (n * dt), -mod.SERVO_SPEED, mod.SERVO_SPEED,
+                out=self._ctrl)
+        mujoco.mj_step(m, d, n)
+        if self._meter is not None:
+            force, qvel, _ = self._meter
+            self.work += float(np.abs(force() * qvel()).sum()) * n * dt
         self.check()
 
     def run(self, seconds: float) -> None:

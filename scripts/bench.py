@@ -112,7 +112,7 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
     def restore():
         mujoco.mj_setState(model, sim.data, settled, STATE)
         mujoco.mj_forward(model, sim.data)
-        sim.set_target_array(acts, sim.data.ctrl.copy())
+        sim.set_target_array(acts, sim.commands())
 
     def pipeline_pass():
         ir = IRSensor(robot, period=pipeline.IR_PERIOD_S)
@@ -127,9 +127,9 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
     controls = []
     real_step = mujoco.mj_step
 
-    def recording_step(m, d):
-        controls.append(d.ctrl.copy())
-        real_step(m, d)
+    def recording_step(m, d, nstep=1):
+        controls.extend([d.ctrl.copy()] * nstep)
+        real_step(m, d, nstep)
 
     mujoco.mj_step = recording_step
     try:

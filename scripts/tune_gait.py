@@ -4,7 +4,8 @@ An evolution strategy over every wave parameter of the gait (period, and per rol
 amplitude, offset, phase), starting from the gait in the catalog file. A candidate scores
 its centre-of-mass distance along the heading over `--seconds` of simulated time, minus
 penalties for tipping over, for a body tilting past 45 degrees, for leaving the heading by
-more than 10 degrees and for interpenetration. `--write` stores the best gait back into
+more than 10 degrees (at the end, or as a sideways excursion on the way) and for
+interpenetration. `--write` stores the best gait back into
 the catalog file.
 
     python scripts/tune_gait.py quadruped --evals 300 --seconds 8 --write
@@ -79,12 +80,17 @@ def score(spec: cat.RobotSpec, robot, gait_json: dict, seconds: float) -> tuple[
         s -= 1.0
     if r.max_tilt_deg > TILT_MARGIN_DEG:  # keep well clear of the 60 degree tipping line
         s -= r.displacement_m * (r.max_tilt_deg - TILT_MARGIN_DEG) / 15
-    if r.heading_error_deg > HEADING_MARGIN_DEG:
-        s -= r.displacement_m * (r.heading_error_deg - HEADING_MARGIN_DEG) / 30
+    # A path that wanders off and comes back is not straight: judge the worst of the final
+    # heading error and the sideways excursion seen from the start.
+    stray = math.degrees(math.atan2(r.max_lateral_m, max(r.distance_m, 0.05)))
+    off = max(r.heading_error_deg, stray)
+    if off > HEADING_MARGIN_DEG:
+        s -= r.displacement_m * (off - HEADING_MARGIN_DEG) / 30
     if r.max_interpenetration_m > 0.001:
         s -= 0.5
     info = {"distance_m": round(r.distance_m, 3),
             "heading_error_deg": round(r.heading_error_deg, 1),
+            "lateral_m": round(r.max_lateral_m, 3), "tilt_deg": round(r.max_tilt_deg, 1),
             "tipped": r.tipped, "cot": round(float(r.cost_of_transport), 2)}
     return s, info
 

@@ -34,7 +34,8 @@ def test_still_gait_goes_nowhere_and_costs_little():
     r = run_gait(sim, g, {1: "tail", 2: "mid", 3: "head"}, 1.0)
     assert abs(r.distance_m) < 1e-3 and not r.tipped
     assert r.mean_power_w < 0.01
-    assert len(r.com_path) == len(r.times) == 101
+    assert len(r.com_path) == len(r.times) == 11  # start + every 0.1 s
+    assert r.max_lateral_m < 1e-3
 
 
 def test_heading_role_must_be_mapped():

@@ -24,12 +24,15 @@ def test_servo_slew_rate_and_torque_limit():
     a = robot.modules[2].actuator["pitch"]
     sim.set_targets({2: {"pitch": 1.5}})
     sim.step(1)
-    assert sim.data.ctrl[a] == pytest.approx(mod.SERVO_SPEED * mod.TIMESTEP)
+    assert sim.commands()[a] == pytest.approx(mod.SERVO_SPEED * mod.TIMESTEP)
+    sim.step(10)  # the command moves at the servo speed, never faster
+    assert sim.commands()[a] == pytest.approx(11 * mod.SERVO_SPEED * mod.TIMESTEP)
     sim.run(0.3)
+    assert sim.commands()[a] == pytest.approx(1.5)  # reached, and held
     assert np.abs(sim.data.actuator_force).max() <= mod.SERVO_TORQUE + 1e-9
     sim.set_targets({2: {"pitch": 9.0}})  # clipped to the joint range
     sim.run(0.5)
-    assert sim.data.ctrl[a] == pytest.approx(np.radians(mod.PITCH_RANGE_DEG[1]))
+    assert sim.commands()[a] == pytest.approx(np.radians(mod.PITCH_RANGE_DEG[1]))
 
 
 def test_nan_is_detected_and_reported():
