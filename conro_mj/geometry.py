@@ -228,6 +228,14 @@ class Box:
     half: np.ndarray
 
 
+_CORNER_SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+
+
+def box_corners(center: np.ndarray, rotation: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """The 8 corners (8 x 3) of an oriented box."""
+    return center + (_CORNER_SIGNS * half) @ rotation.T
+
+
 def module_boxes(pose: np.ndarray, yaw: float = 0.0, pitch: float = 0.0) -> dict[str, Box]:
     """The three collision boxes of a module at `pose` with the given joint angles."""
     boxes = {}

@@ -170,8 +170,7 @@ def _placement(assembly: Assembly, root: int) -> tuple[dict[int, np.ndarray], np
     for m, pose in poses.items():
         centres.append(pose[:3, 3])
         for box in geometry.module_boxes(pose, *joints.get(m, (0.0, 0.0))).values():
-            signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-            corners.append(box.center + (signs * box.half) @ box.rotation.T)
+            corners.append(geometry.box_corners(box.center, box.rotation, box.half))
     lift = mod.DROP_HEIGHT - np.vstack(corners)[:, 2].min()
     shift = np.array([*(-np.mean(centres, axis=0)[:2]), lift])
     for pose in poses.values():

@@ -111,13 +111,5 @@ def robot_extent(sim: Sim, mapping: dict[int, str], gait) -> float:
     from conro_mj.gait import heading_vector
 
     ref = next(m for m, r in mapping.items() if r == gait.heading_role)
-    h = heading_vector(sim, ref, gait.heading_deg)
-    extents = []
-    signs = [(sx, sy, sz) for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
-    for m in mapping:
-        for g in sim.robot.modules[m].geom.values():
-            r = sim.data.geom_xmat[g].reshape(3, 3)
-            for s in signs:
-                corner = sim.data.geom_xpos[g] + r @ (sim.model.geom_size[g] * s)
-                extents.append(float(corner @ h))
-    return max(extents) - min(extents)
+    along = sim.box_corners(list(mapping)) @ heading_vector(sim, ref, gait.heading_deg)
+    return float(along.max() - along.min())

@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 
 from conro_mj import module as mod
+from conro_mj.geometry import box_corners, rotation_to_quat
 from conro_mj.model import Robot
 
 REST_LINEAR_SPEED = 0.005  # m/s: a body slower than this is at rest
@@ -153,8 +154,6 @@ class Sim:
         h = self.robot.modules[module]
         if not h.spare:
             raise ValueError(f"module {module} is docked; only spare modules can be placed")
-        from conro_mj.geometry import rotation_to_quat
-
         adr = self._free_qpos_adr(h.body["body"])
         self.data.qpos[adr : adr + 3] = pose[:3, 3]
         self.data.qpos[adr + 3 : adr + 7] = rotation_to_quat(pose[:3, :3])
@@ -219,16 +218,17 @@ class Sim:
         mine = (owners.min(axis=1) >= 0) & (owners[:, 0] != owners[:, 1])
         return float((-c.dist[mine]).max()) if mine.any() else 0.0
 
+    def box_corners(self, modules: list[int] | None = None) -> np.ndarray:
+        """World corners of the collision boxes of these modules (default all), (k, 8, 3)."""
+        ids = self.robot.modules if modules is None else modules
+        geoms = [g for m in ids for g in self.robot.modules[m].geom.values()]
+        return np.array([box_corners(self.data.geom_xpos[g],
+                                     self.data.geom_xmat[g].reshape(3, 3), self.model.geom_size[g])
+                         for g in geoms])
+
     def lowest_point(self) -> float:
         """Lowest z of any collision box corner, m."""
-        low = np.inf
-        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-        for h in self.robot.modules.values():
-            for g in h.geom.values():
-                r = self.data.geom_xmat[g].reshape(3, 3)
-                corners = self.data.geom_xpos[g] + (signs * self.model.geom_size[g]) @ r.T
-                low = min(low, corners[:, 2].min())
-        return float(low)
+        return float(self.box_corners()[..., 2].min())
 
     def com(self, modules: list[int] | None = None) -> np.ndarray:
         """Centre of mass of the given modules (default: the docked robot), world frame."""
