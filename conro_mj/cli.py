@@ -86,7 +86,7 @@ def cmd_identify(args) -> int:
     catalog = cat.load_catalog(args.catalog)
     worst = 0
     for f in args.files:
-        who = pipeline.identify(load_assembly(f), catalog)
+        who = pipeline.identify(robot_from_arg(f), catalog)
         if args.json:
             d = who.as_dict()
             print(json.dumps({"file": f, "match": d["match"], "mapping": d["mapping"],
@@ -109,6 +109,9 @@ def cmd_walk(args) -> int:
 
     if args.seconds <= 0:
         raise UsageError(f"--seconds must be positive, got {args.seconds}")
+    if (args.robot is None) == (args.assembly is None):
+        raise UsageError("walk needs a robot name or --assembly FILE.json (one of them)")
+    args.robot = args.robot or args.assembly
     assembly = robot_from_arg(args.robot)
     catalog = cat.load_catalog(args.catalog)
     if args.viewer and args.no_record:
@@ -270,7 +273,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     i = sub.add_parser("identify", help="identify assembly files against the catalog",
                        description="For each file: IR layer, discovery, canonical key, lookup.")
-    i.add_argument("files", nargs="+", metavar="FILE.json")
+    i.add_argument("files", nargs="+", metavar="FILE.json",
+                   help="assembly files (or robot names)")
     i.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
     i.add_argument("--json", action="store_true", help="one JSON object per line per file")
     i.set_defaults(func=cmd_identify)
@@ -278,7 +282,9 @@ def build_parser() -> argparse.ArgumentParser:
     w = sub.add_parser("walk", help="discover, identify and run the catalog gait",
                        description="The whole pipeline: build, settle, IR links, discovery, "
                        "identification, then the identified entry's gait through the mapping.")
-    _robot_arg(w)
+    w.add_argument("robot", nargs="?", help="robot name "
+                   f"({', '.join(shapes.BUILDERS)}) or assembly JSON file")
+    w.add_argument("--assembly", metavar="FILE.json", help="assembly file to walk")
     w.add_argument("--seconds", type=float, default=20.0, help="gait duration (default 20)")
     w.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
     w.add_argument("--json", action="store_true", help="print one JSON object")

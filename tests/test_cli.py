@@ -110,3 +110,13 @@ def test_sweep_cli_writes_the_csv(tmp_path, capsys):
     lines = out.read_text().splitlines()
     assert lines[0].startswith("robot,") and len(lines) == 3
     assert cli.main(["sweep", str(tmp_path / "missing.json"), "--out", str(out)]) == 2
+
+
+def test_walk_takes_an_assembly_option(tmp_path, capsys):
+    shapes.snake(6, ids=[11, 12, 13, 14, 15, 16]).save(tmp_path / "s.json")
+    code = cli.main(["walk", "--assembly", str(tmp_path / "s.json"), "--seconds", "0.5",
+                     "--no-record", "--json"])
+    assert code == 0
+    assert json.loads(capsys.readouterr().out)["identified"] == "snake6"
+    assert cli.main(["walk", "--no-record"]) == 2
+    assert "needs a robot name or --assembly" in capsys.readouterr().err
