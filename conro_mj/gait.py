@@ -166,30 +166,34 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     tilt_entry = 7 if gait.rolls else 8
     xmat = sim.data.xmat
     sim.meter_power(acts, dofs)  # |actuator force * joint velocity| after every physics step
-    max_tilt, max_pen = 0.0, 0.0
+    max_pen = 0.0
     com_path, times = [start_com], [0.0]
     t0 = sim.time
-    two_pi = 2 * math.pi
-    monitor_every = max(1, round(MONITOR_PERIOD / (steps_per_control * sim.model.opt.timestep)))
+    control_dt = steps_per_control * sim.model.opt.timestep
+    omega = 2 * math.pi / gait.period
+    phase_rad = 2 * math.pi * phase
+    worst = 0.0 if gait.rolls else 1.0  # extreme tilt entry seen (see tilt_entry)
+    monitor_every = max(1, round(MONITOR_PERIOD / control_dt))
     for k in range(1, n_controls + 1):
-        t = sim.time - t0
+        t = (k - 1) * control_dt
         ramp = min(1.0, t / gait.ramp_s) if gait.ramp_s > 0 else 1.0
-        sim.set_target_array(acts, ramp * (off + amp * np.sin(two_pi * (t / gait.period + phase))))
+        sim.set_target_array(acts, ramp * (off + amp * np.sin(omega * t + phase_rad)))
         if on_control is not None:
             on_control(sim, t, _LazyTargets(gait, t, mapping))
         sim.step(steps_per_control)
         r = xmat[bodies, tilt_entry]
         if gait.rolls:
-            tilt = math.degrees(math.asin(float(np.clip(np.abs(r).max(), 0, 1))))
+            worst = max(worst, float(np.abs(r).max()))
         else:
-            tilt = math.degrees(math.acos(float(np.clip(r.min(), -1, 1))))
-        max_tilt = max(max_tilt, tilt)
+            worst = min(worst, float(r.min()))
         if k % monitor_every == 0 or k == n_controls:
             max_pen = max(max_pen, sim.max_interpenetration())
             com_path.append(sim.com())
             times.append(sim.time - t0)
     energy = sim.work
     sim.meter_power()
+    worst = min(1.0, max(-1.0, worst))
+    max_tilt = math.degrees(math.asin(worst) if gait.rolls else math.acos(worst))
     moved = com_path[-1] - start_com
     moved[2] = 0.0
     path = np.array(com_path) - start_com

@@ -21,7 +21,6 @@ _INSTABILITY_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADCTRL,
 )
-_WARNING_INDEX = np.array([int(w) for w in _INSTABILITY_WARNINGS])
 
 
 def _as_index(idx) -> slice | np.ndarray:
@@ -66,7 +65,12 @@ class Sim:
         self._targets = np.zeros(self.model.nu)
         self._lo, self._hi = self.model.actuator_ctrlrange.T.copy()
         self._meter: tuple | None = None
-        self._ctrl = self.data.ctrl  # a view of MjData's buffer
+        self._ctrl = self.data.ctrl  # views of MjData's buffers
+        if not np.array_equal(self.model.actuator_actadr, np.arange(self.model.nu)):
+            raise ValueError("every actuator must have exactly one activation, in order")
+        self._act = self.data.act
+        self._warnings = self.data.warning.number
+        self._slew = np.empty(self.model.nu)
         self.work = 0.0  # J, metered mechanical work since meter_power()
         docked = [b for m in robot.docked_ids for b in robot.modules[m].body.values()]
         self._com_bodies = np.array(docked, dtype=int)
@@ -86,8 +90,8 @@ class Sim:
         mujoco.mj_forward(self.model, self.data)
 
     def commands(self) -> np.ndarray:
-        """The servos' current commanded angles (rad), by actuator index."""
-        return self.data.act[self.model.actuator_actadr]
+        """The servos' current commanded angles (rad), by actuator index (a copy)."""
+        return self._act.copy()
 
     def set_targets(self, targets: dict[int, dict[str, float]]) -> None:
         """Joint targets in radians per module id; reached at most at the servo speed."""
@@ -101,7 +105,7 @@ class Sim:
     def set_target_array(self, actuators, angles: np.ndarray) -> None:
         """Joint targets (rad) by actuator index, vectorised; same clipping as set_targets."""
         a = actuators
-        self._targets[a] = np.clip(angles, self._lo[a], self._hi[a])
+        self._targets[a] = np.minimum(np.maximum(angles, self._lo[a]), self._hi[a])
 
     def meter_power(self, actuators=None, dofs=None) -> None:
         """Start metering |force * velocity| of these actuators (on these dofs) from work = 0;
@@ -109,14 +113,7 @@ class Sim:
         if actuators is None:
             self._meter = None
             return
-        acts, dofs = _as_index(actuators), _as_index(dofs)
-        force, qvel = self.data.actuator_force, self.data.qvel  # views, fixed for MjData's life
-        if isinstance(acts, slice) and isinstance(dofs, slice):
-            fv, vv = force[acts], qvel[dofs]  # views too: no copy per step
-            self._meter = (lambda: fv, lambda: vv, fv.size)
-        else:
-            width = len(np.arange(self.model.nu)[acts])
-            self._meter = (lambda: force[acts], lambda: qvel[dofs], width)
+        self._meter = (_as_index(actuators), _as_index(dofs))
         self.work = 0.0
 
     def step(self, n: int = 1) -> None:
@@ -127,12 +124,13 @@ class Sim:
         """
         m, d = self.model, self.data
         dt = m.opt.timestep
-        np.clip((self._targets - self.commands()) / (n * dt), -mod.SERVO_SPEED, mod.SERVO_SPEED,
-                out=self._ctrl)
+        v = np.subtract(self._targets, self._act, out=self._slew)
+        v *= 1.0 / (n * dt)
+        np.minimum(np.maximum(v, -mod.SERVO_SPEED, out=v), mod.SERVO_SPEED, out=self._ctrl)
         mujoco.mj_step(m, d, n)
         if self._meter is not None:
-            force, qvel, _ = self._meter
-            self.work += float(np.abs(force() * qvel()).sum()) * n * dt
+            acts, dofs = self._meter
+            self.work += float(np.abs(d.actuator_force[acts] * d.qvel[dofs]).sum()) * n * dt
         self.check()
 
     def run(self, seconds: float) -> None:
@@ -140,9 +138,10 @@ class Sim:
 
     def check(self) -> None:
         """Raise PhysicsDiverged on NaN/Inf state or a MuJoCo instability warning."""
-        bad = not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
-        # MuJoCo resets the state itself when it meets NaN/Inf, leaving only a warning.
-        if not bad and not self.data.warning.number[_WARNING_INDEX].any():
+        # MuJoCo checks qpos, qvel and qacc every step and, on NaN/Inf or huge values,
+        # resets the state itself, leaving only a warning count: those counts are the test.
+        bad = not np.isfinite(self.data.qpos).all()
+        if not bad and not self._warnings.any():
             return
         warned = [w.name for w in _INSTABILITY_WARNINGS if self.data.warning[w].number]
         if bad or warned:

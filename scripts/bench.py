@@ -1,11 +1,10 @@
 """Throughput and scale benchmark: every figure a ratio measured side by side in one run.
 
-Robots: catalog snake6 with its gait; 30- and 100-module snakes with a caterpillar gait built
-here from the catalog's snake8 gait (the same pitch wave, its period and amplitude, each
-module a role with the next phase lag of the wave). Keys of the JSON (`--json`):
+Robots: catalog snake6 with its gait; 30- and 100-module snakes with the caterpillar gait of
+`caterpillar` (a pitch wave, one role per module). Keys of the JSON (`--json`):
 
 - `pipeline_vs_bare`: physics steps per second of the full pipeline (conro_mj.gait.run_gait
-  driving the gait at 100 Hz, the IR layer recomputing links at 10 Hz as in pipeline.walk)
+  driving the gait at 50 Hz, the IR layer recomputing links at 5 Hz as in pipeline.walk)
   over bare MuJoCo (mujoco.rollout, one thread) replaying the very same control sequence from
   the same state on the same compiled model; best of `--repeat` alternating passes of each.
 - `realtime_factor`: simulated seconds per wall second of that pipeline run (best pass).
@@ -16,7 +15,7 @@ module a role with the next phase lag of the wave). Keys of the JSON (`--json`):
 - `discovery_messages`: messages and hops of pipeline discovery over the paper's count for
   the same robot (see `paper_count`).
 
-Usage: python scripts/bench.py [--json] [--seconds S] [--repeat N]. Runs in ~3-5 minutes.
+Usage: python scripts/bench.py [--json] [--seconds S] [--repeat N]. Runs in about a minute.
 """
 
 from __future__ import annotations
@@ -49,16 +48,21 @@ STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # incl. ctrl and the solver's warm 
 PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS  # what mujoco.rollout starts from
 
 
-def caterpillar(n: int, template: Gait) -> tuple[dict[int, str], Gait]:
-    """An n-module snake's roles and gait from a catalog caterpillar (snake8): the tail's
-    pitch wave, and each module one more lag of the template's wave (its phase step)."""
-    tail = template.roles["tail"]["pitch"]
-    lag = (tail.phase - template.roles["segment_2"]["pitch"].phase) % 1.0
+# A caterpillar for long snakes: with a wave of 3 modules a joint bending 30 degrees keeps
+# every module within 25 degrees of level (measured on 30 modules, 10 s: 0.45 m, tilt 22 deg);
+# the 6- and 8-module catalog waves bend up to 60 degrees, which arches a long chain past
+# the 60 degree tipping line.
+LONG_AMPLITUDE_DEG, LONG_PERIOD_S, LONG_LAG = 30.0, 0.6, 1 / 3
+
+
+def caterpillar(n: int) -> tuple[dict[int, str], Gait]:
+    """An n-module snake's roles and its caterpillar gait: a pitch wave travelling from the
+    head to the tail, each module one lag behind the module in front."""
     names = ["tail"] + [f"segment_{k}" for k in range(2, n)] + ["head"]
-    roles = {name: {"pitch": JointWave(tail.amplitude, tail.offset, (tail.phase - k * lag) % 1.0)}
+    amp = math.radians(LONG_AMPLITUDE_DEG)
+    roles = {name: {"pitch": JointWave(amp, 0.0, (-k * LONG_LAG) % 1.0)}
              for k, name in enumerate(names)}
-    gait = Gait(template.period, roles, "head", template.heading_deg, template.ramp_s)
-    return dict(zip(range(1, n + 1), names, strict=True)), gait
+    return dict(zip(range(1, n + 1), names, strict=True)), Gait(LONG_PERIOD_S, roles, "head")
 
 
 def paper_count(config, host_module: int) -> tuple[int, int]:
@@ -181,10 +185,9 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     catalog = cat.load_catalog()
     snake6 = cat.find(catalog, "snake6")
-    template = cat.find(catalog, "snake8").gait
     robots = [("snake6", snake6.assembly, snake6.roles, snake6.gait)]
     for n in (30, 100):
-        mapping, gait = caterpillar(n, template)
+        mapping, gait = caterpillar(n)
         robots.append((f"snake{n}", shapes.snake(n), mapping, gait))
     rows = [bench_robot(*r, seconds=args.seconds, repeat=args.repeat) for r in robots]
     keys = []
@@ -209,12 +212,12 @@ def main(argv=None) -> int:
         print(json.dumps(out, indent=1))
         return 0
     print(f"{'robot':>9} {'dt ms':>6} {'pipe/bare':>10} {'RTF':>6} {'bare RTF':>9} "
-          f"{'dist m':>7} {'IR us/mod':>10} {'msgs/paper':>11} {'hops/paper':>11}")
+          f"{'dist m':>7} {'tipped':>7} {'IR us/mod':>10} {'msgs/paper':>11} {'hops/paper':>11}")
     for r in rows:
         d = r["discovery"]
         print(f"{r['robot']:>9} {r['timestep_s'] * 1e3:>6.1f} {r['pipeline_vs_bare']:>10.3f} "
               f"{r['realtime_factor']:>6.2f} {r['bare_realtime_factor']:>9.2f} "
-              f"{r['distance_m']:>7.3f} {r['ir_us_per_module']:>10.1f} "
+              f"{r['distance_m']:>7.3f} {str(r['tipped']):>7} {r['ir_us_per_module']:>10.1f} "
               f"{d['messages_ratio']:>11.3f} {d['hops_ratio']:>11.3f}")
     print(f"IR cost per module, 100 vs 6 modules: {out['ir_linear']}")
     print(f"{'modules':>8} {'key ms':>9} {'vf2pp ms':>9} {'key/vf2pp':>10}")
