@@ -20,7 +20,7 @@ from conro_mj.sim import Sim
 TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
 # (for a rolling ring: its plane further than this from vertical has fallen over)
 CONTROL_PERIOD = mod.SERVO_COMMAND_PERIOD  # s between target updates (50 Hz)
-MONITOR_PERIOD = 0.1  # s between samples of the COM path and interpenetration (10 Hz)
+MONITOR_PERIOD = 0.1  # s between samples of tilt, COM path and interpenetration (10 Hz)
 
 
 @dataclass(frozen=True)
@@ -174,19 +174,23 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     phase_rad = 2 * math.pi * phase
     worst = 0.0 if gait.rolls else 1.0  # extreme tilt entry seen (see tilt_entry)
     monitor_every = max(1, round(MONITOR_PERIOD / control_dt))
+    # The gait is open loop: every command of the run, computed at once, clipped to range.
+    ts = np.arange(n_controls) * control_dt
+    ramps = np.minimum(1.0, ts / gait.ramp_s) if gait.ramp_s > 0 else np.ones(n_controls)
+    commands = ramps[:, None] * (off + amp * np.sin(omega * ts[:, None] + phase_rad))
+    commands = sim.clip_targets(acts, commands)
     for k in range(1, n_controls + 1):
-        t = (k - 1) * control_dt
-        ramp = min(1.0, t / gait.ramp_s) if gait.ramp_s > 0 else 1.0
-        sim.set_target_array(acts, ramp * (off + amp * np.sin(omega * t + phase_rad)))
+        sim.set_target_array(acts, commands[k - 1], clipped=True)
         if on_control is not None:
+            t = float(ts[k - 1])
             on_control(sim, t, _LazyTargets(gait, t, mapping))
         sim.step(steps_per_control)
-        r = xmat[bodies, tilt_entry]
-        if gait.rolls:
-            worst = max(worst, float(np.abs(r).max()))
-        else:
-            worst = min(worst, float(r.min()))
         if k % monitor_every == 0 or k == n_controls:
+            r = xmat[bodies, tilt_entry]
+            if gait.rolls:
+                worst = max(worst, float(np.abs(r).max()))
+            else:
+                worst = min(worst, float(r.min()))
             max_pen = max(max_pen, sim.max_interpenetration())
             com_path.append(sim.com())
             times.append(sim.time - t0)

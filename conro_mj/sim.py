@@ -63,7 +63,7 @@ class Sim:
         self._owner = robot.module_of_body()
         self._geom_owner = self._owner[self.model.geom_bodyid]
         self._targets = np.zeros(self.model.nu)
-        self._lo, self._hi = self.model.actuator_ctrlrange.T.copy()
+        self._lo, self._hi = self.model.actuator_actrange.T.copy()  # the joint ranges
         self._meter: tuple | None = None
         self._ctrl = self.data.ctrl  # views of MjData's buffers
         if not np.array_equal(self.model.actuator_actadr, np.arange(self.model.nu)):
@@ -89,23 +89,31 @@ class Sim:
         self._targets[:] = self.commands()
         mujoco.mj_forward(self.model, self.data)
 
+    def targets(self) -> np.ndarray:
+        """The servos' targets (rad), by actuator index (a copy)."""
+        return self._targets.copy()
+
     def commands(self) -> np.ndarray:
         """The servos' current commanded angles (rad), by actuator index (a copy)."""
         return self._act.copy()
 
     def set_targets(self, targets: dict[int, dict[str, float]]) -> None:
-        """Joint targets in radians per module id; reached at most at the servo speed."""
-        lo, hi = self.model.actuator_ctrlrange.T
+        """Joint targets in radians per module id, clipped to the joint range; reached at
+        most at the servo speed."""
         for m, joints in targets.items():
             h = self.robot.modules[m]
             for j, angle in joints.items():
                 a = h.actuator[j]
-                self._targets[a] = min(max(angle, lo[a]), hi[a])
+                self._targets[a] = min(max(angle, self._lo[a]), self._hi[a])
 
-    def set_target_array(self, actuators, angles: np.ndarray) -> None:
-        """Joint targets (rad) by actuator index, vectorised; same clipping as set_targets."""
-        a = actuators
-        self._targets[a] = np.minimum(np.maximum(angles, self._lo[a]), self._hi[a])
+    def clip_targets(self, actuators, angles: np.ndarray) -> np.ndarray:
+        """Angles (rad, any leading shape) clipped to these actuators' joint ranges."""
+        return np.minimum(np.maximum(angles, self._lo[actuators]), self._hi[actuators])
+
+    def set_target_array(self, actuators, angles: np.ndarray, clipped: bool = False) -> None:
+        """Joint targets (rad) by actuator index, vectorised; `clipped` says the angles
+        already went through clip_targets (the hot path of a precomputed gait)."""
+        self._targets[actuators] = angles if clipped else self.clip_targets(actuators, angles)
 
     def meter_power(self, actuators=None, dofs=None) -> None:
         """Start metering |force * velocity| of these actuators (on these dofs) from work = 0;

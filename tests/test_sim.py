@@ -31,6 +31,10 @@ def test_servo_slew_rate_and_torque_limit():
     assert sim.commands()[a] == pytest.approx(1.5)  # reached, and held
     assert np.abs(sim.data.actuator_force).max() <= mod.SERVO_TORQUE + 1e-9
     sim.set_targets({2: {"pitch": 9.0}})  # clipped to the joint range
+    assert sim.targets()[a] == pytest.approx(np.radians(mod.PITCH_RANGE_DEG[1]))
+    sim.set_target_array(np.array([a]), np.array([-9.0]))
+    assert sim.targets()[a] == pytest.approx(np.radians(mod.PITCH_RANGE_DEG[0]))
+    sim.set_targets({2: {"pitch": 9.0}})
     sim.run(0.5)
     assert sim.commands()[a] == pytest.approx(np.radians(mod.PITCH_RANGE_DEG[1]))
 
