@@ -92,8 +92,13 @@ def port_graph(config: Configuration) -> nx.Graph:
     """The labelled port graph (Fig. 3.c, 5): vertex (module, port) with attributes `port`,
     `module`, `type`; edges between the ports of one module (kind "module") and along each
     connection (kind "connection"). Without its labels it cannot tell Fig. 4's robots apart."""
+    return _port_vertices(config, nx.Graph())
+
+
+def _port_vertices(config: Configuration, g):
+    """Fill g with a vertex per port, i -> j (i < j) edges inside each module and both
+    directions of every connection (one edge in an undirected graph)."""
     table = port_table(config)
-    g = nx.Graph()
     for m, t in config.modules.items():
         for p in PORTS:
             g.add_node((m, p), module=m, port=p, type=t)
@@ -114,18 +119,7 @@ def module_digraph(module_type: str = DEFAULT_TYPE) -> nx.DiGraph:
 def multiport_digraph(config: Configuration) -> nx.DiGraph:
     """The multiport digraph (Fig. 6): vertex (module, port); arcs f_i -> f_j for i < j inside a
     module (kind "module"), which make the module rigid, and both arcs of each connection."""
-    table = port_table(config)
-    g = nx.DiGraph()
-    for m, t in config.modules.items():
-        for p in PORTS:
-            g.add_node((m, p), module=m, port=p, type=t)
-        for i in PORTS:
-            for j in PORTS:
-                if i < j:
-                    g.add_edge((m, i), (m, j), kind="module")
-    for (m, p), (n, q, o) in table.items():
-        g.add_edge((m, p), (n, q), kind="connection", orientation=o)
-    return g
+    return _port_vertices(config, nx.DiGraph())
 
 
 def connection_slot(orientation: str) -> int:

@@ -34,6 +34,7 @@ from mujoco import rollout
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_identify import bench_pair  # noqa: E402
+from bench_ir import per_call  # noqa: E402
 
 from conro_mj import catalog as cat  # noqa: E402
 from conro_mj import pipeline, shapes  # noqa: E402
@@ -88,16 +89,6 @@ def paper_count(config, host_module: int) -> tuple[int, int]:
                 queue.append(v)
     n = len(config.modules)
     return 6 * n, 4 * n + 2 * sum(depth.values())
-
-
-def best_per_call(fn, repeat: int = 30) -> float:
-    best = math.inf
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for _ in range(repeat):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / repeat)
-    return best
 
 
 def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int) -> dict:
@@ -157,7 +148,7 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
     restore()
     ir = IRSensor(robot)
     links = ir.links(sim.data)
-    ir_call = best_per_call(lambda: ir.links(sim.data))
+    ir_call = per_call(lambda: ir.links(sim.data), 30)
     found = pipeline.discover_links(pipeline.Sensed(robot, sim, links))
     host = robot.assembly.host.module
     paper_msgs, paper_hops = paper_count(robot.assembly.configuration(), host)
