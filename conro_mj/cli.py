@@ -117,6 +117,7 @@ def cmd_walk(args) -> int:
     if args.viewer and args.no_record:
         raise UsageError("--viewer shows the recording; it cannot go with --no-record")
     name = Path(args.robot).stem
+    progress = sys.stderr.isatty() and not args.json
     recording = None
     if not args.no_record:
         from conro_mj import record
@@ -124,13 +125,13 @@ def cmd_walk(args) -> int:
         recording = Path(args.record) if args.record else record.default_path(name)
         run, recording = record.record_walk(assembly, recording, args.seconds, catalog,
                                             spawn_viewer=args.viewer, name=name,
-                                            video=args.video)
+                                            video=args.video, progress=progress)
     elif args.video:
         from conro_mj import record
 
         run, _ = record.render_video(assembly, args.video, args.seconds, catalog=catalog)
     else:
-        run = pipeline.walk(assembly, seconds=args.seconds, catalog=catalog)
+        run = pipeline.walk(assembly, seconds=args.seconds, catalog=catalog, progress=progress)
     who = run.identification
     if who.match is None:
         near = [[n, s] for n, s in who.nearest]

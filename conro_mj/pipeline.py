@@ -79,13 +79,13 @@ IR_PERIOD_S = mod.IR_UPDATE_PERIOD  # how often the IR layer recomputes links du
 
 def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | None = None,
          settle_s: float = SETTLE_S, on_control=None, trace: bool = False,
-         ir_period_s: float = IR_PERIOD_S) -> Walked:
+         ir_period_s: float = IR_PERIOD_S, progress: bool = False) -> Walked:
     """Discover and identify the robot, then run the identified entry's gait through the
     mapping. An unknown robot comes back with walk=None.
 
     During the gait the IR layer recomputes the links every `ir_period_s` of simulated time;
     `on_control(sim, t, targets, links)` sees them at every control update (recording).
-    `trace` keeps every discovery frame in the result.
+    `trace` keeps every discovery frame in the result; `progress` shows a bar on stderr.
     """
     catalog = cat.load_catalog() if catalog is None else catalog
     sensed = sense(assembly, settle_s)
@@ -96,14 +96,32 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     gait = who.entry.data.gait
     length = robot_extent(sensed.sim, who.mapping, gait)
     ir = IRSensor(sensed.robot, period=ir_period_s)
+    bar = _progress_bar(seconds, who.match) if progress else None
 
     def control(sim, t, targets):
         links = ir.update(sim.data)
         if on_control is not None:
             on_control(sim, t, targets, links)
+        if bar is not None and t - bar.n >= 0.5:
+            bar.update(round(t - bar.n, 1))
 
-    result = run_gait(sensed.sim, gait, who.mapping, seconds, on_control=control)
+    try:
+        result = run_gait(sensed.sim, gait, who.mapping, seconds, on_control=control)
+    finally:
+        if bar is not None:
+            bar.update(bar.total - bar.n)
+            bar.close()
     return Walked(found, who, result, length, sensed)
+
+
+def _progress_bar(seconds: float, name: str):
+    """A tqdm bar on stderr counting simulated seconds of gait."""
+    import sys
+
+    from tqdm import tqdm
+
+    return tqdm(total=seconds, desc=f"walking {name}", unit=" sim s", file=sys.stderr,
+                bar_format="{desc}: {n:.1f}/{total:.1f} sim s |{bar}| {elapsed}")
 
 
 def robot_extent(sim: Sim, mapping: dict[int, str], gait) -> float:

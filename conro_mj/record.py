@@ -675,7 +675,8 @@ def chain(*hooks: Hook | None) -> Hook:
 def record_walk(assembly, path: str | Path, seconds: float, catalog=None,
                 rate_hz: float = RATE_HZ, *, spawn_viewer: bool = False, name: str | None = None,
                 video: str | Path | None = None, fps: int = 30, width: int = 640,
-                height: int = 480, shadows: bool = False, settle_s: float | None = None):
+                height: int = 480, shadows: bool = False, settle_s: float | None = None,
+                progress: bool = False):
     """Run pipeline.walk with the recorder's hook (and a video, if asked), log discovery,
     identification and the gait, save. Returns (Walked, path of the .rrd)."""
     from conro_mj import pipeline
@@ -686,7 +687,7 @@ def record_walk(assembly, path: str | Path, seconds: float, catalog=None,
     film = Filmer(video, fps, width, height, shadows=shadows) if video is not None else None
     kw = {} if settle_s is None else {"settle_s": settle_s}
     try:
-        walked = pipeline.walk(assembly, seconds, catalog, trace=True,
+        walked = pipeline.walk(assembly, seconds, catalog, trace=True, progress=progress,
                                on_control=chain(rec.on_control, film and film.on_control), **kw)
         sensed = walked.sensed
         if not rec.started:  # unknown robot: no gait, the settled pose only

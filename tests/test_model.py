@@ -129,3 +129,17 @@ def test_random_trees_build_weigh_coincide_and_settle(assembly: Assembly):
     assert took <= 2.0 + 1e-9 and sim.at_rest()
     assert sim.lowest_point() > -0.001
     assert sim.max_interpenetration() < 0.001
+
+
+def test_meshes_are_reproducible(tmp_path):
+    """scripts/make_meshes.py rebuilds assets/*.stl byte for byte."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    subprocess.run([sys.executable, str(root / "scripts" / "make_meshes.py"), "--out",
+                    str(tmp_path)], check=True, capture_output=True)
+    for name in ("passive", "body", "active"):
+        assert (tmp_path / f"{name}.stl").read_bytes() == (root / "assets" / f"{name}.stl"
+                                                           ).read_bytes()
