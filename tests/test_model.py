@@ -2,6 +2,9 @@
 
 import math
 import random
+import subprocess
+import sys
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -133,10 +136,6 @@ def test_random_trees_build_weigh_coincide_and_settle(assembly: Assembly):
 
 def test_meshes_are_reproducible(tmp_path):
     """scripts/make_meshes.py rebuilds assets/*.stl byte for byte."""
-    import subprocess
-    import sys
-    from pathlib import Path
-
     root = Path(__file__).resolve().parent.parent
     subprocess.run([sys.executable, str(root / "scripts" / "make_meshes.py"), "--out",
                     str(tmp_path)], check=True, capture_output=True)
