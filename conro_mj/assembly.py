@@ -307,6 +307,9 @@ def _check_id(mid: int, where: str, seen: set[int]) -> None:
         raise AssemblyError(f"{where}.id 0 is reserved for the host")
     if mid < 0:
         raise AssemblyError(f"{where}.id {mid} is negative")
+    if mid > mod.MAX_MODULE_ID:
+        raise AssemblyError(f"{where}.id {mid} is above {mod.MAX_MODULE_ID}, the largest id "
+                            f"the {mod.ID_BYTES}-byte ID field can carry")
     if mid in seen:
         raise AssemblyError(f"{where}.id {mid} is a duplicate module id")
     seen.add(mid)

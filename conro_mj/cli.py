@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -38,6 +39,12 @@ def robot_from_arg(name_or_file: str) -> Assembly:
     )
 
 
+def _finite(x: float, digits: int):
+    """A rounded number, or None (JSON null) when it is infinite (e.g. cost of transport of
+    a robot that did not move forward)."""
+    return round(x, digits) if math.isfinite(x) else None
+
+
 def cmd_assemble(args) -> int:
     from conro_mj.model import build_model
 
@@ -47,7 +54,8 @@ def cmd_assemble(args) -> int:
     info = {"xml": str(out), "modules": len(robot.docked_ids), "spare": len(assembly.spare),
             "bodies": robot.model.nbody, "joints": robot.model.njnt,
             "actuators": robot.model.nu, "welds": len(robot.welds),
-            "mass_kg": round(float(robot.model.body_subtreemass[0]), 6),
+            "mass_kg": round(float(sum(robot.model.body_mass[b] for m in robot.docked_ids
+                                       for b in robot.modules[m].body.values())), 6),
             "root_module": robot.root}
     if args.json:
         print(json.dumps(info))
@@ -106,9 +114,11 @@ def cmd_identify(args) -> int:
 def cmd_walk(args) -> int:
     from conro_mj import catalog as cat
     from conro_mj import pipeline
+    from conro_mj.gait import CONTROL_PERIOD
 
-    if args.seconds <= 0:
-        raise UsageError(f"--seconds must be positive, got {args.seconds}")
+    if not math.isfinite(args.seconds) or args.seconds < CONTROL_PERIOD:
+        raise UsageError(f"--seconds must be a finite number >= {CONTROL_PERIOD} (one servo "
+                         f"command), got {args.seconds}")
     if (args.robot is None) == (args.assembly is None):
         raise UsageError("walk needs a robot name or --assembly FILE.json (one of them)")
     args.robot = args.robot or args.assembly
@@ -152,7 +162,7 @@ def cmd_walk(args) -> int:
         "speed_mps": round(w.speed_mps, 4),
         "seconds": round(w.seconds, 3),
         "tipped": w.tipped,
-        "cost_of_transport": round(w.cost_of_transport, 3),
+        "cost_of_transport": _finite(w.cost_of_transport, 3),
         "heading_error_deg": round(w.heading_error_deg, 2),
         "mean_power_w": round(w.mean_power_w, 4),
         "robot_length_m": round(run.robot_length_m, 4),
@@ -341,6 +351,10 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except (AssemblyError, UsageError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as e:
+        where = f" {e.filename}" if e.filename else ""
+        print(f"error: cannot write or read{where}: {e.strerror or e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except PhysicsDiverged as e:
         print(f"error: {e}", file=sys.stderr)

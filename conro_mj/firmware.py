@@ -32,7 +32,7 @@ import numpy as np
 from . import module as M
 from .ir import HOST_ID, HOST_PORT, IRLinks
 
-MAX_ID = 2 ** (8 * M.ID_BYTES) - 2  # the all-ones ID encodes "no module"
+MAX_ID = M.MAX_MODULE_ID
 
 PortList = tuple[int | None, ...]
 
@@ -284,8 +284,6 @@ class _Node:
         if attempt:
             net.stats.retries += 1
             net.stats.probe_retries += 1
-            if net.links.across(self.id, port) is None:
-                net.stats.idle_probe_retries += 1
         self._probe_attempts[port] = attempt + 1
         token = self._probe_token.get(port, 0) + 1
         self._probe_token[port] = token
@@ -563,6 +561,8 @@ class Network:
         self._busy[(sender, port)] = end
         self.stats.frames += 1
         far = self.links.across(sender, port)
+        if far is None and isinstance(frame.payload, GetId) and not message:
+            self.stats.idle_probe_retries += 1  # a repeated probe into a port with no link
         lost = far is not None and self.loss > 0 and self.rng.random() < self.loss
         if lost:
             self.stats.lost += 1

@@ -78,6 +78,8 @@ class IRSensor:
         host = robot.assembly.host
         self.host = None if host is None else (host.module, host.port)
         self._module = np.array([m for m, _ in self.ports])
+        # the port holding the host cable carries the cable link, not an IR one
+        self._cabled = np.array([p == self.host for p in self.ports], dtype=bool)
         self._offsets = np.array([(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1)
                                   for z in (-1, 0, 1)], dtype=np.int64)
         self._cache: IRLinks | None = None
@@ -85,7 +87,7 @@ class IRSensor:
 
     def update(self, data) -> IRLinks:
         """Links now, recomputed only if `period` seconds of sim time have passed."""
-        if self._cache is None or data.time - self._cache.time >= self.period:
+        if self._cache is None or not 0 <= data.time - self._cache.time < self.period:
             self._cache = self.links(data)
         return self._cache
 
@@ -96,7 +98,7 @@ class IRSensor:
         normals = data.site_xmat[self._face][:, [0, 3, 6]]  # column x of each face frame
         emitters, receivers = data.site_xpos[self._emit], data.site_xpos[self._recv]
         i, j = self._nearby(centres)
-        keep = self._module[i] != self._module[j]
+        keep = (self._module[i] != self._module[j]) & ~self._cabled[i] & ~self._cabled[j]
         # faces turned towards each other
         keep &= np.einsum("ij,ij->i", normals[i], normals[j]) <= -self._cos_accept
         i, j = i[keep], j[keep]

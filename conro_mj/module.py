@@ -153,6 +153,7 @@ E2E_RETRIES = 1
 # behind a 1-byte length.
 FRAME_OVERHEAD_BYTES = 4
 ID_BYTES = 2
+MAX_MODULE_ID = 2 ** (8 * ID_BYTES) - 2  # the all-ones ID encodes "no module"; 0 is the host
 PORTS_PER_BYTE = 4
 
 

@@ -87,6 +87,18 @@ class Sim:
         self.data.qpos[:] = self.robot.init_qpos
         self.data.act[:] = self.robot.init_act
         self._targets[:] = self.commands()
+        self._meter, self.work = None, 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def set_joint_angles(self, angles: dict[int, dict[str, float]]) -> None:
+        """Put joints at these angles (rad) now, with servo commands and targets there too
+        (a start pose, not a motion); velocities unchanged."""
+        for m, joints in angles.items():
+            h = self.robot.modules[m]
+            for j, a in joints.items():
+                a = min(max(a, self._lo[h.actuator[j]]), self._hi[h.actuator[j]])
+                self.data.qpos[h.qpos[j]] = a
+                self._act[h.actuator[j]] = self._targets[h.actuator[j]] = a
         mujoco.mj_forward(self.model, self.data)
 
     def targets(self) -> np.ndarray:
@@ -130,6 +142,8 @@ class Sim:
         The slew velocity (target - command) / (n * timestep), clipped to +-SERVO_SPEED, is
         held for the n steps (MuJoCo clamps the command to the joint range).
         """
+        if n <= 0:
+            return
         m, d = self.model, self.data
         dt = m.opt.timestep
         v = np.subtract(self._targets, self._act, out=self._slew)

@@ -52,6 +52,7 @@ def test_issue_example_parses_and_round_trips(tmp_path):
         (variant(modules=[{"id": 2}, {"id": 0}, {"id": 1}]), "modules[1].id 0 is reserved"),
         (variant(modules=[{"id": 2}, {"id": -7}, {"id": 1}]), "modules[1].id -7 is negative"),
         (variant(modules=[{"id": 2}, {"id": 7}, {"id": 2}]), "modules[2].id 2 is a duplicate"),
+        (variant(modules=[{"id": 2}, {"id": 70000}, {"id": 1}]), "modules[1].id 70000 is above"),
         (variant(spare=[{"id": 7, "position": [1, 0, 0]}]), "spare[0].id 7 is a duplicate"),
         (variant(spare=[{"id": 9}]), "spare[0] is missing key 'position'"),
         (variant(spare=[{"id": 9, "position": [1, 0]}]), "spare[0].position must be a list of 3"),

@@ -120,3 +120,18 @@ def test_walk_takes_an_assembly_option(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["identified"] == "snake6"
     assert cli.main(["walk", "--no-record"]) == 2
     assert "needs a robot name or --assembly" in capsys.readouterr().err
+
+
+def test_walk_bad_seconds_and_unwritable_output_exit_2(capsys):
+    for bad in ("inf", "nan", "0", "0.001"):
+        assert cli.main(["walk", "snake6", "--seconds", bad, "--no-record"]) == 2
+        assert "--seconds must be a finite number" in capsys.readouterr().err
+    assert cli.main(["assemble", "quadruped", "--out", "/proc/no/such/robot.xml"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: cannot write") and "Traceback" not in err
+
+
+def test_walk_json_is_strict_json_when_the_robot_does_not_advance(capsys):
+    assert cli.main(["walk", "snake6", "--seconds", "0.02", "--no-record", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out, parse_constant=lambda c: 1 / 0)
+    assert out["cost_of_transport"] is None or out["cost_of_transport"] >= 0

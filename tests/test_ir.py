@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 
 from conro_mj import geometry, shapes
-from conro_mj.assembly import Assembly, Dock, ModuleSpec, Spare, from_dict
+from conro_mj.assembly import Assembly, Dock, Host, ModuleSpec, Spare, from_dict
 from conro_mj.ir import HOST_ID, IRSensor
 from conro_mj.model import build_model, compile_mjcf
 from conro_mj.sim import Sim
@@ -132,3 +132,26 @@ def test_rate_limited_update_caches_between_periods():
     assert ir.update(sim.data) is first and ir.calls == 1
     sim.run(0.06)
     assert ir.update(sim.data) is not first and ir.calls == 2
+
+
+def test_host_cable_port_takes_no_ir_link():
+    """The port with the host cable talks over the cable, even with a face aligned in front."""
+    a = dataclasses.replace(spare_snake(), host=Host(2, 1))
+    robot = build_model(a)
+    sim = Sim(robot)
+    hold_spare(sim, gap=0.004)
+    links = IRSensor(robot).links(sim.data)
+    assert links.across(2, 1) == (HOST_ID, 1)
+    assert links.across(12, 3) is None
+    assert all(links.across(*links.across(*p)) == p for p in links.peer)  # symmetric
+
+
+def test_update_recomputes_after_a_reset():
+    robot = build_model(shapes.snake(3))
+    sim = Sim(robot)
+    ir = IRSensor(robot, period=0.1)
+    sim.run(0.5)
+    ir.update(sim.data)
+    sim.reset()
+    ir.update(sim.data)
+    assert ir.calls == 2

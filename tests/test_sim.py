@@ -53,3 +53,28 @@ def test_reset_restores_initial_pose():
     sim.reset()
     np.testing.assert_allclose(sim.data.qpos, robot.init_qpos)
     assert sim.time == 0.0
+
+
+def test_zero_steps_do_nothing_and_reset_clears_the_meter():
+    sim = Sim(build_model(shapes.snake(2)))
+    sim.run(0.0009)  # rounds to 0 steps
+    assert sim.time == 0.0
+    hs = [sim.robot.modules[m] for m in (1, 2)]
+    sim.meter_power([h.actuator[j] for h in hs for j in mod.JOINTS],
+                    [h.dof[j] for h in hs for j in mod.JOINTS])
+    sim.set_targets({1: {"pitch": 0.5}})
+    sim.run(0.2)
+    assert sim.work > 0
+    sim.reset()
+    assert sim.work == 0.0
+    sim.run(0.1)
+    assert sim.work == 0.0  # metering stopped with the reset
+
+
+def test_set_joint_angles_moves_joints_commands_and_targets():
+    robot = build_model(shapes.snake(2))
+    sim = Sim(robot)
+    sim.set_joint_angles({2: {"yaw": 0.3}})
+    h = robot.modules[2]
+    assert sim.data.qpos[h.qpos["yaw"]] == 0.3
+    assert sim.commands()[h.actuator["yaw"]] == 0.3 == sim.targets()[h.actuator["yaw"]]
