@@ -41,8 +41,7 @@ def _wave(data, where: str) -> JointWave:
     if not isinstance(data, dict) or not set(data) <= WAVE_KEYS:
         raise CatalogError(f"{where} must be an object with keys from {sorted(WAVE_KEYS)}")
     for k, v in data.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise CatalogError(f"{where}.{k} must be a finite number, got {v!r}")
+        _number(v, f"{where}.{k}")
     return JointWave(math.radians(data.get("amplitude_deg", 0.0)),
                      math.radians(data.get("offset_deg", 0.0)), float(data.get("phase", 0.0)))
 
@@ -57,12 +56,19 @@ def parse_gait(data, role_names: set[str], where: str) -> Gait:
     unknown = set(data) - {"period_s", "heading", "roles", "ramp_s", "rolls"}
     if unknown:
         raise CatalogError(f"{where} has unknown key {sorted(unknown)[0]!r}")
-    period = data["period_s"]
-    if isinstance(period, bool) or not isinstance(period, (int, float)) or period <= 0:
-        raise CatalogError(f"{where}.period_s must be a positive number, got {period!r}")
+    period = _number(data["period_s"], f"{where}.period_s", positive=True)
     heading = data["heading"]
     if not isinstance(heading, dict) or heading.get("role") not in role_names:
         raise CatalogError(f"{where}.heading.role must name one of the entry's roles")
+    heading_deg = _number(heading.get("deg", 0.0), f"{where}.heading.deg")
+    ramp = _number(data.get("ramp_s", 1.0), f"{where}.ramp_s")
+    if ramp < 0:
+        raise CatalogError(f"{where}.ramp_s must not be negative, got {ramp}")
+    rolls = data.get("rolls", False)
+    if not isinstance(rolls, bool):
+        raise CatalogError(f"{where}.rolls must be true or false, got {rolls!r}")
+    if not isinstance(data["roles"], dict):
+        raise CatalogError(f"{where}.roles must map role names to joint waves")
     roles = {}
     for role, joints in data["roles"].items():
         if role not in role_names:
@@ -72,11 +78,20 @@ def parse_gait(data, role_names: set[str], where: str) -> Gait:
         roles[role] = {j: _wave(w, f"{where}.roles.{role}.{j}") for j, w in joints.items()}
         for j, w in roles[role].items():
             lo, hi = mod.joint_range(j)
-            if abs(w.offset) + abs(w.amplitude) > max(-lo, hi) + 1e-9:
+            if not lo - 1e-9 <= w.offset - abs(w.amplitude) <= w.offset + abs(w.amplitude) <= (
+                    hi + 1e-9):
                 raise CatalogError(f"{where}.roles.{role}.{j}: offset + amplitude exceeds the "
                                    f"joint range {mod.JOINT_RANGE_DEG[j]} deg")
-    return Gait(float(period), roles, heading["role"], float(heading.get("deg", 0.0)),
-                float(data.get("ramp_s", 1.0)), bool(data.get("rolls", False)))
+    return Gait(period, roles, heading["role"], heading_deg, ramp, rolls)
+
+
+def _number(value, where: str, positive: bool = False) -> float:
+    """A finite number (positive if asked), or CatalogError naming `where`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
+            value) or (positive and value <= 0):
+        kind = "a positive number" if positive else "a finite number"
+        raise CatalogError(f"{where} must be {kind}, got {value!r}")
+    return float(value)
 
 
 def load_robot(path: str | Path) -> RobotSpec:

@@ -51,13 +51,8 @@ def _reporter(progress: bool | Progress | None) -> Progress | None:
         return None
     if callable(progress):
         return progress
-    try:
-        from tqdm import tqdm
-    except ImportError:  # plain stderr
-        def plain(stage: str, done: int, total: int) -> None:
-            if done == total:
-                print(f"{stage}: {done}/{total}", file=sys.stderr)
-        return plain
+    from tqdm import tqdm
+
     bars: dict[str, tqdm] = {}
 
     def bar(stage: str, done: int, total: int) -> None:

@@ -118,19 +118,6 @@ class WalkResult:
     max_lateral_m: float = 0.0  # furthest the COM strays sideways from the heading line
 
 
-def up_tilt_deg(sim: Sim, module: int) -> float:
-    """Angle between a module body's up axis and the world vertical, degrees."""
-    z = sim.data.xmat[sim.robot.modules[module].body["body"]].reshape(3, 3)[:, 2]
-    return math.degrees(math.acos(float(np.clip(z[2], -1, 1))))
-
-
-def fall_deg(sim: Sim, module: int) -> float:
-    """How far a rolling ring has fallen over: tilt of a module's pitch axis (the ring's
-    normal) out of the horizontal plane, degrees (0 = ring standing upright)."""
-    y = sim.data.xmat[sim.robot.modules[module].body["body"]].reshape(3, 3)[:, 1]
-    return math.degrees(math.asin(float(np.clip(abs(y[2]), 0, 1))))
-
-
 def heading_vector(sim: Sim, module: int, heading_deg: float) -> np.ndarray:
     """Unit horizontal vector of a direction given in a module's x-y plane."""
     r = sim.data.xmat[sim.robot.modules[module].body["body"]].reshape(3, 3)

@@ -8,7 +8,6 @@ or file order); a dock that closes a loop becomes a weld equality.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -299,11 +298,3 @@ def _handle(model: mujoco.MjModel, m: int, ns: str, spare: bool) -> ModuleHandle
         emitter_site={p: idx(mujoco.mjtObj.mjOBJ_SITE, f"port{p}_emitter") for p in mod.PORTS},
         receiver_site={p: idx(mujoco.mjtObj.mjOBJ_SITE, f"port{p}_receiver") for p in mod.PORTS},
     )
-
-
-def joint_degrees(robot: Robot, qpos: np.ndarray) -> dict[int, dict[str, float]]:
-    """Joint angles in degrees per module from a qpos vector."""
-    return {
-        m: {j: math.degrees(qpos[h.qpos[j]]) for j in mod.JOINTS}
-        for m, h in robot.modules.items()
-    }

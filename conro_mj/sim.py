@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import mujoco
 import numpy as np
 
@@ -33,15 +31,6 @@ def _as_index(idx) -> slice | np.ndarray:
 
 class PhysicsDiverged(RuntimeError):
     """The simulation produced NaN/Inf or MuJoCo raised an instability warning."""
-
-
-@dataclass(frozen=True)
-class Contact:
-    """A contact between geoms of two different modules (or a module and the floor)."""
-
-    module_a: int  # -1 for the floor / world
-    module_b: int
-    depth: float  # penetration, m (positive = interpenetrating)
 
 
 class Sim:
@@ -220,15 +209,6 @@ class Sim:
             if self.at_rest():
                 break
         return self.time - start
-
-    def module_contacts(self) -> list[Contact]:
-        """Active contacts, by module (floor = -1), with penetration depth."""
-        out = []
-        for c in self.data.contact[: self.data.ncon]:
-            a = self._owner[self.model.geom_bodyid[c.geom1]]
-            b = self._owner[self.model.geom_bodyid[c.geom2]]
-            out.append(Contact(int(min(a, b)), int(max(a, b)), float(-c.dist)))
-        return out
 
     def max_interpenetration(self) -> float:
         """Deepest penetration between geoms of two different modules, m (0 if none)."""

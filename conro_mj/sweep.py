@@ -53,12 +53,22 @@ def load_spec(path: str | Path) -> dict:
     return check_spec(spec)
 
 
+def _positive(value, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+            math.isfinite(value) and value > 0):
+        raise ValueError(f"sweep {what} must be a positive finite number, got {value!r}")
+    return float(value)
+
+
 def check_spec(spec: dict) -> dict:
+    """The spec with defaults filled in; ValueError naming the first bad entry."""
     if not isinstance(spec, dict) or not isinstance(spec.get("robots"), list) or not spec["robots"]:
         raise ValueError("sweep spec needs a non-empty list 'robots'")
     unknown = set(spec) - {"robots", "seconds", "settle_s", "seed", "grid"}
     if unknown:
         raise ValueError(f"sweep spec has unknown key {sorted(unknown)[0]!r}")
+    if not isinstance(spec.get("grid", {}), dict):
+        raise ValueError("sweep 'grid' must be an object of lists")
     grid = dict(spec.get("grid", {}))
     bad = set(grid) - set(GRID_KEYS)
     if bad:
@@ -66,13 +76,15 @@ def check_spec(spec: dict) -> dict:
     for k in GRID_KEYS:
         values = grid.setdefault(k, [1.0])
         if not isinstance(values, list) or not values or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in values):
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                and v > 0 for v in values):
             raise ValueError(f"sweep grid {k!r} must be a non-empty list of positive numbers")
-    seconds = spec.get("seconds", 5.0)
-    if not isinstance(seconds, (int, float)) or seconds <= 0:
-        raise ValueError("sweep 'seconds' must be a positive number")
-    return {"robots": list(spec["robots"]), "seconds": float(seconds),
-            "settle_s": float(spec.get("settle_s", 0.5)), "seed": int(spec.get("seed", 0)),
+    seed = spec.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"sweep 'seed' must be a non-negative integer, got {seed!r}")
+    return {"robots": list(spec["robots"]), "seconds": _positive(spec.get("seconds", 5.0),
+                                                                 "'seconds'"),
+            "settle_s": _positive(spec.get("settle_s", 0.5), "'settle_s'"), "seed": seed,
             "grid": grid}
 
 
@@ -100,14 +112,16 @@ def _run(task: tuple) -> dict:
     from conro_mj.model import build_model
     from conro_mj.sim import Sim
 
-    spec = cat.load_robot(Path(catalog_dir) / f"{name}.json")
+    spec = cat.find(cat.load_catalog(catalog_dir), name)
     robot = build_model(spec.assembly)
     sim = Sim(robot)
-    if seed is not None:
+    if seed is not None:  # a start pose perturbed in joints, servo commands and targets
         rng = np.random.default_rng([seed, index])
-        for h in robot.modules.values():
-            for adr in h.qpos.values():
-                sim.data.qpos[adr] += math.radians(JITTER_DEG) * rng.uniform(-1, 1)
+        start = robot.assembly.joint_angles()
+        sim.set_joint_angles({
+            m: {j: start.get(m, (0.0, 0.0))[k] + math.radians(JITTER_DEG) * rng.uniform(-1, 1)
+                for k, j in enumerate(("yaw", "pitch"))}
+            for m in robot.modules})
     sim.settle(settle_s, check_every=settle_s)
     w = run_gait(sim, scaled_gait(spec.gait, p_scale, a_scale), spec.roles, seconds)
     return {"robot": name, "period_scale": p_scale, "amplitude_scale": a_scale, "seed": seed,
@@ -130,6 +144,9 @@ def sweep(configs, gait_params_grid: dict, seconds: float, workers: int | None =
 
     grid = check_spec({"robots": list(configs), "grid": gait_params_grid})["grid"]
     catalog_dir = str(cat.CATALOG_DIR if catalog_dir is None else catalog_dir)
+    catalog = cat.load_catalog(catalog_dir)
+    for name in configs:  # unknown names fail here, before any worker starts
+        cat.find(catalog, name)
     combos = itertools.product(configs, grid["period_scale"], grid["amplitude_scale"])
     tasks = [(i, r, float(p), float(a), float(seconds), float(settle_s), seed, catalog_dir)
              for i, (r, p, a) in enumerate(combos)]
@@ -152,27 +169,9 @@ def sweep(configs, gait_params_grid: dict, seconds: float, workers: int | None =
     return rows  # type: ignore[return-value]
 
 
-class _Plain:
-    """A minimal stand-in for tqdm: counts on stderr."""
-
-    def __init__(self, total: int, enabled: bool):
-        self.total, self.n, self.enabled = total, 0, enabled
-
-    def update(self, k: int) -> None:
-        self.n += k
-        if self.enabled:
-            print(f"\rsweep {self.n}/{self.total}", end="", file=sys.stderr, flush=True)
-
-    def close(self) -> None:
-        if self.enabled:
-            print(file=sys.stderr)
-
-
 def _progress(total: int, enabled: bool):
-    try:
-        from tqdm import tqdm
-    except ImportError:  # tqdm is optional
-        return _Plain(total, enabled)
+    from tqdm import tqdm
+
     return tqdm(total=total, desc="sweep", unit="run", file=sys.stderr, disable=not enabled)
 
 

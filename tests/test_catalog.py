@@ -19,8 +19,7 @@ def test_catalog_has_the_required_robots_with_roles_for_every_module():
     for entry in catalog:
         spec = entry.data
         assert set(spec.roles) == set(spec.assembly.ids)
-        assert set(spec.gait.roles) <= set(spec.roles.values())
-        assert spec.gait.heading_role in spec.roles.values()
+        assert spec.gait.roles, f"{entry.name} has a gait with no moving role"
 
 
 def test_catalog_keys_match_the_builders():
@@ -52,6 +51,10 @@ def copy_catalog(tmp_path, edit=None, name="quadruped.json"):
     (lambda d: d["gait"]["heading"].update({"role": "nobody"}), "heading.role must name"),
     (lambda d: d["assembly"]["docks"][0].update({"port": 7}), "assembly: docks[0].port 7"),
     (lambda d: d.update({"name": "hexapod"}), "the name 'hexapod' is used by another entry"),
+    (lambda d: d["gait"].update({"roles": []}), "gait.roles must map role names"),
+    (lambda d: d["gait"].update({"rolls": "false"}), "gait.rolls must be true or false"),
+    (lambda d: d["gait"]["heading"].update({"deg": "x"}), "gait.heading.deg must be a finite"),
+    (lambda d: d["gait"].update({"period_s": float("inf")}), "period_s must be a positive"),
 ])
 def test_bad_catalog_files_are_refused_with_the_file_named(tmp_path, edit, fragment):
     d = copy_catalog(tmp_path, edit)

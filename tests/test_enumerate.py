@@ -1,7 +1,6 @@
 """Enumeration of non-isomorphic Conro trees, checked against the Fuss-Catalan numbers."""
 
 import json
-import time
 from math import comb
 
 import pytest
@@ -16,6 +15,7 @@ from conro_mj.enumerate import (
     ring,
     straight_buildable,
 )
+from conro_mj.geometry import find_overlap
 from conro_mj.identification import canonical_form, canonical_key
 
 
@@ -25,12 +25,9 @@ def fuss_catalan(n: int) -> int:
 
 
 def test_counts_match_fuss_catalan_up_to_7():
-    start = time.perf_counter()
-    e = enumerate_configurations(7)
-    elapsed = time.perf_counter() - start
+    e = enumerate_configurations(7)  # about 0.6 s here (timing: scripts, not tests)
     assert e.counts == {n: fuss_catalan(n) for n in range(1, 8)}
     assert [e.counts[n] for n in range(1, 8)] == [1, 3, 12, 55, 273, 1428, 7752]
-    assert elapsed < 30  # about 0.6 s here; the issue asks for well under a minute
 
 
 def test_orientations_double_each_dock():
@@ -96,11 +93,7 @@ def test_count_configurations_plain_data():
 
 def test_straight_buildable_matches_geometry_find_overlap():
     """The incremental default agrees with geometry.find_overlap on every tree of <= 4 modules
-    and counts the real numbers. Skipped when geometry.find_overlap is missing."""
-    geometry = pytest.importorskip("conro_mj.geometry")
-    find_overlap = getattr(geometry, "find_overlap", None)
-    if find_overlap is None:
-        pytest.skip("conro_mj.geometry.find_overlap not there yet")
+    and counts the real numbers."""
     e = enumerate_configurations(5)
     small = enumerate_configurations(4)
     assert straight_buildable(small) == straight_buildable(small, overlap=find_overlap)

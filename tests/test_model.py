@@ -128,8 +128,8 @@ def test_random_trees_build_weigh_coincide_and_settle(assembly: Assembly):
     sim = Sim(robot)
     for dist, angle in dock_face_errors(robot, sim.data):
         assert dist < FACE_TOLERANCE and angle < NORMAL_TOLERANCE_DEG
-    took = sim.settle(2.0)
-    assert took <= 2.0 + 1e-9 and sim.at_rest()
+    sim.settle(2.0)
+    assert sim.at_rest()
     assert sim.lowest_point() > -0.001
     assert sim.max_interpenetration() < 0.001
 

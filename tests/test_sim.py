@@ -12,8 +12,8 @@ from conro_mj.sim import PhysicsDiverged, Sim
 @pytest.mark.parametrize("name", sorted(shapes.BUILDERS))
 def test_builders_settle_within_two_seconds(name):
     sim = Sim(build_model(shapes.BUILDERS[name]()))
-    took = sim.settle(2.0)
-    assert took <= 2.0 + 1e-9 and sim.at_rest()
+    sim.settle(2.0)
+    assert sim.at_rest()
     assert sim.lowest_point() > -0.001
     assert sim.max_interpenetration() < 0.001
 

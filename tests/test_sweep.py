@@ -16,10 +16,10 @@ def test_tiny_sweep_table_and_determinism(tmp_path):
     spec = {"robots": ROBOTS, "seconds": 1, "settle_s": 0.2, "seed": 3, "grid": GRID}
     (tmp_path / "spec.json").write_text(json.dumps(spec))
     tables = []
-    for k in range(2):
+    for k, workers in enumerate((2, 1)):  # same table whatever the number of workers
         out = tmp_path / f"r{k}.csv"
-        args = argparse.Namespace(spec=str(tmp_path / "spec.json"), out=str(out), workers=2,
-                                  seed=None, json=False)
+        args = argparse.Namespace(spec=str(tmp_path / "spec.json"), out=str(out),
+                                  workers=workers, seed=None, json=False)
         assert sw.main_sweep(args) == 0
         with out.open() as f:
             reader = csv.DictReader(f)
@@ -31,8 +31,8 @@ def test_tiny_sweep_table_and_determinism(tmp_path):
     for r in rows:
         assert float(r["seconds"]) == pytest.approx(1.0)
         assert r["seed"] == "3"
-        for c in ("distance_m", "speed_mps", "mean_power_w", "cost_of_transport"):
-            float(r[c])
+        assert float(r["mean_power_w"]) > 0
+        assert float(r["distance_m"]) == pytest.approx(float(r["speed_mps"]) * 1.0, rel=1e-6)
     assert tables[0] == tables[1]
 
 
@@ -42,3 +42,20 @@ def test_seed_changes_start_and_grid_is_checked():
     assert a[0]["distance_m"] != b[0]["distance_m"]
     with pytest.raises(ValueError):
         sw.check_spec({"robots": ["snake6"], "grid": {"speed": [1]}})
+
+
+@pytest.mark.parametrize("spec, fragment", [
+    ({"robots": ["snake6"], "grid": [1, 2]}, "'grid' must be an object"),
+    ({"robots": ["snake6"], "seed": 1.5}, "'seed' must be a non-negative integer"),
+    ({"robots": ["snake6"], "seconds": float("inf")}, "'seconds' must be a positive finite"),
+    ({"robots": ["snake6"], "settle_s": -1}, "'settle_s' must be a positive finite"),
+    ({"robots": []}, "non-empty list 'robots'"),
+])
+def test_bad_specs_are_refused(spec, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        sw.check_spec(spec)
+
+
+def test_unknown_robot_fails_before_any_run():
+    with pytest.raises(ValueError, match="no catalog entry named 'octopus'"):
+        sw.sweep(["octopus"], {}, 0.2, workers=2, progress=False)
