@@ -9,9 +9,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 BELLY_DOWN = "belly-down"
 BELLY_UP = "belly-up"
 ORIENTATIONS = (BELLY_DOWN, BELLY_UP)
+# The module digraph of the paper's Eq. 1: arcs f_i -> f_j for i < j (one module's block of a
+# configuration matrix).
+MODULE_DIGRAPH = np.triu(np.ones((4, 4), dtype=np.int64), k=1)
 
 
 @dataclass(frozen=True, order=True)

@@ -15,14 +15,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import module as M
-from .configuration import BELLY_DOWN, BELLY_UP, Configuration, Connection
+from .configuration import BELLY_DOWN, BELLY_UP, MODULE_DIGRAPH, Configuration, Connection
 from .firmware import AskAdjList, AskId, Fault, HostCall, LinkEvent, LinkStats, Network
 from .ir import HOST_ID, HOST_PORT, IRLinks
 
 MODULE_TYPE = "conro"
 
 # Eq. 1: the multiport digraph of a module, an edge from port f_i to f_j for i < j.
-P = np.triu(np.ones((4, 4), dtype=int), k=1)
+P = MODULE_DIGRAPH
 
 
 @dataclass

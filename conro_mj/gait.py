@@ -196,6 +196,6 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     power = energy / elapsed if elapsed > 0 else 0.0
     mass = sum(sim.model.body_mass[b] for m in mapping for b in sim.robot.modules[m].body.values())
     speed = along / elapsed if elapsed > 0 else 0.0
-    cot = power / (mass * 9.81 * speed) if speed > 1e-9 else math.inf
+    cot = power / (mass * -mod.GRAVITY[2] * speed) if speed > 1e-9 else math.inf
     return WalkResult(elapsed, along, total, err, speed, max_tilt > TIPPED_DEG, max_tilt, power,
                       cot, max_pen, np.array(com_path), np.array(times), heading, lateral)

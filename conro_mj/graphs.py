@@ -24,7 +24,14 @@ from collections.abc import Sequence
 import networkx as nx
 import numpy as np
 
-from conro_mj.configuration import BELLY_DOWN, BELLY_UP, ORIENTATIONS, Configuration, Connection
+from conro_mj.configuration import (
+    BELLY_DOWN,
+    BELLY_UP,
+    MODULE_DIGRAPH,
+    ORIENTATIONS,
+    Configuration,
+    Connection,
+)
 
 DEFAULT_TYPE = "conro"
 PORTS = (1, 2, 3, 4)
@@ -32,7 +39,7 @@ ACTIVE_PORT = 1
 PASSIVE_PORTS = (2, 3, 4)
 
 # The multiport digraph of one module as an adjacency matrix (the paper, Eq. 1).
-P = np.triu(np.ones((4, 4), dtype=np.int64), k=1)
+P = MODULE_DIGRAPH
 
 PortRef = tuple[int, int]  # (module id, port)
 PortEnd = tuple[int, int, str]  # (other module, other port, orientation)

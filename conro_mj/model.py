@@ -229,7 +229,7 @@ def build_mjcf(assembly: Assembly, timestep: float | None = None
         scene.equality.add("weld", name=f"loop_m{e.u}p{e.port_u}_m{e.v}p{e.port_v}",
                            body1=models[e.u].find("body", seg_u),
                            body2=models[e.v].find("body", seg_v),
-                           relpose=attrs["pos"] + attrs["quat"], solref=(0.004, 1))
+                           relpose=attrs["pos"] + attrs["quat"], solref=mod.LOOP_WELD_SOLREF)
         _exclude(scene, models, e)
         loops.append((e.u, e.v))
     for s in assembly.spare:

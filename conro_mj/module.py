@@ -78,8 +78,8 @@ FRICTION = (0.8, 0.005, 0.0001)
 # ASSUMPTION (numerics, not hardware): 2 ms steps with the implicit-in-velocity
 # integrator keep the 20 g cube on its servo spring stable.
 TIMESTEP = 0.002
-# ASSUMPTION (numerics): long loop-free robots step at 5 ms (2 physics steps per 10 ms
-# control update). Why: at 100 modules the constraint solver is ~80% of mj_step (Newton's
+# ASSUMPTION (numerics): long loop-free robots step at 5 ms (4 physics steps per 20 ms
+# servo command). Why: at 100 modules the constraint solver is ~80% of mj_step (Newton's
 # Hessian J'DJ over the contact rows, whose Jacobians span the whole body chain) and the
 # cost per step barely depends on the step size, so 2.5x fewer steps is the one large win
 # (the 100-module caterpillar goes from ~0.7x to ~1.4x real time on one core). Checked on
@@ -92,6 +92,9 @@ TIMESTEP = 0.002
 LARGE_TIMESTEP = 0.005
 LARGE_ROBOT_MODULES = 20  # a loop-free robot with at least this many modules uses it
 GRAVITY = (0.0, 0.0, -9.81)
+# ASSUMPTION (numerics): a loop-closing dock is a weld with a 4 ms time constant, critically
+# damped: stiff as a latched connector while stable at 2 ms steps.
+LOOP_WELD_SOLREF = (0.004, 1.0)
 DROP_HEIGHT = 0.003  # m, gap between the lowest point and the floor at the start.
 
 # --- Ports ------------------------------------------------------------------------------

@@ -305,7 +305,7 @@ class Recorder:
 
     # --- during the gait ------------------------------------------------------------------
     def on_control(self, sim, t: float, targets: dict, links: IRLinks) -> None:
-        """pipeline.walk's hook (100 Hz): joint series every call; pose, IR links, host
+        """pipeline.walk's hook (50 Hz): joint series every call; pose, IR links, host
         cable and speed at the recording rate and whenever the IR links change."""
         if not self.started:
             self.start(sim, links)
