@@ -702,6 +702,10 @@ def record_walk(assembly, path: str | Path, seconds: float, catalog=None,
         if film is not None:
             film.close()
         out = rec.close()
+    if rec.viewer_error:  # asked for a viewer and could not have one: say so
+        import sys
+
+        print(f"warning: {rec.viewer_error}; the recording is in {out}", file=sys.stderr)
     return walked, out
 
 
