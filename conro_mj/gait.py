@@ -143,7 +143,6 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     start_com = sim.com()
     steps_per_control = max(1, round(CONTROL_PERIOD / sim.model.opt.timestep))
     n_controls = int(round(seconds / (steps_per_control * sim.model.opt.timestep)))
-    dofs = [h.dof[j] for m in mapping for h in [sim.robot.modules[m]] for j in mod.JOINTS]
     acts = np.array([h.actuator[j] for m in mapping for h in [sim.robot.modules[m]]
                      for j in mod.JOINTS], dtype=int)
     amp, off, phase = gait.wave_arrays(mapping)
@@ -152,7 +151,7 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     # vertical; rolling ring: asin |R[2,1]| (pitch axis out of the horizontal plane)
     tilt_entry = 7 if gait.rolls else 8
     xmat = sim.data.xmat
-    sim.meter_power(acts, dofs)  # |actuator force * joint velocity| after every physics step
+    sim.meter_power(acts)  # |actuator force * joint velocity|, sampled every command
     max_pen = 0.0
     com_path, times = [start_com], [0.0]
     t0 = sim.time

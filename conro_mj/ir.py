@@ -36,6 +36,7 @@ class IRLinks:
 # --- Links from geometry ----------------------------------------------------------------
 
 _CONTACT_DISTANCE = 0.001  # m: closer than this the faces touch; no beam angle, no ray
+SMALL_ROBOT_FACES = 64  # up to 16 modules: test all face pairs at once instead of hashing
 
 
 class IRSensor:
@@ -82,6 +83,8 @@ class IRSensor:
         self._cabled = np.array([p == self.host for p in self.ports], dtype=bool)
         self._offsets = np.array([(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1)
                                   for z in (-1, 0, 1)], dtype=np.int64)
+        small = len(self.ports) <= SMALL_ROBOT_FACES
+        self._all_pairs = np.triu_indices(len(self.ports), k=1) if small else None
         self._cache: IRLinks | None = None
         self.calls = 0
 
@@ -124,8 +127,13 @@ class IRSensor:
         return IRLinks(peer, float(data.time))
 
     def _nearby(self, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Index pairs (i < j) of faces in the same or adjacent hash cells, within one cell
-        size of each other: a spatial hash in numpy, so the cost grows linearly."""
+        """Index pairs (i < j) of faces within one cell size of each other. A spatial hash
+        keeps the cost linear in the number of faces; below SMALL_ROBOT_FACES one distance
+        matrix is cheaper than the hash's fixed cost."""
+        if self._all_pairs is not None:
+            i, j = self._all_pairs
+            close = ((centres[i] - centres[j]) ** 2).sum(axis=1) <= self._cell**2
+            return i[close], j[close]
         keys = np.floor(centres / self._cell).astype(np.int64)
         keys -= keys.min(axis=0) - 1  # all >= 1, so key + offset >= 0
         span = int(keys.max()) + 2

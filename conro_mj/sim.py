@@ -116,13 +116,14 @@ class Sim:
         already went through clip_targets (the hot path of a precomputed gait)."""
         self._targets[actuators] = angles if clipped else self.clip_targets(actuators, angles)
 
-    def meter_power(self, actuators=None, dofs=None) -> None:
-        """Start metering |force * velocity| of these actuators (on these dofs) from work = 0;
+    def meter_power(self, actuators=None) -> None:
+        """Start metering |force * velocity| of these actuators from work = 0 (MuJoCo's
+        actuator_force and actuator_velocity, which for a hinge is the joint's velocity);
         without arguments, stop metering (work keeps its value)."""
         if actuators is None:
             self._meter = None
             return
-        self._meter = (_as_index(actuators), _as_index(dofs))
+        self._meter = _as_index(np.sort(np.asarray(actuators, dtype=int)))
         self.work = 0.0
 
     def step(self, n: int = 1) -> None:
@@ -140,8 +141,9 @@ class Sim:
         np.minimum(np.maximum(v, -mod.SERVO_SPEED, out=v), mod.SERVO_SPEED, out=self._ctrl)
         mujoco.mj_step(m, d, n)
         if self._meter is not None:
-            acts, dofs = self._meter
-            self.work += float(np.abs(d.actuator_force[acts] * d.qvel[dofs]).sum()) * n * dt
+            acts = self._meter
+            self.work += float(np.abs(d.actuator_force[acts]) @ np.abs(d.actuator_velocity[acts])
+                               ) * n * dt
         self.check()
 
     def run(self, seconds: float) -> None:

@@ -155,3 +155,18 @@ def test_update_recomputes_after_a_reset():
     sim.reset()
     ir.update(sim.data)
     assert ir.calls == 2
+
+
+def test_spatial_hash_and_all_pairs_find_the_same_links(monkeypatch):
+    """Small robots test every face pair; large ones hash faces into cells: same answer."""
+    from conro_mj import ir as ir_module
+
+    a = shapes.hexapod()
+    robot = build_model(a)
+    sim = Sim(robot)
+    sim.settle(0.3)
+    small = IRSensor(robot).links(sim.data)
+    monkeypatch.setattr(ir_module, "SMALL_ROBOT_FACES", 0)
+    hashed = IRSensor(robot)
+    assert hashed.links(sim.data) == small
+    assert module_pairs(small) == planned_pairs(a)

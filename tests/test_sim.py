@@ -60,8 +60,7 @@ def test_zero_steps_do_nothing_and_reset_clears_the_meter():
     sim.run(0.0009)  # rounds to 0 steps
     assert sim.time == 0.0
     hs = [sim.robot.modules[m] for m in (1, 2)]
-    sim.meter_power([h.actuator[j] for h in hs for j in mod.JOINTS],
-                    [h.dof[j] for h in hs for j in mod.JOINTS])
+    sim.meter_power([h.actuator[j] for h in hs for j in mod.JOINTS])
     sim.set_targets({1: {"pitch": 0.5}})
     sim.run(0.2)
     assert sim.work > 0
