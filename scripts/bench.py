@@ -180,7 +180,10 @@ def main(argv=None) -> int:
     for n in (30, 100):
         mapping, gait = caterpillar(n)
         robots.append((f"snake{n}", shapes.snake(n), mapping, gait))
-    rows = [bench_robot(*r, seconds=args.seconds, repeat=args.repeat) for r in robots]
+    # small robots' passes are short and the most exposed to machine noise: more of them
+    extra = {"snake6": 5, "snake30": 2, "snake100": 1}
+    rows = [bench_robot(*r, seconds=args.seconds, repeat=args.repeat * extra[r[0]])
+            for r in robots]
     keys = []
     for n in (10, 100, 1000):
         tree = random_tree(n, n)
