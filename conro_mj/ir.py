@@ -105,8 +105,10 @@ class IRSensor:
         # faces turned towards each other
         keep &= np.einsum("ij,ij->i", normals[i], normals[j]) <= -self._cos_accept
         i, j = i[keep], j[keep]
-        d_ij, ray_ij = self._beams(i, j, emitters, receivers, normals)
-        d_ji, ray_ji = self._beams(j, i, emitters, receivers, normals)
+        both, ray = self._beams(np.concatenate((i, j)), np.concatenate((j, i)), emitters,
+                                receivers, normals)  # both directions in one pass
+        d_ij, d_ji = both[: len(i)], both[len(i):]
+        ray_ij, ray_ji = ray[: len(i)], ray[len(i):]
         ok = np.isfinite(d_ij) & np.isfinite(d_ji)
         candidates = []
         for k in np.flatnonzero(ok):

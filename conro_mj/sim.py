@@ -5,7 +5,6 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from conro_mj import module as mod
 from conro_mj.geometry import box_corners, rotation_to_quat
 from conro_mj.model import Robot
 
@@ -136,9 +135,9 @@ class Sim:
             return
         m, d = self.model, self.data
         dt = m.opt.timestep
-        v = np.subtract(self._targets, self._act, out=self._slew)
-        v *= 1.0 / (n * dt)
-        np.minimum(np.maximum(v, -mod.SERVO_SPEED, out=v), mod.SERVO_SPEED, out=self._ctrl)
+        # MuJoCo clamps the control to its ctrlrange, +-SERVO_SPEED (ctrllimited actuators)
+        np.multiply(np.subtract(self._targets, self._act, out=self._slew), 1.0 / (n * dt),
+                    out=self._ctrl)
         mujoco.mj_step(m, d, n)
         if self._meter is not None:
             acts = self._meter
