@@ -259,11 +259,18 @@ def build_model(assembly: Assembly, timestep: float | None = None) -> Robot:
     """Validate, compose and compile an assembly; the result has the initial state ready.
     `timestep` None picks default_timestep(assembly)."""
     scene, root, prefixes, loops = build_mjcf(assembly, timestep)
+    # The initial-state keyframe is declared before the one compile, at its known size (a
+    # free joint per root and spare, two hinges and two servo activations per module), and
+    # filled in below both in the compiled model and in the MJCF that `save` writes.
+    n_modules = len(assembly.modules) + len(assembly.spare)
+    n_free = 1 + len(assembly.spare)
+    key = scene.keyframe.add("key", name="init", qpos=[0.0] * (7 * n_free + 2 * n_modules),
+                             act=[0.0] * (2 * n_modules))
     model = compile_mjcf(scene)
     spare_ids = {s.id for s in assembly.spare}
     handles = {m: _handle(model, m, prefixes[m], m in spare_ids)
                for m in assembly.ids + sorted(spare_ids)}
-    qpos = model.qpos0.copy()
+    qpos = model.qpos0.copy()  # the free joints' poses; hinges at zero
     for m, angles in assembly.joint_angles().items():
         for j, a in zip(mod.JOINTS, angles, strict=True):
             qpos[handles[m].qpos[j]] = a
@@ -271,9 +278,8 @@ def build_model(assembly: Assembly, timestep: float | None = None) -> Robot:
     for h in handles.values():
         for j in mod.JOINTS:
             act[model.actuator_actadr[h.actuator[j]]] = qpos[h.qpos[j]]
-    # Kept in the MJCF so that a saved XML starts from the same state.
-    scene.keyframe.add("key", name="init", qpos=qpos.tolist(), act=act.tolist())
-    model = compile_mjcf(scene)
+    key.qpos, key.act = qpos.tolist(), act.tolist()
+    model.key_qpos[0], model.key_act[0] = qpos, act
     return Robot(assembly, scene, model, root, handles, qpos, loops, act)
 
 

@@ -59,14 +59,17 @@ def test_loops_become_welds_and_hold():
             assert dist < 1e-3 and angle < 2.0  # a weld is soft, but holds within 1 mm
 
 
-def test_saved_xml_loads_in_plain_mujoco(tmp_path):
-    robot = build_model(shapes.quadruped())
+@pytest.mark.parametrize("name", ["quadruped", "loop6"])
+def test_saved_xml_loads_in_plain_mujoco(tmp_path, name):
+    robot = build_model(shapes.BUILDERS[name]())
     path = robot.save(tmp_path / "out" / "robot.xml")
     model = mujoco.MjModel.from_xml_path(str(path))
     assert (model.nbody, model.nq, model.nu) == (robot.model.nbody, robot.model.nq, robot.model.nu)
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
     np.testing.assert_allclose(data.qpos, robot.init_qpos)
+    np.testing.assert_allclose(data.act, robot.init_act)
+    np.testing.assert_allclose(robot.model.key_qpos[0], robot.init_qpos)
     mujoco.mj_step(model, data, 100)
     assert np.isfinite(data.qpos).all()
 
