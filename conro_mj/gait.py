@@ -77,15 +77,18 @@ class Gait:
 
 
 class _LazyTargets(Mapping):
-    """Gait.targets(t, mapping), built only if a control hook looks at it."""
+    """The targets just commanded, as {module: {joint: rad}}, built only if a control hook
+    looks at them (`row` is in mapping order x mod.JOINTS, as run_gait commands them)."""
 
-    def __init__(self, gait: Gait, t: float, mapping: dict[int, str]):
-        self._args, self._data = (gait, t, mapping), None
+    def __init__(self, mapping: dict[int, str], row: np.ndarray):
+        self._args, self._data = (mapping, row), None
 
     def _get(self) -> dict:
         if self._data is None:
-            gait, t, mapping = self._args
-            self._data = gait.targets(t, mapping)
+            mapping, row = self._args
+            n = len(mod.JOINTS)
+            self._data = {m: dict(zip(mod.JOINTS, row[k * n:(k + 1) * n].tolist(), strict=True))
+                          for k, m in enumerate(mapping)}
         return self._data
 
     def __getitem__(self, key):
@@ -169,7 +172,7 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
         sim.set_target_array(acts, commands[k - 1], clipped=True)
         if on_control is not None:
             t = float(ts[k - 1])
-            on_control(sim, t, _LazyTargets(gait, t, mapping))
+            on_control(sim, t, _LazyTargets(mapping, commands[k - 1]))
         sim.step(steps_per_control)
         if k % monitor_every == 0 or k == n_controls:
             r = xmat[bodies, tilt_entry]

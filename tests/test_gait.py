@@ -53,3 +53,19 @@ def test_caterpillar_wave_moves_along_the_heading():
                  3.0)
     assert r.distance_m > 0.1 and r.heading_error_deg < 20 and not r.tipped
     assert r.mean_power_w > 0 and np.isfinite(r.cost_of_transport)
+
+
+def test_control_hook_sees_the_commanded_clipped_targets():
+    robot = build_model(shapes.snake(2))
+    sim = Sim(robot)
+    g = Gait(1.0, {"a": {"pitch": JointWave(math.radians(80), math.radians(40))}},
+             heading_role="a", ramp_s=0)  # reaches 120 deg: clipped to the 90 deg range
+    seen = []
+
+    def hook(s, t, targets):
+        h = robot.modules[1]
+        seen.append((targets[1]["pitch"], s.targets()[h.actuator["pitch"]]))
+
+    run_gait(sim, g, {1: "a", 2: "b"}, 0.5, on_control=hook)
+    assert all(a == b for a, b in seen)
+    assert max(a for a, _ in seen) == pytest.approx(math.radians(90))

@@ -20,6 +20,8 @@ from conro_mj.graphs import (
     vf2pp_isomorphic,
 )
 from conro_mj.identification import canonical_key
+from tests.test_discovery import FIG9_C2
+from tests.test_discovery import S as s_block
 
 
 def three(port_first: int, port_second: int, types=("conro", "conro", "conro")) -> Configuration:
@@ -118,27 +120,6 @@ EQ2_C = np.array([
 ])
 
 
-def s_block(u: int, v: int) -> np.ndarray:
-    s = np.zeros((4, 4), dtype=int)
-    s[u - 1, v - 1] = 1
-    return s
-
-
-def fig9_c2() -> np.ndarray:
-    """C2 of Fig. 9 typed in from the paper, rows/columns 2, 7, 3, 9, 1, 5."""
-    z = np.zeros((4, 4), dtype=int)
-    S = s_block
-    rows = [
-        [P, S(1, 3), z, z, S(2, 1), S(4, 1)],
-        [S(3, 1), P, S(2, 1), S(4, 1), z, z],
-        [z, S(1, 2), P, z, z, z],
-        [z, S(1, 4), z, P, z, z],
-        [S(1, 2), z, z, z, P, z],
-        [S(1, 4), z, z, z, z, P],
-    ]
-    return np.block(rows)
-
-
 def test_eq2_matrix():
     c = configuration_from_matrix(EQ2_C, ids=["A", "B"])
     assert c.connections == (Connection("B", 1, "A", 3),)
@@ -146,7 +127,7 @@ def test_eq2_matrix():
 
 
 def test_fig9_matrix_round_trip():
-    c2 = fig9_c2()
+    c2 = FIG9_C2  # typed in from the paper, rows/columns 2, 7, 3, 9, 1, 5
     config = configuration_from_matrix(c2, ids=[2, 7, 3, 9, 1, 5])
     assert config.ports()[7] == [None, 3, 2, 9]
     assert config.ports()[2] == [7, 1, None, 5]

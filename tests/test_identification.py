@@ -30,6 +30,7 @@ from conro_mj.identification import (
     module_correspondence,
     similarity,
 )
+from tests.test_discovery import FIG9_C2
 
 SETTINGS = settings(max_examples=150, deadline=None)
 
@@ -235,26 +236,8 @@ def test_quadruped_legs_by_hand():
     assert result.mapping == {ren[m]: role for m, role in QUADRUPED_ROLES.items()}
 
 
-def fig9_c2() -> np.ndarray:
-    """C2 of Fig. 9 typed in from the paper (rows 2, 7, 3, 9, 1, 5)."""
-    def s(u, v):
-        b = np.zeros((4, 4), dtype=int)
-        b[u - 1, v - 1] = 1
-        return b
-
-    p, z = np.triu(np.ones((4, 4), dtype=int), 1), np.zeros((4, 4), dtype=int)
-    return np.block([
-        [p, s(1, 3), z, z, s(2, 1), s(4, 1)],
-        [s(3, 1), p, s(2, 1), s(4, 1), z, z],
-        [z, s(1, 2), p, z, z, z],
-        [z, s(1, 4), z, p, z, z],
-        [s(1, 2), z, z, z, p, z],
-        [s(1, 4), z, z, z, z, p],
-    ])
-
-
 def test_identify_paper_matrix_and_discovery_like_objects():
-    c2 = fig9_c2()
+    c2 = FIG9_C2  # typed in from the paper, rows 2, 7, 3, 9, 1, 5
     result = identify(c2, catalog())
     assert result.match == "quadruped"
     config = configuration_from_matrix(c2, ids=[2, 7, 3, 9, 1, 5])
