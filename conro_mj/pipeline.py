@@ -14,7 +14,7 @@ from conro_mj import identification as ident
 from conro_mj import module as mod
 from conro_mj.assembly import Assembly
 from conro_mj.discovery import DiscoveryResult, differences, run_discovery
-from conro_mj.gait import WalkResult, run_gait
+from conro_mj.gait import WalkResult, heading_vector, run_gait
 from conro_mj.ir import IRLinks, IRSensor
 from conro_mj.model import Robot, build_model
 from conro_mj.sim import Sim
@@ -107,9 +107,10 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
 
     try:
         result = run_gait(sensed.sim, gait, who.mapping, seconds, on_control=control)
+        if bar is not None:
+            bar.update(bar.total - bar.n)  # the last half second; not on an error
     finally:
         if bar is not None:
-            bar.update(bar.total - bar.n)
             bar.close()
     return Walked(found, who, result, length, sensed)
 
@@ -126,8 +127,6 @@ def _progress_bar(seconds: float, name: str):
 
 def robot_extent(sim: Sim, mapping: dict[int, str], gait) -> float:
     """The robot's length along its gait heading: extent of its module boxes, m."""
-    from conro_mj.gait import heading_vector
-
     ref = next(m for m, r in mapping.items() if r == gait.heading_role)
     along = sim.box_corners(list(mapping)) @ heading_vector(sim, ref, gait.heading_deg)
     return float(along.max() - along.min())
