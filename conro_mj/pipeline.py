@@ -7,19 +7,25 @@ identification only the discovery result.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from conro_mj import catalog as cat
 from conro_mj import identification as ident
 from conro_mj import module as mod
 from conro_mj.assembly import Assembly
 from conro_mj.discovery import DiscoveryResult, differences, run_discovery
-from conro_mj.gait import WalkResult, heading_vector, run_gait
+from conro_mj.gait import Gait, WalkResult, heading_vector, run_gait
 from conro_mj.ir import IRLinks, IRSensor
 from conro_mj.model import Robot, build_model
 from conro_mj.sim import Sim
 
 SETTLE_S = 1.0  # simulated seconds the robot lies still before sensing
+START_JITTER_DEG = 0.5  # a seeded start pose moves each joint by up to this much
+GAIT_SOURCES = ("auto", "catalog", "synthesized")
 
 
 @dataclass
@@ -31,10 +37,26 @@ class Sensed:
     links: IRLinks
 
 
-def sense(assembly: Assembly, settle_s: float = SETTLE_S) -> Sensed:
-    """Build the model, let it settle, and read the IR links from the simulated geometry."""
+def perturb_start(sim: Sim, seed, jitter_deg: float = START_JITTER_DEG) -> None:
+    """Move every joint of the start pose by a seeded uniform draw within +-jitter_deg.
+
+    `seed` is anything numpy's default_rng takes (an int, or a list such as [seed, run]),
+    so a batch derives each run's start from (seed, run index) alone."""
+    rng = np.random.default_rng(seed)
+    start = sim.robot.assembly.joint_angles()
+    sim.set_joint_angles({
+        m: {j: start.get(m, (0.0, 0.0))[k] + math.radians(jitter_deg) * rng.uniform(-1, 1)
+            for k, j in enumerate(mod.JOINTS)}
+        for m in sim.robot.modules})
+
+
+def sense(assembly: Assembly, settle_s: float = SETTLE_S, seed=None) -> Sensed:
+    """Build the model, let it settle, and read the IR links from the simulated geometry.
+    A `seed` perturbs the start pose first (see perturb_start); None keeps it exact."""
     robot = build_model(assembly)
     sim = Sim(robot)
+    if seed is not None:
+        perturb_start(sim, seed)
     sim.settle(settle_s)
     return Sensed(robot, sim, IRSensor(robot).links(sim.data))
 
@@ -65,13 +87,45 @@ def identify(config, catalog: ident.Catalog | None = None, **kwargs) -> ident.Id
 
 @dataclass
 class Walked:
-    """One full run: what was discovered and identified, and how the robot walked."""
+    """One full run: what was discovered and identified, the gait chosen, and the walk.
+
+    `gait_source` is "catalog" (the identified entry's gait), "synthesized" (made from the
+    discovered structure) or None (unknown and catalog-only: nothing walked); `mapping`
+    sends each physical module to its role in `gait`."""
 
     discovery: DiscoveryResult
     identification: ident.Identification
     walk: WalkResult | None
     robot_length_m: float = 0.0
     sensed: Sensed | None = field(default=None, repr=False)
+    gait: Gait | None = field(default=None, repr=False)
+    mapping: dict[int, str] = field(default_factory=dict)
+    gait_source: str | None = None
+
+
+def choose_gait(found: DiscoveryResult, who: ident.Identification, source: str = "auto",
+                params=None) -> tuple[Gait, dict[int, str], str] | None:
+    """The gait to run and its module -> role mapping, from the identification alone.
+
+    Args:
+      found: the discovery result (its configuration feeds synthesis).
+      who: the identification of that result.
+      source: "auto" (the catalog entry's gait, else one synthesized from the structure),
+        "catalog" (None when the catalog does not know the robot) or "synthesized" (always).
+      params: synthesis parameters (a `synthesis.SynthParams`), default its defaults.
+    Returns:
+      (gait, mapping, "catalog" or "synthesized"), or None.
+    """
+    if source not in GAIT_SOURCES:
+        raise ValueError(f"gait source must be one of {GAIT_SOURCES}, got {source!r}")
+    if who.match is not None and source != "synthesized":
+        return who.entry.data.gait, dict(who.mapping), "catalog"
+    if source == "catalog":
+        return None
+    from conro_mj import synthesis
+
+    made = synthesis.synthesize(found.configuration(), params)
+    return made.gait, dict(made.roles), "synthesized"
 
 
 IR_PERIOD_S = mod.IR_UPDATE_PERIOD  # how often the IR layer recomputes links during a walk
@@ -79,24 +133,32 @@ IR_PERIOD_S = mod.IR_UPDATE_PERIOD  # how often the IR layer recomputes links du
 
 def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | None = None,
          settle_s: float = SETTLE_S, on_control=None, trace: bool = False,
-         ir_period_s: float = IR_PERIOD_S, progress: bool = False) -> Walked:
-    """Discover and identify the robot, then run the identified entry's gait through the
-    mapping. An unknown robot comes back with walk=None.
+         ir_period_s: float = IR_PERIOD_S, progress: bool = False, *, seed=None,
+         gait_source: str = "auto", synth_params=None,
+         transform: Callable[[Gait], Gait] | None = None) -> Walked:
+    """Discover and identify the robot, then run a gait through the mapping: the identified
+    entry's, or one synthesized from the discovered structure (see choose_gait). With
+    gait_source="catalog" an unknown robot comes back with walk=None.
 
     During the gait the IR layer recomputes the links every `ir_period_s` of simulated time;
     `on_control(sim, t, targets, links)` sees them at every control update (recording).
-    `trace` keeps every discovery frame in the result; `progress` shows a bar on stderr.
+    `trace` keeps every discovery frame in the result; `progress` shows a bar on stderr;
+    `seed` perturbs the start pose (perturb_start); `transform` rewrites the chosen gait
+    (e.g. a sweep's scaling) before it runs.
     """
     catalog = cat.load_catalog() if catalog is None else catalog
-    sensed = sense(assembly, settle_s)
+    sensed = sense(assembly, settle_s, seed)
     found = discover_links(sensed, trace=trace)
     who = ident.identify(found, catalog)
-    if who.match is None:
+    chosen = choose_gait(found, who, gait_source, synth_params)
+    if chosen is None:
         return Walked(found, who, None, sensed=sensed)
-    gait = who.entry.data.gait
-    length = robot_extent(sensed.sim, who.mapping, gait)
+    gait, mapping, source = chosen
+    if transform is not None:
+        gait = transform(gait)
+    length = robot_extent(sensed.sim, mapping, gait)
     ir = IRSensor(sensed.robot, period=ir_period_s)
-    bar = _progress_bar(seconds, who.match) if progress else None
+    bar = _progress_bar(seconds, who.match or "(synthesized gait)") if progress else None
 
     def control(sim, t, targets):
         links = ir.update(sim.data)
@@ -106,13 +168,13 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
             bar.update(round(t - bar.n, 1))
 
     try:
-        result = run_gait(sensed.sim, gait, who.mapping, seconds, on_control=control)
+        result = run_gait(sensed.sim, gait, mapping, seconds, on_control=control)
         if bar is not None:
             bar.update(bar.total - bar.n)  # the last half second; not on an error
     finally:
         if bar is not None:
             bar.close()
-    return Walked(found, who, result, length, sensed)
+    return Walked(found, who, result, length, sensed, gait, mapping, source)
 
 
 def _progress_bar(seconds: float, name: str):

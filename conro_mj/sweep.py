@@ -1,44 +1,42 @@
-"""Batch evaluation: catalog robots x scaled gaits, in parallel worker processes, to a CSV.
+"""Batch evaluation: robots x scaled gaits through the whole pipeline, on Ray, to a CSV.
 
 Sweep spec (JSON):
 
-    {"robots": ["snake6", "quadruped"],      catalog entry names
+    {"robots": ["snake6", "quadruped"],      catalog entries, builder names or assembly files
      "seconds": 5,                           gait seconds per run (after settling)
      "settle_s": 0.5,                        optional, default 0.5
      "seed": 0,                              optional, default 0 (the CLI's --seed overrides)
      "grid": {"period_scale": [0.8, 1.0],    optional; each a list of factors, default [1.0]
               "amplitude_scale": [0.8, 1.0]}}
 
-Each run takes the catalog entry's gait and multiplies its period by `period_scale` and
-every joint wave's amplitude by `amplitude_scale` (clipped to the joint range), then walks
-the reference assembly with the catalog's module -> role mapping (no discovery: the sweep
-measures gaits). The seed drives a small random perturbation of the start (each module's
-initial joint angles +-`JITTER_DEG`), derived per run from (seed, run index), so the table
-depends only on the spec and the seed, never on the number of workers or their order.
+Each run goes the way of the main command: build, settle, IR links, discovery,
+identification, then the identified entry's gait (or, for a shape the catalog does not
+know, one synthesized from its structure) with its period multiplied by `period_scale` and
+every joint wave's amplitude by `amplitude_scale` (clipped to the joint range). The seed
+perturbs the start (each joint by up to pipeline.START_JITTER_DEG), derived per run from
+(seed, run index), so the table depends only on the spec and the seed, never on the number
+of workers, machines or their order. The runs go through `conro_mj.engine` (Ray).
 
-Rows: robot, period_scale, amplitude_scale, seed, seconds, distance_m, speed_mps,
-cost_of_transport, mean_power_w, heading_error_deg, tipped, max_interpenetration_m.
+Rows: see COLUMNS; a failed run keeps its robot and grid values and says why in `error`.
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import itertools
 import json
 import math
-import multiprocessing as mp
-import os
-import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 GRID_KEYS = ("period_scale", "amplitude_scale")
-COLUMNS = ("robot", "period_scale", "amplitude_scale", "seed", "seconds", "distance_m",
-           "speed_mps", "cost_of_transport", "mean_power_w", "heading_error_deg", "tipped",
-           "max_interpenetration_m")
-JITTER_DEG = 0.5  # start-pose perturbation per joint, degrees (0 with seed=None)
+COLUMNS = ("robot", "identified", "gait_source", "period_scale", "amplitude_scale", "seed",
+           "seconds", "distance_m", "displacement_m", "speed_mps", "cost_of_transport",
+           "mean_power_w", "heading_error_deg", "tipped", "max_interpenetration_m", "error")
 
 
 def load_spec(path: str | Path) -> dict:
@@ -103,76 +101,98 @@ def scaled_gait(gait, period_scale: float, amplitude_scale: float):
     return dataclasses.replace(gait, period=gait.period * period_scale, roles=roles)
 
 
-def _run(task: tuple) -> dict:
-    """One run in a worker: (index, robot, period_scale, amplitude_scale, seconds,
-    settle_s, seed, catalog_dir)."""
-    index, name, p_scale, a_scale, seconds, settle_s, seed, catalog_dir = task
-    from conro_mj import catalog as cat
-    from conro_mj.gait import run_gait
-    from conro_mj.model import build_model
-    from conro_mj.sim import Sim
+@dataclass(frozen=True)
+class SweepTask:
+    """One run of a sweep, as plain data a worker can rebuild everything from."""
 
-    spec = cat.find(cat.load_catalog(catalog_dir), name)
-    robot = build_model(spec.assembly)
-    sim = Sim(robot)
-    if seed is not None:  # a start pose perturbed in joints, servo commands and targets
-        rng = np.random.default_rng([seed, index])
-        start = robot.assembly.joint_angles()
-        sim.set_joint_angles({
-            m: {j: start.get(m, (0.0, 0.0))[k] + math.radians(JITTER_DEG) * rng.uniform(-1, 1)
-                for k, j in enumerate(("yaw", "pitch"))}
-            for m in robot.modules})
-    sim.settle(settle_s, check_every=settle_s)
-    w = run_gait(sim, scaled_gait(spec.gait, p_scale, a_scale), spec.roles, seconds)
-    return {"robot": name, "period_scale": p_scale, "amplitude_scale": a_scale, "seed": seed,
-            "seconds": round(w.seconds, 6), "distance_m": w.distance_m, "speed_mps": w.speed_mps,
-            "cost_of_transport": w.cost_of_transport, "mean_power_w": w.mean_power_w,
-            "heading_error_deg": w.heading_error_deg, "tipped": bool(w.tipped),
-            "max_interpenetration_m": w.max_interpenetration_m}
+    index: int
+    robot: str
+    assembly: dict  # the assembly's JSON form
+    period_scale: float
+    amplitude_scale: float
+    seconds: float
+    settle_s: float
+    seed: int | None
+    catalog_dir: str
+
+
+def run_task(task: SweepTask) -> dict:
+    """One run in a worker: the whole pipeline (IR, discovery, identification, the catalog
+    or synthesized gait, scaled), from a start perturbed by (seed, index)."""
+    from conro_mj import catalog as cat
+    from conro_mj import pipeline
+    from conro_mj.assembly import from_dict
+
+    scale = functools.partial(scaled_gait, period_scale=task.period_scale,
+                              amplitude_scale=task.amplitude_scale)
+    run = pipeline.walk(from_dict(task.assembly), task.seconds,
+                        cat.load_catalog(task.catalog_dir), settle_s=task.settle_s,
+                        seed=None if task.seed is None else [task.seed, task.index],
+                        transform=scale)
+    w = run.walk
+    return {**_row_head(task), "identified": run.identification.match,
+            "gait_source": run.gait_source, "seconds": round(w.seconds, 6),
+            "distance_m": w.distance_m, "displacement_m": w.displacement_m,
+            "speed_mps": w.speed_mps, "cost_of_transport": w.cost_of_transport,
+            "mean_power_w": w.mean_power_w, "heading_error_deg": w.heading_error_deg,
+            "tipped": bool(w.tipped), "max_interpenetration_m": w.max_interpenetration_m,
+            "error": ""}
+
+
+def _row_head(task: SweepTask) -> dict:
+    return {"robot": task.robot, "period_scale": task.period_scale,
+            "amplitude_scale": task.amplitude_scale, "seed": task.seed}
+
+
+def resolve_robot(name: str, catalog) -> dict:
+    """A sweep's robot: a catalog entry name, a builder name, or an assembly file; its
+    assembly's JSON form."""
+    from conro_mj import catalog as cat
+    from conro_mj import shapes
+    from conro_mj.assembly import load_assembly
+
+    if any(e.name == name for e in catalog):
+        return cat.find(catalog, name).assembly.to_dict()
+    if name in shapes.BUILDERS:
+        return shapes.BUILDERS[name]().to_dict()
+    if Path(name).suffix.lower() == ".json" or Path(name).exists():
+        return load_assembly(name).to_dict()
+    known = ", ".join(sorted({e.name for e in catalog} | set(shapes.BUILDERS)))
+    raise ValueError(f"sweep robot {name!r} is neither a catalog entry, a builder ({known}) "
+                     "nor an assembly file")
 
 
 def sweep(configs, gait_params_grid: dict, seconds: float, workers: int | None = None,
           seed: int | None = 0, settle_s: float = 0.5, catalog_dir=None,
-          progress: bool = True) -> list[dict]:
-    """Evaluate every catalog robot in `configs` with every combination of the grid.
+          progress: bool = True, address: str | None = None) -> list[dict]:
+    """Run every robot in `configs` with every combination of the grid, on Ray.
 
     `gait_params_grid`: {"period_scale": [...], "amplitude_scale": [...]} (missing: [1.0]).
-    `workers`: processes (default: all cores; 1 runs in this process). Rows come back in
-    grid order (robot, period_scale, amplitude_scale), whatever the workers' timing; same
-    seed, same rows. Progress (tqdm) goes to stderr."""
+    `workers`: runs at once (default: every CPU of the Ray instance); `address`: a Ray
+    cluster to join (default: a local instance). Rows come back in grid order (robot,
+    period_scale, amplitude_scale) whatever the workers' timing; same seed, same rows. A
+    run that fails becomes a row whose `error` says why."""
     from conro_mj import catalog as cat
+    from conro_mj import engine
 
     grid = check_spec({"robots": list(configs), "grid": gait_params_grid})["grid"]
     catalog_dir = str(cat.CATALOG_DIR if catalog_dir is None else catalog_dir)
     catalog = cat.load_catalog(catalog_dir)
-    for name in configs:  # unknown names fail here, before any worker starts
-        cat.find(catalog, name)
+    assemblies = {name: resolve_robot(name, catalog) for name in configs}  # fail before runs
     combos = itertools.product(configs, grid["period_scale"], grid["amplitude_scale"])
-    tasks = [(i, r, float(p), float(a), float(seconds), float(settle_s), seed, catalog_dir)
+    tasks = [SweepTask(i, r, assemblies[r], float(p), float(a), float(seconds),
+                       float(settle_s), seed, catalog_dir)
              for i, (r, p, a) in enumerate(combos)]
-    workers = (os.cpu_count() or 1) if workers is None else max(1, int(workers))
-    bar = _progress(len(tasks), progress)
-    rows: list[dict | None] = [None] * len(tasks)
-    try:
-        if workers == 1:
-            for t in tasks:
-                rows[t[0]] = _run(t)
-                bar.update(1)
-        else:
-            ctx = mp.get_context("spawn")  # no inherited MuJoCo/threads state
-            with ctx.Pool(min(workers, len(tasks))) as pool:
-                for t, row in zip(tasks, pool.imap(_run, tasks), strict=True):
-                    rows[t[0]] = row
-                    bar.update(1)
-    finally:
-        bar.close()
-    return rows  # type: ignore[return-value]
+    rows = engine.map_tasks(run_task, tasks, workers=workers, address=address,
+                            progress=progress, desc="sweep")
+    return [row if isinstance(row, dict) else _failed_row(task, row)
+            for task, row in zip(tasks, rows, strict=True)]
 
 
-def _progress(total: int, enabled: bool):
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc="sweep", unit="run", file=sys.stderr, disable=not enabled)
+def _failed_row(task: SweepTask, error) -> dict:
+    row = dict.fromkeys(COLUMNS, "")
+    row.update(_row_head(task), error=str(error))
+    return row
 
 
 def write_csv(rows: list[dict], path: str | Path) -> Path:
@@ -192,7 +212,7 @@ def main_sweep(args) -> int:
     spec = load_spec(args.spec)
     seed = spec["seed"] if getattr(args, "seed", None) is None else args.seed
     rows = sweep(spec["robots"], spec["grid"], spec["seconds"], workers=args.workers,
-                 seed=seed, settle_s=spec["settle_s"])
+                 seed=seed, settle_s=spec["settle_s"], address=getattr(args, "address", None))
     write_csv(rows, args.out)
     if getattr(args, "json", False):
         print(json.dumps(rows))

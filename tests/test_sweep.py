@@ -1,4 +1,4 @@
-"""A tiny sweep: 2 robots x 2 period scales, 1 s each, 2 workers; same seed, same table."""
+"""A tiny sweep on Ray: 2 robots x 2 period scales, 1 s each; same table with 1 and 2 workers."""
 
 import argparse
 import csv
@@ -29,6 +29,8 @@ def test_tiny_sweep_table_and_determinism(tmp_path):
     assert [(r["robot"], float(r["period_scale"])) for r in rows] == [
         (r, p) for r in ROBOTS for p in GRID["period_scale"]]
     for r in rows:
+        assert r["identified"] == r["robot"] and r["gait_source"] == "catalog"
+        assert r["error"] == ""
         assert float(r["seconds"]) == pytest.approx(1.0)
         assert r["seed"] == "3"
         assert float(r["mean_power_w"]) > 0
@@ -57,5 +59,13 @@ def test_bad_specs_are_refused(spec, fragment):
 
 
 def test_unknown_robot_fails_before_any_run():
-    with pytest.raises(ValueError, match="no catalog entry named 'octopus'"):
+    with pytest.raises(ValueError, match="sweep robot 'octopus' is neither"):
         sw.sweep(["octopus"], {}, 0.2, workers=2, progress=False)
+
+
+def test_a_shape_the_catalog_does_not_know_walks_a_synthesized_gait():
+    rows = sw.sweep(["snake8", "loop6"], {}, 0.5, workers=2, seed=0, settle_s=0.2,
+                    progress=False)
+    assert [(r["identified"], r["gait_source"]) for r in rows] == [
+        ("snake8", "catalog"), (None, "synthesized")]
+    assert all(r["error"] == "" for r in rows)
