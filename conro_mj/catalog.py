@@ -85,6 +85,29 @@ def parse_gait(data, role_names: set[str], where: str) -> Gait:
     return Gait(period, roles, heading["role"], heading_deg, ramp, rolls)
 
 
+def gait_to_json(gait: Gait, digits: int = 3) -> dict:
+    """The JSON form of a gait (the inverse of parse_gait): degrees rounded to `digits`,
+    each amplitude shrunk where rounding would carry offset + amplitude past the range."""
+    roles = {}
+    for role, waves in gait.roles.items():
+        roles[role] = {}
+        for j, w in waves.items():
+            hi = mod.JOINT_RANGE_DEG[j][1]
+            off = round(math.degrees(w.offset), digits)
+            off = min(max(off, -hi), hi)
+            room = hi - abs(off)
+            amp = round(math.degrees(w.amplitude), digits)
+            amp = math.copysign(min(abs(amp), math.floor(room * 10**digits) / 10**digits), amp)
+            roles[role][j] = {"amplitude_deg": amp, "offset_deg": off,
+                              "phase": round(w.phase % 1.0, 4)}
+    out = {"period_s": round(gait.period, 4),
+           "heading": {"role": gait.heading_role, "deg": round(gait.heading_deg, digits)},
+           "ramp_s": gait.ramp_s, "roles": roles}
+    if gait.rolls:
+        out["rolls"] = True
+    return out
+
+
 def _number(value, where: str, positive: bool = False) -> float:
     """A finite number (positive if asked), or CatalogError naming `where`."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(

@@ -121,6 +121,8 @@ def cmd_walk(args) -> int:
                          f"command), got {args.seconds}")
     if (args.robot is None) == (args.assembly is None):
         raise UsageError("walk needs a robot name or --assembly FILE.json (one of them)")
+    if args.seed is not None and args.seed < 0:
+        raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
     args.robot = args.robot or args.assembly
     assembly = robot_from_arg(args.robot)
     catalog = cat.load_catalog(args.catalog)
@@ -128,6 +130,7 @@ def cmd_walk(args) -> int:
         raise UsageError("--viewer shows the recording; it cannot go with --no-record")
     name = Path(args.robot).stem
     progress = sys.stderr.isatty() and not args.json
+    options = {"seed": args.seed, "gait_source": "catalog" if args.catalog_only else "auto"}
     recording = None
     if not args.no_record:
         from conro_mj import record
@@ -135,30 +138,42 @@ def cmd_walk(args) -> int:
         recording = Path(args.record) if args.record else record.default_path(name)
         run, recording = record.record_walk(assembly, recording, args.seconds, catalog,
                                             spawn_viewer=args.viewer, name=name,
-                                            video=args.video, progress=progress)
+                                            video=args.video, progress=progress, **options)
     elif args.video:
         from conro_mj import record
 
-        run, _ = record.render_video(assembly, args.video, args.seconds, catalog=catalog)
+        run, _ = record.render_video(assembly, args.video, args.seconds, catalog=catalog,
+                                     **options)
     else:
-        run = pipeline.walk(assembly, seconds=args.seconds, catalog=catalog, progress=progress)
-    who = run.identification
-    if who.match is None:
-        near = [[n, s] for n, s in who.nearest]
-        if args.json:
-            print(json.dumps({"identified": None, "mapping": {}, "nearest": near,
-                              "recording": None if recording is None else str(recording)}))
-        else:
-            print("unknown configuration: the catalog has no gait for it; nearest entries: "
-                  + ", ".join(f"{n} (similarity {s:.2f})" for n, s in who.nearest))
-            if recording is not None:
-                print(f"recording (discovery only): {recording}")
-        return EXIT_UNKNOWN
-    w = run.walk
-    summary = {
+        run = pipeline.walk(assembly, seconds=args.seconds, catalog=catalog, progress=progress,
+                            **options)
+    summary = walk_summary(run, recording, args.video)
+    if args.json:
+        print(json.dumps(summary))
+        return EXIT_UNKNOWN if run.walk is None else 0
+    for line in walk_lines(run, summary):
+        print(line)
+    return EXIT_UNKNOWN if run.walk is None else 0
+
+
+def walk_summary(run, recording=None, video=None) -> dict:
+    """The main command's result as one JSON-ready object (see README, "The main command")."""
+    who, w, d = run.identification, run.walk, run.discovery
+    out = {
         "identified": who.match,
-        "mapping": {str(m): r for m, r in sorted(who.mapping.items())},
+        "gait_source": run.gait_source,
+        "mapping": {str(m): r for m, r in sorted(run.mapping.items())},
+        "nearest": [[n, s] for n, s in who.nearest],
+        "discovery": {"order": d.order, "messages": d.messages,
+                      "link_time_s": round(d.link_time_s, 4), "complete": d.complete},
+        "recording": None if recording is None else str(recording),
+        "video": None if video is None else str(video),
+    }
+    if w is None:
+        return out
+    return out | {
         "distance_m": round(w.distance_m, 4),
+        "displacement_m": round(w.displacement_m, 4),
         "speed_mps": round(w.speed_mps, 4),
         "seconds": round(w.seconds, 3),
         "tipped": w.tipped,
@@ -166,30 +181,170 @@ def cmd_walk(args) -> int:
         "heading_error_deg": round(w.heading_error_deg, 2),
         "mean_power_w": round(w.mean_power_w, 4),
         "robot_length_m": round(run.robot_length_m, 4),
-        "discovery": {"order": run.discovery.order, "messages": run.discovery.messages,
-                      "link_time_s": round(run.discovery.link_time_s, 4),
-                      "complete": run.discovery.complete},
-        "recording": None if recording is None else str(recording),
-        "video": args.video,
     }
+
+
+def walk_lines(run, summary: dict) -> list[str]:
+    """The main command's result as the lines it prints."""
+    who, w, d = run.identification, run.walk, run.discovery
+    near = ", ".join(f"{n} ({s:.2f})" for n, s in who.nearest) or "none"
+    lines = [f"discovered {len(d.order) - 1} modules in DFS order {' '.join(map(str, d.order))} "
+             f"({d.messages} messages, {d.link_time_s:.2f} s of link time)"]
+    roles = ", ".join(f"{m}={r}" for m, r in sorted(run.mapping.items()))
+    if who.match is not None:
+        lines.append(f"identified: {who.match} ({roles})")
+    elif w is None:
+        lines.append(f"unknown configuration: the catalog has no gait for it; nearest "
+                     f"entries: {near}")
+    else:
+        lines.append(f"unknown configuration (nearest: {near}); synthesized a gait from its "
+                     f"structure ({roles})")
+    if w is not None:
+        length = run.robot_length_m
+        lengths = w.distance_m / length if length else 0.0
+        lines.append(f"walked {w.distance_m:.3f} m in {w.seconds:.1f} s: {w.speed_mps:.3f} "
+                     f"m/s ({w.speed_mps / length if length else 0.0:.3f} robot lengths/s, "
+                     f"{lengths:.1f} lengths), heading error {w.heading_error_deg:.1f} deg, "
+                     f"tipped: {w.tipped}")
+        lines.append(f"mean mechanical power {w.mean_power_w:.3f} W, "
+                     f"cost of transport {w.cost_of_transport:.2f}")
+    rec = summary["recording"]
+    if rec is not None:
+        what = "" if w is not None else " (discovery only)"
+        lines.append(f"recording{what}: {rec}  (open with: rerun {rec})")
+    if summary["video"]:
+        lines.append(f"video: {summary['video']}")
+    return lines
+
+
+def _positive_int(value: int, flag: str) -> int:
+    if value < 1:
+        raise UsageError(f"{flag} must be a positive integer, got {value}")
+    return value
+
+
+def _positive_seconds(value: float, flag: str) -> float:
+    if not (math.isfinite(value) and value > 0):
+        raise UsageError(f"{flag} must be a positive finite number, got {value}")
+    return value
+
+
+def cmd_tune(args) -> int:
+    from conro_mj import catalog as cat
+    from conro_mj import tune
+
+    _positive_int(args.evals, "--evals")
+    _positive_int(args.seeds, "--seeds")
+    _positive_seconds(args.seconds, "--seconds")
+    catalog = cat.load_catalog(args.catalog)
+    if any(e.name == args.robot for e in catalog):
+        assembly = cat.find(catalog, args.robot).assembly
+    else:
+        assembly = robot_from_arg(args.robot)
+    target = tune.target_for(assembly, catalog, Path(args.robot).stem)
+    if args.write and target.kind != "catalog":
+        raise UsageError(f"{args.robot} is not in the catalog, so there is no file to write; "
+                         f"use: conro-mj learn {args.robot} --name NAME")
+    best = tune.tune(target, evals=args.evals, seconds=args.seconds, seeds=args.seeds,
+                     seed=args.seed, workers=args.workers, address=args.address,
+                     progress=sys.stderr.isatty() and not args.json)
+    written = None
+    if args.write:
+        spec = cat.find(catalog, target.name)
+        raw = json.loads(spec.path.read_text())
+        raw["gait"] = best.gait
+        spec.path.write_text(json.dumps(raw, indent=1) + "\n")
+        written = str(spec.path)
+    info = _tune_info(target, best, written)
     if args.json:
-        print(json.dumps(summary))
-        return 0
-    d = run.discovery
-    print(f"discovered {len(d.order) - 1} modules in DFS order {' '.join(map(str, d.order))} "
-          f"({d.messages} messages, {d.link_time_s:.2f} s of link time)")
-    roles = ", ".join(f"{m}={r}" for m, r in sorted(who.mapping.items()))
-    print(f"identified: {who.match} ({roles})")
-    lengths = w.distance_m / run.robot_length_m if run.robot_length_m else 0.0
-    print(f"walked {w.distance_m:.3f} m in {w.seconds:.1f} s: {w.speed_mps:.3f} m/s "
-          f"({w.speed_mps / run.robot_length_m:.3f} robot lengths/s, {lengths:.1f} lengths), "
-          f"heading error {w.heading_error_deg:.1f} deg, tipped: {w.tipped}")
-    print(f"mean mechanical power {w.mean_power_w:.3f} W, "
-          f"cost of transport {w.cost_of_transport:.2f}")
-    if recording is not None:
-        print(f"recording: {recording}  (open with: rerun {recording})")
-    if args.video:
-        print(f"video: {args.video}")
+        print(json.dumps(info))
+    else:
+        print(f"tuned {target.name} ({target.kind} gait): score {best.start_score:.3f} -> "
+              f"{best.score:.3f} after {best.evaluations} candidates x {args.seeds} starts of "
+              f"{args.seconds:g} s; best distances {info['distances_m']}")
+        if written:
+            print(f"wrote {written}")
+    return 0
+
+
+def _tune_info(target, best, written) -> dict:
+    return {"robot": target.name, "gait_source": target.kind,
+            "start_score": round(best.start_score, 4), "score": round(best.score, 4),
+            "evaluations": best.evaluations, "history": [round(h, 4) for h in best.history],
+            "distances_m": [round(r.get("distance_m", float("nan")), 3) for r in best.runs],
+            "written": written}
+
+
+NAME_CHARS = set("abcdefghijklmnopqrstuvwxyz0123456789_-")
+
+
+def cmd_learn(args) -> int:
+    from conro_mj import catalog as cat
+    from conro_mj import tune
+
+    if not args.name or not set(args.name) <= NAME_CHARS or args.name[0] in "-_":
+        raise UsageError(f"--name must be lower-case letters, digits, '_' or '-' (starting "
+                         f"with a letter or digit), got {args.name!r}")
+    _positive_int(args.evals, "--evals")
+    _positive_int(args.seeds, "--seeds")
+    _positive_seconds(args.seconds, "--seconds")
+    catalog = cat.load_catalog(args.catalog)
+    if any(e.name == args.name for e in catalog):
+        raise UsageError(f"the catalog already has an entry named {args.name!r}")
+    out = Path(args.catalog) / f"{args.name}.json"
+    if out.exists():
+        raise UsageError(f"{out} already exists")
+    assembly = robot_from_arg(args.robot)
+    target = tune.target_for(assembly, catalog, args.name)
+    if target.kind == "catalog":
+        raise UsageError(f"{args.robot} is already in the catalog as {target.name!r}; "
+                         f"tune it with: conro-mj tune {target.name}")
+    target = tune.Target(args.name, target.kind, target.assembly, target.mapping,
+                         target.gait, target.configuration)
+    best = tune.tune(target, evals=args.evals, seconds=args.seconds, seeds=args.seeds,
+                     seed=args.seed, workers=args.workers, address=args.address,
+                     progress=sys.stderr.isatty() and not args.json)
+    entry = {"name": args.name,
+             "description": f"Learned from {Path(args.robot).name}: a gait synthesized from "
+             f"the discovered structure, tuned by CMA-ES ({best.evaluations} candidates x "
+             f"{args.seeds} perturbed starts of {args.seconds:g} s, seed {args.seed}).",
+             "assembly": target.assembly,
+             "roles": {str(m): r for m, r in sorted(target.mapping.items())},
+             "gait": best.gait}
+    out.write_text(json.dumps(entry, indent=1) + "\n")
+    try:
+        cat.load_catalog(args.catalog)
+    except cat.CatalogError:
+        out.unlink()  # nothing half-written
+        raise
+    info = _tune_info(target, best, str(out))
+    if args.json:
+        print(json.dumps(info))
+    else:
+        print(f"learned {args.name}: score {best.start_score:.3f} -> {best.score:.3f}; "
+              f"best distances {info['distances_m']}; wrote {out}")
+    return 0
+
+
+def cmd_atlas(args) -> int:
+    from conro_mj import atlas
+
+    _positive_int(args.modules, "--modules")
+    _positive_seconds(args.seconds, "--seconds")
+    if args.tune < 0:
+        raise UsageError(f"--tune must be a non-negative number of evaluations, got {args.tune}")
+    rows, info = atlas.atlas(args.modules, args.seconds, tune_evals=args.tune,
+                             workers=args.workers, address=args.address, seed=args.seed,
+                             progress=sys.stderr.isatty() and not args.json, limit=args.limit)
+    if args.out:
+        atlas.write_csv(rows, args.out)
+    if args.json:
+        print(json.dumps(info))
+    else:
+        print(f"{info['modules']} modules: {info['moved']} of {info['shapes']} shapes moved "
+              f"their own length in {args.seconds:g} s without tipping ({info['fraction']:.1%}); "
+              f"{info['tipped']} tipped, {info['failed']} failed; {info['wall_s']:.1f} s"
+              + (f"; rows in {args.out}" if args.out else ""))
     return 0
 
 
@@ -258,6 +413,22 @@ def _robot_arg(p) -> None:
                    f"({', '.join(shapes.BUILDERS)})")
 
 
+def _batch_args(p, evals: int, seconds: float, seeds: int) -> None:
+    """The options every tuning command shares."""
+    p.add_argument("--evals", type=int, default=evals,
+                   help=f"CMA-ES candidates, the start included (default {evals})")
+    p.add_argument("--seconds", type=float, default=seconds,
+                   help=f"gait seconds per run (default {seconds:g})")
+    p.add_argument("--seeds", type=int, default=seeds,
+                   help=f"perturbed starts per candidate (default {seeds})")
+    p.add_argument("--seed", type=int, default=0, help="seed of the search and the starts")
+    p.add_argument("--workers", type=int, default=None,
+                   help="runs at once (default: all CPUs of the Ray instance)")
+    p.add_argument("--address", default=None, help="join the Ray cluster at this address")
+    p.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="conro-mj",
@@ -306,7 +477,48 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also open the rerun viewer (where a display exists)")
     w.add_argument("--video", metavar="OUT.mp4",
                    help="render a tracking-camera clip with MuJoCo's renderer")
+    w.add_argument("--seed", type=int, default=None,
+                   help="perturb the start pose (each joint up to 0.5 deg) with this seed")
+    w.add_argument("--catalog-only", action="store_true",
+                   help="walk only catalog shapes: an unknown one exits 3 instead of walking "
+                   "a gait synthesized from its structure")
     w.set_defaults(func=cmd_walk)
+
+    t = sub.add_parser("tune", help="tune a gait with CMA-ES over perturbed starts",
+                       description="CMA-ES over a catalog gait's waves (or, for a shape the "
+                       "catalog does not know, the synthesis parameters), each candidate "
+                       "scored over K seeded perturbed starts; runs on Ray.")
+    t.add_argument("robot", help="catalog entry, robot name or assembly file")
+    _batch_args(t, evals=100, seconds=10.0, seeds=3)
+    t.add_argument("--write", action="store_true",
+                   help="store the best gait in the catalog entry's file")
+    t.set_defaults(func=cmd_tune)
+
+    le = sub.add_parser("learn", help="tune a synthesized gait and add the shape to the "
+                        "catalog", description="Synthesize a gait from the discovered "
+                        "structure of a shape the catalog does not know, tune it with CMA-ES, "
+                        "and write catalog/NAME.json with structural role names.")
+    le.add_argument("robot", metavar="FILE.json", help="assembly file (or robot name)")
+    le.add_argument("--name", required=True, help="the new entry's name (file NAME.json)")
+    _batch_args(le, evals=100, seconds=10.0, seeds=3)
+    le.set_defaults(func=cmd_learn)
+
+    at = sub.add_parser("atlas", help="the synthesized gait on every tree of N modules",
+                        description="Run the gait synthesized from structure on every "
+                        "straight-buildable tree of N modules, on Ray; count the shapes that "
+                        "move their own length without tipping.")
+    at.add_argument("--modules", type=int, required=True, metavar="N")
+    at.add_argument("--seconds", type=float, default=20.0, help="gait seconds (default 20)")
+    at.add_argument("--tune", type=int, default=0, metavar="EVALS",
+                    help="tune each shape first with this many CMA-ES candidates of 10 s")
+    at.add_argument("--out", metavar="atlas.csv", help="write one row per shape")
+    at.add_argument("--limit", type=int, default=None, help="only the first N shapes")
+    at.add_argument("--seed", type=int, default=0, help="seed of the tuning")
+    at.add_argument("--workers", type=int, default=None,
+                    help="runs at once (default: all CPUs of the Ray instance)")
+    at.add_argument("--address", default=None, help="join the Ray cluster at this address")
+    at.add_argument("--json", action="store_true", help="print one JSON summary object")
+    at.set_defaults(func=cmd_atlas)
 
     e = sub.add_parser("enumerate", help="count non-isomorphic Conro trees",
                        description="Every non-isomorphic tree of 1..N modules, by docking and "
@@ -327,13 +539,14 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=cmd_catalog)
 
     sw = sub.add_parser("sweep", help="evaluate robots x scaled gaits in parallel -> CSV",
-                        description="Run catalog robots with their gaits' period and "
-                        "amplitude scaled over a grid, in worker processes on all cores; "
-                        "spec format: see conro_mj/sweep.py and the README.")
+                        description="Run robots through the whole pipeline with their gaits' "
+                        "period and amplitude scaled over a grid, on Ray (all local cores, or "
+                        "a cluster); spec format: see conro_mj/sweep.py and the README.")
     sw.add_argument("spec", help="sweep spec JSON")
     sw.add_argument("--out", required=True, help="results CSV path")
     sw.add_argument("--workers", type=int, default=None,
-                    help="worker processes (default: all cores)")
+                    help="runs at once (default: all CPUs of the Ray instance)")
+    sw.add_argument("--address", default=None, help="join the Ray cluster at this address")
     sw.add_argument("--seed", type=int, default=None, help="overrides the spec's seed")
     sw.add_argument("--json", action="store_true", help="also print the rows as JSON")
     sw.set_defaults(func=cmd_sweep)

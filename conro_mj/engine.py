@@ -57,9 +57,12 @@ def start(workers: int | None = None, address: str | None = None) -> EngineInfo:
 
     import ray
 
-    if ray.is_initialized() and _STARTED is not None:
+    if _STARTED is not None and ray.is_initialized():
         return _STARTED
     t0 = time.perf_counter()
+    if ray.is_initialized():  # inside a Ray worker, or a session opened by the caller
+        _STARTED = EngineInfo(address, int(ray.cluster_resources().get("CPU", 1)), 0.0)
+        return _STARTED
     quiet = {"include_dashboard": False, "logging_level": logging.ERROR,
              "log_to_driver": False, "configure_logging": True}
     if address:
@@ -104,12 +107,23 @@ def map_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], *, workers: int | 
       fn: a module-level function (Ray ships it by reference) taking one task.
       tasks: picklable task descriptions.
       workers: at most this many tasks run at once (default: every CPU Ray has); a local
-        instance is started with this many CPUs if none is running.
+        instance is started with this many CPUs if none is running. 0 runs the tasks one
+        after another in this process, without Ray (for work nested inside a Ray task).
       address: a Ray cluster to join instead of a local instance.
       progress: a tqdm bar on stderr.
     Returns:
       A list as long as `tasks`.
     """
+    if workers == 0:
+        bar = _bar(len(tasks), desc, progress)
+        try:
+            out = []
+            for t in tasks:
+                out.append(_guarded(fn, t))
+                bar.update(1)
+            return out
+        finally:
+            bar.close()
     import ray
 
     info = start(workers, address)

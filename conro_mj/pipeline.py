@@ -101,6 +101,7 @@ class Walked:
     gait: Gait | None = field(default=None, repr=False)
     mapping: dict[int, str] = field(default_factory=dict)
     gait_source: str | None = None
+    footprint_m: float = 0.0  # the longer of the start extents along and across the heading
 
 
 def choose_gait(found: DiscoveryResult, who: ident.Identification, source: str = "auto",
@@ -157,6 +158,7 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     if transform is not None:
         gait = transform(gait)
     length = robot_extent(sensed.sim, mapping, gait)
+    footprint = max(length, robot_extent(sensed.sim, mapping, gait, across=True))
     ir = IRSensor(sensed.robot, period=ir_period_s)
     bar = _progress_bar(seconds, who.match or "(synthesized gait)") if progress else None
 
@@ -174,7 +176,7 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     finally:
         if bar is not None:
             bar.close()
-    return Walked(found, who, result, length, sensed, gait, mapping, source)
+    return Walked(found, who, result, length, sensed, gait, mapping, source, footprint)
 
 
 def _progress_bar(seconds: float, name: str):
@@ -187,8 +189,12 @@ def _progress_bar(seconds: float, name: str):
                 bar_format="{desc}: {n:.1f}/{total:.1f} sim s |{bar}| {elapsed}")
 
 
-def robot_extent(sim: Sim, mapping: dict[int, str], gait) -> float:
-    """The robot's length along its gait heading: extent of its module boxes, m."""
+def robot_extent(sim: Sim, mapping: dict[int, str], gait, across: bool = False) -> float:
+    """The robot's length along its gait heading (or, `across`, its width at right angles
+    to it): the extent of its module boxes, m."""
     ref = next(m for m, r in mapping.items() if r == gait.heading_role)
-    along = sim.box_corners(list(mapping)) @ heading_vector(sim, ref, gait.heading_deg)
+    h = heading_vector(sim, ref, gait.heading_deg)
+    if across:
+        h = np.array([-h[1], h[0], 0.0])
+    along = sim.box_corners(list(mapping)) @ h
     return float(along.max() - along.min())

@@ -496,14 +496,17 @@ class Recorder:
                      rr.GraphEdges([(str(a), str(b)) for a, b in edges],
                                    graph_type="undirected"))
 
-    def log_identification(self, who, link_time: float = 0.0) -> None:
-        """The match as text; from sim_time 0 (and link_time `link_time`, discovery's end)
-        each module labelled "ID role" (just "ID" if it has no role)."""
-        self.rec.log("/identification", self.rr.TextDocument(identification_text(who),
-                                                             media_type="text/markdown"),
+    def log_identification(self, who, link_time: float = 0.0, roles: dict | None = None,
+                           gait_source: str | None = None) -> None:
+        """The match and the gait's source as text; from sim_time 0 (and link_time
+        `link_time`, discovery's end) each module labelled "ID role" (just "ID" if it has no
+        role). `roles` is the mapping the gait runs through (default: the match's)."""
+        text = identification_text(who, gait_source)
+        self.rec.log("/identification", self.rr.TextDocument(text, media_type="text/markdown"),
                      static=True)
         if self.started:
-            roles = who.mapping if who.match is not None else {}
+            if roles is None:
+                roles = who.mapping if who.match is not None else {}
             self._at(sim_time=0.0, link_time=link_time)
             self._log_labels({m: f"{m} {roles[m]}" if m in roles else f"{m}"
                               for m in self.modules})
@@ -644,13 +647,16 @@ def discovery_text(r) -> str:
     return "\n".join(lines)
 
 
-def identification_text(who) -> str:
+def identification_text(who, gait_source: str | None = None) -> str:
     if who.match is None:
         near = ", ".join(f"{n} ({s:.2f})" for n, s in who.nearest) or "none"
-        return f"**Unknown configuration**\n\nnearest: {near}\n\nkey `{who.key}`"
+        gait = ("\n\ngait: **synthesized** from the discovered structure"
+                if gait_source == "synthesized" else "\n\nno gait")
+        return f"**Unknown configuration**\n\nnearest: {near}{gait}\n\nkey `{who.key}`"
     roles = "\n".join(f"- module {m}: {r}" for m, r in sorted(who.mapping.items()))
+    source = f"\n\ngait: **{gait_source}**" if gait_source else ""
     return (f"**Identified: {who.match}** ({who.automorphisms} automorphisms)\n\n{roles}"
-            f"\n\nkey `{who.key}`")
+            f"{source}\n\nkey `{who.key}`")
 
 
 def walk_text(w) -> str:
@@ -676,16 +682,18 @@ def record_walk(assembly, path: str | Path, seconds: float, catalog=None,
                 rate_hz: float = RATE_HZ, *, spawn_viewer: bool = False, name: str | None = None,
                 video: str | Path | None = None, fps: int = 30, width: int = 640,
                 height: int = 480, shadows: bool = False, settle_s: float | None = None,
-                progress: bool = False):
+                progress: bool = False, **walk_options):
     """Run pipeline.walk with the recorder's hook (and a video, if asked), log discovery,
-    identification and the gait, save. Returns (Walked, path of the .rrd)."""
+    identification and the gait, save. Returns (Walked, path of the .rrd).
+    `walk_options` go to pipeline.walk (seed, gait_source, synth_params)."""
     from conro_mj import pipeline
 
-    run_id = recording_id(assembly, seconds, extra=f"rate={rate_hz}|settle={settle_s}")
+    run_id = recording_id(assembly, seconds, extra=f"rate={rate_hz}|settle={settle_s}|"
+                          f"{sorted((k, repr(v)) for k, v in walk_options.items())}")
     rec = Recorder(path, recording_id=run_id,
                    rate_hz=rate_hz, spawn_viewer=spawn_viewer, name=name)
     film = Filmer(video, fps, width, height, shadows=shadows) if video is not None else None
-    kw = {} if settle_s is None else {"settle_s": settle_s}
+    kw = dict(walk_options) if settle_s is None else {"settle_s": settle_s, **walk_options}
     try:
         walked = pipeline.walk(assembly, seconds, catalog, trace=True, progress=progress,
                                on_control=chain(rec.on_control, film and film.on_control), **kw)
@@ -693,7 +701,8 @@ def record_walk(assembly, path: str | Path, seconds: float, catalog=None,
         if not rec.started:  # unknown robot: no gait, the settled pose only
             rec.start(sensed.sim, sensed.links)
         rec.log_discovery(walked.discovery)
-        rec.log_identification(walked.identification, walked.discovery.link_time_s)
+        rec.log_identification(walked.identification, walked.discovery.link_time_s,
+                               roles=walked.mapping, gait_source=walked.gait_source)
         if walked.walk is not None:
             rec.log_walk(walked.walk, sensed.sim)
         if film is not None and film.frames == 0:
@@ -782,9 +791,10 @@ class Filmer:
 
 
 def render_video(source, path: str | Path, seconds: float, fps: int = 30, width: int = 640,
-                 height: int = 480, catalog=None, shadows: bool = False):
+                 height: int = 480, catalog=None, shadows: bool = False, **walk_options):
     """Walk an Assembly and film it; returns (Walked, path). A finished `Walked` cannot be
-    filmed (its states are gone): pass video= to record_walk to film a recorded run."""
+    filmed (its states are gone): pass video= to record_walk to film a recorded run.
+    `walk_options` go to pipeline.walk."""
     from conro_mj import pipeline
     from conro_mj.assembly import Assembly
 
@@ -793,7 +803,8 @@ def render_video(source, path: str | Path, seconds: float, fps: int = 30, width:
                         "use record_walk(..., video=path)")
     film = Filmer(path, fps, width, height, shadows=shadows)
     try:
-        walked = pipeline.walk(source, seconds, catalog, on_control=film.on_control)
+        walked = pipeline.walk(source, seconds, catalog, on_control=film.on_control,
+                               **walk_options)
         if film.frames == 0:
             film.frame(walked.sensed.sim)
     finally:

@@ -11,7 +11,7 @@ def square_or_fail(x):
     return x * x
 
 
-@pytest.mark.parametrize("workers", [1, 2])
+@pytest.mark.parametrize("workers", [0, 1, 2])
 def test_results_in_task_order_and_a_failure_is_a_value(workers):
     out = engine.map_tasks(square_or_fail, list(range(6)), workers=workers)
     assert out[:3] == [0, 1, 4] and out[4:] == [16, 25]
