@@ -70,7 +70,9 @@ def cmd_discover(args) -> int:
 
     if not 0.0 <= args.loss < 1.0:
         raise UsageError(f"--loss must be in [0, 1), got {args.loss}")
-    result = pipeline.discover(robot_from_arg(args.robot), loss=args.loss, seed=args.seed)
+    friction = _friction(args.friction)
+    result = pipeline.discover(robot_from_arg(args.robot), loss=args.loss, seed=args.seed,
+                               friction=friction)
     if args.json:
         print(json.dumps(result.to_json()))
         return 0
@@ -119,6 +121,7 @@ def cmd_walk(args) -> int:
     if not math.isfinite(args.seconds) or args.seconds < CONTROL_PERIOD:
         raise UsageError(f"--seconds must be a finite number >= {CONTROL_PERIOD} (one servo "
                          f"command), got {args.seconds}")
+    friction = _friction(args.friction)
     if (args.robot is None) == (args.assembly is None):
         raise UsageError("walk needs a robot name or --assembly FILE.json (one of them)")
     args.robot = args.robot or args.assembly
@@ -135,13 +138,16 @@ def cmd_walk(args) -> int:
         recording = Path(args.record) if args.record else record.default_path(name)
         run, recording = record.record_walk(assembly, recording, args.seconds, catalog,
                                             spawn_viewer=args.viewer, name=name,
-                                            video=args.video, progress=progress)
+                                            video=args.video, progress=progress,
+                                            friction=friction)
     elif args.video:
         from conro_mj import record
 
-        run, _ = record.render_video(assembly, args.video, args.seconds, catalog=catalog)
+        run, _ = record.render_video(assembly, args.video, args.seconds, catalog=catalog,
+                                     friction=friction)
     else:
-        run = pipeline.walk(assembly, seconds=args.seconds, catalog=catalog, progress=progress)
+        run = pipeline.walk(assembly, seconds=args.seconds, catalog=catalog, progress=progress,
+                            friction=friction)
     who = run.identification
     if who.match is None:
         near = [[n, s] for n, s in who.nearest]
@@ -166,6 +172,7 @@ def cmd_walk(args) -> int:
         "heading_error_deg": round(w.heading_error_deg, 2),
         "mean_power_w": round(w.mean_power_w, 4),
         "robot_length_m": round(run.robot_length_m, 4),
+        "friction": friction,
         "discovery": {"order": run.discovery.order, "messages": run.discovery.messages,
                       "link_time_s": round(run.discovery.link_time_s, 4),
                       "complete": run.discovery.complete},
@@ -253,6 +260,27 @@ def cmd_sweep(args) -> int:
     return main_sweep(args)
 
 
+def _friction(value: float | None) -> float:
+    """The --friction option checked (positive, finite); None: the default floor."""
+    from conro_mj import module as mod
+    from conro_mj.model import check_friction
+
+    if value is None:
+        return mod.FLOOR_FRICTION
+    try:
+        return check_friction(value)
+    except ValueError as e:
+        raise UsageError(f"--{e}") from None
+
+
+def _friction_arg(p) -> None:
+    from conro_mj import module as mod
+
+    p.add_argument("--friction", type=float, default=None, metavar="F",
+                   help="floor sliding friction, a positive number (default "
+                   f"{mod.FLOOR_FRICTION}: Delrin on a hard floor, see conro_mj/module.py)")
+
+
 def _robot_arg(p) -> None:
     p.add_argument("robot", help="assembly JSON file or robot name "
                    f"({', '.join(shapes.BUILDERS)})")
@@ -279,6 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
     _robot_arg(d)
     d.add_argument("--loss", type=float, default=0.0, help="message loss rate in [0, 1)")
     d.add_argument("--seed", type=int, default=0, help="seed of the loss draws")
+    _friction_arg(d)
     d.add_argument("--json", action="store_true", help="print one JSON object")
     d.set_defaults(func=cmd_discover)
 
@@ -297,6 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
                    f"({', '.join(shapes.BUILDERS)}) or assembly JSON file")
     w.add_argument("--assembly", metavar="FILE.json", help="assembly file to walk")
     w.add_argument("--seconds", type=float, default=20.0, help="gait duration (default 20)")
+    _friction_arg(w)
     w.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
     w.add_argument("--json", action="store_true", help="print one JSON object")
     w.add_argument("--record", metavar="PATH", help="rerun recording path "

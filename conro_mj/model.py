@@ -18,6 +18,7 @@ from dm_control import mjcf
 from conro_mj import geometry
 from conro_mj import module as mod
 from conro_mj.assembly import Assembly, validate
+from conro_mj.errors import InputError
 
 ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
 ROOT_JOINT = "root"
@@ -67,7 +68,7 @@ def module_mjcf(module_id: int, entry: str = "body") -> mjcf.RootElement:
         b.add("geom", name=f"{seg}_box", type="box", group=COLLISION_GROUP,
               size=(np.array(geometry.SEGMENT_SIZE[seg]) / 2).tolist(),
               pos=(geometry.SEGMENT_CENTER_X[seg], 0, 0), mass=SEGMENT_MASS[seg],
-              friction=mod.FRICTION, rgba=(*SEGMENT_RGBA[seg][:3], 0.3))
+              friction=mod.MODULE_FRICTION, rgba=(*SEGMENT_RGBA[seg][:3], 0.3))
         b.add("geom", name=f"{seg}_mesh", type="mesh", mesh=meshes[seg], group=VISUAL_GROUP,
               contype=0, conaffinity=0, density=0, rgba=SEGMENT_RGBA[seg])
     for port, g in mod.PORT_GEOMETRY.items():
@@ -144,7 +145,18 @@ class Robot:
         return path
 
 
-def _scene(name: str, timestep: float = mod.TIMESTEP) -> mjcf.RootElement:
+def check_friction(friction) -> float:
+    """The floor's sliding friction as a float; InputError unless a positive finite number."""
+    ok = isinstance(friction, (int, float)) and not isinstance(friction, bool)
+    if not ok or not (np.isfinite(friction) and friction > 0):
+        raise InputError(f"friction must be a positive finite number, got {friction!r}")
+    return float(friction)
+
+
+def _scene(name: str, timestep: float = mod.TIMESTEP,
+           friction: float = mod.FLOOR_FRICTION) -> mjcf.RootElement:
+    """World, floor and light. The floor has contact priority 1, so its own friction (not the
+    max with a module's) governs every floor contact."""
     root = mjcf.RootElement(model=name)
     root.compiler.angle = "radian"
     root.option.timestep = timestep
@@ -155,7 +167,7 @@ def _scene(name: str, timestep: float = mod.TIMESTEP) -> mjcf.RootElement:
                    height=256, rgb1=(0.75, 0.75, 0.72), rgb2=(0.65, 0.65, 0.62))
     root.asset.add("material", name="grid", texture="grid", texrepeat=(8, 8), reflectance=0)
     root.worldbody.add("geom", name="floor", type="plane", size=(5, 5, 0.05),
-                       material="grid", friction=mod.FRICTION)
+                       material="grid", friction=mod.floor_friction(friction), priority=1)
     root.worldbody.add("light", pos=(0, 0, 2), dir=(0, 0, -1), directional=True)
     return root
 
@@ -187,19 +199,21 @@ def default_timestep(assembly: Assembly) -> float:
     return mod.TIMESTEP
 
 
-def build_mjcf(assembly: Assembly, timestep: float | None = None
-               ) -> tuple[mjcf.RootElement, int, dict, list]:
+def build_mjcf(assembly: Assembly, timestep: float | None = None,
+               friction: float | None = None) -> tuple[mjcf.RootElement, int, dict, list]:
     """Compose the scene: floor, robot tree, welds, excludes, spares.
 
     Returns (mjcf root, root module id, module id -> name prefix in the compiled model,
     loop-closing docks). Attached models nest their namespaces, so module 9 docked on
     module 7 docked on root module 2 is named "m2/m7/m9/...". `timestep` None: see
-    default_timestep."""
+    default_timestep; `friction` None: module.FLOOR_FRICTION (the floor's sliding friction)."""
+    friction = mod.FLOOR_FRICTION if friction is None else check_friction(friction)
     validate(assembly)
     config = assembly.configuration()
     root = geometry.choose_root(config)
     poses, _ = _placement(assembly, root)
-    scene = _scene("conro_robot", default_timestep(assembly) if timestep is None else timestep)
+    scene = _scene("conro_robot", default_timestep(assembly) if timestep is None else timestep,
+                   friction)
     adj = geometry.port_adjacency(config)
     order, tree = geometry.port_order_bfs(adj, root)
     entry = {root: "body"}
@@ -255,10 +269,12 @@ def compile_mjcf(scene: mjcf.RootElement) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(scene.to_xml_string(), assets=scene.get_assets())
 
 
-def build_model(assembly: Assembly, timestep: float | None = None) -> Robot:
+def build_model(assembly: Assembly, timestep: float | None = None,
+                friction: float | None = None) -> Robot:
     """Validate, compose and compile an assembly; the result has the initial state ready.
-    `timestep` None picks default_timestep(assembly)."""
-    scene, root, prefixes, loops = build_mjcf(assembly, timestep)
+    `timestep` None picks default_timestep(assembly); `friction` is the floor's sliding
+    friction (None: module.FLOOR_FRICTION, 0.3)."""
+    scene, root, prefixes, loops = build_mjcf(assembly, timestep, friction)
     # The initial-state keyframe is declared before the one compile, at its known size (a
     # free joint per root and spare, two hinges and two servo activations per module), and
     # filled in below both in the compiled model and in the MJCF that `save` writes.

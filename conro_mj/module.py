@@ -71,8 +71,26 @@ JOINT_ARMATURE = 2.0e-5  # kg*m^2
 JOINT_DAMPING = 0.02  # N*m*s/rad
 
 # --- Contact ----------------------------------------------------------------------------
-# ASSUMPTION: plastic (delrin) on a rough floor; sliding, torsional, rolling coefficients.
-FRICTION = (0.8, 0.005, 0.0001)
+# Floor friction (sliding), a scene parameter (build_model(friction=...), --friction).
+# Source: Shackelford, "Materials Science and Engineering Handbook" (CRC, 2001), Table 399:
+# polyacetal (Delrin) homopolymer, static friction 0.1-0.3 against steel. 0.3, the top of
+# that range, is chosen for a hard floor under the plastic modules; that a floor behaves
+# like steel is an ASSUMPTION. The floor geom has contact priority 1, so MuJoCo uses the
+# floor's coefficients (not the max of the two geoms') for every module-floor contact.
+FLOOR_FRICTION = 0.3
+# Torsional and rolling coefficients of every contact. ASSUMPTION (no published value).
+TORSIONAL_FRICTION = 0.005
+ROLLING_FRICTION = 0.0001
+# Module-module contacts (self-collision of the plastic bodies): the max of the two geoms'
+# coefficients, i.e. this value. ASSUMPTION, kept from the first module model (before the
+# floor became a parameter); it matters only where two modules rub.
+MODULE_FRICTION = (0.8, TORSIONAL_FRICTION, ROLLING_FRICTION)
+
+
+def floor_friction(sliding: float | None = None) -> tuple[float, float, float]:
+    """The floor geom's (sliding, torsional, rolling) friction; None: FLOOR_FRICTION."""
+    s = FLOOR_FRICTION if sliding is None else sliding
+    return (s, TORSIONAL_FRICTION, ROLLING_FRICTION)
 
 # --- Simulation -------------------------------------------------------------------------
 # ASSUMPTION (numerics, not hardware): 2 ms steps with the implicit-in-velocity

@@ -31,9 +31,11 @@ class Sensed:
     links: IRLinks
 
 
-def sense(assembly: Assembly, settle_s: float = SETTLE_S) -> Sensed:
-    """Build the model, let it settle, and read the IR links from the simulated geometry."""
-    robot = build_model(assembly)
+def sense(assembly: Assembly, settle_s: float = SETTLE_S,
+          friction: float | None = None) -> Sensed:
+    """Build the model (floor `friction`, None: module.FLOOR_FRICTION), let it settle, and
+    read the IR links from the simulated geometry."""
+    robot = build_model(assembly, friction=friction)
     sim = Sim(robot)
     sim.settle(settle_s)
     return Sensed(robot, sim, IRSensor(robot).links(sim.data))
@@ -50,9 +52,10 @@ def discover_links(sensed: Sensed, loss: float = 0.0, seed: int = 0, dead=None,
 
 
 def discover(assembly: Assembly, loss: float = 0.0, seed: int = 0, dead=None,
-             settle_s: float = SETTLE_S, trace: bool = False) -> DiscoveryResult:
+             settle_s: float = SETTLE_S, trace: bool = False,
+             friction: float | None = None) -> DiscoveryResult:
     """Build, settle, sense and discover an assembly (conro_mj.discover)."""
-    return discover_links(sense(assembly, settle_s), loss, seed, dead, trace)
+    return discover_links(sense(assembly, settle_s, friction), loss, seed, dead, trace)
 
 
 def identify(config, catalog: ident.Catalog | None = None, **kwargs) -> ident.Identification:
@@ -79,16 +82,18 @@ IR_PERIOD_S = mod.IR_UPDATE_PERIOD  # how often the IR layer recomputes links du
 
 def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | None = None,
          settle_s: float = SETTLE_S, on_control=None, trace: bool = False,
-         ir_period_s: float = IR_PERIOD_S, progress: bool = False) -> Walked:
+         ir_period_s: float = IR_PERIOD_S, progress: bool = False,
+         friction: float | None = None) -> Walked:
     """Discover and identify the robot, then run the identified entry's gait through the
     mapping. An unknown robot comes back with walk=None.
 
     During the gait the IR layer recomputes the links every `ir_period_s` of simulated time;
     `on_control(sim, t, targets, links)` sees them at every control update (recording).
-    `trace` keeps every discovery frame in the result; `progress` shows a bar on stderr.
+    `trace` keeps every discovery frame in the result; `progress` shows a bar on stderr;
+    `friction` is the floor's sliding friction (None: module.FLOOR_FRICTION).
     """
     catalog = cat.load_catalog() if catalog is None else catalog
-    sensed = sense(assembly, settle_s)
+    sensed = sense(assembly, settle_s, friction)
     found = discover_links(sensed, trace=trace)
     who = ident.identify(found, catalog)
     if who.match is None:

@@ -676,18 +676,21 @@ def record_walk(assembly, path: str | Path, seconds: float, catalog=None,
                 rate_hz: float = RATE_HZ, *, spawn_viewer: bool = False, name: str | None = None,
                 video: str | Path | None = None, fps: int = 30, width: int = 640,
                 height: int = 480, shadows: bool = False, settle_s: float | None = None,
-                progress: bool = False):
+                progress: bool = False, friction: float | None = None):
     """Run pipeline.walk with the recorder's hook (and a video, if asked), log discovery,
     identification and the gait, save. Returns (Walked, path of the .rrd)."""
     from conro_mj import pipeline
 
-    run_id = recording_id(assembly, seconds, extra=f"rate={rate_hz}|settle={settle_s}")
+    friction = mod.FLOOR_FRICTION if friction is None else friction
+    run_id = recording_id(assembly, seconds,
+                          extra=f"rate={rate_hz}|settle={settle_s}|friction={friction}")
     rec = Recorder(path, recording_id=run_id,
                    rate_hz=rate_hz, spawn_viewer=spawn_viewer, name=name)
     film = Filmer(video, fps, width, height, shadows=shadows) if video is not None else None
     kw = {} if settle_s is None else {"settle_s": settle_s}
     try:
         walked = pipeline.walk(assembly, seconds, catalog, trace=True, progress=progress,
+                               friction=friction,
                                on_control=chain(rec.on_control, film and film.on_control), **kw)
         sensed = walked.sensed
         if not rec.started:  # unknown robot: no gait, the settled pose only
@@ -782,7 +785,8 @@ class Filmer:
 
 
 def render_video(source, path: str | Path, seconds: float, fps: int = 30, width: int = 640,
-                 height: int = 480, catalog=None, shadows: bool = False):
+                 height: int = 480, catalog=None, shadows: bool = False,
+                 friction: float | None = None):
     """Walk an Assembly and film it; returns (Walked, path). A finished `Walked` cannot be
     filmed (its states are gone): pass video= to record_walk to film a recorded run."""
     from conro_mj import pipeline
@@ -793,7 +797,8 @@ def render_video(source, path: str | Path, seconds: float, fps: int = 30, width:
                         "use record_walk(..., video=path)")
     film = Filmer(path, fps, width, height, shadows=shadows)
     try:
-        walked = pipeline.walk(source, seconds, catalog, on_control=film.on_control)
+        walked = pipeline.walk(source, seconds, catalog, on_control=film.on_control,
+                               friction=friction)
         if film.frames == 0:
             film.frame(walked.sensed.sim)
     finally:

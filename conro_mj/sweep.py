@@ -6,6 +6,8 @@ Sweep spec (JSON):
      "seconds": 5,                           gait seconds per run (after settling)
      "settle_s": 0.5,                        optional, default 0.5
      "seed": 0,                              optional, default 0 (the CLI's --seed overrides)
+     "friction": 0.3,                        optional floor friction, a number or a list of
+                                             numbers (each a run axis); default 0.3
      "grid": {"period_scale": [0.8, 1.0],    optional; each a list of factors, default [1.0]
               "amplitude_scale": [0.8, 1.0]}}
 
@@ -16,7 +18,7 @@ measures gaits). The seed drives a small random perturbation of the start (each 
 initial joint angles +-`JITTER_DEG`), derived per run from (seed, run index), so the table
 depends only on the spec and the seed, never on the number of workers or their order.
 
-Rows: robot, period_scale, amplitude_scale, seed, seconds, distance_m, speed_mps,
+Rows: robot, friction, period_scale, amplitude_scale, seed, seconds, distance_m, speed_mps,
 cost_of_transport, mean_power_w, heading_error_deg, tipped, max_interpenetration_m.
 """
 
@@ -35,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 GRID_KEYS = ("period_scale", "amplitude_scale")
-COLUMNS = ("robot", "period_scale", "amplitude_scale", "seed", "seconds", "distance_m",
+COLUMNS = ("robot", "friction", "period_scale", "amplitude_scale", "seed", "seconds", "distance_m",
            "speed_mps", "cost_of_transport", "mean_power_w", "heading_error_deg", "tipped",
            "max_interpenetration_m")
 JITTER_DEG = 0.5  # start-pose perturbation per joint, degrees (0 with seed=None)
@@ -64,7 +66,7 @@ def check_spec(spec: dict) -> dict:
     """The spec with defaults filled in; ValueError naming the first bad entry."""
     if not isinstance(spec, dict) or not isinstance(spec.get("robots"), list) or not spec["robots"]:
         raise ValueError("sweep spec needs a non-empty list 'robots'")
-    unknown = set(spec) - {"robots", "seconds", "settle_s", "seed", "grid"}
+    unknown = set(spec) - {"robots", "seconds", "settle_s", "seed", "grid", "friction"}
     if unknown:
         raise ValueError(f"sweep spec has unknown key {sorted(unknown)[0]!r}")
     if not isinstance(spec.get("grid", {}), dict):
@@ -82,10 +84,28 @@ def check_spec(spec: dict) -> dict:
     seed = spec.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"sweep 'seed' must be a non-negative integer, got {seed!r}")
-    return {"robots": list(spec["robots"]), "seconds": _positive(spec.get("seconds", 5.0),
+    return {"robots": list(spec["robots"]), "friction": _frictions(spec.get("friction")),
+            "seconds": _positive(spec.get("seconds", 5.0),
                                                                  "'seconds'"),
             "settle_s": _positive(spec.get("settle_s", 0.5), "'settle_s'"), "seed": seed,
             "grid": grid}
+
+
+def _frictions(value) -> list[float]:
+    """The spec's "friction": a number or a non-empty list of numbers, each positive and
+    finite; missing: [module.FLOOR_FRICTION]."""
+    from conro_mj import module as mod
+    from conro_mj.model import check_friction
+
+    if value is None:
+        return [mod.FLOOR_FRICTION]
+    values = value if isinstance(value, list) else [value]
+    if not values:
+        raise ValueError("sweep 'friction' must be a number or a non-empty list of numbers")
+    try:
+        return [check_friction(v) for v in values]
+    except ValueError as e:
+        raise ValueError(f"sweep 'friction': {e}") from None
 
 
 def scaled_gait(gait, period_scale: float, amplitude_scale: float):
@@ -104,16 +124,16 @@ def scaled_gait(gait, period_scale: float, amplitude_scale: float):
 
 
 def _run(task: tuple) -> dict:
-    """One run in a worker: (index, robot, period_scale, amplitude_scale, seconds,
+    """One run in a worker: (index, robot, friction, period_scale, amplitude_scale, seconds,
     settle_s, seed, catalog_dir)."""
-    index, name, p_scale, a_scale, seconds, settle_s, seed, catalog_dir = task
+    index, name, friction, p_scale, a_scale, seconds, settle_s, seed, catalog_dir = task
     from conro_mj import catalog as cat
     from conro_mj.gait import run_gait
     from conro_mj.model import build_model
     from conro_mj.sim import Sim
 
     spec = cat.find(cat.load_catalog(catalog_dir), name)
-    robot = build_model(spec.assembly)
+    robot = build_model(spec.assembly, friction=friction)
     sim = Sim(robot)
     if seed is not None:  # a start pose perturbed in joints, servo commands and targets
         rng = np.random.default_rng([seed, index])
@@ -124,7 +144,8 @@ def _run(task: tuple) -> dict:
             for m in robot.modules})
     sim.settle(settle_s, check_every=settle_s)
     w = run_gait(sim, scaled_gait(spec.gait, p_scale, a_scale), spec.roles, seconds)
-    return {"robot": name, "period_scale": p_scale, "amplitude_scale": a_scale, "seed": seed,
+    return {"robot": name, "friction": friction, "period_scale": p_scale,
+            "amplitude_scale": a_scale, "seed": seed,
             "seconds": round(w.seconds, 6), "distance_m": w.distance_m, "speed_mps": w.speed_mps,
             "cost_of_transport": w.cost_of_transport, "mean_power_w": w.mean_power_w,
             "heading_error_deg": w.heading_error_deg, "tipped": bool(w.tipped),
@@ -133,23 +154,27 @@ def _run(task: tuple) -> dict:
 
 def sweep(configs, gait_params_grid: dict, seconds: float, workers: int | None = None,
           seed: int | None = 0, settle_s: float = 0.5, catalog_dir=None,
-          progress: bool = True) -> list[dict]:
+          progress: bool = True, friction=None) -> list[dict]:
     """Evaluate every catalog robot in `configs` with every combination of the grid.
 
     `gait_params_grid`: {"period_scale": [...], "amplitude_scale": [...]} (missing: [1.0]).
+    `friction`: the floor friction, a number or a list (None: module.FLOOR_FRICTION).
     `workers`: processes (default: all cores; 1 runs in this process). Rows come back in
-    grid order (robot, period_scale, amplitude_scale), whatever the workers' timing; same
+    grid order (robot, friction, period_scale, amplitude_scale), whatever the workers' timing; same
     seed, same rows. Progress (tqdm) goes to stderr."""
     from conro_mj import catalog as cat
 
-    grid = check_spec({"robots": list(configs), "grid": gait_params_grid})["grid"]
+    checked = check_spec({"robots": list(configs), "grid": gait_params_grid,
+                          "friction": friction})
+    grid = checked["grid"]
     catalog_dir = str(cat.CATALOG_DIR if catalog_dir is None else catalog_dir)
     catalog = cat.load_catalog(catalog_dir)
     for name in configs:  # unknown names fail here, before any worker starts
         cat.find(catalog, name)
-    combos = itertools.product(configs, grid["period_scale"], grid["amplitude_scale"])
-    tasks = [(i, r, float(p), float(a), float(seconds), float(settle_s), seed, catalog_dir)
-             for i, (r, p, a) in enumerate(combos)]
+    combos = itertools.product(configs, checked["friction"], grid["period_scale"],
+                               grid["amplitude_scale"])
+    tasks = [(i, r, f, float(p), float(a), float(seconds), float(settle_s), seed, catalog_dir)
+             for i, (r, f, p, a) in enumerate(combos)]
     workers = (os.cpu_count() or 1) if workers is None else max(1, int(workers))
     bar = _progress(len(tasks), progress)
     rows: list[dict | None] = [None] * len(tasks)
@@ -192,7 +217,7 @@ def main_sweep(args) -> int:
     spec = load_spec(args.spec)
     seed = spec["seed"] if getattr(args, "seed", None) is None else args.seed
     rows = sweep(spec["robots"], spec["grid"], spec["seconds"], workers=args.workers,
-                 seed=seed, settle_s=spec["settle_s"])
+                 seed=seed, settle_s=spec["settle_s"], friction=spec["friction"])
     write_csv(rows, args.out)
     if getattr(args, "json", False):
         print(json.dumps(rows))

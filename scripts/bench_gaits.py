@@ -4,7 +4,7 @@ Build, settle, IR links, discovery, identification, then the identified gait thr
 mapping. Prints distance, speed (m/s and robot lengths/s), heading error, tipping, mean
 mechanical power and cost of transport; `--json` prints the rows as JSON.
 
-    python scripts/bench_gaits.py [--seconds 20] [--json]
+    python scripts/bench_gaits.py [--seconds 20] [--friction 0.3] [--json]
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ from conro_mj import pipeline
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=float, default=20.0)
+    p.add_argument("--friction", type=float, default=None,
+                   help="floor sliding friction (default: module.FLOOR_FRICTION)")
     p.add_argument("--json", action="store_true")
     p.add_argument("names", nargs="*", help="catalog entries (default: all)")
     args = p.parse_args(argv)
@@ -30,7 +32,8 @@ def main(argv=None) -> int:
     for name in names:
         spec = cat.find(catalog, name)
         t0 = time.perf_counter()
-        run = pipeline.walk(spec.assembly, seconds=args.seconds, catalog=catalog)
+        run = pipeline.walk(spec.assembly, seconds=args.seconds, catalog=catalog,
+                            friction=args.friction)
         wall = time.perf_counter() - t0
         w = run.walk
         length = run.robot_length_m
@@ -53,6 +56,10 @@ def main(argv=None) -> int:
     cols = ["robot", "distance_m", "lengths", "speed_mps", "lengths_per_s",
             "heading_error_deg", "tipped", "max_tilt_deg", "mean_power_w", "cost_of_transport",
             "max_interpenetration_mm", "wall_s"]
+    from conro_mj import module as mod
+
+    friction = mod.FLOOR_FRICTION if args.friction is None else args.friction
+    print(f"floor friction {friction}, {args.seconds:g} s of gait")
     print("  ".join(f"{c:>12}" for c in cols))
     for r in rows:
         print("  ".join(f"{str(r[c]):>12}" for c in cols))

@@ -83,7 +83,7 @@ def test_expected_entities_exist(run):
     assert len(mesh) == 1 and len(mesh[0][1]) == len(record.segment_meshes()["passive"][0])
     store = RrdReader(path).recordings()[0]
     assert store.recording_id == record.recording_id(robot.assembly, SECONDS,
-                                                    extra=f"rate={RATE}|settle=None")
+                                                    extra=f"rate={RATE}|settle=None|friction=0.3")
     assert RrdReader(path).blueprints(), "the default blueprint is in the file"
 
 

@@ -16,21 +16,38 @@ from conro_mj.gait import run_gait
 from conro_mj.identification import identify
 
 ROOT = Path(__file__).resolve().parent.parent
-SECONDS = 5.0  # the 20 s runs are in scripts/bench_gaits.py; thresholds scale with time
-GAIT_SECONDS = 10.0  # long enough for the heading to mean something after the ramp-in
-FULL = 20.0
+SECONDS = 5.0  # the relabelling check: equality needs no long run
+FULL = 20.0  # the README table's run length (scripts/bench_gaits.py)
+GUARD = 0.8  # each gait must keep at least this share of its README distance
 CATALOG = cat.load_catalog()
 
 
+def readme_table(marker: str = "at the default floor\nfriction 0.3:") -> dict[str, dict]:
+    """The README's catalog table at the default friction: robot -> {column: text}."""
+    text = (ROOT / "README.md").read_text()
+    block = text[text.index(marker):].split("```")[1].strip().splitlines()
+    head = block[0].split()
+    return {row.split()[0]: dict(zip(head, row.split(), strict=True)) for row in block[1:]}
+
+
+README = readme_table()
+
+
+def test_readme_table_lists_every_catalog_robot():
+    assert set(README) == {e.name for e in CATALOG}
+
+
 @pytest.mark.parametrize("name", sorted(e.name for e in CATALOG))
-def test_catalog_gait_moves_straight_without_tipping(name):
+def test_catalog_gait_keeps_its_readme_distance(name):
+    """The whole pipeline over the README's 20 s: at least 80% of the README distance, so a
+    gait that lost a fifth of its distance fails; no tipping, no interpenetration."""
     spec = cat.find(CATALOG, name)
-    run = pipeline.walk(spec.assembly, seconds=GAIT_SECONDS, catalog=CATALOG)
+    run = pipeline.walk(spec.assembly, seconds=FULL, catalog=CATALOG)
     assert run.identification.match == name
     w = run.walk
-    # One robot length (the loop: its diameter) in 20 s, scaled to the shorter run.
-    assert w.distance_m >= run.robot_length_m * GAIT_SECONDS / FULL
-    assert w.heading_error_deg <= 20.0
+    assert w.distance_m >= GUARD * float(README[name]["distance_m"])
+    # at the 0.3 floor the open-loop snakes drift (README: up to 36 deg); not more than 45
+    assert w.heading_error_deg <= 45.0
     assert not w.tipped
     assert w.max_interpenetration_m < 0.001
 
@@ -58,7 +75,11 @@ def test_relabelled_robot_with_other_host_port_walks_the_same(name, host):
     assert {new[m]: r for m, r in ref.identification.mapping.items()} == \
         run.identification.mapping
     assert run.discovery.order[1] == new[host[0]]  # discovery did start elsewhere
-    assert run.walk.distance_m == pytest.approx(ref.walk.distance_m, rel=0.05)
+    # The body tree is built from structure alone, so the physics is bit for bit the same;
+    # only the centre of mass, a sum over modules taken in ID order, may differ in rounding.
+    assert run.walk.max_tilt_deg == ref.walk.max_tilt_deg
+    assert run.walk.mean_power_w == ref.walk.mean_power_w
+    assert abs(run.walk.com_path - ref.walk.com_path).max() < 1e-12
 
 
 def test_mapping_decides_who_does_what():
