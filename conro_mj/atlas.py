@@ -16,6 +16,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from conro_mj.errors import InputError
+
 COLUMNS = ("index", "key", "modules", "robot_length_m", "displacement_m", "distance_m",
            "tipped", "moved", "cost_of_transport", "tuned_evals", "error")
 TUNE_SECONDS = 10.0  # gait seconds per tuning run (the budget: 100 x 10 s)
@@ -40,7 +42,7 @@ def shapes_of(n: int) -> list:
     from conro_mj import enumerate as en
 
     if n < 1:
-        raise ValueError(f"an atlas needs at least 1 module per shape, got {n}")
+        raise InputError(f"an atlas needs at least 1 module per shape, got {n}")
     configs = en.enumerate_configurations(n).configurations[n]
     return [c for c, ok in zip(configs, en.straight_buildable(configs), strict=True) if ok]
 
@@ -79,7 +81,7 @@ def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 
     from conro_mj.identification import canonical_key
 
     if not (math.isfinite(seconds) and seconds > 0):
-        raise ValueError(f"atlas seconds must be a positive finite number, got {seconds}")
+        raise InputError(f"atlas seconds must be a positive finite number, got {seconds}")
     t0 = time.perf_counter()
     configs = shapes_of(n)[:limit]
     tasks = [ShapeTask(i, canonical_key(c), shapes.from_configuration(c).to_dict(),

@@ -70,7 +70,9 @@ def cmd_discover(args) -> int:
 
     if not 0.0 <= args.loss < 1.0:
         raise UsageError(f"--loss must be in [0, 1), got {args.loss}")
-    result = pipeline.discover(robot_from_arg(args.robot), loss=args.loss, seed=args.seed)
+    friction = _friction(args.friction)
+    result = pipeline.discover(robot_from_arg(args.robot), loss=args.loss, seed=args.seed,
+                               friction=friction)
     if args.json:
         print(json.dumps(result.to_json()))
         return 0
@@ -119,6 +121,7 @@ def cmd_walk(args) -> int:
     if not math.isfinite(args.seconds) or args.seconds < CONTROL_PERIOD:
         raise UsageError(f"--seconds must be a finite number >= {CONTROL_PERIOD} (one servo "
                          f"command), got {args.seconds}")
+    friction = _friction(args.friction)
     if (args.robot is None) == (args.assembly is None):
         raise UsageError("walk needs a robot name or --assembly FILE.json (one of them)")
     if args.seed is not None and args.seed < 0:
@@ -130,7 +133,8 @@ def cmd_walk(args) -> int:
         raise UsageError("--viewer shows the recording; it cannot go with --no-record")
     name = Path(args.robot).stem
     progress = sys.stderr.isatty() and not args.json
-    options = {"seed": args.seed, "gait_source": "catalog" if args.catalog_only else "auto"}
+    options = {"seed": args.seed, "gait_source": "catalog" if args.catalog_only else "auto",
+               "friction": friction}
     recording = None
     if not args.no_record:
         from conro_mj import record
@@ -147,7 +151,7 @@ def cmd_walk(args) -> int:
     else:
         run = pipeline.walk(assembly, seconds=args.seconds, catalog=catalog, progress=progress,
                             **options)
-    summary = walk_summary(run, recording, args.video)
+    summary = walk_summary(run, recording, args.video, friction)
     if args.json:
         print(json.dumps(summary))
         return EXIT_UNKNOWN if run.walk is None else 0
@@ -156,11 +160,12 @@ def cmd_walk(args) -> int:
     return EXIT_UNKNOWN if run.walk is None else 0
 
 
-def walk_summary(run, recording=None, video=None) -> dict:
+def walk_summary(run, recording=None, video=None, friction=None) -> dict:
     """The main command's result as one JSON-ready object (see README, "The main command")."""
     who, w, d = run.identification, run.walk, run.discovery
     out = {
         "identified": who.match,
+        "friction": friction,
         "gait_source": run.gait_source,
         "mapping": {str(m): r for m, r in sorted(run.mapping.items())},
         "nearest": [[n, s] for n, s in who.nearest],
@@ -408,6 +413,27 @@ def cmd_sweep(args) -> int:
     return main_sweep(args)
 
 
+def _friction(value: float | None) -> float:
+    """The --friction option checked (positive, finite); None: the default floor."""
+    from conro_mj import module as mod
+    from conro_mj.model import check_friction
+
+    if value is None:
+        return mod.FLOOR_FRICTION
+    try:
+        return check_friction(value)
+    except ValueError as e:
+        raise UsageError(f"--{e}") from None
+
+
+def _friction_arg(p) -> None:
+    from conro_mj import module as mod
+
+    p.add_argument("--friction", type=float, default=None, metavar="F",
+                   help="floor sliding friction, a positive number (default "
+                   f"{mod.FLOOR_FRICTION}: Delrin on a hard floor, see conro_mj/module.py)")
+
+
 def _robot_arg(p) -> None:
     p.add_argument("robot", help="assembly JSON file or robot name "
                    f"({', '.join(shapes.BUILDERS)})")
@@ -450,6 +476,7 @@ def build_parser() -> argparse.ArgumentParser:
     _robot_arg(d)
     d.add_argument("--loss", type=float, default=0.0, help="message loss rate in [0, 1)")
     d.add_argument("--seed", type=int, default=0, help="seed of the loss draws")
+    _friction_arg(d)
     d.add_argument("--json", action="store_true", help="print one JSON object")
     d.set_defaults(func=cmd_discover)
 
@@ -468,6 +495,7 @@ def build_parser() -> argparse.ArgumentParser:
                    f"({', '.join(shapes.BUILDERS)}) or assembly JSON file")
     w.add_argument("--assembly", metavar="FILE.json", help="assembly file to walk")
     w.add_argument("--seconds", type=float, default=20.0, help="gait duration (default 20)")
+    _friction_arg(w)
     w.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
     w.add_argument("--json", action="store_true", help="print one JSON object")
     w.add_argument("--record", metavar="PATH", help="rerun recording path "

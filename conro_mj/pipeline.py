@@ -50,10 +50,12 @@ def perturb_start(sim: Sim, seed, jitter_deg: float = START_JITTER_DEG) -> None:
         for m in sim.robot.modules})
 
 
-def sense(assembly: Assembly, settle_s: float = SETTLE_S, seed=None) -> Sensed:
-    """Build the model, let it settle, and read the IR links from the simulated geometry.
-    A `seed` perturbs the start pose first (see perturb_start); None keeps it exact."""
-    robot = build_model(assembly)
+def sense(assembly: Assembly, settle_s: float = SETTLE_S, seed=None,
+          friction: float | None = None) -> Sensed:
+    """Build the model (floor `friction`, None: module.FLOOR_FRICTION), let it settle, and
+    read the IR links from the simulated geometry. A `seed` perturbs the start pose first
+    (see perturb_start); None keeps it exact."""
+    robot = build_model(assembly, friction=friction)
     sim = Sim(robot)
     if seed is not None:
         perturb_start(sim, seed)
@@ -72,9 +74,11 @@ def discover_links(sensed: Sensed, loss: float = 0.0, seed: int = 0, dead=None,
 
 
 def discover(assembly: Assembly, loss: float = 0.0, seed: int = 0, dead=None,
-             settle_s: float = SETTLE_S, trace: bool = False) -> DiscoveryResult:
+             settle_s: float = SETTLE_S, trace: bool = False,
+             friction: float | None = None) -> DiscoveryResult:
     """Build, settle, sense and discover an assembly (conro_mj.discover)."""
-    return discover_links(sense(assembly, settle_s), loss, seed, dead, trace)
+    return discover_links(sense(assembly, settle_s, friction=friction), loss, seed, dead,
+                          trace)
 
 
 def identify(config, catalog: ident.Catalog | None = None, **kwargs) -> ident.Identification:
@@ -136,7 +140,8 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
          settle_s: float = SETTLE_S, on_control=None, trace: bool = False,
          ir_period_s: float = IR_PERIOD_S, progress: bool = False, *, seed=None,
          gait_source: str = "auto", synth_params=None,
-         transform: Callable[[Gait], Gait] | None = None) -> Walked:
+         transform: Callable[[Gait], Gait] | None = None,
+         friction: float | None = None) -> Walked:
     """Discover and identify the robot, then run a gait through the mapping: the identified
     entry's, or one synthesized from the discovered structure (see choose_gait). With
     gait_source="catalog" an unknown robot comes back with walk=None.
@@ -145,10 +150,11 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     `on_control(sim, t, targets, links)` sees them at every control update (recording).
     `trace` keeps every discovery frame in the result; `progress` shows a bar on stderr;
     `seed` perturbs the start pose (perturb_start); `transform` rewrites the chosen gait
-    (e.g. a sweep's scaling) before it runs.
+    (e.g. a sweep's scaling) before it runs; `friction` is the floor's sliding friction
+    (None: module.FLOOR_FRICTION).
     """
     catalog = cat.load_catalog() if catalog is None else catalog
-    sensed = sense(assembly, settle_s, seed)
+    sensed = sense(assembly, settle_s, seed, friction)
     found = discover_links(sensed, trace=trace)
     who = ident.identify(found, catalog)
     chosen = choose_gait(found, who, gait_source, synth_params)

@@ -688,14 +688,20 @@ def record_walk(assembly, path: str | Path, seconds: float, catalog=None,
     `walk_options` go to pipeline.walk (seed, gait_source, synth_params)."""
     from conro_mj import pipeline
 
-    run_id = recording_id(assembly, seconds, extra=f"rate={rate_hz}|settle={settle_s}|"
-                          f"{sorted((k, repr(v)) for k, v in walk_options.items())}")
+    friction = walk_options.get("friction")
+    friction = mod.FLOOR_FRICTION if friction is None else friction
+    options = sorted((k, repr(v)) for k, v in walk_options.items() if k != "friction")
+    run_id = recording_id(assembly, seconds,
+                          extra=f"rate={rate_hz}|settle={settle_s}|friction={friction}|{options}")
     rec = Recorder(path, recording_id=run_id,
                    rate_hz=rate_hz, spawn_viewer=spawn_viewer, name=name)
     film = Filmer(video, fps, width, height, shadows=shadows) if video is not None else None
-    kw = dict(walk_options) if settle_s is None else {"settle_s": settle_s, **walk_options}
+    kw = {k: v for k, v in walk_options.items() if k != "friction"}
+    if settle_s is not None:
+        kw["settle_s"] = settle_s
     try:
         walked = pipeline.walk(assembly, seconds, catalog, trace=True, progress=progress,
+                               friction=friction,
                                on_control=chain(rec.on_control, film and film.on_control), **kw)
         sensed = walked.sensed
         if not rec.started:  # unknown robot: no gait, the settled pose only

@@ -6,6 +6,8 @@ Sweep spec (JSON):
      "seconds": 5,                           gait seconds per run (after settling)
      "settle_s": 0.5,                        optional, default 0.5
      "seed": 0,                              optional, default 0 (the CLI's --seed overrides)
+     "friction": 0.3,                        optional floor friction, a number or a list of
+                                             numbers (each a run axis); default 0.3
      "grid": {"period_scale": [0.8, 1.0],    optional; each a list of factors, default [1.0]
               "amplitude_scale": [0.8, 1.0]}}
 
@@ -33,9 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
+from conro_mj.errors import InputError
+
 GRID_KEYS = ("period_scale", "amplitude_scale")
-COLUMNS = ("robot", "identified", "gait_source", "period_scale", "amplitude_scale", "seed",
-           "seconds", "distance_m", "displacement_m", "speed_mps", "cost_of_transport",
+COLUMNS = ("robot", "friction", "identified", "gait_source", "period_scale", "amplitude_scale",
+           "seed", "seconds", "distance_m", "displacement_m", "speed_mps", "cost_of_transport",
            "mean_power_w", "heading_error_deg", "tipped", "max_interpenetration_m", "error")
 
 
@@ -62,7 +66,7 @@ def check_spec(spec: dict) -> dict:
     """The spec with defaults filled in; ValueError naming the first bad entry."""
     if not isinstance(spec, dict) or not isinstance(spec.get("robots"), list) or not spec["robots"]:
         raise ValueError("sweep spec needs a non-empty list 'robots'")
-    unknown = set(spec) - {"robots", "seconds", "settle_s", "seed", "grid"}
+    unknown = set(spec) - {"robots", "seconds", "settle_s", "seed", "grid", "friction"}
     if unknown:
         raise ValueError(f"sweep spec has unknown key {sorted(unknown)[0]!r}")
     if not isinstance(spec.get("grid", {}), dict):
@@ -80,10 +84,28 @@ def check_spec(spec: dict) -> dict:
     seed = spec.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"sweep 'seed' must be a non-negative integer, got {seed!r}")
-    return {"robots": list(spec["robots"]), "seconds": _positive(spec.get("seconds", 5.0),
+    return {"robots": list(spec["robots"]), "friction": _frictions(spec.get("friction")),
+            "seconds": _positive(spec.get("seconds", 5.0),
                                                                  "'seconds'"),
             "settle_s": _positive(spec.get("settle_s", 0.5), "'settle_s'"), "seed": seed,
             "grid": grid}
+
+
+def _frictions(value) -> list[float]:
+    """The spec's "friction": a number or a non-empty list of numbers, each positive and
+    finite; missing: [module.FLOOR_FRICTION]."""
+    from conro_mj import module as mod
+    from conro_mj.model import check_friction
+
+    if value is None:
+        return [mod.FLOOR_FRICTION]
+    values = value if isinstance(value, list) else [value]
+    if not values:
+        raise ValueError("sweep 'friction' must be a number or a non-empty list of numbers")
+    try:
+        return [check_friction(v) for v in values]
+    except ValueError as e:
+        raise ValueError(f"sweep 'friction': {e}") from None
 
 
 def scaled_gait(gait, period_scale: float, amplitude_scale: float):
@@ -108,6 +130,7 @@ class SweepTask:
     index: int
     robot: str
     assembly: dict  # the assembly's JSON form
+    friction: float | None
     period_scale: float
     amplitude_scale: float
     seconds: float
@@ -128,7 +151,7 @@ def run_task(task: SweepTask) -> dict:
     run = pipeline.walk(from_dict(task.assembly), task.seconds,
                         cat.load_catalog(task.catalog_dir), settle_s=task.settle_s,
                         seed=None if task.seed is None else [task.seed, task.index],
-                        transform=scale)
+                        transform=scale, friction=task.friction)
     w = run.walk
     return {**_row_head(task), "identified": run.identification.match,
             "gait_source": run.gait_source, "seconds": round(w.seconds, 6),
@@ -140,7 +163,7 @@ def run_task(task: SweepTask) -> dict:
 
 
 def _row_head(task: SweepTask) -> dict:
-    return {"robot": task.robot, "period_scale": task.period_scale,
+    return {"robot": task.robot, "friction": task.friction, "period_scale": task.period_scale,
             "amplitude_scale": task.amplitude_scale, "seed": task.seed}
 
 
@@ -158,31 +181,35 @@ def resolve_robot(name: str, catalog) -> dict:
     if Path(name).suffix.lower() == ".json" or Path(name).exists():
         return load_assembly(name).to_dict()
     known = ", ".join(sorted({e.name for e in catalog} | set(shapes.BUILDERS)))
-    raise ValueError(f"sweep robot {name!r} is neither a catalog entry, a builder ({known}) "
+    raise InputError(f"sweep robot {name!r} is neither a catalog entry, a builder ({known}) "
                      "nor an assembly file")
 
 
 def sweep(configs, gait_params_grid: dict, seconds: float, workers: int | None = None,
           seed: int | None = 0, settle_s: float = 0.5, catalog_dir=None,
-          progress: bool = True, address: str | None = None) -> list[dict]:
+          progress: bool = True, address: str | None = None, friction=None) -> list[dict]:
     """Run every robot in `configs` with every combination of the grid, on Ray.
 
     `gait_params_grid`: {"period_scale": [...], "amplitude_scale": [...]} (missing: [1.0]).
+    `friction`: the floor friction, a number or a list (None: module.FLOOR_FRICTION).
     `workers`: runs at once (default: every CPU of the Ray instance); `address`: a Ray
     cluster to join (default: a local instance). Rows come back in grid order (robot,
-    period_scale, amplitude_scale) whatever the workers' timing; same seed, same rows. A
+    friction, period_scale, amplitude_scale) whatever the workers' timing; same seed, same rows. A
     run that fails becomes a row whose `error` says why."""
     from conro_mj import catalog as cat
     from conro_mj import engine
 
-    grid = check_spec({"robots": list(configs), "grid": gait_params_grid})["grid"]
+    checked = check_spec({"robots": list(configs), "grid": gait_params_grid,
+                          "friction": friction})
+    grid = checked["grid"]
     catalog_dir = str(cat.CATALOG_DIR if catalog_dir is None else catalog_dir)
     catalog = cat.load_catalog(catalog_dir)
     assemblies = {name: resolve_robot(name, catalog) for name in configs}  # fail before runs
-    combos = itertools.product(configs, grid["period_scale"], grid["amplitude_scale"])
-    tasks = [SweepTask(i, r, assemblies[r], float(p), float(a), float(seconds),
+    combos = itertools.product(configs, checked["friction"], grid["period_scale"],
+                               grid["amplitude_scale"])
+    tasks = [SweepTask(i, r, assemblies[r], f, float(p), float(a), float(seconds),
                        float(settle_s), seed, catalog_dir)
-             for i, (r, p, a) in enumerate(combos)]
+             for i, (r, f, p, a) in enumerate(combos)]
     rows = engine.map_tasks(run_task, tasks, workers=workers, address=address,
                             progress=progress, desc="sweep")
     return [row if isinstance(row, dict) else _failed_row(task, row)
@@ -212,7 +239,8 @@ def main_sweep(args) -> int:
     spec = load_spec(args.spec)
     seed = spec["seed"] if getattr(args, "seed", None) is None else args.seed
     rows = sweep(spec["robots"], spec["grid"], spec["seconds"], workers=args.workers,
-                 seed=seed, settle_s=spec["settle_s"], address=getattr(args, "address", None))
+                 seed=seed, settle_s=spec["settle_s"], address=getattr(args, "address", None),
+                 friction=spec["friction"])
     write_csv(rows, args.out)
     if getattr(args, "json", False):
         print(json.dumps(rows))

@@ -25,6 +25,7 @@ import numpy as np
 
 from conro_mj import catalog as cat
 from conro_mj import module as mod
+from conro_mj.errors import InputError
 
 TILT_MARGIN_DEG = 45.0  # tilting past this costs score (tipping is at gait.TIPPED_DEG)
 HEADING_MARGIN_DEG = 10.0  # straying further than this from the heading costs score
@@ -235,7 +236,7 @@ def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3
     from conro_mj import engine
 
     if evals < 1 or seeds < 1 or not (math.isfinite(seconds) and seconds > 0):
-        raise ValueError(f"tune needs evals >= 1, seeds >= 1 and seconds > 0, got {evals}, "
+        raise InputError(f"tune needs evals >= 1, seeds >= 1 and seconds > 0, got {evals}, "
                          f"{seeds}, {seconds}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # cma warns that matplotlib is missing
