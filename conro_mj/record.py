@@ -690,9 +690,10 @@ def record_walk(assembly, path: str | Path, seconds: float, catalog=None,
 
     friction = walk_options.get("friction")
     friction = mod.FLOOR_FRICTION if friction is None else friction
-    options = sorted((k, repr(v)) for k, v in walk_options.items() if k != "friction")
-    run_id = recording_id(assembly, seconds,
-                          extra=f"rate={rate_hz}|settle={settle_s}|friction={friction}|{options}")
+    options = sorted((k, repr(v)) for k, v in walk_options.items()
+                     if k != "friction" and v is not None)
+    extra = f"rate={rate_hz}|settle={settle_s}|friction={friction}"
+    run_id = recording_id(assembly, seconds, extra=extra + (f"|{options}" if options else ""))
     rec = Recorder(path, recording_id=run_id,
                    rate_hz=rate_hz, spawn_viewer=spawn_viewer, name=name)
     film = Filmer(video, fps, width, height, shadows=shadows) if video is not None else None

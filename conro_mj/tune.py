@@ -32,7 +32,9 @@ HEADING_MARGIN_DEG = 10.0  # straying further than this from the heading costs s
 SPREAD_WEIGHT = 1.0  # score = mean - SPREAD_WEIGHT * std over the seeded starts
 TIP_PENALTY_M = 1.0  # score lost by a run that tips over
 DIVERGED_SCORE = -10.0  # the score of a run whose physics diverged
-SIGMA0 = 0.15  # initial CMA-ES step, a fraction of each parameter's range
+# initial CMA-ES step, a fraction of each parameter's range: small when refining a catalog
+# gait's many waves, larger over the synthesis parameters' dozen numbers
+SIGMA0 = {"catalog": 0.05, "synthesized": 0.15}
 SETTLE_S = 1.0
 PERIOD_BOUNDS_S = (0.3, 2.0)
 
@@ -227,7 +229,7 @@ def start_seeds(seed: int, k: int) -> list[list[int]]:
 
 def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3,
          seed: int = 0, workers: int | None = None, address: str | None = None,
-         popsize: int | None = None, sigma0: float = SIGMA0, progress: bool = False
+         popsize: int | None = None, sigma0: float | None = None, progress: bool = False
          ) -> TuneResult:
     """CMA-ES over the target's parameters for at most `evals` candidates (the start
     included), each scored over `seeds` perturbed starts of `seconds` of gait.
@@ -265,6 +267,7 @@ def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3
     opts = {"bounds": [0.0, 1.0], "seed": seed + 1, "verbose": -9}
     if popsize:
         opts["popsize"] = int(popsize)
+    sigma0 = SIGMA0[target.kind] if sigma0 is None else sigma0
     es = cma.CMAEvolutionStrategy(u0.tolist(), sigma0, opts)
     while used < evals:
         us = es.ask()[: evals - used]  # the last generation may be cut by the budget

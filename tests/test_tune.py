@@ -1,0 +1,71 @@
+"""CMA-ES tuning: the wave vector round trip, scores over perturbed starts, a seeded search
+that improves, and the same result with 1 and 2 workers."""
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+
+from conro_mj import catalog as cat
+from conro_mj import tune
+from conro_mj.errors import InputError
+
+CATALOG = cat.load_catalog()
+
+
+def test_wave_vector_round_trip_keeps_every_wave_in_range():
+    raw = cat.gait_to_json(cat.find(CATALOG, "quadruped").gait)
+    x, slots, lo, hi = tune.wave_vector(raw)
+    assert len(x) == 1 + 6 * 2 * 3 and np.all(lo <= x) and np.all(x <= hi)
+    assert tune.waves_from_vector(raw, x, slots) == raw
+    wild = tune.waves_from_vector(raw, hi, slots)  # every offset and amplitude at +90
+    parsed = cat.parse_gait(wild, set(cat.find(CATALOG, "quadruped").roles.values()), "x")
+    assert all(abs(w.offset) + abs(w.amplitude) <= np.pi / 2 + 1e-9
+               for waves in parsed.roles.values() for w in waves.values())
+
+
+def test_run_score_penalises_tipping_and_straying():
+    base = {"distance_m": 1.0, "displacement_m": 1.0, "heading_error_deg": 0.0,
+            "max_lateral_m": 0.0, "max_tilt_deg": 10.0, "tipped": False,
+            "max_interpenetration_m": 0.0}
+    assert tune.run_score(base) == 1.0
+    assert tune.run_score(base | {"tipped": True}) == 1.0 - tune.TIP_PENALTY_M
+    assert tune.run_score(base | {"heading_error_deg": 40.0}) < 1.0
+    assert tune.run_score({"diverged": "nan"}) == tune.DIVERGED_SCORE
+    # a spread over the starts costs: same mean, one spread out
+    assert tune.robust_score([base, base]) > tune.robust_score(
+        [base | {"distance_m": 0.5}, base | {"distance_m": 1.5}])
+
+
+def weak_snake_target():
+    """snake6 with its gait's amplitudes halved: room to improve."""
+    spec = cat.find(CATALOG, "snake6")
+    target = tune.target_for(spec.assembly, CATALOG, "snake6")
+    weak = copy.deepcopy(target.gait)
+    for joints in weak["roles"].values():
+        for w in joints.values():
+            w["amplitude_deg"] = round(w["amplitude_deg"] / 2, 3)
+    return dataclasses.replace(target, gait=weak)
+
+
+def test_target_of_a_catalog_robot_is_found_through_discovery():
+    target = tune.target_for(cat.find(CATALOG, "snake6").assembly, CATALOG, "x")
+    assert target.kind == "catalog" and target.name == "snake6"
+    assert sorted(target.mapping.values()) == sorted(cat.find(CATALOG, "snake6").roles.values())
+
+
+def test_a_seeded_search_improves_and_is_the_same_with_1_and_2_workers():
+    target = weak_snake_target()
+    runs = [tune.tune(target, evals=13, seconds=2.0, seeds=2, seed=4, popsize=6, workers=w)
+            for w in (2, 1)]
+    best = runs[0]
+    assert best.evaluations == 13 and len(best.history) == 3
+    assert best.score > best.start_score
+    assert runs[1].score == best.score and runs[1].gait == best.gait
+
+
+@pytest.mark.parametrize("kw", [{"evals": 0}, {"seeds": 0}, {"seconds": float("nan")}])
+def test_bad_budgets_are_refused(kw):
+    with pytest.raises(InputError):
+        tune.tune(weak_snake_target(), **({"evals": 2, "seconds": 1.0, "seeds": 1} | kw))
