@@ -1,0 +1,134 @@
+"""Zero-shot probe of the synthesized gaits (issue 10, section 1), in one process.
+
+Every straight-buildable tree of the given sizes is built (shapes.from_configuration), settled
+and discovered (pipeline.sense + discovery: synthesis sees only what discovery found), then
+walked with the synthesized gait. "Moved" = centre-of-mass displacement of at least the robot's
+own length (pipeline.robot_extent along the heading, or the larger horizontal box extent if
+that is larger) without tipping. Also the catalog shapes against their catalog distance, and
+the long chains.
+
+    python scripts/probe_synthesis.py --sizes 4 5 --seconds 20 [--every 3] [--catalog] [--long]
+    python scripts/probe_synthesis.py --set spine_lag=0.25 --set period_s=0.5 ...
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from conro_mj import catalog as cat
+from conro_mj import identification as ident
+from conro_mj import shapes
+from conro_mj.enumerate import enumerate_configurations
+from conro_mj.gait import run_gait
+from conro_mj.pipeline import discover_links, robot_extent, sense
+from conro_mj.synthesis import SynthParams, synthesize
+
+
+def buildable(n: int) -> list:
+    """The straight-buildable trees of n modules (no overlap with joints straight)."""
+    from conro_mj.geometry import find_overlap
+
+    return [c for c in enumerate_configurations(n).configurations[n] if find_overlap(c) is None]
+
+
+def horizontal_extent(sim, modules) -> float:
+    """Larger horizontal extent of the module boxes."""
+    corners = sim.box_corners(list(modules))
+    return float(max(np.ptp(corners[:, 0]), np.ptp(corners[:, 1])))
+
+
+def walk_assembly(assembly, seconds: float, params: SynthParams):
+    """Sense, discover, synthesize from the discovered configuration, walk; one row."""
+    sensed = sense(assembly)
+    found = discover_links(sensed).configuration()
+    syn = synthesize(found, params)
+    length = max(robot_extent(sensed.sim, syn.roles, syn.gait),
+                 horizontal_extent(sensed.sim, syn.roles))
+    r = run_gait(sensed.sim, syn.gait, syn.roles, seconds)
+    return {"length": length, "disp": r.displacement_m, "dist": r.distance_m,
+            "tipped": r.tipped, "moved": (r.displacement_m >= length) and not r.tipped,
+            "limbs": len(syn.structure.limbs), "spine": len(syn.structure.spine)}
+
+
+def probe_trees(n: int, seconds: float, every: int, params: SynthParams, verbose: bool):
+    configs = buildable(n)[::every]
+    rows, t0 = [], time.perf_counter()
+    for k, c in enumerate(configs):
+        try:
+            row = walk_assembly(shapes.from_configuration(c), seconds, params)
+        except Exception as e:  # a failed run is a row, not the end of the probe
+            row = {"error": repr(e), "moved": False, "disp": 0.0, "length": 1.0, "tipped": True,
+                   "spine": 0, "limbs": 0}
+        rows.append(row)
+        if verbose:
+            print(f"  {n}:{k:4d} spine {row['spine']} limbs {row['limbs']} "
+                  f"disp {row['disp']:.3f} len {row['length']:.3f} tipped {row['tipped']} "
+                  f"{'MOVED' if row['moved'] else ''} {row.get('error', '')}", flush=True)
+    moved = sum(r["moved"] for r in rows)
+    ratio = statistics.median(r["disp"] / r["length"] for r in rows)
+    print(f"{n} modules: {moved}/{len(rows)} moved ({moved / len(rows):.0%}), "
+          f"tipped {sum(r['tipped'] for r in rows)}, median {ratio:.2f} lengths, "
+          f"{time.perf_counter() - t0:.0f} s", flush=True)
+    return moved / len(rows)
+
+
+CATALOG_DISTANCE = {"quadruped": 2.801, "hexapod": 2.438, "snake6": 1.498, "snake8": 2.663,
+                    "loop8": 7.752}  # README table, 20 s
+
+
+def probe_catalog(seconds: float, params: SynthParams):
+    catalog = cat.load_catalog()
+    for name, ref in CATALOG_DISTANCE.items():
+        assembly = shapes.BUILDERS[name]()
+        sensed = sense(assembly)
+        found = discover_links(sensed).configuration()
+        assert ident.identify(found, catalog).match == name
+        syn = synthesize(found, params)
+        r = run_gait(sensed.sim, syn.gait, syn.roles, seconds)
+        target = ref * seconds / 20.0
+        print(f"{name:10s} dist {r.distance_m:6.3f} disp {r.displacement_m:6.3f} "
+              f"catalog {target:.3f} -> {r.distance_m / target:5.0%} tipped {r.tipped}",
+              flush=True)
+
+
+def probe_long(seconds: float, params: SynthParams, sizes=(30, 60, 100)):
+    for n in sizes:
+        t0 = time.perf_counter()
+        sensed = sense(shapes.snake(n))
+        found = discover_links(sensed).configuration()
+        syn = synthesize(found, params)
+        r = run_gait(sensed.sim, syn.gait, syn.roles, seconds)
+        print(f"snake{n}: dist {r.distance_m:.3f} disp {r.displacement_m:.3f} tipped {r.tipped} "
+              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--sizes", type=int, nargs="*", default=[])
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--every", type=int, default=1)
+    ap.add_argument("--catalog", action="store_true")
+    ap.add_argument("--long", action="store_true")
+    ap.add_argument("--verbose", "-v", action="store_true")
+    ap.add_argument("--set", action="append", default=[], help="NAME=VALUE parameter override")
+    args = ap.parse_args(argv)
+    over = {k: float(v) for k, v in (s.split("=") for s in args.set)}
+    params = dataclasses.replace(SynthParams(), **over)
+    print(params, flush=True)
+    for n in args.sizes:
+        probe_trees(n, args.seconds, args.every, params, args.verbose)
+    if args.catalog:
+        probe_catalog(args.seconds, params)
+    if args.long:
+        probe_long(args.seconds, params)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
