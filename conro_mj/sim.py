@@ -61,7 +61,9 @@ class Sim:
         self._slew = np.empty(self.model.nu)
         self.work = 0.0  # J, metered mechanical work since meter_power()
         docked = [b for m in robot.docked_ids for b in robot.modules[m].body.values()]
-        self._com_bodies = np.array(docked, dtype=int)
+        # body-index order (the body tree is built from structure alone), not module-ID
+        # order, so relabelled copies sum the COM in the same order: identical distances
+        self._com_bodies = np.array(sorted(docked), dtype=int)
         self._com_mass = self.model.body_mass[self._com_bodies]
         self.reset()
 

@@ -1,0 +1,172 @@
+"""Gait synthesis from structure: determinism, ID-freedom, templates, parameters."""
+
+import math
+import random
+
+import numpy as np
+import pytest
+
+from conro_mj import shapes
+from conro_mj.configuration import Configuration, Connection
+from conro_mj.enumerate import random_tree, relabelled, ring
+from conro_mj.gait import run_gait
+from conro_mj.pipeline import discover_links, sense
+from conro_mj.synthesis import SynthParams, analyse, synthesize
+
+
+def role_graph(config: Configuration, roles: dict[int, str]) -> set:
+    """The connections written with role names: equal sets = the same roles at the same
+    physical positions (role names are unique, ports are physical)."""
+    out = set()
+    for c in config.connections:
+        a, b = (roles[c.a], c.port_a), (roles[c.b], c.port_b)
+        out.add(tuple(sorted((a, b))))
+    return out
+
+
+def discovered(assembly):
+    """Settle, sense and discover: the configuration synthesis sees (no plan in it)."""
+    sensed = sense(assembly, settle_s=0.2)
+    return sensed, discover_links(sensed).configuration()
+
+
+def test_synthesis_is_deterministic_and_gives_every_module_a_unique_role():
+    for seed in range(5):
+        config = random_tree(9, seed)
+        a, b = synthesize(config), synthesize(config)
+        assert a == b
+        assert set(a.roles) == set(config.modules)
+        assert len(set(a.roles.values())) == len(a.roles)
+        assert set(a.gait.roles) == set(a.roles.values())
+        assert a.gait.heading_role in a.gait.roles
+
+
+def test_synthesis_reads_only_the_discovered_configuration():
+    assembly = shapes.quadruped(ids=(20, 70, 30, 90, 10, 50), host=(50, 3))
+    _, found = discovered(assembly)
+    plan = assembly.configuration()
+    from_found, from_plan = synthesize(found), synthesize(plan)
+    assert from_found.gait == from_plan.gait
+    assert from_found.roles == {m: from_plan.roles[m] for m in from_found.roles}
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_relabelled_and_shuffled_trees_get_the_same_roles_and_gait(seed):
+    config = random_tree(3 + 2 * seed, seed)
+    base = synthesize(config)
+    for k in range(3):
+        other = relabelled(config, seed * 10 + k)
+        syn = synthesize(other)
+        assert syn.gait == base.gait
+        assert role_graph(other, syn.roles) == role_graph(config, base.roles)
+
+
+def test_rehosted_copies_get_the_same_roles_and_gait():
+    config = random_tree(6, 3)
+    assembly = shapes.from_configuration(config)
+    used = {(d.active, 1) for d in assembly.docks} | {(d.passive, d.port) for d in assembly.docks}
+    free = [(m, p) for m in assembly.ids for p in (1, 2, 3, 4) if (m, p) not in used]
+    results = []
+    for host in free[:3]:
+        _, found = discovered(shapes.from_configuration(config, host=host))
+        syn = synthesize(found)
+        results.append((syn.gait, role_graph(found, syn.roles)))
+    assert all(r == results[0] for r in results)
+
+
+def test_a_relabelled_copy_walks_the_identical_distance():
+    config = random_tree(5, 11)
+    distances = []
+    for c in (config, relabelled(config, 4)):
+        sensed, found = discovered(shapes.from_configuration(c))
+        syn = synthesize(found)
+        distances.append(run_gait(sensed.sim, syn.gait, syn.roles, 1.0).distance_m)
+    assert distances[0] == distances[1]
+
+
+def _limb_pitch_phases(syn):
+    """(spine index, side) -> step phase of the limb root's pitch."""
+    out = {}
+    for k, limb in enumerate(syn.structure.limbs):
+        root = syn.gait.roles[f"limb_{k}_{limb.side}_0"]
+        out[(limb.spine_index, limb.side)] = root["pitch"].phase
+    return out
+
+
+def _same_phase(a, b):
+    return math.isclose((a - b + 0.5) % 1.0, 0.5, abs_tol=1e-9)
+
+
+def _antiphase(a, b):
+    return math.isclose((a - b) % 1.0, 0.5, abs_tol=1e-9)
+
+
+def test_quadruped_trots_left_right_in_antiphase():
+    syn = synthesize(shapes.quadruped().configuration())
+    assert syn.structure.spine == (2, 7) and len(syn.structure.limbs) == 4
+    ph = _limb_pitch_phases(syn)
+    assert _antiphase(ph[(0, "left")], ph[(0, "right")])
+    assert _antiphase(ph[(1, "left")], ph[(1, "right")])
+    assert _same_phase(ph[(0, "left")], ph[(1, "right")])  # diagonal pairs together: a trot
+    assert _same_phase(ph[(0, "right")], ph[(1, "left")])
+
+
+def test_hexapod_walks_on_tripods():
+    syn = synthesize(shapes.hexapod().configuration())
+    assert syn.structure.spine == (1, 2, 3)
+    ph = _limb_pitch_phases(syn)
+    tripod_a = [ph[(0, "left")], ph[(1, "right")], ph[(2, "left")]]
+    tripod_b = [ph[(0, "right")], ph[(1, "left")], ph[(2, "right")]]
+    assert all(_same_phase(tripod_a[0], x) for x in tripod_a)
+    assert all(_same_phase(tripod_b[0], x) for x in tripod_b)
+    assert _antiphase(tripod_a[0], tripod_b[0])
+
+
+def test_a_snake_has_no_limbs_and_heads_to_its_free_active_end():
+    syn = synthesize(shapes.snake(6).configuration())
+    st = syn.structure
+    assert st.limbs == () and not st.ring and st.spine == (1, 2, 3, 4, 5, 6)
+    assert list(syn.roles.values()) == [f"spine_{i}" for i in range(6)]
+    assert syn.gait.heading_deg == 0.0 and not syn.gait.rolls
+
+
+def test_a_ring_rolls():
+    for n in (4, 6, 8):
+        syn = synthesize(ring(n))
+        assert syn.structure.ring and syn.gait.rolls and len(syn.roles) == n
+        for waves in syn.gait.roles.values():
+            assert math.isclose(waves["pitch"].offset, math.radians(-360.0 / n))
+
+
+def test_loops_and_extra_links_fall_back_to_a_spanning_tree():
+    tree = shapes.hexapod().configuration()
+    # an extra passive-to-passive link between two legs' free ports
+    extra = Configuration(tree.modules, tree.connections + (Connection(4, 3, 6, 3),))
+    a, b = synthesize(extra), synthesize(relabelled(extra, 2))
+    assert a.gait == b.gait and len(a.roles) == 9
+
+
+def test_sizes_from_one_to_a_hundred_modules():
+    one = synthesize(Configuration({5: "conro"}, ()))
+    assert one.roles == {5: "spine_0"}
+    long = synthesize(shapes.snake(100).configuration())
+    assert len(long.structure.spine) == 100
+    big = synthesize(random_tree(100, random.Random(1)))
+    assert len(big.roles) == 100
+
+
+def test_params_vector_round_trip_and_bounds():
+    p = SynthParams()
+    v = p.to_vector()
+    assert len(v) == len(SynthParams.names()) and SynthParams.from_vector(v) == p
+    lo, hi = SynthParams.bounds()
+    assert np.all(lo <= v) and np.all(v <= hi) and np.all(lo < hi)
+    clipped = SynthParams.from_vector(hi + 10.0)
+    assert np.array_equal(clipped.to_vector(), hi)
+
+
+def test_analyse_gives_sides_and_places_of_limbs():
+    st = analyse(shapes.hexapod().configuration())
+    assert [(limb.spine_index, limb.side) for limb in st.limbs] == [
+        (0, "left"), (0, "right"), (1, "left"), (1, "right"), (2, "left"), (2, "right")]
+    assert {limb.port for limb in st.limbs} == {2, 4}
