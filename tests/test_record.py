@@ -189,15 +189,28 @@ def test_ir_links_appear_and_vanish(tmp_path):
     assert HOST_ID not in {p[0] for pair in record.ir_pairs(links) for p in pair}
 
 
-def test_unknown_robot_is_recorded_without_a_gait(tmp_path, catalog):
+def test_unknown_robot_is_recorded_with_its_synthesized_gait(tmp_path, catalog):
     walked, path = record.record_walk(shapes.snake(3), tmp_path / "u.rrd", 1.0, catalog)
-    assert walked.walk is None
+    assert walked.walk is not None and walked.gait_source == "synthesized"
     got = entities(path)
     assert "/world/robot/m1/body" in got and "/discovery/graph" in got
-    assert not any(e.startswith("/gait/yaw") for e in got)
+    assert any(e.startswith("/gait/yaw") for e in got)
     assert len(rows(path, "/discovery/messages", "TextLog:text", "link_time", mono=True)) == \
         walked.discovery.messages
-    assert "Unknown" in rows(path, "/identification", "TextDocument:text", mono=True)[0][1]
+    text = rows(path, "/identification", "TextDocument:text", mono=True)[0][1]
+    assert "Unknown" in str(text) and "synthesized" in str(text)
+    at_start = rows(path, "/world/robot/m1/body/label", "Points3D:labels", "sim_time")
+    assert at_start == [(0.0, [f"1 {walked.mapping[1]}"])]
+
+
+def test_unknown_robot_catalog_only_is_recorded_without_a_gait(tmp_path, catalog):
+    walked, path = record.record_walk(shapes.snake(3), tmp_path / "u.rrd", 1.0, catalog,
+                                      gait_source="catalog")
+    assert walked.walk is None
+    got = entities(path)
+    assert "/world/robot/m1/body" in got
+    assert not any(e.startswith("/gait/yaw") for e in got)
+    assert "Unknown" in str(rows(path, "/identification", "TextDocument:text", mono=True)[0][1])
 
 
 def test_recording_id_is_a_function_of_the_run():

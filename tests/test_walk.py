@@ -112,18 +112,53 @@ def test_main_command_json(tmp_path):
     assert out["distance_m"] > 0
 
 
-def test_unknown_configuration_exits_3_with_nearest_and_does_not_walk(tmp_path):
+def three_legged_quadruped(tmp_path):
     q = shapes.quadruped()  # without its last leg (module 5, the last dock)
     odd = dataclasses.replace(q, modules=q.modules[:-1], docks=q.docks[:-1])
     path = tmp_path / "three_legs.json"
     odd.save(path)
+    return path
+
+
+def test_unknown_configuration_walks_a_synthesized_gait(tmp_path):
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "assemble_and_walk.py"),
-                        str(path), "--json"], capture_output=True, text=True, cwd=tmp_path)
+                        str(three_legged_quadruped(tmp_path)), "--seconds", "2", "--json",
+                        "--no-record"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["identified"] is None and out["gait_source"] == "synthesized"
+    assert out["nearest"][0][0] == "quadruped"
+    assert sorted(out["mapping"]) == ["1", "2", "3", "7", "9"]
+    assert out["displacement_m"] >= abs(out["distance_m"])
+    assert out["robot_length_m"] > 0 and isinstance(out["tipped"], bool)
+
+
+def test_unknown_configuration_text_says_it_synthesized(tmp_path):
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "assemble_and_walk.py"),
+                        str(three_legged_quadruped(tmp_path)), "--seconds", "1",
+                        "--no-record"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "unknown configuration (nearest: quadruped" in r.stdout
+    assert "synthesized a gait from its structure" in r.stdout
+
+
+def test_catalog_only_exits_3_with_nearest_and_does_not_walk(tmp_path):
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "assemble_and_walk.py"),
+                        str(three_legged_quadruped(tmp_path)), "--json", "--catalog-only",
+                        "--no-record"], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 3, r.stderr
     out = json.loads(r.stdout)
-    assert out["identified"] is None
+    assert out["identified"] is None and out["gait_source"] is None
     assert out["nearest"][0][0] == "quadruped"
     assert "distance_m" not in out
+
+
+def test_seed_perturbs_the_start_and_repeats():
+    spec = cat.find(CATALOG, "snake6")
+    runs = [pipeline.walk(spec.assembly, seconds=1.0, catalog=CATALOG, seed=s).walk.distance_m
+            for s in (None, 1, 1, 2)]
+    assert runs[1] == runs[2]
+    assert len({runs[0], runs[1], runs[3]}) == 3
 
 
 def test_bad_name_exits_2(tmp_path):
