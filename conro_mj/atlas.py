@@ -43,8 +43,7 @@ def shapes_of(n: int) -> list:
 
     if n < 1:
         raise InputError(f"an atlas needs at least 1 module per shape, got {n}")
-    configs = en.enumerate_configurations(n).configurations[n]
-    return [c for c, ok in zip(configs, en.straight_buildable(configs), strict=True) if ok]
+    return en.buildable_configurations(en.enumerate_configurations(n), n)
 
 
 def run_shape(task: ShapeTask) -> dict:

@@ -277,7 +277,7 @@ def _tune_info(target, best, written) -> dict:
             "start_score": round(best.start_score, 4), "score": round(best.score, 4),
             "evaluations": best.evaluations, "history": [round(h, 4) for h in best.history],
             "distances_m": [round(r.get("distance_m", float("nan")), 3) for r in best.runs],
-            "written": written}
+            "written": written, "gait": best.gait}
 
 
 NAME_CHARS = set("abcdefghijklmnopqrstuvwxyz0123456789_-")

@@ -194,9 +194,25 @@ def straight_buildable(
     returns an overlapping pair or None (e.g. geometry.find_overlap) and is called on the others;
     by default only the newest module's pairs are tested, with geometry's own functions.
     """
+    return {n: flags.count(False)
+            for n, flags in overlap_flags(enumeration, overlap, progress).items()}
+
+
+def buildable_configurations(enumeration: Enumeration, n: int) -> list[Configuration]:
+    """The configurations of n modules that build with straight joints, in enumeration order."""
+    flags = overlap_flags(enumeration)[n]
+    return [c for c, bad in zip(enumeration.configurations[n], flags, strict=True) if not bad]
+
+
+def overlap_flags(
+    enumeration: Enumeration,
+    overlap: OverlapFn | None = None,
+    progress: bool | Progress | None = None,
+) -> dict[int, list[bool]]:
+    """Per size, per configuration (in enumeration order): whether straight joints make two
+    of its modules overlap (see straight_buildable)."""
     report = _reporter(progress)
     geometry = _StraightGeometry() if overlap is None else None
-    counts: dict[int, int] = {}
     overlapping: dict[int, list[bool]] = {}
     for n, level in enumeration.configurations.items():
         flags = []
@@ -213,8 +229,7 @@ def straight_buildable(
             if report:
                 report(f"straight-buildable {n} modules", i + 1, len(level))
         overlapping[n] = flags
-        counts[n] = flags.count(False)
-    return counts
+    return overlapping
 
 
 def count_configurations(
@@ -286,6 +301,7 @@ def relabelled(
 
 
 __all__ = [
-    "Enumeration", "count_configurations", "enumerate_configurations", "extensions",
-    "random_tree", "relabelled", "ring", "straight_buildable",
+    "Enumeration", "buildable_configurations", "count_configurations",
+    "enumerate_configurations", "extensions", "overlap_flags", "random_tree", "relabelled",
+    "ring", "straight_buildable",
 ]

@@ -1,0 +1,47 @@
+"""The atlas: every straight-buildable tree of N modules walks its synthesized gait on Ray."""
+
+import json
+
+import pytest
+
+from conro_mj import atlas, cli
+from conro_mj import enumerate as en
+from conro_mj.errors import InputError
+
+
+def test_shapes_of_three_modules_are_the_twelve_trees():
+    shapes = atlas.shapes_of(3)
+    assert len(shapes) == en.count_configurations(3, buildable=True)["straight_buildable"]["3"]
+    assert len(shapes) == 12
+
+
+def test_a_tiny_atlas_is_the_same_table_with_1_and_2_workers():
+    tables = [atlas.atlas(3, seconds=1.0, settle_s=0.3, workers=w, limit=6) for w in (1, 2)]
+    (rows, info), (rows2, _) = tables
+    assert rows == rows2
+    assert [r["index"] for r in rows] == list(range(6))
+    assert all(r["error"] == "" and r["modules"] == 3 for r in rows)
+    assert len({r["key"] for r in rows}) == 6
+    for r in rows:
+        assert r["moved"] == (r["displacement_m"] >= r["robot_length_m"] and not r["tipped"])
+        assert r["robot_length_m"] > 0.1  # at least one module long
+    assert info["shapes"] == 6 and info["moved"] == sum(r["moved"] for r in rows)
+    assert info["fraction"] == pytest.approx(info["moved"] / 6, abs=1e-4)
+
+
+def test_atlas_command_json_and_csv(tmp_path, capsys):
+    out = tmp_path / "atlas.csv"
+    code = cli.main(["atlas", "--modules", "2", "--seconds", "0.5", "--json", "--out",
+                     str(out), "--workers", "2"])
+    assert code == 0
+    info = json.loads(capsys.readouterr().out)
+    assert set(info) >= {"modules", "shapes", "moved", "fraction", "tipped", "wall_s"}
+    assert info["modules"] == 2 and info["shapes"] == 3
+    assert out.read_text().splitlines()[0].split(",") == list(atlas.COLUMNS)
+    assert len(out.read_text().splitlines()) == 1 + 3
+
+
+@pytest.mark.parametrize("kw", [{"n": 0}, {"n": 3, "seconds": -1.0}])
+def test_bad_atlas_arguments_are_refused(kw):
+    with pytest.raises(InputError):
+        atlas.atlas(kw["n"], seconds=kw.get("seconds", 1.0))

@@ -1,0 +1,72 @@
+"""`conro-mj learn`: a synthesized gait tuned and written as a catalog entry the shape is then
+identified as; `conro-mj tune` on the command line."""
+
+import json
+import shutil
+
+import pytest
+
+from conro_mj import catalog as cat
+from conro_mj import cli, pipeline, shapes
+
+
+@pytest.fixture()
+def catalog_dir(tmp_path):
+    d = tmp_path / "catalog"
+    shutil.copytree(cat.CATALOG_DIR, d)
+    return d
+
+
+def test_learn_writes_an_entry_that_identifies_the_shape(tmp_path, catalog_dir, capsys):
+    plan = tmp_path / "snake4.json"
+    shapes.snake(4, ids=[11, 5, 8, 2]).save(plan)
+    code = cli.main(["learn", str(plan), "--name", "snake4", "--evals", "3", "--seconds",
+                     "1", "--seeds", "1", "--catalog", str(catalog_dir), "--json",
+                     "--workers", "2"])
+    assert code == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["gait_source"] == "synthesized" and info["evaluations"] == 3
+    entry = json.loads((catalog_dir / "snake4.json").read_text())
+    assert sorted(entry["roles"]) == ["11", "2", "5", "8"]
+    assert not any(r.isdigit() for r in entry["roles"].values())  # structural names
+    catalog = cat.load_catalog(catalog_dir)
+    # the same shape with other IDs and the host at the other end is now known
+    other = shapes.snake(4, ids=[3, 4, 6, 7], host=(7, 2))
+    who = pipeline.identify(other, catalog)
+    assert who.match == "snake4"
+    assert info["written"] == str(catalog_dir / "snake4.json")
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["quadruped", "--name", "quad2"], "already in the catalog as 'quadruped'"),
+    (["snake6", "--name", "Bad Name"], "--name must be"),
+    (["snake6", "--name", "hexapod"], "already has an entry named 'hexapod'"),
+])
+def test_learn_refuses(args, fragment, catalog_dir, capsys):
+    code = cli.main(["learn", *args, "--evals", "1", "--catalog", str(catalog_dir)])
+    assert code == 2
+    assert fragment in capsys.readouterr().err
+    assert sorted(p.name for p in catalog_dir.glob("*.json")) == sorted(
+        p.name for p in cat.CATALOG_DIR.glob("*.json"))
+
+
+def test_tune_write_needs_a_catalog_shape(tmp_path, catalog_dir, capsys):
+    plan = tmp_path / "snake4.json"
+    shapes.snake(4).save(plan)
+    code = cli.main(["tune", str(plan), "--evals", "1", "--write", "--catalog",
+                     str(catalog_dir)])
+    assert code == 2
+    assert "conro-mj learn" in capsys.readouterr().err
+
+
+def test_tune_command_writes_the_catalog_file(catalog_dir, capsys):
+    before = json.loads((catalog_dir / "snake6.json").read_text())
+    code = cli.main(["tune", "snake6", "--evals", "2", "--seconds", "1", "--seeds", "1",
+                     "--catalog", str(catalog_dir), "--write", "--json"])
+    assert code == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["score"] >= info["start_score"] and info["evaluations"] == 2
+    after = json.loads((catalog_dir / "snake6.json").read_text())
+    assert after["gait"] == info["gait"]
+    assert after["assembly"] == before["assembly"] and after["roles"] == before["roles"]
+    cat.load_catalog(catalog_dir)  # still a valid catalog
