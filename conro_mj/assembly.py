@@ -79,13 +79,14 @@ class Assembly:
         return [m.id for m in self.modules]
 
     def configuration(self) -> Configuration:
-        """The plan's topology as plain data (docked modules only)."""
+        """The plan's topology as plain data (docked modules only), anchored at the host."""
         return Configuration(
             modules={m.id: m.type for m in self.modules},
             connections=tuple(
                 Connection(d.active, mod.ACTIVE_PORT, d.passive, d.port, d.orientation)
                 for d in self.docks
             ),
+            anchor=None if self.host is None else (self.host.module, self.host.port),
         )
 
     def joint_angles(self) -> dict[int, tuple[float, float]]:

@@ -34,13 +34,22 @@ class Connection:
     orientation: str = BELLY_DOWN
 
 
+Anchor = tuple[int, int]  # (module id, port): where the host cable is plugged in
+
+
 @dataclass(frozen=True)
 class Configuration:
-    """Modules (id -> type, in a meaningful order, e.g. discovery order) and connections."""
+    """Modules (id -> type, in a meaningful order, e.g. discovery order) and connections.
+
+    `anchor` is the module and port the host cable is plugged into, when known: the one
+    physical mark that tells apart modules structure alone cannot (the eight of a ring), so
+    every choice among automorphisms is made relative to it (see identification.py).
+    """
 
     modules: dict[int, str]
     connections: tuple[Connection, ...]
     order: tuple[int, ...] = field(default=())
+    anchor: Anchor | None = None
 
     def __post_init__(self):
         if not self.order:

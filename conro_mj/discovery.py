@@ -205,11 +205,21 @@ class DiscoveryResult:
                         out.append(Connection(ids[k], j, ids[r], s, BELLY_DOWN))
         return sorted(out)
 
+    def anchor(self) -> tuple[int, int] | None:
+        """(module, port) that answered on the host cable, read off C1's host block; None
+        when no module answered."""
+        if len(self.order) < 2:
+            return None
+        ports = np.nonzero(self.C1[0:4, 4:8])[1]
+        return (self.order[1], int(ports[0]) + 1) if len(ports) else None
+
     def configuration(self) -> Configuration:
-        """The robot without the host, in discovery order; every working IR link is belly-down
-        relative (a belly-up/belly-down pair cannot talk)."""
+        """The robot without the host, in discovery order, anchored where the host cable is;
+        every working IR link is belly-down relative (a belly-up/belly-down pair cannot
+        talk)."""
         ids = tuple(self.order[1:])
-        return Configuration({i: MODULE_TYPE for i in ids}, tuple(self.connections()), ids)
+        return Configuration({i: MODULE_TYPE for i in ids}, tuple(self.connections()), ids,
+                             self.anchor())
 
     def to_json(self) -> dict:
         """Plain JSON-able dict (adjacency keys as strings, matrices as nested lists)."""

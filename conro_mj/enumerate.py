@@ -267,7 +267,8 @@ def ring(n: int, module_type: str = DEFAULT_TYPE) -> Configuration:
 def relabelled(
     config: Configuration, rng: random.Random | int | None = None, id_offset: int = 100
 ) -> Configuration:
-    """The same configuration with shuffled module IDs, order, connection order and sides."""
+    """The same configuration with shuffled module IDs, order, connection order and sides
+    (the anchor, if any, renamed with its module)."""
     rng = rng if isinstance(rng, random.Random) else random.Random(rng)
     old = list(config.modules)
     new = rng.sample(range(id_offset, id_offset + 10 * len(old) + 1), len(old))
@@ -282,7 +283,8 @@ def relabelled(
     rng.shuffle(conns)
     order = list(modules)
     rng.shuffle(order)
-    return Configuration(modules, tuple(conns), tuple(order))
+    anchor = None if config.anchor is None else (ren[config.anchor[0]], config.anchor[1])
+    return Configuration(modules, tuple(conns), tuple(order), anchor)
 
 
 __all__ = [

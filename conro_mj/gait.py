@@ -121,11 +121,21 @@ class WalkResult:
     max_lateral_m: float = 0.0  # furthest the COM strays sideways from the heading line
 
 
-def heading_vector(sim: Sim, module: int, heading_deg: float) -> np.ndarray:
-    """Unit horizontal vector of a direction given in a module's x-y plane."""
+def heading_vector(sim: Sim, module: int, heading_deg: float, rolls: bool = False
+                   ) -> np.ndarray:
+    """Unit horizontal vector of a direction given in a module's x-y plane.
+
+    For a rolling ring (`rolls`) the module's x axis stands in as the horizontal direction
+    square to its pitch axis (y x world z): how far the module is turned about y, which
+    depends on where on the ring it starts, then neither tilts nor flips the heading.
+    """
     r = sim.data.xmat[sim.robot.modules[module].body["body"]].reshape(3, 3)
     a = math.radians(heading_deg)
-    v = r @ np.array([math.cos(a), math.sin(a), 0.0])
+    if rolls:
+        x = np.cross(r[:, 1], (0.0, 0.0, 1.0))
+        v = math.cos(a) * x + math.sin(a) * r[:, 1]
+    else:
+        v = r @ np.array([math.cos(a), math.sin(a), 0.0])
     v[2] = 0.0
     n = np.linalg.norm(v)
     if n < 1e-6:
@@ -142,7 +152,7 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     ref = next((m for m, r in mapping.items() if r == gait.heading_role), None)
     if ref is None:
         raise ValueError(f"no module is mapped to the heading role {gait.heading_role!r}")
-    heading = heading_vector(sim, ref, gait.heading_deg)
+    heading = heading_vector(sim, ref, gait.heading_deg, gait.rolls)
     start_com = sim.com()
     steps_per_control = max(1, round(CONTROL_PERIOD / sim.model.opt.timestep))
     n_controls = int(round(seconds / (steps_per_control * sim.model.opt.timestep)))

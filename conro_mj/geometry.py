@@ -155,7 +155,12 @@ def structural_code(adj, types: dict[int, str], root: int) -> tuple:
 
 
 def choose_root(config: Configuration) -> int:
-    """The module at the centre of the configuration, ties broken by structure alone."""
+    """The module at the centre of the configuration, ties broken by structure, then anchor.
+
+    Centres with the smallest structural code are one orbit of the automorphism group
+    (equal codes mean an automorphism maps one onto the other), so structure cannot choose
+    among them; `anchored_first` does, from where the host cable is (see there).
+    """
     adj = port_adjacency(config)
     ecc = {}
     for m in config.modules:
@@ -167,7 +172,27 @@ def choose_root(config: Configuration) -> int:
         ecc[m] = max(depth.values())
     best = min(ecc.values())
     centres = [m for m in config.modules if ecc[m] == best]
-    return min(centres, key=lambda m: structural_code(adj, config.modules, m))
+    codes = {m: structural_code(adj, config.modules, m) for m in centres}
+    low = min(codes.values())
+    return anchored_first(config, adj, [m for m in centres if codes[m] == low])
+
+
+def anchored_first(config: Configuration, adj, tied: list[int]) -> int:
+    """The first of `tied` (one orbit) in the port-ordered traversal from the anchor module.
+
+    That traversal depends only on structure and on where the host cable is, so the same
+    physical robot gets the same root whatever its IDs. Without an anchor (a plan with no
+    host) the first of `tied` in the configuration's order is taken: all of them give the
+    same model up to module names, so the simulation does not depend on the choice.
+    """
+    if len(tied) == 1:
+        return tied[0]
+    tied_set = set(tied)
+    if config.anchor is not None and config.anchor[0] in adj:
+        order, _ = port_order_bfs(adj, config.anchor[0])
+    else:
+        order = []
+    return next(m for m in [*order, *config.order] if m in tied_set)
 
 
 # --- Module poses and boxes -------------------------------------------------------------

@@ -21,7 +21,9 @@ How the key is made (no graph-isomorphism library is needed, because ports are l
   "o" for orientations) and the JSON list of module types.
 
 `identify` looks the key up in a `Catalog` (a dict key -> `CatalogEntry`, so O(1) in the
-catalog's size), maps physical modules to the entry's roles through the canonical positions, and
+catalog's size), maps physical modules to the entry's roles through the canonical positions
+(for a symmetric robot, the automorphism is chosen from the configuration's `anchor`, the host
+cable's module and port, never from IDs: see `_anchored_order`), and
 for unknown configurations lists the nearest entries (see `similarity`). `feature_vector` is the
 Sec. 6 heuristic, a pre-filter only.
 """
@@ -61,8 +63,10 @@ class CanonicalForm:
     """A configuration's canonical key, its modules in canonical position order, |Aut|.
 
     `order[i]` is the physical module at canonical position i. Among the automorphic choices the
-    one taken roots each component at its smallest-ID optimal root, and equal components are
-    taken in order of their smallest module ID, so the choice is deterministic.
+    one taken puts the anchor module (the host cable's; without one, the component's first
+    module in the configuration's order) at the smallest canonical position it can occupy, and
+    equal components are taken anchored one first, then in the configuration's order: the
+    choice never depends on IDs (see `_anchored_order`).
     """
 
     key: str
@@ -103,13 +107,16 @@ def canonical_form(
         index = {t: f"t{i}" for i, t in enumerate(types)}
         token = {m: index[t] for m, t in config.modules.items()}
     ctx = _Context(table, token, orientations)
+    rank = _rank(config)
     forms = []
     for comp in _components(config, table):
+        anchor = _component_anchor(config, comp, rank)
         if method == "auto" and _is_dock_tree(comp, table):
             key, order, aut = _tree_form(comp, ctx)
         else:
-            key, order, aut = _general_form(comp, ctx)
-        forms.append((key, min(comp), order, aut))
+            key, order, aut = _general_form(comp, ctx, anchor)
+        first = -1 if config.anchor is not None and anchor == config.anchor[0] else rank[anchor]
+        forms.append((key, first, order, aut))
     forms.sort(key=lambda f: (f[0], f[1]))
     automorphisms = math.prod(f[3] for f in forms)
     for multiplicity in Counter(f[0] for f in forms).values():
@@ -118,6 +125,23 @@ def canonical_form(
     key = header + "+".join(f[0] for f in forms)
     order = tuple(m for f in forms for m in f[2])
     return CanonicalForm(key, order, automorphisms)
+
+
+def _rank(config: Configuration) -> dict[int, int]:
+    """Each module's position in the configuration's order (discovery order), then the rest."""
+    rank = {m: i for i, m in enumerate(m for m in config.order if m in config.modules)}
+    for m in config.modules:
+        rank.setdefault(m, len(rank))
+    return rank
+
+
+def _component_anchor(config: Configuration, comp: list[int], rank: dict[int, int]) -> int:
+    """The module every automorphic choice in `comp` is made from: the host cable's module,
+    else the component's first module in the configuration's order (for a discovered robot,
+    discovery starts at the host cable's module, so the two agree)."""
+    if config.anchor is not None and config.anchor[0] in comp:
+        return config.anchor[0]
+    return min(comp, key=rank.__getitem__)
 
 
 def _components(config: Configuration, table: dict[PortRef, PortEnd]) -> list[list[int]]:
@@ -224,8 +248,9 @@ def _root_candidates(comp: list[int], ctx: _Context) -> list[int]:
     return sorted(members)
 
 
-def _general_form(comp: list[int], ctx: _Context) -> tuple[str, list[int], int]:
-    """Minimum traversal encoding over candidate roots, pruning roots by found automorphisms."""
+def _general_form(comp: list[int], ctx: _Context, anchor: int) -> tuple[str, list[int], int]:
+    """Minimum traversal encoding over candidate roots, pruning roots by found automorphisms;
+    the order is the automorphic one that puts `anchor` first it can (`_anchored_order`)."""
     parent = {m: m for m in comp}
     size = dict.fromkeys(comp, 1)
     done = dict.fromkeys(comp, False)
@@ -260,12 +285,31 @@ def _general_form(comp: list[int], ctx: _Context) -> tuple[str, list[int], int]:
         done[find(r)] = True
     orbit_root = find(best_root)
     optimal = [m for m in comp if find(m) == orbit_root]
-    chosen = min(optimal)
-    if chosen == best_root:
-        order = sorted(best_labels, key=best_labels.__getitem__)
-    else:
-        _, _, order, _ = _traverse(chosen, ctx, None)
+    best_order = sorted(best_labels, key=best_labels.__getitem__)
+    anchor_orbit = [m for m in comp if find(m) == find(anchor)]
+    order = _anchored_order(best_order, best_labels, anchor_orbit, anchor, ctx)
     return "G" + ";".join(best_tokens), order, len(optimal)
+
+
+def _anchored_order(best_order: list[int], best_labels: dict[int, int], anchor_orbit: list[int],
+                    anchor: int, ctx: _Context) -> list[int]:
+    """The canonical order, among the automorphic ones, that gives `anchor` the smallest
+    canonical position its orbit allows.
+
+    Every automorphism is a canonical order; they differ in where they put the anchor, which
+    can go to the position of any module of its orbit. The smallest such position `target`
+    has; the automorphism tau taking `target` to `anchor` (read off two traversals, equal
+    because the two are in one orbit) maps the best order onto the wanted one. The union-find
+    classes are the group's orbits: the automorphisms found generate it, as they take the best
+    root to every optimal root and the group acts freely on them.
+    """
+    target = min(anchor_orbit, key=best_labels.__getitem__)
+    if target == anchor:
+        return best_order
+    _, _, from_target, _ = _traverse(target, ctx, None)
+    _, _, from_anchor, _ = _traverse(anchor, ctx, None)
+    tau = dict(zip(from_target, from_anchor, strict=True))
+    return [tau[m] for m in best_order]
 
 
 # --- catalog ---------------------------------------------------------------------------------
@@ -341,8 +385,11 @@ class Identification:
 
     `match` is the catalog entry's name (None when unknown); `mapping` maps each physical
     module ID to its role in that entry; `automorphisms` counts the configuration's symmetries
-    (the mapping is one deterministic choice among that many); `nearest` lists (name, score)
-    of the closest entries when unknown, best first.
+    (the mapping is one choice among that many, made from the anchor); `nearest` lists
+    (name, score) of the closest entries when unknown, best first. `anchored` tells whether
+    the physical anchor (host module and port) was mapped onto the reference's own anchor:
+    None when one of the two has no anchor, False when the anchor's orbit cannot reach it and
+    the fallback rule decided (see `canonical_form`).
     """
 
     match: str | None
@@ -351,6 +398,7 @@ class Identification:
     automorphisms: int
     nearest: list[tuple[str, float]] = field(default_factory=list)
     entry: CatalogEntry | None = field(default=None, repr=False)
+    anchored: bool | None = None
 
     def as_dict(self) -> dict:
         """Plain JSON-ready data (module IDs as string keys)."""
@@ -360,6 +408,7 @@ class Identification:
             "key": self.key,
             "automorphisms": self.automorphisms,
             "nearest": [[name, score] for name, score in self.nearest],
+            "anchored": self.anchored,
         }
 
 
@@ -405,8 +454,10 @@ def identify(
     `catalog`: a Catalog (its view is used), or a dict/iterable of CatalogEntry (re-indexed in
     the view `orientations`, default False). On a match, the mapping sends physical module
     `order[i]` of the canonical form to the reference module at the same canonical position,
-    then through the entry's roles. When unknown, `nearest` lists up to that many entries by
-    `similarity` (best first, ties by name).
+    then through the entry's roles. Both orders put their anchor as early as its orbit allows,
+    so a physical anchor in the orbit of the reference's anchor is mapped onto it. When
+    unknown, `nearest` lists up to that many entries by `similarity` (best first, ties by
+    name).
     """
     config = as_configuration(config)
     cat = _as_catalog(catalog, orientations)
@@ -420,10 +471,18 @@ def identify(
         scores.sort(key=lambda s: (-s[1], s[0]))
         return Identification(None, {}, form.key, form.automorphisms, scores[:nearest])
     ref = cat.form(form.key)
-    mapping = {}
-    for phys, refm in zip(form.order, ref.order, strict=True):
-        mapping[phys] = entry.roles.get(refm, str(refm))
-    return Identification(entry.name, mapping, form.key, form.automorphisms, [], entry)
+    corr = dict(zip(form.order, ref.order, strict=True))
+    mapping = {phys: entry.roles.get(refm, str(refm)) for phys, refm in corr.items()}
+    return Identification(entry.name, mapping, form.key, form.automorphisms, [], entry,
+                          _anchored(config.anchor, entry.configuration.anchor, corr))
+
+
+def _anchored(physical: tuple[int, int] | None, reference: tuple[int, int] | None,
+              corr: dict[int, int]) -> bool | None:
+    """Whether the correspondence takes the physical anchor onto the reference's anchor."""
+    if physical is None or reference is None or physical[0] not in corr:
+        return None
+    return corr[physical[0]] == reference[0] and physical[1] == reference[1]
 
 
 def module_correspondence(a: Configuration, b: Configuration,

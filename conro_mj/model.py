@@ -2,8 +2,11 @@
 
 Each module is its own MJCF model (namespace `m<ID>/`) composed by attaching it at a dock
 site of its parent. The body tree is a breadth-first spanning tree of the docks taken in
-port order from the configuration's centre, so it depends on structure only (never on IDs
-or file order); a dock that closes a loop becomes a weld equality.
+port order from the configuration's centre; where symmetry leaves several equivalent
+centres (a ring), the one first reached from the host cable's module is taken
+(`geometry.choose_root`). So the tree depends on structure and the host's place only, never
+on IDs or file order; a dock that closes a loop becomes a weld equality, in the same
+structural order.
 """
 
 from __future__ import annotations
@@ -219,9 +222,9 @@ def build_mjcf(assembly: Assembly, timestep: float | None = None
         _exclude(scene, models, e)
         tree_ports |= {(e.u, e.port_u), (e.v, e.port_v)}
     loops = []
-    for c in config.connections:
-        if (c.a, c.port_a) in tree_ports:
-            continue
+    label = {m: i for i, m in enumerate(order)}
+    closing = [c for c in config.connections if (c.a, c.port_a) not in tree_ports]
+    for c in sorted(closing, key=lambda c: (label[c.a], c.port_a)):  # structure, not file order
         e = geometry.Edge(c.a, c.port_a, c.b, c.port_b, c.orientation)
         seg_u, seg_v = geometry.SEGMENT_OF_PORT[e.port_u], geometry.SEGMENT_OF_PORT[e.port_v]
         rel = geometry.dock_pose(e.port_u, e.orientation, e.port_v)
@@ -268,8 +271,8 @@ def build_model(assembly: Assembly, timestep: float | None = None) -> Robot:
                              act=[0.0] * (2 * n_modules))
     model = compile_mjcf(scene)
     spare_ids = {s.id for s in assembly.spare}
-    handles = {m: _handle(model, m, prefixes[m], m in spare_ids)
-               for m in assembly.ids + sorted(spare_ids)}
+    # body-tree order (then spares): what iterates over modules sums in an ID-free order
+    handles = {m: _handle(model, m, prefix, m in spare_ids) for m, prefix in prefixes.items()}
     qpos = model.qpos0.copy()  # the free joints' poses; hinges at zero
     for m, angles in assembly.joint_angles().items():
         for j, a in zip(mod.JOINTS, angles, strict=True):

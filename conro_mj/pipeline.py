@@ -128,5 +128,5 @@ def _progress_bar(seconds: float, name: str):
 def robot_extent(sim: Sim, mapping: dict[int, str], gait) -> float:
     """The robot's length along its gait heading: extent of its module boxes, m."""
     ref = next(m for m, r in mapping.items() if r == gait.heading_role)
-    along = sim.box_corners(list(mapping)) @ heading_vector(sim, ref, gait.heading_deg)
+    along = sim.box_corners(list(mapping)) @ heading_vector(sim, ref, gait.heading_deg, gait.rolls)
     return float(along.max() - along.min())
