@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from conro_mj import assembly as asm
+from conro_mj import geometry
 from conro_mj import module as mod
 from conro_mj.gait import Gait, JointWave
 from conro_mj.identification import Catalog, CatalogEntry
@@ -129,6 +130,15 @@ def load_robot(path: str | Path) -> RobotSpec:
                      gait, path)
 
 
+def reference_entry(spec: RobotSpec) -> CatalogEntry:
+    """The entry identification indexes: configuration (anchored at the plan's host), roles,
+    the spec as data, and the reference pose as tilt readings (`geometry.planned_down`)."""
+    a = spec.assembly
+    config = a.configuration()
+    down = geometry.planned_down(config, a.joint_angles(), a.euler_deg)
+    return CatalogEntry(spec.name, config, spec.roles, spec, down)
+
+
 def load_catalog(directory: str | Path = CATALOG_DIR) -> Catalog:
     """All `*.json` robots of a directory, indexed by canonical key (sorted by file name)."""
     directory = Path(directory)
@@ -143,7 +153,7 @@ def load_catalog(directory: str | Path = CATALOG_DIR) -> Catalog:
             raise CatalogError(f"{f.name}: the name {spec.name!r} is used by another entry")
         names.add(spec.name)
         try:
-            catalog.add(CatalogEntry(spec.name, spec.assembly.configuration(), spec.roles, spec))
+            catalog.add(reference_entry(spec))
         except ValueError as e:
             raise CatalogError(f"{f.name}: {e}") from None
     return catalog

@@ -233,6 +233,15 @@ def module_poses(
     return poses, errors
 
 
+def planned_down(config: Configuration, joints: dict[int, tuple[float, float]] | None = None,
+                 euler_deg=(0.0, 0.0, 0.0)) -> dict[int, tuple[float, float, float]]:
+    """Gravity's unit direction in each module's frame with the plan built as planned (root
+    turned by `euler_deg`): what tilt sensors read in the pose a catalog gait assumes."""
+    turn = transform(euler_xyz_deg(euler_deg))
+    poses, _ = module_poses(config, joints, root_pose=turn)
+    return {m: tuple(float(x) for x in -pose[2, :3]) for m, pose in poses.items()}
+
+
 def child_pose(parent_pose: np.ndarray, e: Edge, joints) -> np.ndarray:
     """World pose of module e.v docked through port e.port_u of module e.u at `parent_pose`."""
     pu = joints.get(e.u, (0.0, 0.0))

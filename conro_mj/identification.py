@@ -99,14 +99,8 @@ def canonical_form(
     """
     if method not in ("auto", "general"):
         raise ValueError(f"method must be 'auto' or 'general', got {method!r}")
-    table = port_table(config)
-    types = sorted(set(config.modules.values()))
-    if len(types) == 1:
-        token = dict.fromkeys(config.modules, "m")
-    else:
-        index = {t: f"t{i}" for i, t in enumerate(types)}
-        token = {m: index[t] for m, t in config.modules.items()}
-    ctx = _Context(table, token, orientations)
+    ctx, types = _context(config, orientations)
+    table = ctx.table
     rank = _rank(config)
     forms = []
     for comp in _components(config, table):
@@ -125,6 +119,41 @@ def canonical_form(
     key = header + "+".join(f[0] for f in forms)
     order = tuple(m for f in forms for m in f[2])
     return CanonicalForm(key, order, automorphisms)
+
+
+def _context(config: Configuration, orientations: bool) -> tuple[_Context, list[str]]:
+    """The port table and type tokens a traversal needs, and the sorted module types."""
+    types = sorted(set(config.modules.values()))
+    if len(types) == 1:
+        token = dict.fromkeys(config.modules, "m")
+    else:
+        index = {t: f"t{i}" for i, t in enumerate(types)}
+        token = {m: index[t] for m, t in config.modules.items()}
+    return _Context(port_table(config), token, orientations), types
+
+
+def automorphic_orders(config: Configuration, orientations: bool = False
+                       ) -> list[tuple[int, ...]]:
+    """Every canonical order of a connected configuration, one per automorphism, sorted by
+    where each puts the anchor module (so `canonical_form`'s own order comes first).
+
+    A configuration of several components gets its one canonical order only: the choice by
+    pose (`identify`'s `down`) is made for a single robot.
+    """
+    form = canonical_form(config, orientations)
+    ctx, _ = _context(config, orientations)
+    comps = _components(config, ctx.table)
+    if form.automorphisms == 1 or len(comps) != 1:
+        return [form.order]
+    _, best, _, _ = _traverse(form.order[0], ctx, None)
+    orders = [form.order]
+    for r in comps[0]:
+        if r != form.order[0]:
+            cmp, _, order, _ = _traverse(r, ctx, best)
+            if cmp == 0:
+                orders.append(tuple(order))
+    anchor = _component_anchor(config, comps[0], _rank(config))
+    return sorted(orders, key=lambda o: o.index(anchor))
 
 
 def _rank(config: Configuration) -> dict[int, int]:
@@ -320,13 +349,16 @@ class CatalogEntry:
     """A known configuration: its name, reference configuration, roles and free-form data.
 
     `roles` maps reference module IDs to role names (a module without one is named by its ID);
-    `data` is whatever the catalog loader attaches (gait, description, ...).
+    `data` is whatever the catalog loader attaches (gait, description, ...). `down` is the
+    pose the gait assumes, as tilt readings: gravity's unit direction in each reference
+    module's frame (None: no reference pose, the mapping never looks at one).
     """
 
     name: str
     configuration: Configuration
     roles: dict[int, str] = field(default_factory=dict)
     data: Any = None
+    down: dict[int, tuple[float, float, float]] | None = None
 
 
 class Catalog:
@@ -389,7 +421,8 @@ class Identification:
     (name, score) of the closest entries when unknown, best first. `anchored` tells whether
     the physical anchor (host module and port) was mapped onto the reference's own anchor:
     None when one of the two has no anchor, False when the anchor's orbit cannot reach it and
-    the fallback rule decided (see `canonical_form`).
+    the fallback rule decided (see `canonical_form`). `chosen_by` says what picked the
+    automorphism: "structure" (there is only one), "anchor" or "pose" (the tilt readings).
     """
 
     match: str | None
@@ -399,6 +432,7 @@ class Identification:
     nearest: list[tuple[str, float]] = field(default_factory=list)
     entry: CatalogEntry | None = field(default=None, repr=False)
     anchored: bool | None = None
+    chosen_by: str = "structure"
 
     def as_dict(self) -> dict:
         """Plain JSON-ready data (module IDs as string keys)."""
@@ -409,6 +443,7 @@ class Identification:
             "automorphisms": self.automorphisms,
             "nearest": [[name, score] for name, score in self.nearest],
             "anchored": self.anchored,
+            "chosen_by": self.chosen_by,
         }
 
 
@@ -447,6 +482,7 @@ def identify(
     *,
     orientations: bool | None = None,
     nearest: int = 3,
+    down: Mapping[int, Any] | None = None,
 ) -> Identification:
     """Identify a configuration against a catalog.
 
@@ -455,7 +491,10 @@ def identify(
     the view `orientations`, default False). On a match, the mapping sends physical module
     `order[i]` of the canonical form to the reference module at the same canonical position,
     then through the entry's roles. Both orders put their anchor as early as its orbit allows,
-    so a physical anchor in the orbit of the reference's anchor is mapped onto it. When
+    so a physical anchor in the orbit of the reference's anchor is mapped onto it. `down`
+    (tilt readings, module -> gravity direction in its frame, as the robot senses them)
+    lets a symmetric robot resting otherwise than the catalog pose take the automorphism
+    that matches the entry's reference pose (`CatalogEntry.down`) instead. When
     unknown, `nearest` lists up to that many entries by `similarity` (best first, ties by
     name).
     """
@@ -471,10 +510,41 @@ def identify(
         scores.sort(key=lambda s: (-s[1], s[0]))
         return Identification(None, {}, form.key, form.automorphisms, scores[:nearest])
     ref = cat.form(form.key)
-    corr = dict(zip(form.order, ref.order, strict=True))
+    orders = [form.order]
+    if down is not None and entry.down is not None and form.automorphisms > 1:
+        orders = automorphic_orders(config, view)
+    order, chosen_by = _by_pose(orders, ref.order, down, entry.down)
+    if form.automorphisms == 1:
+        chosen_by = "structure"
+    corr = dict(zip(order, ref.order, strict=True))
     mapping = {phys: entry.roles.get(refm, str(refm)) for phys, refm in corr.items()}
     return Identification(entry.name, mapping, form.key, form.automorphisms, [], entry,
-                          _anchored(config.anchor, entry.configuration.anchor, corr))
+                          _anchored(config.anchor, entry.configuration.anchor, corr), chosen_by)
+
+
+POSE_TIE = 1e-3  # pose mismatches this close to the best are a tie: the anchor decides
+
+
+def _by_pose(orders: list[tuple[int, ...]], ref_order: tuple[int, ...],
+             down: Mapping[int, Any] | None, ref_down: Mapping[int, Any] | None
+             ) -> tuple[tuple[int, ...], str]:
+    """The automorphic order whose reference pose best matches the sensed tilt readings, and
+    what decided ("pose", or "anchor" when there is one order or a tie within POSE_TIE).
+
+    Mismatch: the sum over modules of the squared difference between the gravity direction
+    a module senses and the one its reference module has in the catalog pose. `orders` come
+    sorted by the anchor's position, so among ties the anchored order wins."""
+    if len(orders) == 1:
+        return orders[0], "anchor"
+
+    def mismatch(order):
+        return sum(float(np.sum((np.asarray(down[m]) - np.asarray(ref_down[r])) ** 2))
+                   for m, r in zip(order, ref_order, strict=True) if m in down and r in ref_down)
+
+    scores = [mismatch(o) for o in orders]
+    best = min(scores)
+    pick = next(i for i, sc in enumerate(scores) if sc <= best + POSE_TIE)
+    return orders[pick], "anchor" if pick == 0 else "pose"
 
 
 def _anchored(physical: tuple[int, int] | None, reference: tuple[int, int] | None,
@@ -700,6 +770,7 @@ def feature_vector(
 
 __all__ = [
     "KEY_VERSION", "CanonicalForm", "Catalog", "CatalogEntry", "FeatureVector", "Identification",
-    "as_configuration", "canonical_form", "canonical_key", "characteristic_polynomial",
-    "feature_vector", "identify", "module_correspondence", "similarity",
+    "as_configuration", "automorphic_orders", "canonical_form", "canonical_key",
+    "characteristic_polynomial", "feature_vector", "identify", "module_correspondence",
+    "similarity",
 ]

@@ -24,19 +24,21 @@ SETTLE_S = 1.0  # simulated seconds the robot lies still before sensing
 
 @dataclass
 class Sensed:
-    """A built, settled robot and the IR links seen at the end of settling."""
+    """A built, settled robot, the IR links and the modules' tilt readings at the end of
+    settling (`down`: module -> gravity's direction in its frame, see Sim.tilt)."""
 
     robot: Robot
     sim: Sim
     links: IRLinks
+    down: dict[int, tuple[float, float, float]] = field(default_factory=dict)
 
 
 def sense(assembly: Assembly, settle_s: float = SETTLE_S) -> Sensed:
-    """Build the model, let it settle, and read the IR links from the simulated geometry."""
+    """Build the model, let it settle, and read the IR links and the tilt sensors."""
     robot = build_model(assembly)
     sim = Sim(robot)
     sim.settle(settle_s)
-    return Sensed(robot, sim, IRSensor(robot).links(sim.data))
+    return Sensed(robot, sim, IRSensor(robot).links(sim.data), sim.tilt())
 
 
 def discover_links(sensed: Sensed, loss: float = 0.0, seed: int = 0, dead=None,
@@ -57,9 +59,12 @@ def discover(assembly: Assembly, loss: float = 0.0, seed: int = 0, dead=None,
 
 def identify(config, catalog: ident.Catalog | None = None, **kwargs) -> ident.Identification:
     """Identify a discovery result, a configuration matrix, a Configuration, or an Assembly
-    (which then goes through the IR layer and discovery). Default catalog: `catalog/`."""
+    (which then goes through the IR layer, discovery and the tilt sensors). Default catalog:
+    `catalog/`."""
     if isinstance(config, Assembly):
-        config = discover(config)
+        sensed = sense(config)
+        config = discover_links(sensed)
+        kwargs.setdefault("down", sensed.down)
     return ident.identify(config, cat.load_catalog() if catalog is None else catalog, **kwargs)
 
 
@@ -90,7 +95,7 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     catalog = cat.load_catalog() if catalog is None else catalog
     sensed = sense(assembly, settle_s)
     found = discover_links(sensed, trace=trace)
-    who = ident.identify(found, catalog)
+    who = ident.identify(found, catalog, down=sensed.down)
     if who.match is None:
         return Walked(found, who, None, sensed=sensed)
     gait = who.entry.data.gait

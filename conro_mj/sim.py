@@ -171,6 +171,12 @@ class Sim:
         self.data.qvel[self.model.jnt_dofadr[self._free_joint(h.body["body"])] :][:6] = 0
         mujoco.mj_forward(self.model, self.data)
 
+    def tilt(self) -> dict[int, tuple[float, float, float]]:
+        """What a tilt sensor (an accelerometer at rest) in each docked module reads: gravity's
+        unit direction in the module's frame, the third row of its rotation, negated."""
+        return {m: tuple(float(x) for x in -self.data.xmat[self.robot.modules[m].body["body"]][6:])
+                for m in self.robot.docked_ids}
+
     def module_pose(self, module: int) -> np.ndarray:
         """World pose (4x4) of a module's frame (its body segment)."""
         b = self.robot.modules[module].body["body"]
