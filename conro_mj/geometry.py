@@ -161,6 +161,12 @@ def choose_root(config: Configuration) -> int:
     (equal codes mean an automorphism maps one onto the other), so structure cannot choose
     among them; `anchored_first` does, from where the host cable is (see there).
     """
+    return anchored_first(config, port_adjacency(config), central_orbit(config))
+
+
+def central_orbit(config: Configuration) -> list[int]:
+    """The centres (smallest eccentricity) with the smallest structural code: one module for
+    a tree, one orbit of equivalent modules for a symmetric configuration (all of a ring)."""
     adj = port_adjacency(config)
     ecc = {}
     for m in config.modules:
@@ -174,7 +180,27 @@ def choose_root(config: Configuration) -> int:
     centres = [m for m in config.modules if ecc[m] == best]
     codes = {m: structural_code(adj, config.modules, m) for m in centres}
     low = min(codes.values())
-    return anchored_first(config, adj, [m for m in centres if codes[m] == low])
+    return [m for m in centres if codes[m] == low]
+
+
+def resting_root(config: Configuration, joints, turn: np.ndarray) -> tuple[int, np.ndarray]:
+    """The body-tree root for a build, and its world pose: of the central orbit, the module
+    lowest in the planned pose (the plan posed from `choose_root`, turned by `turn`).
+
+    Which of a ring's equivalent modules roots the tree decides where the soft loop-closing
+    weld sits; taking the lowest puts it at the same place relative to the floor whichever
+    module rests there. Heights within 1 um tie; the anchor's traversal decides (as in
+    `anchored_first`). A tree has one central module: it is the root, posed at `turn`.
+    """
+    adj = port_adjacency(config)
+    tied = central_orbit(config)
+    first = anchored_first(config, adj, tied)
+    if len(tied) == 1:
+        return first, turn
+    poses, _ = module_poses(config, joints, first, turn)
+    rank = {m: i for i, m in enumerate(port_order_bfs(adj, first)[0])}
+    low = min(tied, key=lambda m: (round(float(poses[m][2, 3]), 6), rank[m]))
+    return low, poses[low]
 
 
 def anchored_first(config: Configuration, adj, tied: list[int]) -> int:

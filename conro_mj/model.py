@@ -3,10 +3,10 @@
 Each module is its own MJCF model (namespace `m<ID>/`) composed by attaching it at a dock
 site of its parent. The body tree is a breadth-first spanning tree of the docks taken in
 port order from the configuration's centre; where symmetry leaves several equivalent
-centres (a ring), the one first reached from the host cable's module is taken
-(`geometry.choose_root`). So the tree depends on structure and the host's place only, never
-on IDs or file order; a dock that closes a loop becomes a weld equality, in the same
-structural order.
+centres (a ring), the one resting lowest in the planned pose is taken, ties by the host
+cable's module (`geometry.resting_root`). So the tree depends on structure, pose and the
+host's place only, never on IDs or file order; a dock that closes a loop becomes a weld
+equality, in the same structural order.
 """
 
 from __future__ import annotations
@@ -163,11 +163,12 @@ def _scene(name: str, timestep: float = mod.TIMESTEP) -> mjcf.RootElement:
     return root
 
 
-def _placement(assembly: Assembly, root: int) -> tuple[dict[int, np.ndarray], np.ndarray]:
-    """World poses of the robot's modules: turned by euler_deg, lowest point DROP_HEIGHT up."""
-    turn = geometry.transform(geometry.euler_xyz_deg(assembly.euler_deg))
+def _placement(assembly: Assembly, root: int, root_pose: np.ndarray
+               ) -> tuple[dict[int, np.ndarray], np.ndarray]:
+    """World poses of the robot's modules, the root at `root_pose` (turned by euler_deg, see
+    geometry.resting_root), then moved so that the lowest point is DROP_HEIGHT up."""
     joints = assembly.joint_angles()
-    poses, _ = geometry.module_poses(assembly.configuration(), joints, root, turn)
+    poses, _ = geometry.module_poses(assembly.configuration(), joints, root, root_pose)
     corners, centres = [], []
     for m, pose in poses.items():
         centres.append(pose[:3, 3])
@@ -200,8 +201,9 @@ def build_mjcf(assembly: Assembly, timestep: float | None = None
     default_timestep."""
     validate(assembly)
     config = assembly.configuration()
-    root = geometry.choose_root(config)
-    poses, _ = _placement(assembly, root)
+    turn = geometry.transform(geometry.euler_xyz_deg(assembly.euler_deg))
+    root, root_pose = geometry.resting_root(config, assembly.joint_angles(), turn)
+    poses, _ = _placement(assembly, root, root_pose)
     scene = _scene("conro_robot", default_timestep(assembly) if timestep is None else timestep)
     adj = geometry.port_adjacency(config)
     order, tree = geometry.port_order_bfs(adj, root)
