@@ -14,14 +14,17 @@ from conro_mj.configuration import BELLY_DOWN, BELLY_UP, Configuration, Connecti
 from conro_mj.enumerate import enumerate_configurations, random_tree, relabelled, ring
 from conro_mj.graphs import (
     PASSIVE_PORTS,
+    PORTS,
     configuration_from_matrix,
     configuration_matrix,
     matching_graph,
+    port_table,
     vf2pp_isomorphic,
 )
 from conro_mj.identification import (
     Catalog,
     CatalogEntry,
+    automorphic_orders,
     canonical_form,
     canonical_key,
     characteristic_polynomial,
@@ -257,8 +260,8 @@ def test_symmetric_mapping_is_deterministic_and_an_isomorphism():
     assert first.mapping == identify(physical, catalog()).mapping
     ref = module_correspondence(physical, ring(6))
     assert first.mapping == {m: f"link{ref[m]}" for m in physical.modules}
-    # the smallest physical ID sits at canonical position 0
-    assert canonical_form(physical).order[0] == min(physical.modules)
+    # no anchor: the first module of the configuration's order stands in for it, never an ID
+    assert canonical_form(physical).order[0] == physical.order[0]
     for c in physical.connections:
         assert ring(6).ports()[ref[c.a]][c.port_a - 1] == ref[c.b]
 
@@ -364,3 +367,118 @@ def test_feature_vector_collisions_loops():
     found = {n: collision_stats(unicyclic(e.configurations[n])) for n in (2, 3, 4, 5)}
     assert found == {2: (6, 5, 1, 2), 3: (29, 15, 9, 3), 4: (162, 32, 26, 15),
                      5: (906, 57, 50, 75)}
+
+
+# --- symmetric robots: the anchor and the pose choose the automorphism ----------------------
+
+
+def anchored(config: Configuration, anchor: tuple[int, int]) -> Configuration:
+    return Configuration(config.modules, config.connections, config.order, anchor)
+
+
+def rotated(n: int, k: int) -> dict[int, int]:
+    """Ring module i -> module i + k: the rotation that carries an anchor from 0 to k."""
+    return {i: (i + k) % n for i in range(n)}
+
+
+def ring_entry(n: int) -> Catalog:
+    ref = anchored(ring(n), (0, 2))
+    return Catalog([CatalogEntry(f"ring{n}", ref, {i: f"link{i}" for i in range(n)})])
+
+
+@SETTINGS
+@given(st.integers(4, 12), st.integers(0, 11), st.integers(0, 10**6))
+def test_ring_mapping_follows_the_anchor_not_the_ids(n, k, seed):
+    """Host on any module's port 2 (all equivalent), any IDs and order: the module on the
+    host cable is link0 and the roles run round the ring from it, as in the reference."""
+    k %= n
+    rot = rotated(n, k)
+    physical = anchored(ring(n), (k, 2))
+    other = relabelled(physical, seed)
+    ren = {m: o for m, o in zip(physical.modules, _renaming(physical, other), strict=True)}
+    result = identify(other, ring_entry(n))
+    assert result.anchored is True and result.chosen_by == "anchor"
+    assert result.mapping == {ren[rot[i]]: f"link{i}" for i in range(n)}
+
+
+def _renaming(a: Configuration, b: Configuration) -> list[int]:
+    """b's IDs for a's modules, when b is `relabelled(a, seed)` (read off the ring's docks)."""
+    corr = {}
+    start_a, start_b = a.anchor[0], b.anchor[0]
+    ta, tb = port_table(a), port_table(b)
+    stack = [(start_a, start_b)]
+    while stack:
+        x, y = stack.pop()
+        if x in corr:
+            continue
+        corr[x] = y
+        for p in PORTS:
+            if (x, p) in ta:
+                stack.append((ta[x, p][0], tb[y, p][0]))
+    return [corr[m] for m in a.modules]
+
+
+def test_ring_anchor_port_off_the_reference_orbit_falls_back_to_the_anchor_module():
+    """Port 4 is not equivalent to the reference's port 2 (ports are labels, a mirror is no
+    automorphism): the module on the cable still gets position 0, flagged anchored=False."""
+    result = identify(anchored(ring(8), (3, 4)), ring_entry(8))
+    assert result.anchored is False
+    assert result.mapping[3] == "link0" and result.mapping[4] == "link1"
+
+
+def ring_with_two_legs() -> Configuration:
+    """A ring of 8 with a leg docked into port 2 of modules 0 and 4: |Aut| = 2."""
+    legs = (Connection(8, 1, 0, 2), Connection(9, 1, 4, 2))
+    r = ring(8)
+    return Configuration({**r.modules, 8: "conro", 9: "conro"}, r.connections + legs)
+
+
+@pytest.mark.parametrize("host, other_host", [((8, 3), (9, 3)), ((2, 2), (6, 2))])
+def test_two_legged_ring_rehosted_on_the_equivalent_port_maps_the_same(host, other_host):
+    """Reference anchored on leg 8's end. Host on leg 9 (equivalent) maps onto it; host on a
+    ring module (an orbit that cannot reach a leg) falls back to the anchor rule, and the
+    equivalent host gives the same mapping relative to the physical modules."""
+    base = ring_with_two_legs()
+    swap = {**rotated(8, 4), 8: 9, 9: 8}  # the automorphism: half a turn, legs swapped
+    cat = Catalog([CatalogEntry("legged", anchored(base, (8, 3)),
+                                {m: f"r{m}" for m in base.modules})])
+    assert canonical_form(base).automorphisms == 2
+    ref = identify(anchored(base, host), cat)
+    assert ref.anchored is (host == (8, 3))
+    for seed in range(3):
+        physical = anchored(base, other_host)
+        other = relabelled(physical, seed)
+        ren = dict(zip(physical.modules, _renaming(physical, other), strict=True))
+        got = identify(other, cat)
+        assert got.mapping == {ren[swap[m]]: r for m, r in ref.mapping.items()}
+
+
+def test_automorphic_orders_one_per_automorphism_anchored_first():
+    config = anchored(ring(6), (2, 2))
+    orders = automorphic_orders(config)
+    assert len(set(orders)) == 6 == canonical_form(config).automorphisms
+    assert orders[0] == canonical_form(config).order and orders[0][0] == 2
+    assert automorphic_orders(QUADRUPED) == [canonical_form(QUADRUPED).order]
+
+
+def ring_down(n: int, k: int = 0) -> dict[int, tuple[float, float, float]]:
+    """Tilt readings of a ring standing upright with module k at the bottom."""
+    out = {}
+    for i in range(n):
+        a = 2 * np.pi * ((i - k) % n) / n
+        out[i] = (-float(np.sin(a)), 0.0, -float(np.cos(a)))
+    return out
+
+
+@pytest.mark.parametrize("k", range(8))
+def test_pose_picks_the_automorphism_when_the_ring_rests_on_another_module(k):
+    """Anchor on module 0, but module k at the bottom: the roles follow the pose."""
+    ref = anchored(ring(8), (0, 2))
+    cat = Catalog([CatalogEntry("ring8", ref, {i: f"link{i}" for i in range(8)},
+                                down=ring_down(8))])
+    result = identify(anchored(ring(8), (0, 2)), cat, down=ring_down(8, k))
+    assert result.mapping == {(i + k) % 8: f"link{i}" for i in range(8)}
+    assert result.chosen_by == ("anchor" if k == 0 else "pose")
+    flat = {i: (0.0, 0.0, -1.0) for i in range(8)}  # the pose cannot tell: the anchor does
+    tie = identify(anchored(ring(8), (k, 2)), cat, down=flat)
+    assert tie.chosen_by == "anchor" and tie.mapping[k] == "link0"
