@@ -155,7 +155,18 @@ def structural_code(adj, types: dict[int, str], root: int) -> tuple:
 
 
 def choose_root(config: Configuration) -> int:
-    """The module at the centre of the configuration, ties broken by structure alone."""
+    """The module at the centre of the configuration, ties broken by structure, then anchor.
+
+    Centres with the smallest structural code are one orbit of the automorphism group
+    (equal codes mean an automorphism maps one onto the other), so structure cannot choose
+    among them; `anchored_first` does, from where the host cable is (see there).
+    """
+    return anchored_first(config, port_adjacency(config), central_orbit(config))
+
+
+def central_orbit(config: Configuration) -> list[int]:
+    """The centres (smallest eccentricity) with the smallest structural code: one module for
+    a tree, one orbit of equivalent modules for a symmetric configuration (all of a ring)."""
     adj = port_adjacency(config)
     ecc = {}
     for m in config.modules:
@@ -167,7 +178,47 @@ def choose_root(config: Configuration) -> int:
         ecc[m] = max(depth.values())
     best = min(ecc.values())
     centres = [m for m in config.modules if ecc[m] == best]
-    return min(centres, key=lambda m: structural_code(adj, config.modules, m))
+    codes = {m: structural_code(adj, config.modules, m) for m in centres}
+    low = min(codes.values())
+    return [m for m in centres if codes[m] == low]
+
+
+def resting_root(config: Configuration, joints, turn: np.ndarray) -> tuple[int, np.ndarray]:
+    """The body-tree root for a build, and its world pose: of the central orbit, the module
+    lowest in the planned pose (the plan posed from `choose_root`, turned by `turn`).
+
+    Which of a ring's equivalent modules roots the tree decides where the soft loop-closing
+    weld sits; taking the lowest puts it at the same place relative to the floor whichever
+    module rests there. Heights within 1 um tie; the anchor's traversal decides (as in
+    `anchored_first`). A tree has one central module: it is the root, posed at `turn`.
+    """
+    adj = port_adjacency(config)
+    tied = central_orbit(config)
+    first = anchored_first(config, adj, tied)
+    if len(tied) == 1:
+        return first, turn
+    poses, _ = module_poses(config, joints, first, turn)
+    rank = {m: i for i, m in enumerate(port_order_bfs(adj, first)[0])}
+    low = min(tied, key=lambda m: (round(float(poses[m][2, 3]), 6), rank[m]))
+    return low, poses[low]
+
+
+def anchored_first(config: Configuration, adj, tied: list[int]) -> int:
+    """The first of `tied` (one orbit) in the port-ordered traversal from the anchor module.
+
+    That traversal depends only on structure and on where the host cable is, so the same
+    physical robot gets the same root whatever its IDs. Without an anchor (a plan with no
+    host) the first of `tied` in the configuration's order is taken: all of them give the
+    same model up to module names, so the simulation does not depend on the choice.
+    """
+    if len(tied) == 1:
+        return tied[0]
+    tied_set = set(tied)
+    if config.anchor is not None and config.anchor[0] in adj:
+        order, _ = port_order_bfs(adj, config.anchor[0])
+    else:
+        order = []
+    return next(m for m in [*order, *config.order] if m in tied_set)
 
 
 # --- Module poses and boxes -------------------------------------------------------------
@@ -206,6 +257,15 @@ def module_poses(
         dang = math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1) / 2)))
         errors.append((e, dpos, dang))
     return poses, errors
+
+
+def planned_down(config: Configuration, joints: dict[int, tuple[float, float]] | None = None,
+                 euler_deg=(0.0, 0.0, 0.0)) -> dict[int, tuple[float, float, float]]:
+    """Gravity's unit direction in each module's frame with the plan built as planned (root
+    turned by `euler_deg`): what tilt sensors read in the pose a catalog gait assumes."""
+    turn = transform(euler_xyz_deg(euler_deg))
+    poses, _ = module_poses(config, joints, root_pose=turn)
+    return {m: tuple(float(x) for x in -pose[2, :3]) for m, pose in poses.items()}
 
 
 def child_pose(parent_pose: np.ndarray, e: Edge, joints) -> np.ndarray:

@@ -21,7 +21,9 @@ How the key is made (no graph-isomorphism library is needed, because ports are l
   "o" for orientations) and the JSON list of module types.
 
 `identify` looks the key up in a `Catalog` (a dict key -> `CatalogEntry`, so O(1) in the
-catalog's size), maps physical modules to the entry's roles through the canonical positions, and
+catalog's size), maps physical modules to the entry's roles through the canonical positions
+(for a symmetric robot, the automorphism is chosen from the configuration's `anchor`, the host
+cable's module and port, never from IDs: see `_anchored_order`), and
 for unknown configurations lists the nearest entries (see `similarity`). `feature_vector` is the
 Sec. 6 heuristic, a pre-filter only.
 """
@@ -61,8 +63,10 @@ class CanonicalForm:
     """A configuration's canonical key, its modules in canonical position order, |Aut|.
 
     `order[i]` is the physical module at canonical position i. Among the automorphic choices the
-    one taken roots each component at its smallest-ID optimal root, and equal components are
-    taken in order of their smallest module ID, so the choice is deterministic.
+    one taken puts the anchor module (the host cable's; without one, the component's first
+    module in the configuration's order) at the smallest canonical position it can occupy, and
+    equal components are taken anchored one first, then in the configuration's order: the
+    choice never depends on IDs (see `_anchored_order`).
     """
 
     key: str
@@ -95,21 +99,18 @@ def canonical_form(
     """
     if method not in ("auto", "general"):
         raise ValueError(f"method must be 'auto' or 'general', got {method!r}")
-    table = port_table(config)
-    types = sorted(set(config.modules.values()))
-    if len(types) == 1:
-        token = dict.fromkeys(config.modules, "m")
-    else:
-        index = {t: f"t{i}" for i, t in enumerate(types)}
-        token = {m: index[t] for m, t in config.modules.items()}
-    ctx = _Context(table, token, orientations)
+    ctx, types = _context(config, orientations)
+    table = ctx.table
+    rank = _rank(config)
     forms = []
     for comp in _components(config, table):
+        anchor = _component_anchor(config, comp, rank)
         if method == "auto" and _is_dock_tree(comp, table):
             key, order, aut = _tree_form(comp, ctx)
         else:
-            key, order, aut = _general_form(comp, ctx)
-        forms.append((key, min(comp), order, aut))
+            key, order, aut = _general_form(comp, ctx, anchor)
+        first = -1 if config.anchor is not None and anchor == config.anchor[0] else rank[anchor]
+        forms.append((key, first, order, aut))
     forms.sort(key=lambda f: (f[0], f[1]))
     automorphisms = math.prod(f[3] for f in forms)
     for multiplicity in Counter(f[0] for f in forms).values():
@@ -118,6 +119,58 @@ def canonical_form(
     key = header + "+".join(f[0] for f in forms)
     order = tuple(m for f in forms for m in f[2])
     return CanonicalForm(key, order, automorphisms)
+
+
+def _context(config: Configuration, orientations: bool) -> tuple[_Context, list[str]]:
+    """The port table and type tokens a traversal needs, and the sorted module types."""
+    types = sorted(set(config.modules.values()))
+    if len(types) == 1:
+        token = dict.fromkeys(config.modules, "m")
+    else:
+        index = {t: f"t{i}" for i, t in enumerate(types)}
+        token = {m: index[t] for m, t in config.modules.items()}
+    return _Context(port_table(config), token, orientations), types
+
+
+def automorphic_orders(config: Configuration, orientations: bool = False
+                       ) -> list[tuple[int, ...]]:
+    """Every canonical order of a connected configuration, one per automorphism, sorted by
+    where each puts the anchor module (so `canonical_form`'s own order comes first).
+
+    A configuration of several components gets its one canonical order only: the choice by
+    pose (`identify`'s `down`) is made for a single robot.
+    """
+    form = canonical_form(config, orientations)
+    ctx, _ = _context(config, orientations)
+    comps = _components(config, ctx.table)
+    if form.automorphisms == 1 or len(comps) != 1:
+        return [form.order]
+    _, best, _, _ = _traverse(form.order[0], ctx, None)
+    orders = [form.order]
+    for r in comps[0]:
+        if r != form.order[0]:
+            cmp, _, order, _ = _traverse(r, ctx, best)
+            if cmp == 0:
+                orders.append(tuple(order))
+    anchor = _component_anchor(config, comps[0], _rank(config))
+    return sorted(orders, key=lambda o: o.index(anchor))
+
+
+def _rank(config: Configuration) -> dict[int, int]:
+    """Each module's position in the configuration's order (discovery order), then the rest."""
+    rank = {m: i for i, m in enumerate(m for m in config.order if m in config.modules)}
+    for m in config.modules:
+        rank.setdefault(m, len(rank))
+    return rank
+
+
+def _component_anchor(config: Configuration, comp: list[int], rank: dict[int, int]) -> int:
+    """The module every automorphic choice in `comp` is made from: the host cable's module,
+    else the component's first module in the configuration's order (for a discovered robot,
+    discovery starts at the host cable's module, so the two agree)."""
+    if config.anchor is not None and config.anchor[0] in comp:
+        return config.anchor[0]
+    return min(comp, key=rank.__getitem__)
 
 
 def _components(config: Configuration, table: dict[PortRef, PortEnd]) -> list[list[int]]:
@@ -224,8 +277,9 @@ def _root_candidates(comp: list[int], ctx: _Context) -> list[int]:
     return sorted(members)
 
 
-def _general_form(comp: list[int], ctx: _Context) -> tuple[str, list[int], int]:
-    """Minimum traversal encoding over candidate roots, pruning roots by found automorphisms."""
+def _general_form(comp: list[int], ctx: _Context, anchor: int) -> tuple[str, list[int], int]:
+    """Minimum traversal encoding over candidate roots, pruning roots by found automorphisms;
+    the order is the automorphic one that puts `anchor` first it can (`_anchored_order`)."""
     parent = {m: m for m in comp}
     size = dict.fromkeys(comp, 1)
     done = dict.fromkeys(comp, False)
@@ -260,12 +314,31 @@ def _general_form(comp: list[int], ctx: _Context) -> tuple[str, list[int], int]:
         done[find(r)] = True
     orbit_root = find(best_root)
     optimal = [m for m in comp if find(m) == orbit_root]
-    chosen = min(optimal)
-    if chosen == best_root:
-        order = sorted(best_labels, key=best_labels.__getitem__)
-    else:
-        _, _, order, _ = _traverse(chosen, ctx, None)
+    best_order = sorted(best_labels, key=best_labels.__getitem__)
+    anchor_orbit = [m for m in comp if find(m) == find(anchor)]
+    order = _anchored_order(best_order, best_labels, anchor_orbit, anchor, ctx)
     return "G" + ";".join(best_tokens), order, len(optimal)
+
+
+def _anchored_order(best_order: list[int], best_labels: dict[int, int], anchor_orbit: list[int],
+                    anchor: int, ctx: _Context) -> list[int]:
+    """The canonical order, among the automorphic ones, that gives `anchor` the smallest
+    canonical position its orbit allows.
+
+    Every automorphism is a canonical order; they differ in where they put the anchor, which
+    can go to the position of any module of its orbit. The smallest such position `target`
+    has; the automorphism tau taking `target` to `anchor` (read off two traversals, equal
+    because the two are in one orbit) maps the best order onto the wanted one. The union-find
+    classes are the group's orbits: the automorphisms found generate it, as they take the best
+    root to every optimal root and the group acts freely on them.
+    """
+    target = min(anchor_orbit, key=best_labels.__getitem__)
+    if target == anchor:
+        return best_order
+    _, _, from_target, _ = _traverse(target, ctx, None)
+    _, _, from_anchor, _ = _traverse(anchor, ctx, None)
+    tau = dict(zip(from_target, from_anchor, strict=True))
+    return [tau[m] for m in best_order]
 
 
 # --- catalog ---------------------------------------------------------------------------------
@@ -276,13 +349,16 @@ class CatalogEntry:
     """A known configuration: its name, reference configuration, roles and free-form data.
 
     `roles` maps reference module IDs to role names (a module without one is named by its ID);
-    `data` is whatever the catalog loader attaches (gait, description, ...).
+    `data` is whatever the catalog loader attaches (gait, description, ...). `down` is the
+    pose the gait assumes, as tilt readings: gravity's unit direction in each reference
+    module's frame (None: no reference pose, the mapping never looks at one).
     """
 
     name: str
     configuration: Configuration
     roles: dict[int, str] = field(default_factory=dict)
     data: Any = None
+    down: dict[int, tuple[float, float, float]] | None = None
 
 
 class Catalog:
@@ -341,8 +417,12 @@ class Identification:
 
     `match` is the catalog entry's name (None when unknown); `mapping` maps each physical
     module ID to its role in that entry; `automorphisms` counts the configuration's symmetries
-    (the mapping is one deterministic choice among that many); `nearest` lists (name, score)
-    of the closest entries when unknown, best first.
+    (the mapping is one choice among that many, made from the anchor); `nearest` lists
+    (name, score) of the closest entries when unknown, best first. `anchored` tells whether
+    the physical anchor (host module and port) was mapped onto the reference's own anchor:
+    None when one of the two has no anchor, False when the anchor's orbit cannot reach it and
+    the fallback rule decided (see `canonical_form`). `chosen_by` says what picked the
+    automorphism: "structure" (there is only one), "anchor" or "pose" (the tilt readings).
     """
 
     match: str | None
@@ -351,6 +431,8 @@ class Identification:
     automorphisms: int
     nearest: list[tuple[str, float]] = field(default_factory=list)
     entry: CatalogEntry | None = field(default=None, repr=False)
+    anchored: bool | None = None
+    chosen_by: str = "structure"
 
     def as_dict(self) -> dict:
         """Plain JSON-ready data (module IDs as string keys)."""
@@ -360,6 +442,8 @@ class Identification:
             "key": self.key,
             "automorphisms": self.automorphisms,
             "nearest": [[name, score] for name, score in self.nearest],
+            "anchored": self.anchored,
+            "chosen_by": self.chosen_by,
         }
 
 
@@ -398,6 +482,7 @@ def identify(
     *,
     orientations: bool | None = None,
     nearest: int = 3,
+    down: Mapping[int, Any] | None = None,
 ) -> Identification:
     """Identify a configuration against a catalog.
 
@@ -405,8 +490,13 @@ def identify(
     `catalog`: a Catalog (its view is used), or a dict/iterable of CatalogEntry (re-indexed in
     the view `orientations`, default False). On a match, the mapping sends physical module
     `order[i]` of the canonical form to the reference module at the same canonical position,
-    then through the entry's roles. When unknown, `nearest` lists up to that many entries by
-    `similarity` (best first, ties by name).
+    then through the entry's roles. Both orders put their anchor as early as its orbit allows,
+    so a physical anchor in the orbit of the reference's anchor is mapped onto it. `down`
+    (tilt readings, module -> gravity direction in its frame, as the robot senses them)
+    lets a symmetric robot resting otherwise than the catalog pose take the automorphism
+    that matches the entry's reference pose (`CatalogEntry.down`) instead. When
+    unknown, `nearest` lists up to that many entries by `similarity` (best first, ties by
+    name).
     """
     config = as_configuration(config)
     cat = _as_catalog(catalog, orientations)
@@ -420,10 +510,49 @@ def identify(
         scores.sort(key=lambda s: (-s[1], s[0]))
         return Identification(None, {}, form.key, form.automorphisms, scores[:nearest])
     ref = cat.form(form.key)
-    mapping = {}
-    for phys, refm in zip(form.order, ref.order, strict=True):
-        mapping[phys] = entry.roles.get(refm, str(refm))
-    return Identification(entry.name, mapping, form.key, form.automorphisms, [], entry)
+    orders = [form.order]
+    if down is not None and entry.down is not None and form.automorphisms > 1:
+        orders = automorphic_orders(config, view)
+    order, chosen_by = _by_pose(orders, ref.order, down, entry.down)
+    if form.automorphisms == 1:
+        chosen_by = "structure"
+    corr = dict(zip(order, ref.order, strict=True))
+    mapping = {phys: entry.roles.get(refm, str(refm)) for phys, refm in corr.items()}
+    return Identification(entry.name, mapping, form.key, form.automorphisms, [], entry,
+                          _anchored(config.anchor, entry.configuration.anchor, corr), chosen_by)
+
+
+POSE_TIE = 1e-3  # pose mismatches this close to the best are a tie: the anchor decides
+
+
+def _by_pose(orders: list[tuple[int, ...]], ref_order: tuple[int, ...],
+             down: Mapping[int, Any] | None, ref_down: Mapping[int, Any] | None
+             ) -> tuple[tuple[int, ...], str]:
+    """The automorphic order whose reference pose best matches the sensed tilt readings, and
+    what decided ("pose", or "anchor" when there is one order or a tie within POSE_TIE).
+
+    Mismatch: the sum over modules of the squared difference between the gravity direction
+    a module senses and the one its reference module has in the catalog pose. `orders` come
+    sorted by the anchor's position, so among ties the anchored order wins."""
+    if len(orders) == 1:
+        return orders[0], "anchor"
+
+    def mismatch(order):
+        return sum(float(np.sum((np.asarray(down[m]) - np.asarray(ref_down[r])) ** 2))
+                   for m, r in zip(order, ref_order, strict=True) if m in down and r in ref_down)
+
+    scores = [mismatch(o) for o in orders]
+    best = min(scores)
+    pick = next(i for i, sc in enumerate(scores) if sc <= best + POSE_TIE)
+    return orders[pick], "anchor" if pick == 0 else "pose"
+
+
+def _anchored(physical: tuple[int, int] | None, reference: tuple[int, int] | None,
+              corr: dict[int, int]) -> bool | None:
+    """Whether the correspondence takes the physical anchor onto the reference's anchor."""
+    if physical is None or reference is None or physical[0] not in corr:
+        return None
+    return corr[physical[0]] == reference[0] and physical[1] == reference[1]
 
 
 def module_correspondence(a: Configuration, b: Configuration,
@@ -641,6 +770,7 @@ def feature_vector(
 
 __all__ = [
     "KEY_VERSION", "CanonicalForm", "Catalog", "CatalogEntry", "FeatureVector", "Identification",
-    "as_configuration", "canonical_form", "canonical_key", "characteristic_polynomial",
-    "feature_vector", "identify", "module_correspondence", "similarity",
+    "as_configuration", "automorphic_orders", "canonical_form", "canonical_key",
+    "characteristic_polynomial", "feature_vector", "identify", "module_correspondence",
+    "similarity",
 ]

@@ -30,11 +30,13 @@ GAIT_SOURCES = ("auto", "catalog", "synthesized")
 
 @dataclass
 class Sensed:
-    """A built, settled robot and the IR links seen at the end of settling."""
+    """A built, settled robot, the IR links and the modules' tilt readings at the end of
+    settling (`down`: module -> gravity's direction in its frame, see Sim.tilt)."""
 
     robot: Robot
     sim: Sim
     links: IRLinks
+    down: dict[int, tuple[float, float, float]] = field(default_factory=dict)
 
 
 def perturb_start(sim: Sim, seed, jitter_deg: float = START_JITTER_DEG) -> None:
@@ -53,14 +55,14 @@ def perturb_start(sim: Sim, seed, jitter_deg: float = START_JITTER_DEG) -> None:
 def sense(assembly: Assembly, settle_s: float = SETTLE_S, seed=None,
           friction: float | None = None) -> Sensed:
     """Build the model (floor `friction`, None: module.FLOOR_FRICTION), let it settle, and
-    read the IR links from the simulated geometry. A `seed` perturbs the start pose first
-    (see perturb_start); None keeps it exact."""
+    read the IR links and the tilt sensors. A `seed` perturbs the start pose first (see
+    perturb_start); None keeps it exact."""
     robot = build_model(assembly, friction=friction)
     sim = Sim(robot)
     if seed is not None:
         perturb_start(sim, seed)
     sim.settle(settle_s)
-    return Sensed(robot, sim, IRSensor(robot).links(sim.data))
+    return Sensed(robot, sim, IRSensor(robot).links(sim.data), sim.tilt())
 
 
 def discover_links(sensed: Sensed, loss: float = 0.0, seed: int = 0, dead=None,
@@ -83,9 +85,12 @@ def discover(assembly: Assembly, loss: float = 0.0, seed: int = 0, dead=None,
 
 def identify(config, catalog: ident.Catalog | None = None, **kwargs) -> ident.Identification:
     """Identify a discovery result, a configuration matrix, a Configuration, or an Assembly
-    (which then goes through the IR layer and discovery). Default catalog: `catalog/`."""
+    (which then goes through the IR layer, discovery and the tilt sensors). Default catalog:
+    `catalog/`."""
     if isinstance(config, Assembly):
-        config = discover(config)
+        sensed = sense(config)
+        config = discover_links(sensed)
+        kwargs.setdefault("down", sensed.down)
     return ident.identify(config, cat.load_catalog() if catalog is None else catalog, **kwargs)
 
 
@@ -156,7 +161,7 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     catalog = cat.load_catalog() if catalog is None else catalog
     sensed = sense(assembly, settle_s, seed, friction)
     found = discover_links(sensed, trace=trace)
-    who = ident.identify(found, catalog)
+    who = ident.identify(found, catalog, down=sensed.down)
     chosen = choose_gait(found, who, gait_source, synth_params)
     if chosen is None:
         return Walked(found, who, None, sensed=sensed)
@@ -199,7 +204,7 @@ def robot_extent(sim: Sim, mapping: dict[int, str], gait, across: bool = False) 
     """The robot's length along its gait heading (or, `across`, its width at right angles
     to it): the extent of its module boxes, m."""
     ref = next(m for m, r in mapping.items() if r == gait.heading_role)
-    h = heading_vector(sim, ref, gait.heading_deg)
+    h = heading_vector(sim, ref, gait.heading_deg, gait.rolls)
     if across:
         h = np.array([-h[1], h[0], 0.0])
     along = sim.box_corners(list(mapping)) @ h

@@ -87,8 +87,9 @@ def target_for(assembly, catalog, name: str, synthesize: bool = False) -> Target
     from conro_mj import identification as ident
     from conro_mj import pipeline
 
-    found = pipeline.discover(assembly)
-    who = ident.identify(found, catalog)
+    sensed = pipeline.sense(assembly)
+    found = pipeline.discover_links(sensed)
+    who = ident.identify(found, catalog, down=sensed.down)
     gait, mapping, source = pipeline.choose_gait(
         found, who, "synthesized" if synthesize else "auto")
     return Target(who.match or name, source, assembly.to_dict(), mapping,
