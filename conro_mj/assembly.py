@@ -15,6 +15,7 @@ from pathlib import Path
 from conro_mj import geometry
 from conro_mj import module as mod
 from conro_mj.configuration import BELLY_DOWN, ORIENTATIONS, Configuration, Connection
+from conro_mj.errors import InputError, read_json
 
 DEFAULT_TYPE = "conro"
 MODULE_TYPES = (DEFAULT_TYPE,)  # module types the model generator can build
@@ -22,7 +23,7 @@ LOOP_POSITION_TOLERANCE = 0.001  # m: a loop-closing dock must meet within 1 mm 
 LOOP_ANGLE_TOLERANCE_DEG = 1.0  # ... and 1 degree
 
 
-class AssemblyError(ValueError):
+class AssemblyError(InputError):
     """An assembly that cannot be built; the message names the offending entry."""
 
 
@@ -234,16 +235,7 @@ def from_dict(data) -> Assembly:
 
 def load_assembly(path: str | Path) -> Assembly:
     """Read and validate an assembly JSON file."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise AssemblyError(f"cannot read {path}: {e.strerror}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise AssemblyError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from None
-    return from_dict(data)
+    return from_dict(read_json(Path(path), AssemblyError))
 
 
 # --- Validation -------------------------------------------------------------------------

@@ -7,13 +7,13 @@ entries by canonical key, so identification is one lookup.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from conro_mj import assembly as asm
 from conro_mj import module as mod
+from conro_mj.errors import InputError, read_json
 from conro_mj.gait import Gait, JointWave
 from conro_mj.identification import Catalog, CatalogEntry
 
@@ -21,7 +21,7 @@ CATALOG_DIR = Path(__file__).resolve().parent.parent / "catalog"
 WAVE_KEYS = {"amplitude_deg", "offset_deg", "phase"}
 
 
-class CatalogError(ValueError):
+class CatalogError(InputError):
     """A catalog file that cannot be used; the message names the file and the entry."""
 
 
@@ -97,12 +97,7 @@ def _number(value, where: str, positive: bool = False) -> float:
 def load_robot(path: str | Path) -> RobotSpec:
     """Read and validate one catalog file."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except OSError as e:
-        raise CatalogError(f"cannot read {path}: {e.strerror}") from None
-    except json.JSONDecodeError as e:
-        raise CatalogError(f"{path.name}: not valid JSON ({e.msg} at line {e.lineno})") from None
+    data = read_json(path, CatalogError, path.name)
     if not isinstance(data, dict):
         raise CatalogError(f"{path.name}: must hold a JSON object")
     for key in ("name", "assembly", "roles", "gait"):

@@ -1,7 +1,8 @@
 """The `conro-mj` command line: thin subcommands over the package's public functions.
 
-Exit codes: 0 success, 2 bad input (bad file, unknown name, invalid assembly),
-3 unknown configuration, 4 physics diverged.
+Exit codes: 0 success, 2 bad input (an InputError: bad file, unknown name, invalid assembly,
+bad option or output path), 3 unknown configuration, 4 physics diverged, 130 interrupted
+(Ctrl-C). Any other exception is a bug: it shows its traceback (exit 1).
 """
 
 from __future__ import annotations
@@ -15,15 +16,18 @@ from pathlib import Path
 import numpy as np
 
 from conro_mj import shapes
-from conro_mj.assembly import Assembly, AssemblyError, load_assembly
+from conro_mj.assembly import Assembly, load_assembly
+from conro_mj.errors import InputError
+from conro_mj.paths import VIDEO_SUFFIXES, check_output
 from conro_mj.sim import PhysicsDiverged
 
 EXIT_BAD_INPUT = 2
 EXIT_UNKNOWN = 3
 EXIT_DIVERGED = 4
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report a Ctrl-C
 
 
-class UsageError(Exception):
+class UsageError(InputError):
     """Bad input from the command line; printed as `error: ...`, exit 2."""
 
 
@@ -48,9 +52,10 @@ def _finite(x: float, digits: int):
 def cmd_assemble(args) -> int:
     from conro_mj.model import build_model
 
+    out = check_output(args.out, "--out")
     assembly = robot_from_arg(args.robot)
     robot = build_model(assembly)
-    out = robot.save(args.out)
+    out = robot.save(out)
     info = {"xml": str(out), "modules": len(robot.docked_ids), "spare": len(assembly.spare),
             "bodies": robot.model.nbody, "joints": robot.model.njnt,
             "actuators": robot.model.nu, "welds": len(robot.welds),
@@ -95,8 +100,17 @@ def cmd_identify(args) -> int:
 
     catalog = cat.load_catalog(args.catalog)
     worst = 0
-    for f in args.files:
-        who = pipeline.identify(robot_from_arg(f), catalog)
+    failed = False
+    for f in args.files:  # every file is reported, a bad one as an error line or object
+        try:
+            who = pipeline.identify(robot_from_arg(f), catalog)
+        except InputError as e:
+            failed = True
+            if args.json:
+                print(json.dumps({"file": f, "error": str(e)}))
+            else:
+                print(f"error: {f}: {e}" if f not in str(e) else f"error: {e}", file=sys.stderr)
+            continue
         if args.json:
             d = who.as_dict()
             print(json.dumps({"file": f, "match": d["match"], "mapping": d["mapping"],
@@ -110,7 +124,7 @@ def cmd_identify(args) -> int:
             print(f"{f}: unknown configuration; nearest: {near}")
         if who.match is None:
             worst = EXIT_UNKNOWN
-    return worst
+    return EXIT_BAD_INPUT if failed else worst
 
 
 def cmd_walk(args) -> int:
@@ -130,12 +144,15 @@ def cmd_walk(args) -> int:
     if args.viewer and args.no_record:
         raise UsageError("--viewer shows the recording; it cannot go with --no-record")
     name = Path(args.robot).stem
+    if args.video:
+        check_output(args.video, "--video", VIDEO_SUFFIXES)
     progress = sys.stderr.isatty() and not args.json
     recording = None
     if not args.no_record:
         from conro_mj import record
 
         recording = Path(args.record) if args.record else record.default_path(name)
+        check_output(recording, "--record" if args.record else "the recording")
         run, recording = record.record_walk(assembly, recording, args.seconds, catalog,
                                             spawn_viewer=args.viewer, name=name,
                                             video=args.video, progress=progress,
@@ -291,7 +308,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="conro-mj",
         description="Conro modular robots in MuJoCo: assemble a robot, let it discover its "
         "configuration over infrared links, identify it against the catalog, and walk it.",
-        epilog="Exit codes: 0 ok, 2 bad input, 3 unknown configuration, 4 physics diverged.",
+        epilog="Exit codes: 0 ok, 1 a bug (with its traceback), 2 bad input (one line: "
+        "error: ...), 3 unknown configuration, 4 physics diverged, 130 interrupted (Ctrl-C).",
     )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     a = sub.add_parser("assemble", help="write the MJCF model of an assembly",
@@ -379,16 +397,15 @@ def main(argv: list[str] | None = None) -> int:
         args.catalog = CATALOG_DIR
     try:
         return args.func(args)
-    except (AssemblyError, UsageError, ValueError) as e:
+    except InputError as e:  # only input errors; anything else is a bug and shows itself
         print(f"error: {e}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except OSError as e:
-        where = f" {e.filename}" if e.filename else ""
-        print(f"error: cannot write or read{where}: {e.strerror or e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except PhysicsDiverged as e:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_DIVERGED
+    except KeyboardInterrupt:  # recordings and videos are closed by their `finally`s
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -3,7 +3,37 @@
 
 from __future__ import annotations
 
+import json
+
 
 class InputError(ValueError):
     """Input (a file, an option, a spec, a parameter) that the package refuses; the
     message is one line naming what is wrong."""
+
+
+def read_json(path, error: type[InputError] = InputError, name: str | None = None):
+    """The JSON value in a file; `error` (an InputError type) with one line saying why not:
+    unreadable, empty, not UTF-8, not JSON, or nested too deeply. `name` is how the file is
+    called in messages (default: the path)."""
+    from pathlib import Path
+
+    path = Path(path)
+    name = str(path) if name is None else name
+    try:
+        text = path.read_text(encoding="utf-8")
+    except IsADirectoryError:
+        raise error(f"{name} is a directory, not a JSON file") from None
+    except OSError as e:
+        raise error(f"cannot read {name}: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise error(f"{name}: not UTF-8 text (byte {e.start})") from None
+    if not text.strip():
+        raise error(f"{name} is empty")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise error(f"{name}: not valid JSON ({e.msg} at line {e.lineno})") from None
+    except RecursionError:
+        raise error(f"{name}: JSON nested too deeply") from None
+    except ValueError as e:  # e.g. an integer of more than 4300 digits
+        raise error(f"{name}: unreadable JSON value ({str(e).splitlines()[0]})") from None

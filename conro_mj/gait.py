@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from conro_mj import module as mod
+from conro_mj.errors import InputError
 from conro_mj.sim import Sim
 
 TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
@@ -129,7 +130,8 @@ def heading_vector(sim: Sim, module: int, heading_deg: float) -> np.ndarray:
     v[2] = 0.0
     n = np.linalg.norm(v)
     if n < 1e-6:
-        raise ValueError(f"module {module}'s heading is vertical; cannot define a heading")
+        raise InputError(f"module {module}'s heading is vertical (the robot lies on its "
+                         "side); cannot define a heading")
     return v / n
 
 

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from conro_mj.configuration import BELLY_DOWN, BELLY_UP, Configuration
+from conro_mj.errors import InputError
 from conro_mj.graphs import (
     ACTIVE_PORT,
     PORTS,
@@ -300,15 +301,15 @@ class Catalog:
             self.add(entry)
 
     def add(self, entry: CatalogEntry) -> str:
-        """Index an entry; returns its key. Raises ValueError on bad roles or a duplicate."""
+        """Index an entry; returns its key. Raises InputError on bad roles or a duplicate."""
         unknown = set(entry.roles) - set(entry.configuration.modules)
         if unknown:
-            raise ValueError(f"catalog entry {entry.name!r}: roles name modules "
+            raise InputError(f"catalog entry {entry.name!r}: roles name modules "
                              f"{sorted(unknown)} that are not in its configuration")
         form = canonical_form(entry.configuration, self.orientations)
         other = self.by_key.get(form.key)
         if other is not None:
-            raise ValueError(f"catalog entries {other.name!r} and {entry.name!r} are the same "
+            raise InputError(f"catalog entries {other.name!r} and {entry.name!r} are the same "
                              f"configuration (key {form.key[:60]}...)")
         self.by_key[form.key] = entry
         self._forms[form.key] = form

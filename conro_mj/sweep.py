@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from conro_mj.errors import InputError, read_json
+
 GRID_KEYS = ("period_scale", "amplitude_scale")
 COLUMNS = ("robot", "friction", "period_scale", "amplitude_scale", "seed", "seconds", "distance_m",
            "speed_mps", "cost_of_transport", "mean_power_w", "heading_error_deg", "tipped",
@@ -43,47 +45,44 @@ COLUMNS = ("robot", "friction", "period_scale", "amplitude_scale", "seed", "seco
 JITTER_DEG = 0.5  # start-pose perturbation per joint, degrees (0 with seed=None)
 
 
+class SpecError(InputError):
+    """A sweep spec that cannot be run; the message names the entry."""
+
+
 def load_spec(path: str | Path) -> dict:
     """Read and check a sweep spec; returns it with defaults filled in."""
-    try:
-        spec = json.loads(Path(path).read_text())
-    except OSError as e:
-        raise ValueError(f"cannot read sweep spec {path}: {e.strerror}") from None
-    except json.JSONDecodeError as e:
-        raise ValueError(f"sweep spec {path}: not valid JSON ({e.msg} at line {e.lineno})"
-                         ) from None
-    return check_spec(spec)
+    return check_spec(read_json(Path(path), SpecError, f"sweep spec {path}"))
 
 
 def _positive(value, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
             math.isfinite(value) and value > 0):
-        raise ValueError(f"sweep {what} must be a positive finite number, got {value!r}")
+        raise SpecError(f"sweep {what} must be a positive finite number, got {value!r}")
     return float(value)
 
 
 def check_spec(spec: dict) -> dict:
     """The spec with defaults filled in; ValueError naming the first bad entry."""
     if not isinstance(spec, dict) or not isinstance(spec.get("robots"), list) or not spec["robots"]:
-        raise ValueError("sweep spec needs a non-empty list 'robots'")
+        raise SpecError("sweep spec needs a non-empty list 'robots'")
     unknown = set(spec) - {"robots", "seconds", "settle_s", "seed", "grid", "friction"}
     if unknown:
-        raise ValueError(f"sweep spec has unknown key {sorted(unknown)[0]!r}")
+        raise SpecError(f"sweep spec has unknown key {sorted(unknown)[0]!r}")
     if not isinstance(spec.get("grid", {}), dict):
-        raise ValueError("sweep 'grid' must be an object of lists")
+        raise SpecError("sweep 'grid' must be an object of lists")
     grid = dict(spec.get("grid", {}))
     bad = set(grid) - set(GRID_KEYS)
     if bad:
-        raise ValueError(f"sweep grid key {sorted(bad)[0]!r} not in {GRID_KEYS}")
+        raise SpecError(f"sweep grid key {sorted(bad)[0]!r} not in {GRID_KEYS}")
     for k in GRID_KEYS:
         values = grid.setdefault(k, [1.0])
         if not isinstance(values, list) or not values or not all(
                 isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
                 and v > 0 for v in values):
-            raise ValueError(f"sweep grid {k!r} must be a non-empty list of positive numbers")
+            raise SpecError(f"sweep grid {k!r} must be a non-empty list of positive numbers")
     seed = spec.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"sweep 'seed' must be a non-negative integer, got {seed!r}")
+        raise SpecError(f"sweep 'seed' must be a non-negative integer, got {seed!r}")
     return {"robots": list(spec["robots"]), "friction": _frictions(spec.get("friction")),
             "seconds": _positive(spec.get("seconds", 5.0),
                                                                  "'seconds'"),
@@ -101,11 +100,11 @@ def _frictions(value) -> list[float]:
         return [mod.FLOOR_FRICTION]
     values = value if isinstance(value, list) else [value]
     if not values:
-        raise ValueError("sweep 'friction' must be a number or a non-empty list of numbers")
+        raise SpecError("sweep 'friction' must be a number or a non-empty list of numbers")
     try:
         return [check_friction(v) for v in values]
     except ValueError as e:
-        raise ValueError(f"sweep 'friction': {e}") from None
+        raise SpecError(f"sweep 'friction': {e}") from None
 
 
 def scaled_gait(gait, period_scale: float, amplitude_scale: float):
@@ -214,6 +213,9 @@ def write_csv(rows: list[dict], path: str | Path) -> Path:
 def main_sweep(args) -> int:
     """`conro-mj sweep SPEC.json --out results.csv [--workers N] [--seed S] [--json]`:
     args has .spec, .out, .workers (None = all cores), .seed (None = the spec's), .json."""
+    from conro_mj.paths import check_output
+
+    check_output(args.out, "--out")
     spec = load_spec(args.spec)
     seed = spec["seed"] if getattr(args, "seed", None) is None else args.seed
     rows = sweep(spec["robots"], spec["grid"], spec["seconds"], workers=args.workers,

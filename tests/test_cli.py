@@ -128,7 +128,8 @@ def test_walk_bad_seconds_and_unwritable_output_exit_2(capsys):
         assert "--seconds must be a finite number" in capsys.readouterr().err
     assert cli.main(["assemble", "quadruped", "--out", "/proc/no/such/robot.xml"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: cannot write") and "Traceback" not in err
+    assert err.startswith("error: --out /proc/no/such/robot.xml: cannot write in /proc")
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_walk_json_is_strict_json_when_the_robot_does_not_advance(capsys):

@@ -1,0 +1,103 @@
+"""One exception root for bad input: only InputError becomes `error: ...` and exit 2; a bug
+shows its traceback (exit 1); Ctrl-C exits 130 with the recording closed and valid."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+from rerun.chunk import RrdReader
+
+from conro_mj import cli, pipeline, record, shapes
+from conro_mj.assembly import AssemblyError, load_assembly
+from conro_mj.catalog import CatalogError
+from conro_mj.errors import InputError
+from conro_mj.sweep import SpecError, load_spec
+
+
+def test_every_input_error_type_derives_from_the_one_root():
+    for cls in (AssemblyError, CatalogError, SpecError, cli.UsageError):
+        assert issubclass(cls, InputError) and issubclass(cls, ValueError)
+
+
+def test_a_bug_inside_the_package_is_not_reported_as_bad_input(monkeypatch, capsys):
+    def broken(*a, **k):
+        raise ValueError("an internal bug")
+
+    monkeypatch.setattr(pipeline, "discover", broken)
+    with pytest.raises(ValueError, match="an internal bug"):  # traceback, not exit 2
+        cli.main(["discover", "snake6"])
+    assert "error:" not in capsys.readouterr().err
+
+
+def test_a_bug_gives_a_traceback_and_exit_1_from_the_command_line(tmp_path):
+    code = ("import sys; from conro_mj import cli, pipeline\n"
+            "def broken(*a, **k): raise ValueError('an internal bug')\n"
+            "pipeline.discover = broken\n"
+            "sys.exit(cli.main(['discover', 'snake6']))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 1
+    assert "Traceback" in r.stderr and "ValueError: an internal bug" in r.stderr
+
+
+def test_ctrl_c_exits_130_and_the_recording_stays_valid(tmp_path, monkeypatch, capsys):
+    calls = {"n": 0}
+    original = record.Recorder.on_control
+
+    def interrupted(self, sim, t, targets, links):
+        calls["n"] += 1
+        if calls["n"] > 20:
+            raise KeyboardInterrupt
+        original(self, sim, t, targets, links)
+
+    monkeypatch.setattr(record.Recorder, "on_control", interrupted)
+    rrd = tmp_path / "run.rrd"
+    assert cli.main(["walk", "snake6", "--seconds", "5", "--record", str(rrd)]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "Traceback" not in err
+    assert len(RrdReader(rrd).recordings()) == 1  # closed: readable, with its one recording
+
+
+@pytest.mark.parametrize("text", ["", "  \n"])
+def test_an_empty_file_is_called_empty(tmp_path, text, capsys):
+    f = tmp_path / "empty.json"
+    f.write_text(text)
+    with pytest.raises(AssemblyError, match=r"empty\.json is empty$"):
+        load_assembly(f)
+    with pytest.raises(SpecError, match="is empty"):
+        load_spec(f)
+    assert cli.main(["identify", str(f)]) == 2
+    assert capsys.readouterr().err.strip() == f"error: {f} is empty"
+
+
+def test_binary_and_deeply_nested_files_are_input_errors(tmp_path):
+    b = tmp_path / "b.json"
+    b.write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(AssemblyError, match="not UTF-8"):
+        load_assembly(b)
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100000 + "]" * 100000)
+    with pytest.raises(AssemblyError, match="nested too deeply"):
+        load_assembly(deep)
+    big = tmp_path / "big.json"
+    big.write_text('{"modules": [{"id": ' + "9" * 5000 + "}]}")
+    with pytest.raises(AssemblyError):
+        load_assembly(big)
+
+
+def test_identify_reports_every_file_and_exits_2_at_the_end(tmp_path, capsys):
+    a, bad, c = tmp_path / "a.json", tmp_path / "bad.json", tmp_path / "c.json"
+    shapes.quadruped().save(a)
+    bad.write_text("{not json")
+    shapes.snake(6).save(c)
+    assert cli.main(["identify", str(a), str(bad), str(c)]) == 2
+    out = capsys.readouterr()
+    assert [line.split(":")[0] for line in out.out.splitlines()] == [str(a), str(c)]
+    assert out.err.strip().splitlines() == [
+        f"error: {bad}: not valid JSON (Expecting property name enclosed in double quotes "
+        "at line 1)"]
+    assert cli.main(["identify", str(a), str(bad), str(c), "--json"]) == 2
+    rows = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert [r["file"] for r in rows] == [str(a), str(bad), str(c)]
+    assert rows[0]["match"] == "quadruped" and rows[2]["match"] == "snake6"
+    assert "not valid JSON" in rows[1]["error"] and "match" not in rows[1]
