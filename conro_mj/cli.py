@@ -87,8 +87,13 @@ def cmd_discover(args) -> int:
         shown = "no answer" if ports is None else "  ".join(
             f"{p}:{'-' if x is None else x}" for p, x in enumerate(ports, 1))
         print(f"  module {m:>3}  {shown}")
-    print(f"{result.messages} messages, {result.hops} hops, {result.retries} retries, "
-          f"{result.link_time_s:.3f} s of link time, complete: {result.complete}")
+    print(f"{result.messages} messages, {result.hops} hops, {result.retries} retries after "
+          f"lost frames, {result.probes} probes of free ports, {result.link_time_s:.3f} s of "
+          f"link time, complete: {result.complete}")
+    if result.missing:
+        print(f"  no adjacency list from: {' '.join(map(str, result.missing))}")
+    if result.not_reached:
+        print(f"  powered but not reached: {' '.join(map(str, result.not_reached))}")
     for line in result.differences:
         print(f"  differs from the plan: {line}")
     return 0
@@ -191,8 +196,10 @@ def cmd_walk(args) -> int:
         "robot_length_m": round(run.robot_length_m, 4),
         "friction": friction,
         "discovery": {"order": run.discovery.order, "messages": run.discovery.messages,
+                      "retries": run.discovery.retries, "probes": run.discovery.probes,
                       "link_time_s": round(run.discovery.link_time_s, 4),
-                      "complete": run.discovery.complete},
+                      "complete": run.discovery.complete,
+                      "not_reached": run.discovery.not_reached},
         "recording": None if recording is None else str(recording),
         "video": args.video,
     }

@@ -171,7 +171,12 @@ def build_configuration_matrix(modules: list[ListedModule],
 
 @dataclass
 class DiscoveryResult:
-    """What the host found: the list order, adjacency lists, C1 (with host), C2 (without)."""
+    """What the host found: the list order, adjacency lists, C1 (with host), C2 (without).
+
+    `complete`: every powered module was discovered and answered. `missing`: modules seen
+    as a neighbour that never sent their list; `not_reached`: powered modules the search
+    never saw. `retries` are repeats after a lost frame (or a silent neighbour); `probes`
+    the GETID repeats into free ports, which no loss causes."""
 
     order: list[int]
     adjacency: dict[int, list[int | None] | None]
@@ -183,6 +188,8 @@ class DiscoveryResult:
     link_time_s: float
     complete: bool
     missing: list[int] = field(default_factory=list)
+    not_reached: list[int] = field(default_factory=list)
+    probes: int = 0
     notes: list[str] = field(default_factory=list)
     stats: LinkStats = field(default_factory=LinkStats)
     routes: dict[int, tuple[int, ...]] = field(default_factory=dict)  # id -> ports from host
@@ -222,9 +229,11 @@ class DiscoveryResult:
             "messages": self.messages,
             "hops": self.hops,
             "retries": self.retries,
+            "probes": self.probes,
             "link_time_s": self.link_time_s,
             "complete": self.complete,
             "missing": list(self.missing),
+            "not_reached": list(self.not_reached),
             "notes": list(self.notes),
             "differences": list(self.differences),
         }
@@ -260,6 +269,7 @@ def run_discovery(links: IRLinks, module_ids: Iterable[int], loss: float = 0.0, 
 def _result(modules: list[ListedModule], net: Network) -> DiscoveryResult:
     notes: list[str] = []
     missing = [m.id for m in modules if m.ids is None]
+    not_reached = sorted(set(net.modules) - {m.id for m in modules})
     for m in modules:
         if m.ids is None:
             route = ",".join(map(str, m.route))
@@ -275,7 +285,8 @@ def _result(modules: list[ListedModule], net: Network) -> DiscoveryResult:
         adjacency={m.id: (None if m.ids is None else list(m.ids)) for m in modules},
         C1=c1, C2=c1[4:, 4:].copy(),
         messages=s.messages, hops=s.hops, retries=s.retries,
-        link_time_s=net.now, complete=not missing, missing=missing, notes=notes, stats=s,
+        link_time_s=net.now, complete=not missing and not not_reached, missing=missing,
+        not_reached=not_reached, probes=s.idle_probe_retries, notes=notes, stats=s,
         routes={m.id: m.route for m in modules}, trace=net.trace or [])
 
 
@@ -284,14 +295,69 @@ def _key(c: Connection) -> tuple[tuple[int, int], tuple[int, int]]:
     return tuple(sorted(((c.a, c.port_a), (c.b, c.port_b))))
 
 
-def _missing_line(c: Connection) -> str:
+NO_HOST = "no host cable: nothing can be discovered"
+NO_ANSWER_ON_CABLE = "nothing answers on the host cable"
+UNREACHABLE = "unreachable: behind an unlinked dock"
+FLIPPED = "flipped module: IR emitters meet"
+NO_LINK = "no IR link: flipped or misaligned module?"
+_HOST_UNKNOWN = object()  # differences() called without knowing the host cable
+
+
+@dataclass(frozen=True)
+class _Reach:
+    """What the search reached: the modules discovered, those silent among them, the host."""
+
+    reached: frozenset[int]
+    silent: frozenset[int]
+    host: object  # the plan's module on the host cable, None (no cable) or _HOST_UNKNOWN
+
+
+def _active_first(c: Connection) -> Connection:
     if c.port_b == M.ACTIVE_PORT and c.port_a != M.ACTIVE_PORT:
-        c = Connection(c.b, c.port_b, c.a, c.port_a, c.orientation)
-    hint = "flipped module: IR emitters meet" if c.orientation == BELLY_UP else "flipped module?"
+        return Connection(c.b, c.port_b, c.a, c.port_a, c.orientation)
+    return c
+
+
+def _dock_cause(c: Connection, r: _Reach) -> str:
+    """Why a planned dock was not seen, most basic cause first."""
+    if r.host is None:
+        return NO_HOST
+    if c.a not in r.reached and c.b not in r.reached:
+        if r.host is not _HOST_UNKNOWN and r.host not in r.reached:
+            return NO_ANSWER_ON_CABLE
+        return UNREACHABLE
+    quiet = [m for m in (c.a, c.b) if m in r.silent]
+    if quiet:
+        return f"module {quiet[0]} did not answer"
+    return FLIPPED if c.orientation == BELLY_UP else NO_LINK
+
+
+def _missing_line(c: Connection, r: _Reach) -> str:
+    c = _active_first(c)
+    cause = _dock_cause(c, r)
     if c.port_a == M.ACTIVE_PORT:
-        return f"module {c.a} docked to module {c.b} port {c.port_b} is not seen ({hint})"
+        return f"module {c.a} docked to module {c.b} port {c.port_b} is not seen ({cause})"
     return (f"module {c.a} port {c.port_a} joined to module {c.b} port {c.port_b} "
-            f"is not seen ({hint})")
+            f"is not seen ({cause})")
+
+
+def _module_cause(m: int, plan: Configuration, r: _Reach) -> str:
+    """Why a module of the plan was not discovered: its own dock's cause if a neighbour was
+    reached, else a silent neighbour, else that nothing leads to it."""
+    docks = [c for c in plan.connections if m in (c.a, c.b)]
+    for c in docks:
+        other = c.b if c.a == m else c.a
+        if other in r.reached and other not in r.silent:
+            return _dock_cause(_active_first(c), r)
+    for c in docks:
+        other = c.b if c.a == m else c.a
+        if other in r.silent:
+            return f"behind module {other}, which did not answer"
+    if r.host is None:
+        return NO_HOST
+    if r.host is not _HOST_UNKNOWN and r.host not in r.reached:
+        return NO_ANSWER_ON_CABLE
+    return UNREACHABLE
 
 
 def _extra_line(c: Connection, plan: Configuration, found: Configuration) -> str:
@@ -310,16 +376,20 @@ def _extra_line(c: Connection, plan: Configuration, found: Configuration) -> str
             f"but not docked in the plan ({hint})")
 
 
-def differences(plan: Configuration, found: Configuration) -> list[str]:
-    """Where the discovered topology differs from the plan, one sorted line per difference."""
+def differences(plan: Configuration, found: Configuration, host=_HOST_UNKNOWN,
+                silent: Iterable[int] = ()) -> list[str]:
+    """Where the discovered topology differs from the plan, one sorted line per difference,
+    each with its cause. `host`: the plan's module on the host cable (None: no cable);
+    `silent`: discovered modules that never sent their list (DiscoveryResult.missing)."""
     for name, conf in (("plan", plan), ("found", found)):
         if not isinstance(conf, Configuration):
             raise ValueError(f"{name} must be a Configuration, got {type(conf).__name__}")
+    reach = _Reach(frozenset(found.modules), frozenset(silent), host)
     planned = {_key(c): c for c in plan.connections}
     seen = {_key(c): c for c in found.connections}
-    lines = [_missing_line(planned[k]) for k in sorted(planned.keys() - seen.keys())]
+    lines = [_missing_line(planned[k], reach) for k in sorted(planned.keys() - seen.keys())]
     lines += [_extra_line(seen[k], plan, found) for k in sorted(seen.keys() - planned.keys())]
-    lines += [f"module {m} of the plan is not discovered"
+    lines += [f"module {m} of the plan is not discovered ({_module_cause(m, plan, reach)})"
               for m in sorted(plan.modules.keys() - found.modules.keys())]
     lines += [f"module {m} is discovered but not in the plan"
               for m in sorted(found.modules.keys() - plan.modules.keys())]

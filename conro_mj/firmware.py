@@ -113,11 +113,13 @@ def transmit_time(nbytes: int) -> float:
 # --- Counters and faults --------------------------------------------------------------------
 @dataclass
 class LinkStats:
-    """Everything the network did. `retries` is the sum of the three kinds of repeat."""
+    """Everything the network did. `retries` counts the repeats after a lost frame or a
+    silent neighbour; the GETID repeats into free ports (no IR link: nothing can answer, it is
+    how a port is found free) are counted apart, as `idle_probe_retries` (the "probes")."""
 
     messages: int = 0  # messages originated: GETID, ID, GETADJLIST (incl. repeats), ADJLIST
     hops: int = 0  # first transmissions of a message over one link (relaying adds hops)
-    retries: int = 0  # link_retries + probe_retries + e2e_retries
+    retries: int = 0  # link_retries + (probe_retries - idle_probe_retries) + e2e_retries
     link_retries: int = 0  # ARQ retransmissions of a relayed frame
     probe_retries: int = 0  # GETID repeats
     idle_probe_retries: int = 0  # the GETID repeats into ports with no IR link (free ports)
@@ -282,8 +284,9 @@ class _Node:
         net = self.net
         attempt = self._probe_attempts[port]
         if attempt:
-            net.stats.retries += 1
             net.stats.probe_retries += 1
+            if net.links.across(self.id, port) is not None:  # else a probe of a free port
+                net.stats.retries += 1
         self._probe_attempts[port] = attempt + 1
         token = self._probe_token.get(port, 0) + 1
         self._probe_token[port] = token

@@ -13,7 +13,8 @@ from conro_mj import catalog as cat
 from conro_mj import identification as ident
 from conro_mj import module as mod
 from conro_mj.assembly import Assembly
-from conro_mj.discovery import DiscoveryResult, differences, run_discovery
+from conro_mj.discovery import NO_HOST, DiscoveryResult, differences, run_discovery
+from conro_mj.errors import InputError
 from conro_mj.gait import WalkResult, heading_vector, run_gait
 from conro_mj.ir import IRLinks, IRSensor
 from conro_mj.model import Robot, build_model
@@ -46,9 +47,18 @@ def discover_links(sensed: Sensed, loss: float = 0.0, seed: int = 0, dead=None,
     """Run the modules' firmware on the sensed links; compare with the plan afterwards."""
     powered = sensed.robot.docked_ids + [s.id for s in sensed.robot.assembly.spare]
     result = run_discovery(sensed.links, powered, loss=loss, seed=seed, dead=dead, trace=trace)
-    result.differences = differences(sensed.robot.assembly.configuration(),
-                                     result.configuration())
+    plan = sensed.robot.assembly
+    result.differences = differences(plan.configuration(), result.configuration(),
+                                     host=None if plan.host is None else plan.host.module,
+                                     silent=result.missing)
     return result
+
+
+def require_host(assembly: Assembly) -> None:
+    """InputError for a robot without a host cable: discovery can find nothing, so there is
+    nothing to identify or walk."""
+    if assembly.host is None:
+        raise InputError(NO_HOST)
 
 
 def discover(assembly: Assembly, loss: float = 0.0, seed: int = 0, dead=None,
@@ -60,8 +70,10 @@ def discover(assembly: Assembly, loss: float = 0.0, seed: int = 0, dead=None,
 
 def identify(config, catalog: ident.Catalog | None = None, **kwargs) -> ident.Identification:
     """Identify a discovery result, a configuration matrix, a Configuration, or an Assembly
-    (which then goes through the IR layer and discovery). Default catalog: `catalog/`."""
+    (which then goes through the IR layer and discovery; InputError if it has no host
+    cable). Default catalog: `catalog/`."""
     if isinstance(config, Assembly):
+        require_host(config)
         config = discover(config)
     return ident.identify(config, cat.load_catalog() if catalog is None else catalog, **kwargs)
 
@@ -85,13 +97,15 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
          ir_period_s: float = IR_PERIOD_S, progress: bool = False,
          friction: float | None = None) -> Walked:
     """Discover and identify the robot, then run the identified entry's gait through the
-    mapping. An unknown robot comes back with walk=None.
+    mapping. An unknown robot comes back with walk=None; a robot without a host cable is
+    an InputError (nothing can be discovered).
 
     During the gait the IR layer recomputes the links every `ir_period_s` of simulated time;
     `on_control(sim, t, targets, links)` sees them at every control update (recording).
     `trace` keeps every discovery frame in the result; `progress` shows a bar on stderr;
     `friction` is the floor's sliding friction (None: module.FLOOR_FRICTION).
     """
+    require_host(assembly)
     catalog = cat.load_catalog() if catalog is None else catalog
     sensed = sense(assembly, settle_s, friction)
     found = discover_links(sensed, trace=trace)

@@ -636,9 +636,10 @@ def discovery_text(r) -> str:
     lines = [f"**Discovery** {'complete' if r.complete else 'INCOMPLETE'}",
              f"- DFS order: {' '.join(map(str, r.order))}",
              f"- messages {r.messages}, hops {r.hops}, retries {r.retries}, "
-             f"frames {r.stats.frames}, lost {r.stats.lost}",
+             f"probes of free ports {r.probes}, frames {r.stats.frames}, lost {r.stats.lost}",
              f"- link time {r.link_time_s:.3f} s"]
     lines += [f"- missing: {r.missing}"] if r.missing else []
+    lines += [f"- not reached: {r.not_reached}"] if r.not_reached else []
     lines += [f"- note: {n}" for n in r.notes] + [f"- differs from plan: {d}"
                                                    for d in r.differences]
     return "\n".join(lines)

@@ -129,7 +129,9 @@ def test_fig9_counts_and_link_time():
     # GETADJLIST / ADJLIST travel 1 hop to 2, 2 hops to 7, 3 and 9, 2 hops to 1 and 5
     assert r.hops == 25 + 12 + 2 * (1 + 2 + 3 + 3 + 2 + 2)
     free_ports = 24 - 11
-    assert r.retries == r.stats.idle_probe_retries == free_ports * M.MAX_RETRIES
+    # nothing is lost: no retries; the repeated GETIDs into free ports are probes, apart
+    assert r.retries == 0
+    assert r.probes == r.stats.idle_probe_retries == free_ports * M.MAX_RETRIES
     # a free port is known free after 1 + MAX_RETRIES timeouts; the rest is the search
     assert (1 + M.MAX_RETRIES) * M.MESSAGE_TIMEOUT < r.link_time_s < 3.0
     # source routes learnt by the search: the ports each request takes from the host
@@ -330,7 +332,7 @@ def test_dead_relay_after_k_messages_never_hangs():
         r = fig9(dead=[Fault(7, after_messages=k)])
         assert len(set(r.order)) == len(r.order)
         assert set(r.order) <= {0, *FIG9_IDS}
-        assert r.complete == (not r.missing)
+        assert r.complete == (not r.missing and not r.not_reached)  # 7 may die unseen
         assert r.link_time_s < 60.0
         if r.missing and 7 not in r.missing:
             seen_relay_death = True  # 7 sent its list, then stopped relaying for 3 and 9
@@ -344,14 +346,15 @@ def test_differences_flipped_module():
     # module 9 docked belly-up: IR emitters meet, so the dock has no link
     flipped = plan(FIG9_IDS, FIG9_DOCKS, orientation={9: BELLY_UP})
     r = run_discovery(make_links(flipped, FIG9_HOST), FIG9_IDS)
-    assert r.complete and 9 not in r.order
-    assert differences(flipped, r.configuration()) == [
+    assert not r.complete and 9 not in r.order and r.not_reached == [9]
+    assert differences(flipped, r.configuration(), host=2) == [
         "module 9 docked to module 7 port 4 is not seen (flipped module: IR emitters meet)",
-        "module 9 of the plan is not discovered",
+        "module 9 of the plan is not discovered (flipped module: IR emitters meet)",
     ]
     # the same link missing while the plan says belly-down
-    assert differences(FIG9_PLAN, r.configuration())[0] == (
-        "module 9 docked to module 7 port 4 is not seen (flipped module?)")
+    assert differences(FIG9_PLAN, r.configuration(), host=2)[0] == (
+        "module 9 docked to module 7 port 4 is not seen "
+        "(no IR link: flipped or misaligned module?)")
 
 
 def test_differences_spare_module():
@@ -387,3 +390,53 @@ def test_long_snake_needs_no_deep_recursion():
     finally:
         sys.setrecursionlimit(limit)
     assert r.complete and r.order == [0, *ids]
+
+
+# --- Honest reporting: complete, not reached, the cause of each difference ---------------------
+def test_no_host_cable_discovers_nothing_and_says_why():
+    r = run_discovery(make_links(FIG9_PLAN, None), FIG9_IDS)
+    assert not r.complete and r.order == [0] and r.not_reached == sorted(FIG9_IDS)
+    lines = differences(FIG9_PLAN, r.configuration(), host=None)
+    assert len(lines) == len(FIG9_DOCKS) + len(FIG9_IDS)
+    assert all(line.endswith("(no host cable: nothing can be discovered)") for line in lines)
+
+
+def test_heavy_loss_on_the_host_cable_is_incomplete_not_flipped():
+    for seed in range(3):
+        r = fig9(loss=0.9, seed=seed)
+        assert not r.complete and r.not_reached
+        lines = differences(FIG9_PLAN, r.configuration(), host=2, silent=r.missing)
+        assert lines and not any("flipped" in line for line in lines)
+
+
+def test_a_dock_beyond_a_flipped_module_is_unreachable_not_flipped():
+    ids = [1, 2, 3, 4, 5]
+    snake = plan(ids, [(2, 1, 3), (3, 2, 3), (4, 3, 3), (5, 4, 3)], orientation={3: BELLY_UP})
+    r = run_discovery(make_links(snake, (1, 2)), ids)
+    assert not r.complete and r.order == [0, 1, 2] and r.not_reached == [3, 4, 5]
+    assert differences(snake, r.configuration(), host=1) == [
+        "module 3 docked to module 2 port 3 is not seen (flipped module: IR emitters meet)",
+        "module 4 docked to module 3 port 3 is not seen (unreachable: behind an unlinked dock)",
+        "module 5 docked to module 4 port 3 is not seen (unreachable: behind an unlinked dock)",
+        "module 3 of the plan is not discovered (flipped module: IR emitters meet)",
+        "module 4 of the plan is not discovered (unreachable: behind an unlinked dock)",
+        "module 5 of the plan is not discovered (unreachable: behind an unlinked dock)",
+    ]
+
+
+def test_a_silent_module_is_named_as_the_cause():
+    r = fig9(dead={7: 0.5})
+    lines = differences(FIG9_PLAN, r.configuration(), host=2, silent=r.missing)
+    assert "module 3 of the plan is not discovered (behind module 7, which did not answer)" \
+        in lines
+    assert all("flipped" not in line for line in lines)
+
+
+def test_lossy_retries_are_counted_apart_from_probes():
+    clean, lossy = fig9(), fig9(loss=0.3, seed=1)
+    assert clean.retries == 0 and clean.probes > 0
+    assert lossy.retries > 0
+    s = lossy.stats
+    assert lossy.retries == s.link_retries + s.probe_retries - s.idle_probe_retries \
+        + s.e2e_retries
+    assert lossy.probes == s.idle_probe_retries

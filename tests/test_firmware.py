@@ -94,7 +94,7 @@ def test_free_ports_are_probed_a_bounded_number_of_times():
     net.run(ask(AskAdjList(5, (1,))))
     assert net.modules[5].local_list() == (None, None, 0, None)
     assert net.stats.idle_probe_retries == net.stats.probe_retries == 3 * 3
-    assert net.stats.retries == 9
+    assert net.stats.retries == 0  # probes of free ports are not retries
 
 
 def test_unpowered_module_never_answers():

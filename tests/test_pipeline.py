@@ -68,7 +68,44 @@ def test_flipped_module_is_reported_against_the_plan():
     assert 3 not in result.order
     assert result.differences == [
         "module 3 docked to module 7 port 2 is not seen (flipped module: IR emitters meet)",
-        "module 3 of the plan is not discovered"]
+        "module 3 of the plan is not discovered (flipped module: IR emitters meet)"]
+    assert not result.complete and result.not_reached == [3]
+
+
+def test_a_robot_without_host_is_incomplete_and_cannot_be_identified_or_walked(tmp_path,
+                                                                               capsys):
+    import json
+
+    import pytest
+
+    from conro_mj import cli
+    from conro_mj.errors import InputError
+
+    q = dataclasses.replace(shapes.quadruped(), host=None)
+    result = pipeline.discover(q, settle_s=0.2)
+    assert not result.complete and result.order == [0]
+    assert result.not_reached == sorted(q.ids)
+    assert all("no host cable" in line for line in result.differences)
+    with pytest.raises(InputError, match="no host cable: nothing can be discovered"):
+        pipeline.identify(q)
+    path = tmp_path / "nohost.json"
+    q.save(path)
+    for cmd in (["identify", str(path)], ["walk", str(path), "--no-record"]):
+        assert cli.main(cmd) == 2
+        assert capsys.readouterr().err.strip().endswith(
+            "no host cable: nothing can be discovered")
+    assert cli.main(["discover", str(path), "--json"]) == 0  # discover reports it honestly
+    out = json.loads(capsys.readouterr().out)
+    assert out["complete"] is False and out["not_reached"] == sorted(q.ids)
+
+
+def test_discover_prints_retries_and_probes_apart(capsys):
+    from conro_mj import cli
+
+    assert cli.main(["discover", "quadruped"]) == 0
+    out = capsys.readouterr().out
+    assert "0 retries after lost frames, 260 probes of free ports" in out
+    assert "complete: True" in out
 
 
 def test_spare_module_aligned_with_a_free_port_is_taken_for_a_docked_one():
