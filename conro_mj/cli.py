@@ -151,7 +151,7 @@ def cmd_walk(args) -> int:
     name = Path(args.robot).stem
     if args.video:
         check_output(args.video, "--video", VIDEO_SUFFIXES)
-    progress = sys.stderr.isatty() and not args.json
+    progress = not args.json  # drawn only when stderr is a terminal (conro_mj/progress.py)
     recording = None
     if not args.no_record:
         from conro_mj import record
@@ -166,7 +166,7 @@ def cmd_walk(args) -> int:
         from conro_mj import record
 
         run, _ = record.render_video(assembly, args.video, args.seconds, catalog=catalog,
-                                     friction=friction)
+                                     friction=friction, progress=progress)
     else:
         run = pipeline.walk(assembly, seconds=args.seconds, catalog=catalog, progress=progress,
                             friction=friction)
@@ -230,7 +230,7 @@ def cmd_enumerate(args) -> int:
     if args.max_modules < 1:
         raise UsageError(f"--max-modules must be at least 1, got {args.max_modules}")
     data = en.count_configurations(args.max_modules, args.orientations,
-                                   progress=not args.json or sys.stderr.isatty(),
+                                   progress=not args.json,
                                    buildable=not args.no_buildable)
     if args.json:
         print(json.dumps(data))

@@ -14,7 +14,6 @@ for those. Also here: small generators (random trees, rings, relabelling) for te
 from __future__ import annotations
 
 import random
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -46,18 +45,21 @@ class Enumeration:
 
 
 def _reporter(progress: bool | Progress | None) -> Progress | None:
-    """A (stage, done, total) callback: from None/False (none), True (tqdm bar) or a callable."""
+    """A (stage, done, total) callback: from None/False (none), True (a tqdm bar, drawn only
+    when stderr is a terminal) or a callable."""
+    from conro_mj import progress as pg
+
     if not progress:
         return None
     if callable(progress):
         return progress
-    from tqdm import tqdm
-
-    bars: dict[str, tqdm] = {}
+    if not pg.on_terminal():
+        return None
+    bars: dict = {}
 
     def bar(stage: str, done: int, total: int) -> None:
         if stage not in bars:
-            bars[stage] = tqdm(total=total, desc=stage, file=sys.stderr, leave=True)
+            bars[stage] = pg.bar(total, stage, leave=True)
         b = bars[stage]
         b.update(done - b.n)
         if done >= total:

@@ -165,7 +165,11 @@ def _scene(name: str, timestep: float = mod.TIMESTEP,
     root.visual.headlight.ambient = (0.4, 0.4, 0.4)
     root.asset.add("texture", name="grid", type="2d", builtin="checker", width=256,
                    height=256, rgb1=(0.75, 0.75, 0.72), rgb2=(0.65, 0.65, 0.62))
-    root.asset.add("material", name="grid", texture="grid", texrepeat=(8, 8), reflectance=0)
+    # texuniform: the checker repeats every 1.25 m of floor, whatever the floor's drawn size
+    root.asset.add("material", name="grid", texture="grid", texrepeat=(0.8, 0.8),
+                   texuniform=True, reflectance=0)
+    # A plane collides everywhere; `size` is only the drawn part (10 m x 10 m here, widened
+    # for videos from the run's length: record.filmed_floor_half_size).
     root.worldbody.add("geom", name="floor", type="plane", size=(5, 5, 0.05),
                        material="grid", friction=mod.floor_friction(friction), priority=1)
     root.worldbody.add("light", pos=(0, 0, 2), dir=(0, 0, -1), directional=True)

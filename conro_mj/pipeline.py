@@ -135,13 +135,11 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
 
 
 def _progress_bar(seconds: float, name: str):
-    """A tqdm bar on stderr counting simulated seconds of gait."""
-    import sys
+    """A tqdm bar on stderr (when it is a terminal) counting simulated seconds of gait."""
+    from conro_mj import progress
 
-    from tqdm import tqdm
-
-    return tqdm(total=seconds, desc=f"walking {name}", unit=" sim s", file=sys.stderr,
-                bar_format="{desc}: {n:.1f}/{total:.1f} sim s |{bar}| {elapsed}")
+    return progress.bar(seconds, f"walking {name}", unit=" sim s",
+                        bar_format="{desc}: {n:.1f}/{total:.1f} sim s |{bar}| {elapsed}")
 
 
 def robot_extent(sim: Sim, mapping: dict[int, str], gait) -> float:

@@ -687,7 +687,8 @@ def record_walk(assembly, path: str | Path, seconds: float, catalog=None,
                           extra=f"rate={rate_hz}|settle={settle_s}|friction={friction}")
     rec = Recorder(path, recording_id=run_id,
                    rate_hz=rate_hz, spawn_viewer=spawn_viewer, name=name)
-    film = Filmer(video, fps, width, height, shadows=shadows) if video is not None else None
+    film = (Filmer(video, fps, width, height, shadows=shadows, seconds=seconds)
+            if video is not None else None)
     kw = {} if settle_s is None else {"settle_s": settle_s}
     try:
         walked = pipeline.walk(assembly, seconds, catalog, trace=True, progress=progress,
@@ -714,15 +715,30 @@ def record_walk(assembly, path: str | Path, seconds: float, catalog=None,
 
 
 # --- video -------------------------------------------------------------------------------
+# The fastest a Conro robot can plausibly travel, for sizing the filmed floor: 2.5x the
+# fastest catalog gait (loop8, 0.39 m/s at any tested friction). Not physics: the floor
+# plane collides everywhere; only its drawn part is finite.
+MAX_PLAUSIBLE_SPEED = 1.0  # m/s
+FLOOR_MARGIN = 2.0  # m of drawn floor beyond the farthest point the robot can reach
+
+
+def filmed_floor_half_size(seconds: float, current: float = 0.0) -> float:
+    """Half-width of a drawn floor the robot cannot leave in `seconds` (it starts at the
+    origin), never smaller than `current`."""
+    return max(current, FLOOR_MARGIN + MAX_PLAUSIBLE_SPEED * max(0.0, seconds))
+
+
 class Filmer:
     """A control hook that renders a tracking-camera clip with mujoco.Renderer (EGL) at
     `fps` frames per simulated second and writes it as H.264 mp4 (imageio-ffmpeg).
 
     Shadows are off by default: on a CPU renderer (Mesa llvmpipe) they cost ~100 ms a
-    640x480 frame instead of ~20 ms."""
+    640x480 frame instead of ~20 ms. `seconds` (the run's gait time) widens the drawn floor
+    so the robot never reaches its edge (filmed_floor_half_size)."""
 
     def __init__(self, path: str | Path, fps: int = 30, width: int = 640, height: int = 480,
-                 distance: float | None = None, shadows: bool = False):
+                 distance: float | None = None, shadows: bool = False,
+                 seconds: float | None = None):
         if width % 2 or height % 2 or width < 16 or height < 16:
             raise ValueError(f"video size {width}x{height}: both must be even and >= 16")
         if not fps > 0:
@@ -731,6 +747,7 @@ class Filmer:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.fps, self.width, self.height, self.distance = fps, width, height, distance
         self.shadows = shadows
+        self.seconds = seconds
         self.frames = 0
         self._next = 0.0
         self._renderer = None
@@ -740,6 +757,11 @@ class Filmer:
         import imageio.v2 as imageio
         import mujoco
 
+        if self.seconds is not None:
+            floor = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+            if floor >= 0:  # drawn size only: a plane collides everywhere
+                half = filmed_floor_half_size(self.seconds + 1.0, sim.model.geom_size[floor, 0])
+                sim.model.geom_size[floor, :2] = half
         vis = sim.model.vis.global_
         vis.offwidth, vis.offheight = max(vis.offwidth, self.width), max(vis.offheight,
                                                                          self.height)
@@ -787,7 +809,7 @@ class Filmer:
 
 def render_video(source, path: str | Path, seconds: float, fps: int = 30, width: int = 640,
                  height: int = 480, catalog=None, shadows: bool = False,
-                 friction: float | None = None):
+                 friction: float | None = None, progress: bool = False):
     """Walk an Assembly and film it; returns (Walked, path). A finished `Walked` cannot be
     filmed (its states are gone): pass video= to record_walk to film a recorded run."""
     from conro_mj import pipeline
@@ -796,10 +818,10 @@ def render_video(source, path: str | Path, seconds: float, fps: int = 30, width:
     if not isinstance(source, Assembly):
         raise TypeError("render_video needs an Assembly; to film a run while recording it, "
                         "use record_walk(..., video=path)")
-    film = Filmer(path, fps, width, height, shadows=shadows)
+    film = Filmer(path, fps, width, height, shadows=shadows, seconds=seconds)
     try:
         walked = pipeline.walk(source, seconds, catalog, on_control=film.on_control,
-                               friction=friction)
+                               friction=friction, progress=progress)
         if film.frames == 0:
             film.frame(walked.sensed.sim)
     finally:

@@ -31,7 +31,6 @@ import json
 import math
 import multiprocessing as mp
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -160,7 +159,7 @@ def sweep(configs, gait_params_grid: dict, seconds: float, workers: int | None =
     `friction`: the floor friction, a number or a list (None: module.FLOOR_FRICTION).
     `workers`: processes (default: all cores; 1 runs in this process). Rows come back in
     grid order (robot, friction, period_scale, amplitude_scale), whatever the workers' timing; same
-    seed, same rows. Progress (tqdm) goes to stderr."""
+    seed, same rows. Progress (tqdm) goes to stderr, when it is a terminal."""
     from conro_mj import catalog as cat
 
     checked = check_spec({"robots": list(configs), "grid": gait_params_grid,
@@ -194,9 +193,9 @@ def sweep(configs, gait_params_grid: dict, seconds: float, workers: int | None =
 
 
 def _progress(total: int, enabled: bool):
-    from tqdm import tqdm
+    from conro_mj import progress
 
-    return tqdm(total=total, desc="sweep", unit="run", file=sys.stderr, disable=not enabled)
+    return progress.bar(total, "sweep", enabled, unit="run")
 
 
 def write_csv(rows: list[dict], path: str | Path) -> Path:
