@@ -135,11 +135,13 @@ class Robot:
         return owner
 
     def save(self, path: str | Path) -> Path:
-        """Write the MJCF XML and its mesh assets into path's folder; returns the XML path."""
+        """Write the MJCF XML and its meshes (passive.stl, body.stl, active.stl) into path's
+        folder; returns the XML path. The XML loads as it is in plain MuJoCo and back into
+        PyMJCF (`mjcf.from_path`): see portable_xml."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        xml = self.mjcf_model.to_xml_string()
-        for name, data in self.mjcf_model.get_assets().items():
+        xml, files = portable_xml(self.mjcf_model)
+        for name, data in files.items():
             (path.parent / name).write_bytes(data)
         path.write_text(xml)
         return path
@@ -151,6 +153,39 @@ def check_friction(friction) -> float:
     if not ok or not (np.isfinite(friction) and friction > 0):
         raise InputError(f"friction must be a positive finite number, got {friction!r}")
     return float(friction)
+
+
+PATH_ATTRIBUTES = {"file", "meshdir", "texturedir", "assetdir"}  # values that are file paths
+SCOPE_SEPARATOR = "."  # replaces PyMJCF's "/" in exported names: m2/m7/body -> m2.m7.body
+
+
+def export_name(name: str, root_name: str) -> str:
+    """An MJCF identifier without PyMJCF's scope separator "/" (which mjcf.from_path refuses):
+    "m2/m7/" -> "m2.m7", and the root's own default class "/" -> the model's name."""
+    name = name.rstrip("/")
+    return SCOPE_SEPARATOR.join(name.split("/")) if name else root_name
+
+
+def portable_xml(root: mjcf.RootElement) -> tuple[str, dict[str, bytes]]:
+    """The model's XML with "/"-free identifiers, and its asset files named after what they
+    are (a segment mesh is `<segment>.stl`, not a content hash): (xml text, name -> bytes)."""
+    import xml.etree.ElementTree as ET
+
+    assets = root.get_assets()
+    by_content = {(ASSETS_DIR / f"{seg}.stl").read_bytes(): f"{seg}.stl"
+                  for seg in mod.SEGMENTS}
+    renamed = {name: by_content.get(data, name) for name, data in assets.items()}
+    tree = ET.fromstring(root.to_xml_string())
+    model_name = tree.get("model") or "model"
+    for el in tree.iter():
+        for attr, value in el.attrib.items():
+            if attr == "file":
+                el.set(attr, renamed.get(value, value))
+            elif attr not in PATH_ATTRIBUTES and "/" in value:
+                el.set(attr, export_name(value, model_name))
+    ET.indent(tree, "  ")
+    files = {renamed[name]: data for name, data in assets.items()}
+    return ET.tostring(tree, encoding="unicode") + "\n", files
 
 
 def _scene(name: str, timestep: float = mod.TIMESTEP,

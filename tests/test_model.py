@@ -74,6 +74,27 @@ def test_saved_xml_loads_in_plain_mujoco(tmp_path, name):
     assert np.isfinite(data.qpos).all()
 
 
+@pytest.mark.parametrize("name", ["quadruped", "loop6"])
+def test_saved_xml_loads_back_into_pymjcf_as_it_is(tmp_path, name):
+    from dm_control import mjcf
+
+    robot = build_model(shapes.BUILDERS[name]())
+    path = robot.save(tmp_path / "robot.xml")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "active.stl", "body.stl", "passive.stl", "robot.xml"]
+    root = mjcf.from_path(str(path))  # no escape_separators needed
+    physics = mjcf.Physics.from_mjcf_model(root)
+    m = physics.model.ptr
+    assert (m.nbody, m.nq, m.nu, m.neq, m.nkey) == (
+        robot.model.nbody, robot.model.nq, robot.model.nu, robot.model.neq, 1)
+    # the same model: from the init keyframe, 100 steps end in the same state
+    mine, theirs = mujoco.MjData(robot.model), mujoco.MjData(m)
+    for model, data in ((robot.model, mine), (m, theirs)):
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+        mujoco.mj_step(model, data, 100)
+    np.testing.assert_allclose(theirs.qpos, mine.qpos, atol=1e-9)
+
+
 def test_root_at_centre_of_snake():
     robot = build_model(shapes.snake(9))
     assert robot.root == 5
