@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import logging
 import os
-import sys
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -153,10 +152,9 @@ def map_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], *, workers: int | 
 
 
 def _bar(total: int, desc: str, enabled: bool):
-    from tqdm import tqdm
+    from conro_mj import progress
 
-    return tqdm(total=total, desc=desc, unit="run", file=sys.stderr,
-                disable=not (enabled and sys.stderr.isatty()))
+    return progress.bar(total, desc, enabled, unit="run")
 
 
 __all__ = ["EngineInfo", "TaskError", "map_tasks", "start", "stop"]

@@ -639,9 +639,10 @@ def discovery_text(r) -> str:
     lines = [f"**Discovery** {'complete' if r.complete else 'INCOMPLETE'}",
              f"- DFS order: {' '.join(map(str, r.order))}",
              f"- messages {r.messages}, hops {r.hops}, retries {r.retries}, "
-             f"frames {r.stats.frames}, lost {r.stats.lost}",
+             f"probes of free ports {r.probes}, frames {r.stats.frames}, lost {r.stats.lost}",
              f"- link time {r.link_time_s:.3f} s"]
     lines += [f"- missing: {r.missing}"] if r.missing else []
+    lines += [f"- not reached: {r.not_reached}"] if r.not_reached else []
     lines += [f"- note: {n}" for n in r.notes] + [f"- differs from plan: {d}"
                                                    for d in r.differences]
     return "\n".join(lines)
@@ -696,7 +697,8 @@ def record_walk(assembly, path: str | Path, seconds: float, catalog=None,
     run_id = recording_id(assembly, seconds, extra=extra + (f"|{options}" if options else ""))
     rec = Recorder(path, recording_id=run_id,
                    rate_hz=rate_hz, spawn_viewer=spawn_viewer, name=name)
-    film = Filmer(video, fps, width, height, shadows=shadows) if video is not None else None
+    film = (Filmer(video, fps, width, height, shadows=shadows, seconds=seconds)
+            if video is not None else None)
     kw = {k: v for k, v in walk_options.items() if k != "friction"}
     if settle_s is not None:
         kw["settle_s"] = settle_s
@@ -726,15 +728,30 @@ def record_walk(assembly, path: str | Path, seconds: float, catalog=None,
 
 
 # --- video -------------------------------------------------------------------------------
+# The fastest a Conro robot can plausibly travel, for sizing the filmed floor: 2.5x the
+# fastest catalog gait (loop8, 0.39 m/s at any tested friction). Not physics: the floor
+# plane collides everywhere; only its drawn part is finite.
+MAX_PLAUSIBLE_SPEED = 1.0  # m/s
+FLOOR_MARGIN = 2.0  # m of drawn floor beyond the farthest point the robot can reach
+
+
+def filmed_floor_half_size(seconds: float, current: float = 0.0) -> float:
+    """Half-width of a drawn floor the robot cannot leave in `seconds` (it starts at the
+    origin), never smaller than `current`."""
+    return max(current, FLOOR_MARGIN + MAX_PLAUSIBLE_SPEED * max(0.0, seconds))
+
+
 class Filmer:
     """A control hook that renders a tracking-camera clip with mujoco.Renderer (EGL) at
     `fps` frames per simulated second and writes it as H.264 mp4 (imageio-ffmpeg).
 
     Shadows are off by default: on a CPU renderer (Mesa llvmpipe) they cost ~100 ms a
-    640x480 frame instead of ~20 ms."""
+    640x480 frame instead of ~20 ms. `seconds` (the run's gait time) widens the drawn floor
+    so the robot never reaches its edge (filmed_floor_half_size)."""
 
     def __init__(self, path: str | Path, fps: int = 30, width: int = 640, height: int = 480,
-                 distance: float | None = None, shadows: bool = False):
+                 distance: float | None = None, shadows: bool = False,
+                 seconds: float | None = None):
         if width % 2 or height % 2 or width < 16 or height < 16:
             raise ValueError(f"video size {width}x{height}: both must be even and >= 16")
         if not fps > 0:
@@ -743,6 +760,7 @@ class Filmer:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.fps, self.width, self.height, self.distance = fps, width, height, distance
         self.shadows = shadows
+        self.seconds = seconds
         self.frames = 0
         self._next = 0.0
         self._renderer = None
@@ -752,6 +770,11 @@ class Filmer:
         import imageio.v2 as imageio
         import mujoco
 
+        if self.seconds is not None:
+            floor = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+            if floor >= 0:  # drawn size only: a plane collides everywhere
+                half = filmed_floor_half_size(self.seconds + 1.0, sim.model.geom_size[floor, 0])
+                sim.model.geom_size[floor, :2] = half
         vis = sim.model.vis.global_
         vis.offwidth, vis.offheight = max(vis.offwidth, self.width), max(vis.offheight,
                                                                          self.height)
@@ -798,7 +821,8 @@ class Filmer:
 
 
 def render_video(source, path: str | Path, seconds: float, fps: int = 30, width: int = 640,
-                 height: int = 480, catalog=None, shadows: bool = False, **walk_options):
+                 height: int = 480, catalog=None, shadows: bool = False,
+                 progress: bool = False, **walk_options):
     """Walk an Assembly and film it; returns (Walked, path). A finished `Walked` cannot be
     filmed (its states are gone): pass video= to record_walk to film a recorded run.
     `walk_options` go to pipeline.walk."""
@@ -808,10 +832,10 @@ def render_video(source, path: str | Path, seconds: float, fps: int = 30, width:
     if not isinstance(source, Assembly):
         raise TypeError("render_video needs an Assembly; to film a run while recording it, "
                         "use record_walk(..., video=path)")
-    film = Filmer(path, fps, width, height, shadows=shadows)
+    film = Filmer(path, fps, width, height, shadows=shadows, seconds=seconds)
     try:
         walked = pipeline.walk(source, seconds, catalog, on_control=film.on_control,
-                               **walk_options)
+                               progress=progress, **walk_options)
         if film.frames == 0:
             film.frame(walked.sensed.sim)
     finally:
