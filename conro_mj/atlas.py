@@ -67,7 +67,8 @@ def run_shape(task: ShapeTask) -> dict:
     return {"index": task.index, "key": task.key, "modules": len(assembly.modules),
             "robot_length_m": length, "displacement_m": w.displacement_m,
             "distance_m": w.distance_m, "tipped": bool(w.tipped), "moved": bool(moved),
-            "cost_of_transport": w.cost_of_transport, "tuned_evals": evals, "error": ""}
+            "cost_of_transport": w.cost_of_transport, "tuned_evals": evals, "error": "",
+            "steps": round(run.sensed.sim.time / run.sensed.sim.model.opt.timestep)}
 
 
 def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 1.0,

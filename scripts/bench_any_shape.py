@@ -1,0 +1,191 @@
+"""Every target of "any shape moves", measured: a table per target, ratios from one run.
+
+    python scripts/bench_any_shape.py                   # everything (about half an hour on 2 cores)
+    python scripts/bench_any_shape.py --only zero long  # some sections
+    python scripts/bench_any_shape.py --quick           # smaller samples, for a look
+
+Sections:
+  zero        zero-shot synthesized gait, 20 s, on every straight-buildable 5- and 6-module tree
+  tuned       CMA-ES (at most 100 candidates of 10 s) on a seeded sample of 40 six-module trees
+  catalog     synthesized gait on the catalog shapes vs the catalog gait (zero-shot, and tuned
+              with 300 candidates)
+  long        synthesized gait on snake30, snake60, snake100 for 20 s
+  robust      every catalog gait from 10 seeded perturbed starts, and at friction 0.3 and 1.0
+  throughput  atlas simulations per second on all cores vs cores x bare single-core MuJoCo
+
+All runs go through the whole pipeline (IR links, discovery, identification) on Ray.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import statistics
+import sys
+import time
+
+import mujoco
+
+from conro_mj import atlas, engine, pipeline, shapes, tune
+from conro_mj import catalog as cat
+from conro_mj.identification import Catalog
+
+SECONDS = 20.0
+
+
+def zero_shot(sizes, limit, workers):
+    print("\n## Zero-shot, 20 s (moved = displacement >= own length, not tipped)")
+    print(f"{'modules':>8} {'shapes':>7} {'moved':>6} {'fraction':>9} {'tipped':>7} "
+          f"{'failed':>7} {'wall_s':>7}  target")
+    for n, target in sizes:
+        _, info = atlas.atlas(n, SECONDS, workers=workers, limit=limit, progress=True)
+        print(f"{n:>8} {info['shapes']:>7} {info['moved']:>6} {info['fraction']:>9.3f} "
+              f"{info['tipped']:>7} {info['failed']:>7} {info['wall_s']:>7.1f}  >= {target}")
+
+
+def tuned_sample(k, evals, workers):
+    print(f"\n## Tuned: CMA-ES, at most {evals} candidates of {atlas.TUNE_SECONDS:g} s each, "
+          f"on a seeded sample of {k} six-module trees, then 20 s")
+    configs = atlas.shapes_of(6)
+    sample = sorted(random.Random(0).sample(range(len(configs)), k))
+    from conro_mj.identification import canonical_key
+
+    tasks = [atlas.ShapeTask(i, canonical_key(configs[i]),
+                             shapes.from_configuration(configs[i]).to_dict(), SECONDS, 1.0,
+                             evals, 0) for i in sample]
+    t0 = time.perf_counter()
+    rows = engine.map_tasks(atlas.run_shape, tasks, workers=workers, progress=True,
+                            desc="tuned sample")
+    ok = [r for r in rows if isinstance(r, dict)]
+    moved = sum(r["moved"] for r in ok)
+    print(f"shapes {len(rows)}, moved {moved} ({moved / len(rows):.3f}; target >= 0.9), "
+          f"failed {len(rows) - len(ok)}, wall {time.perf_counter() - t0:.0f} s")
+
+
+def catalog_shapes(evals, workers):
+    print("\n## Catalog shapes: synthesized gait vs catalog gait, 20 s distance along heading")
+    catalog = cat.load_catalog()
+    print(f"{'robot':>10} {'catalog_m':>10} {'zero_m':>8} {'zero/cat':>9} {'tuned_m':>8} "
+          f"{'tuned/cat':>10}  targets: zero >= 0.4, tuned >= 1.0")
+    for e in sorted(catalog, key=lambda e: e.name):
+        a = e.data.assembly
+        ref = pipeline.walk(a, SECONDS, catalog).walk.distance_m
+        zero = pipeline.walk(a, SECONDS, catalog, gait_source="synthesized").walk.distance_m
+        tuned_m = float("nan")
+        if evals:
+            target = tune.target_for(a, catalog, e.name, synthesize=True)
+            best = tune.tune(target, evals=evals, seconds=10.0, seeds=2, workers=workers,
+                             progress=True)
+            from conro_mj import synthesis
+
+            params = synthesis.SynthParams.from_vector(best.vector)
+            tuned_m = pipeline.walk(a, SECONDS, catalog, gait_source="synthesized",
+                                    synth_params=params).walk.distance_m
+        print(f"{e.name:>10} {ref:>10.3f} {zero:>8.3f} {zero / ref:>9.2f} {tuned_m:>8.3f} "
+              f"{tuned_m / ref:>10.2f}")
+
+
+def long_chains(sizes):
+    print("\n## Long chains, synthesized gait, 20 s (target: >= 1 m, not tipped)")
+    print(f"{'robot':>9} {'distance_m':>11} {'displacement_m':>15} {'tipped':>7} "
+          f"{'max_tilt':>9} {'wall_s':>7}")
+    for n in sizes:
+        t0 = time.perf_counter()
+        w = pipeline.walk(shapes.snake(n), SECONDS, Catalog(), gait_source="synthesized").walk
+        print(f"{'snake' + str(n):>9} {w.distance_m:>11.3f} {w.displacement_m:>15.3f} "
+              f"{w.tipped!s:>7} {w.max_tilt_deg:>9.1f} {time.perf_counter() - t0:>7.1f}")
+
+
+def _walk_row(task):
+    name, seed, friction = task
+    catalog = cat.load_catalog()
+    run = pipeline.walk(cat.find(catalog, name).assembly, SECONDS, catalog, seed=seed,
+                        friction=friction)
+    return run.walk.distance_m, run.walk.tipped
+
+
+def robustness(workers, starts):
+    print(f"\n## Catalog gaits: {starts} perturbed starts (0.5 deg a joint) and friction, 20 s")
+    print(f"{'robot':>10} {'nominal_m':>10} {'median_m':>9} {'worst_m':>8} {'worst/med':>10} "
+          f"{'tipped':>7} {'mu=0.3':>7} {'mu=1.0':>7}  targets: none tipped, worst/med >= 0.8, "
+          "each friction >= 0.5 nominal")
+    names = sorted(e.name for e in cat.load_catalog())
+    tasks = [(n, s, None) for n in names for s in [None, *range(starts)]]
+    tasks += [(n, None, f) for n in names for f in (0.3, 1.0)]
+    out = dict(zip(tasks, engine.map_tasks(_walk_row, tasks, workers=workers, progress=True,
+                                           desc="robustness"), strict=True))
+    for n in names:
+        nominal = out[(n, None, None)][0]
+        seeded = [out[(n, s, None)] for s in range(starts)]
+        d = [x for x, _ in seeded]
+        med, worst = statistics.median(d), min(d)
+        print(f"{n:>10} {nominal:>10.3f} {med:>9.3f} {worst:>8.3f} {worst / med:>10.2f} "
+              f"{sum(t for _, t in seeded):>7} {out[(n, None, 0.3)][0] / nominal:>7.2f} "
+              f"{out[(n, None, 1.0)][0] / nominal:>7.2f}")
+
+
+def _bare_steps_per_s(task) -> float:
+    """Bare MuJoCo on one core: the same model, stepped with its servos held, steps/s."""
+    from conro_mj.assembly import from_dict
+    from conro_mj.model import build_model
+
+    robot = build_model(from_dict(task))
+    m = robot.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = robot.init_qpos
+    n = int(5.0 / m.opt.timestep)
+    t0 = time.perf_counter()
+    mujoco.mj_step(m, d, n)
+    return n / (time.perf_counter() - t0)
+
+
+def throughput(workers, limit):
+    print("\n## Throughput: atlas of 5-module trees on all cores vs the bare-MuJoCo limit")
+    t0 = time.perf_counter()
+    info = engine.start(workers)
+    configs = atlas.shapes_of(5)[:limit]
+    plans = [shapes.from_configuration(c).to_dict() for c in configs]
+    bare = engine.map_tasks(_bare_steps_per_s, plans, workers=1)  # one at a time: one core
+    rows, summary = atlas.atlas(5, SECONDS, workers=workers, limit=limit, progress=True)
+    wall = summary["wall_s"]
+    steps = [r["steps"] for r in rows]
+    cores = info.cpus if workers is None else min(workers, info.cpus)
+    limit_sims_s = cores / statistics.mean(s / b for s, b in zip(steps, bare, strict=True))
+    got = len(rows) / wall
+    print(f"Ray start-up {info.startup_s:.1f} s (not counted); {len(rows)} shapes in "
+          f"{wall:.1f} s on {cores} cores: {got:.3f} sims/s; bare limit {limit_sims_s:.3f} "
+          f"sims/s; ratio {got / limit_sims_s:.3f} (target >= 0.8); "
+          f"bare timing {time.perf_counter() - t0 - wall:.1f} s")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--only", nargs="*", default=None,
+                   choices=["zero", "tuned", "catalog", "long", "robust", "throughput"])
+    p.add_argument("--quick", action="store_true", help="small samples")
+    p.add_argument("--workers", type=int, default=None)
+    args = p.parse_args(argv)
+    only = set(args.only or ["zero", "tuned", "catalog", "long", "robust", "throughput"])
+    q = args.quick
+    t0 = time.perf_counter()
+    print(f"bench_any_shape: {os.cpu_count()} cores, quick={q}")
+    if "zero" in only:
+        zero_shot([(5, 0.6), (6, 0.5)], 40 if q else None, args.workers)
+    if "long" in only:
+        long_chains((30,) if q else (30, 60, 100))
+    if "robust" in only:
+        robustness(args.workers, 3 if q else 10)
+    if "catalog" in only:
+        catalog_shapes(12 if q else 300, args.workers)
+    if "tuned" in only:
+        tuned_sample(4 if q else 40, 12 if q else 100, args.workers)
+    if "throughput" in only:
+        throughput(args.workers, 12 if q else 60)
+    print(f"\nwall {time.perf_counter() - t0:.0f} s")
+    engine.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
