@@ -69,3 +69,15 @@ def test_a_shape_the_catalog_does_not_know_walks_a_synthesized_gait():
     assert [(r["identified"], r["gait_source"]) for r in rows] == [
         ("snake8", "catalog"), (None, "synthesized")]
     assert all(r["error"] == "" for r in rows)
+
+
+def test_a_failed_run_is_a_row_with_its_error(tmp_path):
+    from conro_mj import shapes
+
+    plan = tmp_path / "no_host.json"
+    shapes.snake(3, host=None).save(plan)  # nothing can be discovered without a host cable
+    rows = sw.sweep(["snake6", str(plan)], {}, 0.3, workers=2, seed=0, settle_s=0.1,
+                    progress=False)
+    assert rows[0]["error"] == "" and rows[0]["identified"] == "snake6"
+    assert rows[1]["robot"] == str(plan) and "no host cable" in rows[1]["error"]
+    assert rows[1]["distance_m"] == ""

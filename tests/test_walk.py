@@ -52,6 +52,17 @@ def test_catalog_gait_keeps_its_readme_distance(name):
     assert w.max_interpenetration_m < 0.001
 
 
+@pytest.mark.parametrize("name", sorted(e.name for e in CATALOG))
+def test_catalog_gait_does_not_tip_from_perturbed_starts(name):
+    """Three seeded starts, each joint moved by up to 0.5 degrees: a gait that only works
+    from the exact default pose fails; 10 s each, at least half the README's 20 s pace."""
+    spec = cat.find(CATALOG, name)
+    for seed in (11, 12, 13):
+        w = pipeline.walk(spec.assembly, seconds=10.0, catalog=CATALOG, seed=seed).walk
+        assert not w.tipped, f"{name} tipped from start seed {seed}"
+        assert w.distance_m >= 0.5 * 0.5 * float(README[name]["distance_m"]), seed
+
+
 def relabel(assembly, seed, host):
     """Same robot, other IDs, shuffled entries, host cable on another free port."""
     rng = random.Random(seed)
