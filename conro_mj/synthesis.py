@@ -40,7 +40,7 @@ class SynthParams:
     period_s: float = 0.6  # one gait cycle
     spine_pitch_deg: float = 45.0  # caterpillar wave amplitude on a limbless spine
     spine_lag: float = 0.2  # phase lag per spine module towards the front (cycles)
-    legged_pitch_deg: float = 10.0  # spine pitch wave amplitude when the spine has limbs
+    legged_pitch_deg: float = 30.0  # spine pitch wave amplitude when the spine has limbs
     spine_yaw_deg: float = 15.0  # spine yaw amplitude (girdle swing / lateral wave)
     girdle_phase: float = -0.25  # spine yaw phase relative to its left limbs' step cycle
     lift_deg: float = 25.0  # limb pitch amplitude: lift (negative) and plant (positive)
