@@ -41,6 +41,8 @@ class SynthParams:
     spine_pitch_deg: float = 45.0  # caterpillar wave amplitude on a limbless spine
     spine_lag: float = 0.2  # phase lag per spine module towards the front (cycles)
     legged_pitch_deg: float = 30.0  # spine pitch wave amplitude when the spine has limbs
+    paired_pitch_deg: float = 0.0  # the same where the module's cube has a left and a right
+    # limb: a pitch wave breaks a trot's mirror symmetry (half a cycle apart) and turns it
     spine_yaw_deg: float = 15.0  # spine yaw amplitude (girdle swing / lateral wave)
     girdle_phase: float = -0.25  # spine yaw phase relative to its left limbs' step cycle
     lift_deg: float = 25.0  # limb pitch amplitude: lift (negative) and plant (positive)
@@ -80,6 +82,7 @@ _BOUNDS = {
     "spine_pitch_deg": (0.0, 85.0),
     "spine_lag": (-0.5, 0.5),
     "legged_pitch_deg": (-45.0, 45.0),
+    "paired_pitch_deg": (-45.0, 45.0),
     "spine_yaw_deg": (-60.0, 60.0),
     "girdle_phase": (-1.0, 1.0),
     "lift_deg": (0.0, 60.0),
@@ -98,16 +101,22 @@ _BOUNDS = {
 _PORT_ANGLE = {p: math.degrees(math.atan2(g.normal[1], g.normal[0]))
                for p, g in mod.PORT_GEOMETRY.items()}
 TURN_PENALTY = 1.5  # spine score: modules on the chain less this per 90-degree turn
+_SIDES = ("left", "axial", "right")
 
 
 @dataclass(frozen=True)
 class Limb:
-    """Modules hanging off one spine module: root first (breadth-first in port order)."""
+    """Modules hanging off one junction of the spine: root first, then breadth-first.
+
+    A junction is a passive cube with the active ends docked into it. `port` is the port of
+    that cube the limb root docks into (2, 3, 4), or 1 when the limb root owns the cube (the
+    spine modules dock into it). `spine_module` is the rear spine module at the junction.
+    """
 
     modules: tuple[int, ...]
     spine_module: int
-    spine_index: int  # place along the spine, 0 = rear
-    port: int  # the spine module's port the limb hangs on (1..4)
+    spine_index: int  # junction along the spine, 0 = the rear end of the rear module
+    port: int
     side: str  # "left", "right" or "axial" (along the heading)
 
 
@@ -137,14 +146,18 @@ def _adjacency(config: Configuration) -> dict[int, dict[int, tuple[int, int]]]:
 
 
 def _spanning_tree(adj, start: int) -> dict[int, dict[int, tuple[int, int]]]:
-    """Breadth-first spanning tree from `start`, ports in order (drops loop-closing links)."""
+    """Breadth-first spanning tree from `start`, ports in order; docks (a port 1 to a passive
+    port) first, other links only where docks leave a module unreached."""
     tree: dict[int, dict[int, tuple[int, int]]] = {m: {} for m in adj}
-    seen, queue = {start}, deque([start])
-    while queue:
-        m = queue.popleft()
-        for p in sorted(adj[m]):
-            n, q = adj[m][p]
-            if n not in seen:
+    seen = {start}
+    for docks_only in (True, False):
+        queue = deque(sorted(seen, key=list(adj).index))
+        while queue:
+            m = queue.popleft()
+            for p in sorted(adj[m]):
+                n, q = adj[m][p]
+                if n in seen or (docks_only and (p == 1) == (q == 1)):
+                    continue
                 seen.add(n)
                 tree[m][p] = (n, q)
                 tree[n][q] = (m, p)
@@ -177,10 +190,6 @@ def _rotate(v, a: float) -> tuple[float, float]:
     return (c * v[0] - s * v[1], s * v[0] + c * v[1])
 
 
-def _parallel(a: float, b: float) -> bool:
-    return abs(math.cos(a - b)) > 0.5
-
-
 def _is_ring(adj) -> bool:
     """A single cycle through every module (each has exactly two links), of 4 or more."""
     if len(adj) < 4 or any(len(ports) != 2 for ports in adj.values()):
@@ -195,42 +204,115 @@ def _is_ring(adj) -> bool:
     return len(seen) == len(adj)
 
 
-def _best_paths(tree, pose) -> list[list[int]]:
-    """All paths of the tree with the best spine score (modules - TURN_PENALTY x turns)."""
+@dataclass(frozen=True)
+class _Junctions:
+    """The robot as segments between junctions: module m runs from its passive cube
+    (junction hub[m], which carries ports 2-4) to its active end (junction tip[m])."""
+
+    hub: dict[int, int]
+    tip: dict[int, int]
+    at: dict[int, tuple[int, ...]]  # junction -> its modules, in tree order
+    owner: dict[int, int | None]  # junction -> the module whose passive cube it is
+    port: dict[int, int]  # module -> port of the junction's cube its active end docks into
+
+
+def _junctions(tree, modules) -> _Junctions:
+    """Glue docked faces: ports 2-4 of m are its cube, port 1 its active end."""
+    parent = {}
+
+    def slot(m, p):
+        return (m, "a" if p == 1 else "p")
+
+    def find(x):
+        while parent.setdefault(x, x) != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for m in modules:
+        for p, (n, q) in tree[m].items():
+            a, b = find(slot(m, p)), find(slot(n, q))
+            if a != b:
+                parent[max(a, b, key=str)] = min(a, b, key=str)
+    ids: dict = {}
+    hub, tip = {}, {}
+    for m in modules:
+        hub[m] = ids.setdefault(find((m, "p")), len(ids))
+        tip[m] = ids.setdefault(find((m, "a")), len(ids))
+    at: dict[int, list[int]] = {j: [] for j in range(len(ids))}
+    owner: dict[int, int | None] = dict.fromkeys(range(len(ids)))
+    for m in modules:
+        at[hub[m]].append(m)
+        at[tip[m]].append(m)
+        owner[hub[m]] = m
+    port = {m: tree[m][1][1] if 1 in tree[m] else 0 for m in modules}
+    return _Junctions(hub, tip, {j: tuple(v) for j, v in at.items()}, owner, port)
+
+
+def _junction_xy(pose, m: int, end: str) -> tuple[float, float]:
+    """Where a module's passive cube ("hub") or active face ("tip") is, straight pose."""
+    x, y, a = pose[m]
+    dx = mod.PASSIVE_CENTER_X if end == "hub" else mod.HALF_LENGTH
+    ox, oy = _rotate((dx, 0.0), a)
+    return (x + ox, y + oy)
+
+
+def _direction(pose, m: int, from_hub: bool) -> tuple[float, float]:
+    a = pose[m][2] if from_hub else pose[m][2] + math.pi
+    return (math.cos(a), math.sin(a))
+
+
+def _best_paths(jn: _Junctions, pose) -> list[tuple[int, tuple[int, ...]]]:
+    """All (start junction, modules) paths with the best spine score: modules less
+    TURN_PENALTY per junction where the path does not run straight on."""
     best, paths = -math.inf, []
-    for s in tree:
-        # depth-first from s, scoring the path s .. m
-        stack = [(s, None, 1.0, [s])]
+    for j0 in jn.at:
+        stack = [(j0, (), None, 0.0)]
         while stack:
-            m, prev, score, path = stack.pop()
-            if score > best + 1e-9:
-                best, paths = score, [path]
-            elif abs(score - best) <= 1e-9:
-                paths.append(path)
-            for n, _ in tree[m].values():
-                if n == prev:
+            j, path, d, score = stack.pop()
+            if path:
+                if score > best + 1e-9:
+                    best, paths = score, []
+                if abs(score - best) <= 1e-9:
+                    paths.append((j0, path))
+            for m in jn.at[j]:
+                if path and m == path[-1]:
                     continue
-                turn = not _parallel(pose[m][2], pose[n][2])
-                stack.append((n, m, score + 1.0 - TURN_PENALTY * turn, path + [n]))
+                from_hub = jn.hub[m] == j
+                e = _direction(pose, m, from_hub)
+                turn = d is not None and e[0] * d[0] + e[1] * d[1] < 0.5
+                nxt = jn.tip[m] if from_hub else jn.hub[m]
+                stack.append((nxt, path + (m,), e, score + 1.0 - TURN_PENALTY * turn))
     return paths
 
 
-def _forward(path: list[int], pose) -> tuple[float, float]:
-    """Unit vector from the path's first module to its last (or the module's +x alone)."""
-    if len(path) == 1:
-        a = pose[path[0]][2]
-        return (math.cos(a), math.sin(a))
-    (x0, y0, _), (x1, y1, _) = pose[path[0]], pose[path[-1]]
+def _path_junctions(jn: _Junctions, j0: int, path) -> list[int]:
+    out = [j0]
+    for m in path:
+        out.append(jn.tip[m] if jn.hub[m] == out[-1] else jn.hub[m])
+    return out
+
+
+def _xy_of(jn: _Junctions, pose, j: int) -> tuple[float, float]:
+    m = jn.at[j][0]
+    return _junction_xy(pose, m, "hub" if jn.hub[m] == j else "tip")
+
+
+def _forward(jn, pose, j0, path) -> tuple[float, float]:
+    """Unit vector from the spine's rear junction to its front junction."""
+    js = _path_junctions(jn, j0, path)
+    (x0, y0), (x1, y1) = _xy_of(jn, pose, js[0]), _xy_of(jn, pose, js[-1])
     d = math.hypot(x1 - x0, y1 - y0)
     return ((x1 - x0) / d, (y1 - y0) / d)
 
 
-def _choose_spine(paths, pose, rank) -> list[int]:
+def _choose_spine(jn, paths, pose, rank):
     """The best path, rear to front: most modules pointing forward (active end leading, like a
     caterpillar's head), then the canonical ranks from the front."""
-    def key(path):
-        fx, fy = _forward(path, pose)
-        ahead = sum(math.cos(pose[m][2]) * fx + math.sin(pose[m][2]) * fy > 0.5 for m in path)
+    def key(item):
+        j0, path = item
+        fx, fy = _forward(jn, pose, j0, path)
+        ahead = sum(_along(pose[m], (fx, fy)) > 0.5 for m in path)
         return (-ahead, tuple(rank[m] for m in reversed(path)))
     return min(paths, key=key)
 
@@ -246,11 +328,10 @@ def analyse(config: Configuration) -> Structure:
         return _ring_structure(adj, canon)
     tree = _spanning_tree(adj, canon[0])
     pose = _planar_poses(tree, canon[0])
-    candidates = [p for p in _best_paths(tree, pose)] + [list(reversed(p))
-                                                          for p in _best_paths(tree, pose)]
-    spine = _choose_spine(candidates, pose, rank)
-    forward = _forward(spine, pose)
-    limbs = _limbs(tree, pose, spine, forward)
+    jn = _junctions(tree, canon)
+    j0, spine = _choose_spine(jn, _best_paths(jn, pose), pose, rank)
+    forward = _forward(jn, pose, j0, spine)
+    limbs = _limbs(jn, pose, j0, spine, forward, rank)
     return Structure(tuple(spine), limbs, False, forward, pose, canon)
 
 
@@ -267,33 +348,38 @@ def _ring_structure(adj, canon) -> Structure:
     return Structure(tuple(order), (), True, (1.0, 0.0), {}, canon)
 
 
-def _limbs(tree, pose, spine, forward) -> tuple[Limb, ...]:
-    """Subtrees off the spine, each with its side and place, ordered rear to front, then
-    left before right, then by port."""
+def _limbs(jn: _Junctions, pose, j0, spine, forward, rank) -> tuple[Limb, ...]:
+    """Subtrees off the spine's junctions, each with its side and place, ordered rear to
+    front, then left, axial, right, then by port and canonical rank."""
     on_spine = set(spine)
+    js = _path_junctions(jn, j0, spine)
     out = []
-    for i, s in enumerate(spine):
-        for p in sorted(tree[s]):
-            r, _ = tree[s][p]
+    for i, j in enumerate(js):
+        rear = spine[max(0, i - 1)] if i > 0 else spine[0]
+        for r in jn.at[j]:
             if r in on_spine:
                 continue
-            modules, queue, seen = [], deque([r]), {s, r}
+            modules, queue, seen = [], deque([r]), {r}
             while queue:
                 m = queue.popleft()
                 modules.append(m)
-                for q in sorted(tree[m]):
-                    n, _ = tree[m][q]
-                    if n not in seen:
-                        seen.add(n)
-                        queue.append(n)
-            out.append(Limb(tuple(modules), s, i, p, _side(pose[s], pose[r], forward)))
-    order = {"left": 0, "axial": 1, "right": 2}
-    return tuple(sorted(out, key=lambda limb: (limb.spine_index, order[limb.side], limb.port)))
+                for k in (jn.hub[m], jn.tip[m]):
+                    if k == j:
+                        continue
+                    for n in jn.at[k]:
+                        if n not in seen and n not in on_spine:
+                            seen.add(n)
+                            queue.append(n)
+            port = 1 if jn.owner[j] == r else jn.port[r]
+            side = _side(_xy_of(jn, pose, j), pose[r], forward)
+            out.append((Limb(tuple(modules), rear, i, port, side), rank[r]))
+    out.sort(key=lambda x: (x[0].spine_index, _SIDES.index(x[0].side), x[0].port, x[1]))
+    return tuple(limb for limb, _ in out)
 
 
-def _side(spine_pose, root_pose, forward) -> str:
+def _side(junction_xy, root_pose, forward) -> str:
     """Left/right of the heading (cross product sign), axial when nearly along it."""
-    dx, dy = root_pose[0] - spine_pose[0], root_pose[1] - spine_pose[1]
+    dx, dy = root_pose[0] - junction_xy[0], root_pose[1] - junction_xy[1]
     d = math.hypot(dx, dy)
     cross = (forward[0] * dy - forward[1] * dx) / d
     if abs(cross) < 0.5:
@@ -317,6 +403,9 @@ def _wave(amp_deg: float, off_deg: float, phase: float) -> JointWave:
     return JointWave(math.radians(amp_deg), math.radians(off_deg), phase % 1.0)
 
 
+_STILL = {"pitch": JointWave(), "yaw": JointWave()}
+
+
 def _along(pose_m, forward) -> float:
     """Cosine between a module's +x and the heading."""
     a = pose_m[2]
@@ -328,62 +417,72 @@ def _sign(x: float) -> float:
 
 
 def synthesize(config: Configuration, params: SynthParams | None = None) -> Synthesized:
-    """A role-based gait for a configuration, from its structure alone (see the module doc)."""
+    """A role-based gait for a configuration, from its structure alone (see the module doc).
+
+    Every module gets a template by how it lies against the heading: along it, its pitch
+    carries the travelling wave (phase lagging towards the front); across it, it steps (pitch
+    lifts and plants, yaw swings, phase from its junction's place and its side). A spine
+    module whose passive cube carries limbs swings them with its yaw (a girdle).
+    """
     p = SynthParams() if params is None else params
     st = analyse(config)
     if st.ring:
         return _ring_gait(st, p)
+    fwd = st.forward
+    pitch_amp = p.legged_pitch_deg if st.limbs else p.spine_pitch_deg
+    girdles = {limb.spine_index for limb in st.limbs if limb.side != "axial" and limb.port != 1}
+    paired = {i for i in girdles
+              if {limb.side for limb in st.limbs if limb.spine_index == i} >= {"left", "right"}}
     roles: dict[int, str] = {}
     waves: dict[str, dict[str, JointWave]] = {}
-    fwd = st.forward
-    has_limbs = bool(st.limbs)
-    step = {}  # spine index -> left limbs' step phase there
-    for i in range(len(st.spine)):
-        step[i] = i * p.limb_lag
+
+    def step(index: int, side: str) -> float:
+        return index * p.limb_lag + (p.side_phase if side == "right" else 0.0)
+
     for i, m in enumerate(st.spine):
-        name = f"spine_{i}"
-        roles[m] = name
-        sigma = _sign(_along(st.pose[m], fwd))
-        parallel = abs(_along(st.pose[m], fwd)) > 0.5
-        pitch_amp = (p.legged_pitch_deg if has_limbs else p.spine_pitch_deg) * sigma
-        if not parallel:
-            pitch_amp = 0.0
-        wave_phase = -i * p.spine_lag
-        if has_limbs:
-            yaw = _wave(sigma * p.spine_yaw_deg, 0.0, step[i] + p.girdle_phase)
-        else:
+        name = roles[m] = f"spine_{i}"
+        c = _along(st.pose[m], fwd)
+        if abs(c) > 0.5:
             yaw = _wave(0.0, 0.0, 0.0)
-        waves[name] = {"pitch": _wave(pitch_amp, 0.0, wave_phase), "yaw": yaw}
+            hub_index = i if _sign(c) > 0 else i + 1  # junction of its passive cube
+            if hub_index in girdles:
+                yaw = _wave(_sign(c) * p.spine_yaw_deg, 0.0, step(hub_index, "left")
+                            + p.girdle_phase)
+            amp = p.paired_pitch_deg if hub_index in paired else pitch_amp
+            waves[name] = {"pitch": _wave(_sign(c) * amp, 0.0, -i * p.spine_lag),
+                           "yaw": yaw}
+        else:
+            waves[name] = _step_waves(st.pose[m], fwd, step(i, "left"), p)
     for k, limb in enumerate(st.limbs):
-        phase = step[limb.spine_index] + (p.side_phase if limb.side == "right" else 0.0)
         for j, m in enumerate(limb.modules):
-            name = f"limb_{k}_{limb.side}_{j}"
-            roles[m] = name
-            if j > 0:
-                waves[name] = {"pitch": _wave(0.0, 0.0, 0.0), "yaw": _wave(0.0, 0.0, 0.0)}
-                continue
-            a = st.pose[m][2]
-            if limb.side == "axial":
-                sigma = _sign(_along(st.pose[m], fwd))
-                i = limb.spine_index
-                waves[name] = {"pitch": _wave(sigma * p.legged_pitch_deg, 0.0, -i * p.spine_lag),
+            name = roles[m] = f"limb_{k}_{limb.side}_{j}"
+            c = _along(st.pose[m], fwd)
+            if abs(c) > 0.5 and j == 0:
+                amp = _sign(c) * p.legged_pitch_deg
+                waves[name] = {"pitch": _wave(amp, 0.0, -limb.spine_index * p.spine_lag),
                                "yaw": _wave(0.0, 0.0, 0.0)}
-                continue
-            # measured: with the foot planted, +yaw moves the spine along +y of the limb
-            y_dot_f = -math.sin(a) * fwd[0] + math.cos(a) * fwd[1]
-            kappa = _sign(y_dot_f)
-            waves[name] = {"pitch": _wave(p.lift_deg, p.plant_deg, phase),
-                           "yaw": _wave(kappa * p.swing_deg, 0.0, phase + p.swing_phase)}
+            elif j == 0:
+                waves[name] = _step_waves(st.pose[m], fwd, step(limb.spine_index, limb.side), p)
+            else:
+                waves[name] = dict(_STILL)
     heading_module = st.spine[len(st.spine) // 2]
     a = st.pose[heading_module][2]
     heading_deg = math.degrees(math.atan2(fwd[1], fwd[0]) - a)
-    heading_deg = (heading_deg + 180.0) % 360.0 - 180.0
-    gait = Gait(p.period_s, _ordered(waves, roles), roles[heading_module], round(heading_deg, 6))
-    return Synthesized(_ordered_roles(roles, st), gait, st)
+    heading_deg = round((heading_deg + 180.0) % 360.0 - 180.0, 6)
+    ordered = _ordered_roles(roles, st)
+    gait = Gait(p.period_s, {r: waves[r] for r in ordered.values()}, roles[heading_module],
+                heading_deg)
+    return Synthesized(ordered, gait, st)
 
 
-def _ordered(waves, roles) -> dict[str, dict[str, JointWave]]:
-    return {roles[m]: waves[roles[m]] for m in roles}
+def _step_waves(pose_m, fwd, phase: float, p: SynthParams) -> dict[str, JointWave]:
+    """A step cycle for a module lying across the heading: pitch plants (positive) and lifts,
+    yaw sweeps the planted foot backwards. Measured: with the foot planted, +yaw moves the
+    spine along the module's +y, so the swing's sign is that of y . heading."""
+    a = pose_m[2]
+    kappa = _sign(-math.sin(a) * fwd[0] + math.cos(a) * fwd[1])
+    return {"pitch": _wave(p.lift_deg, p.plant_deg, phase),
+            "yaw": _wave(kappa * p.swing_deg, 0.0, phase + p.swing_phase)}
 
 
 def _ordered_roles(roles: dict[int, str], st: Structure) -> dict[int, str]:
@@ -398,7 +497,7 @@ def _ring_gait(st: Structure, p: SynthParams) -> Synthesized:
     roles = {m: f"link_{k}" for k, m in enumerate(st.spine)}
     waves = {f"link_{k}": {"pitch": _wave(p.ring_pitch_deg, -360.0 / n, -k * p.ring_waves / n),
                            "yaw": _wave(0.0, 0.0, 0.0)} for k in range(n)}
-    gait = Gait(p.period_s, waves, "link_0", 180.0, rolls=True)
+    gait = Gait(p.period_s, waves, "link_0", 0.0, rolls=True)
     return Synthesized(roles, gait, st)
 
 
