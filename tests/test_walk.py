@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import math
 import random
 import subprocess
 import sys
@@ -11,9 +12,9 @@ import pytest
 
 from conro_mj import catalog as cat
 from conro_mj import pipeline, shapes
-from conro_mj.assembly import from_dict
-from conro_mj.gait import run_gait
-from conro_mj.identification import identify
+from conro_mj.assembly import Assembly, Dock, Host, ModuleSpec, from_dict
+from conro_mj.gait import Gait, JointWave, run_gait
+from conro_mj.identification import Catalog, identify
 
 ROOT = Path(__file__).resolve().parent.parent
 SECONDS = 5.0  # the 20 s runs are in scripts/bench_gaits.py; thresholds scale with time
@@ -43,6 +44,7 @@ def relabel(assembly, seed, host):
     d["modules"] = [{"id": new[m["id"]]} for m in d["modules"]]
     d["docks"] = [dict(k, active=new[k["active"]], passive=new[k["passive"]]) for k in d["docks"]]
     d["host"] = {"module": new[host[0]], "port": host[1]}
+    d["joints"] = {str(new[int(m)]): a for m, a in d.get("joints", {}).items()}
     rng.shuffle(d["modules"])
     rng.shuffle(d["docks"])
     return from_dict(d), new
@@ -110,3 +112,108 @@ def test_bad_name_exits_2(tmp_path):
                         "octopus"], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2
     assert r.stderr.startswith("error: ")
+
+
+# --- symmetric robots: one physical anchor, identical walks -----------------------------------
+
+SYMMETRIC_SECONDS = 3.0  # of gait: enough to roll, short enough for the suite
+
+
+def pinwheel(host=(1, 3)):
+    """Four modules lying flat, each docked into the next one's side port 2 (a square that
+    closes with straight joints): |Aut| = 4, a quarter turn. Built by hand, validated."""
+    modules = tuple(ModuleSpec(i) for i in range(1, 5))
+    docks = tuple(Dock(i, i % 4 + 1, 2) for i in range(1, 5))
+    d = Assembly(modules, docks, Host(*host)).to_dict()
+    return from_dict(d)
+
+
+def pinwheel_gait():
+    """Each corner's pitch and yaw a quarter period after the previous corner's."""
+    roles = {f"link_{j}": {"pitch": JointWave(math.radians(30), 0.0, (j - 1) / 4),
+                           "yaw": JointWave(math.radians(20), 0.0, (j - 1) / 4 + 0.25)}
+             for j in range(1, 5)}
+    return Gait(1.0, roles, "link_1", 0.0)
+
+
+def travelling_wave(n, offset_deg, amplitude_deg=20.0, period=0.8):
+    """A uniform pitch wave round a ring of n (link_1 .. link_n), rolling towards 180 deg."""
+    roles = {f"link_{j}": {"pitch": JointWave(math.radians(amplitude_deg),
+                                              math.radians(offset_deg), -(j - 1) / n)}
+             for j in range(1, n + 1)}
+    return dataclasses.replace(cat.find(CATALOG, "loop8").gait, period=period, roles=roles)
+
+
+def entry_catalog(name, assembly, gait):
+    """A one-entry catalog for a robot the shipped catalog does not know."""
+    roles = {m: f"link_{m}" for m in assembly.ids}
+    spec = cat.RobotSpec(name, "", assembly, roles, gait, ROOT / "catalog")
+    return Catalog([cat.reference_entry(spec)])
+
+
+def ring_turn(n, k, legs=()):
+    """Ring module j -> j + k (ids 1..n), legs swapped as given: an automorphism."""
+    return {j: (j - 1 + k) % n + 1 for j in range(1, n + 1)} | dict(legs)
+
+
+SYMMETRIC = {
+    # name: (reference assembly, catalog, [(seed, equivalent host, automorphism old -> old)])
+    "loop8": lambda: (cat.find(CATALOG, "loop8").assembly, CATALOG,
+                      [(1, (1, 2), ring_turn(8, 0)), (2, (4, 2), ring_turn(8, 3)),
+                       (3, (8, 2), ring_turn(8, 7))]),
+    "loop6": lambda: (shapes.loop(6), entry_catalog("loop6", shapes.loop(6),
+                                                     travelling_wave(6, -60.0)),
+                      [(4, (1, 2), ring_turn(6, 0)), (5, (3, 2), ring_turn(6, 2))]),
+    "pinwheel": lambda: (pinwheel(), entry_catalog("pinwheel", pinwheel(), pinwheel_gait()),
+                         [(6, (3, 3), ring_turn(4, 2)), (7, (4, 3), ring_turn(4, 3))]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SYMMETRIC))
+def test_symmetric_robot_relabelled_shuffled_rehosted_walks_bit_for_bit_the_same(name):
+    """Other IDs, shuffled module and dock lists, the host on an equivalent port: every
+    physical module gets the role its place has in the reference run, and the walk is equal
+    to the last bit."""
+    reference, catalog, variants = SYMMETRIC[name]()
+    ref = pipeline.walk(reference, seconds=SYMMETRIC_SECONDS, catalog=catalog)
+    assert ref.identification.automorphisms > 1 and ref.identification.anchored
+    for seed, host, turn in variants:
+        other, new = relabel(reference, seed, host)
+        run = pipeline.walk(other, seconds=SYMMETRIC_SECONDS, catalog=catalog)
+        assert run.identification.match == ref.identification.match
+        assert run.identification.mapping == {
+            new[turn[m]]: role for m, role in ref.identification.mapping.items()}
+        assert run.walk.distance_m == ref.walk.distance_m
+        assert run.walk.mean_power_w == ref.walk.mean_power_w
+
+
+def test_loop8_host_on_a_port_off_the_reference_orbit_still_walks_the_same():
+    """Port 4 is not equivalent to the catalog's port 2: the fallback (the cable's module at
+    the smallest canonical position it can take) gives that module link_1 all the same."""
+    spec = cat.find(CATALOG, "loop8")
+    ref = pipeline.walk(spec.assembly, seconds=SYMMETRIC_SECONDS, catalog=CATALOG)
+    other, new = relabel(spec.assembly, 8, (3, 4))
+    run = pipeline.walk(other, seconds=SYMMETRIC_SECONDS, catalog=CATALOG)
+    assert run.identification.anchored is False
+    turn = ring_turn(8, 2)
+    assert run.identification.mapping == {
+        new[turn[m]]: role for m, role in ref.identification.mapping.items()}
+    assert run.walk.distance_m == ref.walk.distance_m
+
+
+ROTATION_SECONDS = 4.0  # the 20 s runs are in scripts/bench_loop_rotations.py
+
+
+@pytest.mark.parametrize("k", range(8))
+def test_loop8_rolls_a_diameter_from_each_of_its_8_rotations(k):
+    """The ring turned by k modules in its plane (module 1 + k resting where module 1 rests
+    in the catalog pose; the host stays on module 1): the tilt readings pick the matching
+    automorphism and the ring rolls at least its diameter."""
+    spec = cat.find(CATALOG, "loop8")
+    turned = dataclasses.replace(spec.assembly, euler_deg=(0.0, 45.0 * k, 0.0))
+    run = pipeline.walk(turned, seconds=ROTATION_SECONDS, catalog=CATALOG)
+    assert run.sensed.robot.root == 1 + k  # the module resting at the bottom
+    assert run.identification.chosen_by == ("anchor" if k == 0 else "pose")
+    assert run.identification.mapping[1 + k] == "link_1"
+    assert run.walk.distance_m >= run.robot_length_m  # one diameter, 0.296 m
+    assert not run.walk.tipped
