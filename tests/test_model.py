@@ -1,5 +1,6 @@
 """MJCF generation: mass, coincident dock faces, saved XML, structure-only body tree."""
 
+import dataclasses
 import math
 import random
 import subprocess
@@ -145,3 +146,56 @@ def test_meshes_are_reproducible(tmp_path):
     for name in ("passive", "body", "active"):
         assert (tmp_path / f"{name}.stl").read_bytes() == (root / "assets" / f"{name}.stl"
                                                            ).read_bytes()
+
+
+def model_arrays(robot):
+    """The compiled model's numbers that decide the physics (names left out)."""
+    m = robot.model
+    return [m.body_parentid, m.body_pos, m.body_quat, m.body_mass, m.jnt_axis, m.jnt_pos,
+            m.geom_size, m.geom_pos, m.eq_data, m.eq_obj1id, m.eq_obj2id, robot.init_qpos]
+
+
+def relabelled_plan(assembly, seed, host):
+    """The same plan with other IDs, shuffled modules and docks, the host where asked."""
+    rng = random.Random(seed)
+    new = dict(zip(assembly.ids, rng.sample(range(20, 90), len(assembly.ids)), strict=True))
+    d = assembly.to_dict()
+    d["modules"] = [{"id": new[m["id"]]} for m in d["modules"]]
+    d["docks"] = [dict(k, active=new[k["active"]], passive=new[k["passive"]]) for k in d["docks"]]
+    d["joints"] = {str(new[int(m)]): a for m, a in d.get("joints", {}).items()}
+    if host is None:
+        d.pop("host", None)
+    else:
+        d["host"] = {"module": new[host[0]], "port": host[1]}
+    rng.shuffle(d["modules"])
+    rng.shuffle(d["docks"])
+    return from_dict(d), new
+
+
+@pytest.mark.parametrize("n, host, root", [(6, (1, 2), 1), (6, (4, 2), 4), (8, (3, 4), 3),
+                                           (6, None, None)])
+def test_loop_relabelled_shuffled_rehosted_builds_the_same_model(n, host, root):
+    """A ring's body tree is rooted at the host cable's module (the lowest of the equivalent
+    modules in the planned pose: every one, as the root is the one laid flat); without a
+    host at the first module listed. Either way the compiled model is the same numbers."""
+    base = build_model(shapes.loop(n))
+    for seed in range(3):
+        other, new = relabelled_plan(shapes.loop(n), seed, host)
+        robot = build_model(other)
+        if root is not None:
+            assert robot.root == new[root]
+        for a, b in zip(model_arrays(base), model_arrays(robot), strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("k", [1, 3, 4, 6])
+def test_turned_ring_is_rooted_at_the_module_resting_lowest(k):
+    """loop8 turned by k modules in its plane: the root (and so the soft loop weld next to
+    it) is module 1 + k, resting where module 1 rests unturned; the model is the unturned one
+    to rounding."""
+    turned = build_model(dataclasses.replace(shapes.loop(8), euler_deg=(0.0, 45.0 * k, 0.0)))
+    base = build_model(shapes.loop(8))
+    assert turned.root == 1 + k and base.root == 1
+    for a, b in zip(model_arrays(base)[:-1], model_arrays(turned)[:-1], strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+    np.testing.assert_allclose(turned.init_qpos[:3], base.init_qpos[:3], atol=1e-9)

@@ -104,3 +104,21 @@ def test_package_level_discover_and_identify():
     assert by_result.match == by_matrix.match == by_assembly.match == "quadruped"
     assert by_result.mapping == by_assembly.mapping
     assert by_result.mapping[7] == "spine_front"
+
+
+def test_discovery_anchors_the_configuration_where_the_host_cable_is():
+    """The module that answered on the host cable and its port, read off C1 (no plan)."""
+    for host in [(1, 2), (5, 4), (3, 2)]:
+        result = pipeline.discover(shapes.loop(6, host=host))
+        assert result.anchor() == host
+        assert result.configuration().anchor == host
+    assert pipeline.discover(shapes.quadruped()).configuration().anchor == (2, 3)
+
+
+def test_tilt_readings_are_gravity_in_each_module_frame():
+    """A ring resting on module 1: module 1 reads straight down, module 4 (opposite, upside
+    down) straight up in its own frame."""
+    sensed = pipeline.sense(shapes.loop(6), settle_s=0.5)
+    assert set(sensed.down) == set(range(1, 7))
+    np.testing.assert_allclose(sensed.down[1], (0, 0, -1), atol=0.02)
+    np.testing.assert_allclose(sensed.down[4], (0, 0, 1), atol=0.02)
