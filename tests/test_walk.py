@@ -60,7 +60,7 @@ def test_relabelled_robot_with_other_host_port_walks_the_same(name, host):
     assert {new[m]: r for m, r in ref.identification.mapping.items()} == \
         run.identification.mapping
     assert run.discovery.order[1] == new[host[0]]  # discovery did start elsewhere
-    assert run.walk.distance_m == pytest.approx(ref.walk.distance_m, rel=0.05)
+    assert run.walk.distance_m == ref.walk.distance_m  # bit for bit: nothing uses IDs
 
 
 def test_mapping_decides_who_does_what():
