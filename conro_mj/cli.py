@@ -99,7 +99,8 @@ def cmd_identify(args) -> int:
             d = who.as_dict()
             print(json.dumps({"file": f, "match": d["match"], "mapping": d["mapping"],
                               "key": d["key"], "nearest": d["nearest"],
-                              "automorphisms": d["automorphisms"]}))
+                              "automorphisms": d["automorphisms"], "anchored": d["anchored"],
+                              "chosen_by": d["chosen_by"]}))
         elif who.match:
             roles = ", ".join(f"{m}={r}" for m, r in sorted(who.mapping.items()))
             print(f"{f}: {who.match} ({roles})")

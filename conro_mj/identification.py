@@ -23,7 +23,8 @@ How the key is made (no graph-isomorphism library is needed, because ports are l
 `identify` looks the key up in a `Catalog` (a dict key -> `CatalogEntry`, so O(1) in the
 catalog's size), maps physical modules to the entry's roles through the canonical positions
 (for a symmetric robot, the automorphism is chosen from the configuration's `anchor`, the host
-cable's module and port, never from IDs: see `_anchored_order`), and
+cable's module and port, or from tilt readings when the robot rests otherwise than its catalog
+pose; never from IDs: see `_anchored_order` and `_by_pose`), and
 for unknown configurations lists the nearest entries (see `similarity`). `feature_vector` is the
 Sec. 6 heuristic, a pre-filter only.
 """
@@ -511,7 +512,7 @@ def identify(
         return Identification(None, {}, form.key, form.automorphisms, scores[:nearest])
     ref = cat.form(form.key)
     orders = [form.order]
-    if down is not None and entry.down is not None and form.automorphisms > 1:
+    if down and entry.down and form.automorphisms > 1:
         orders = automorphic_orders(config, view)
     order, chosen_by = _by_pose(orders, ref.order, down, entry.down)
     if form.automorphisms == 1:
