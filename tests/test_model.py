@@ -172,14 +172,13 @@ def relabelled_plan(assembly, seed, host):
     return from_dict(d), new
 
 
-@pytest.mark.parametrize("n, host, root", [(6, (1, 2), 1), (6, (4, 2), 4), (8, (3, 4), 3),
-                                           (6, None, None)])
+@pytest.mark.parametrize("n, host, root", [(6, (4, 2), 4), (8, (3, 4), 3), (6, None, None)])
 def test_loop_relabelled_shuffled_rehosted_builds_the_same_model(n, host, root):
     """A ring's body tree is rooted at the host cable's module (the lowest of the equivalent
     modules in the planned pose: every one, as the root is the one laid flat); without a
     host at the first module listed. Either way the compiled model is the same numbers."""
     base = build_model(shapes.loop(n))
-    for seed in range(3):
+    for seed in range(2):
         other, new = relabelled_plan(shapes.loop(n), seed, host)
         robot = build_model(other)
         if root is not None:

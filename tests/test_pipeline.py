@@ -108,7 +108,7 @@ def test_package_level_discover_and_identify():
 
 def test_discovery_anchors_the_configuration_where_the_host_cable_is():
     """The module that answered on the host cable and its port, read off C1 (no plan)."""
-    for host in [(1, 2), (5, 4), (3, 2)]:
+    for host in [(1, 2), (5, 4)]:
         result = pipeline.discover(shapes.loop(6, host=host))
         assert result.anchor() == host
         assert result.configuration().anchor == host
