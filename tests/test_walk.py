@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conro_mj import catalog as cat
@@ -185,6 +186,7 @@ def test_symmetric_robot_relabelled_shuffled_rehosted_walks_bit_for_bit_the_same
             new[turn[m]]: role for m, role in ref.identification.mapping.items()}
         assert run.walk.distance_m == ref.walk.distance_m
         assert run.walk.mean_power_w == ref.walk.mean_power_w
+        np.testing.assert_array_equal(run.walk.com_path, ref.walk.com_path)  # all the way
 
 
 def test_loop8_host_on_a_port_off_the_reference_orbit_still_walks_the_same():
