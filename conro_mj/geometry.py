@@ -189,8 +189,9 @@ def resting_root(config: Configuration, joints, turn: np.ndarray) -> tuple[int, 
 
     Which of a ring's equivalent modules roots the tree decides where the soft loop-closing
     weld sits; taking the lowest puts it at the same place relative to the floor whichever
-    module rests there. Heights within 1 um tie; the anchor's traversal decides (as in
-    `anchored_first`). A tree has one central module: it is the root, posed at `turn`.
+    module rests there. Heights equal to the micrometre tie (a flat ring); the anchor's
+    traversal decides (as in `anchored_first`). A tree has one central module: it is the
+    root, posed at `turn`.
     """
     adj = port_adjacency(config)
     tied = central_orbit(config)
