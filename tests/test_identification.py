@@ -482,3 +482,14 @@ def test_pose_picks_the_automorphism_when_the_ring_rests_on_another_module(k):
     flat = {i: (0.0, 0.0, -1.0) for i in range(8)}  # the pose cannot tell: the anchor does
     tie = identify(anchored(ring(8), (k, 2)), cat, down=flat)
     assert tie.chosen_by == "anchor" and tie.mapping[k] == "link0"
+
+
+def test_equal_separate_robots_are_ordered_by_the_anchor_then_the_order_never_ids():
+    """Two equal snakes in one scene: the one holding the anchor comes first in canonical
+    order; without an anchor, the one listed first in the configuration's order."""
+    pair = Configuration({1: "conro", 2: "conro", 3: "conro", 4: "conro"},
+                         (Connection(2, 1, 1, 3), Connection(4, 1, 3, 3)), (1, 2, 3, 4))
+    assert canonical_form(anchored(pair, (3, 2))).order[:2] == (3, 4)
+    assert canonical_form(anchored(pair, (1, 2))).order[:2] == (1, 2)
+    swapped = Configuration(pair.modules, pair.connections, (3, 4, 1, 2))
+    assert canonical_form(swapped).order[:2] == (3, 4)
