@@ -138,7 +138,8 @@ def pinwheel_gait():
 
 
 def travelling_wave(n, offset_deg, amplitude_deg=20.0, period=0.8):
-    """A uniform pitch wave round a ring of n (link_1 .. link_n), rolling towards 180 deg."""
+    """A uniform pitch wave round a ring of n (link_1 .. link_n), heading 180 deg. It hardly
+    rolls loop6 (8 mm in 3 s); the test it serves is about equality, not speed."""
     roles = {f"link_{j}": {"pitch": JointWave(math.radians(amplitude_deg),
                                               math.radians(offset_deg), -(j - 1) / n)}
              for j in range(1, n + 1)}
@@ -152,9 +153,9 @@ def entry_catalog(name, assembly, gait):
     return Catalog([cat.reference_entry(spec)])
 
 
-def ring_turn(n, k, legs=()):
-    """Ring module j -> j + k (ids 1..n), legs swapped as given: an automorphism."""
-    return {j: (j - 1 + k) % n + 1 for j in range(1, n + 1)} | dict(legs)
+def ring_turn(n, k):
+    """Ring module j -> j + k (ids 1..n): the automorphism that moves the host k modules on."""
+    return {j: (j - 1 + k) % n + 1 for j in range(1, n + 1)}
 
 
 SYMMETRIC = {
