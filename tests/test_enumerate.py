@@ -3,6 +3,7 @@
 import json
 from math import comb
 
+import numpy as np
 import pytest
 
 from conro_mj.configuration import BELLY_UP
@@ -15,7 +16,7 @@ from conro_mj.enumerate import (
     ring,
     straight_buildable,
 )
-from conro_mj.geometry import find_overlap
+from conro_mj.geometry import find_overlap, module_boxes, module_poses
 from conro_mj.identification import canonical_form, canonical_key
 
 
@@ -91,18 +92,54 @@ def test_count_configurations_plain_data():
     assert data["straight_buildable"] == {"1": 1, "2": 3, "3": 12}
 
 
-def test_straight_buildable_matches_geometry_find_overlap():
-    """The incremental default agrees with geometry.find_overlap on every tree of <= 4 modules
-    and counts the real numbers."""
-    e = enumerate_configurations(5)
-    small = enumerate_configurations(4)
-    assert straight_buildable(small) == straight_buildable(small, overlap=find_overlap)
-    counts = straight_buildable(e)
-    # found: 1, 3, 12, 55, 261 (in 12 of the 273 five-module trees two modules overlap);
-    # 1274 of 1428 at 6 modules, 6296 of 7752 at 7.
-    assert counts == {1: 1, 2: 3, 3: 12, 4: 55, 5: 261}
-    overlapping = [c for c in e.configurations[5] if find_overlap(c) is not None]
-    assert len(overlapping) == 273 - 261
+SAMPLES = np.stack(np.meshgrid(*[np.linspace(-1, 1, k) for k in (5, 3, 3)], indexing="ij"),
+                   -1).reshape(-1, 3)  # 45 points spread over a box, corners included
+SHRINK = 0.001  # m: docked faces touch; only points 1 mm inside a box count
+
+
+def sampled_overlap(config) -> bool:
+    """An overlap test independent of the package's: points sampled inside each segment box
+    of one module, tested against every box of every other module (no separating-axis test,
+    no reuse of a parent's verdict). Only the straight-joint poses come from geometry."""
+    poses, _ = module_poses(config)
+    ids = sorted(poses)
+    boxes = {m: list(module_boxes(poses[m]).values()) for m in ids}
+    points = {m: np.vstack([b.center + (SAMPLES * (b.half - SHRINK)) @ b.rotation.T
+                            for b in boxes[m]]) for m in ids}
+    for i, a in enumerate(ids):
+        for b in ids[i + 1:]:
+            if np.linalg.norm(poses[a][:3, 3] - poses[b][:3, 3]) > 0.12:
+                continue  # modules are 108 mm long: centres further apart cannot overlap
+            for x, y in ((a, b), (b, a)):
+                for box in boxes[y]:
+                    local = (points[x] - box.center) @ box.rotation
+                    if np.all(np.abs(local) < box.half - SHRINK, axis=1).any():
+                        return True
+    return False
+
+
+def test_straight_buildable_agrees_with_an_independent_brute_force_at_6_modules():
+    """The incremental count (only the newest module's pairs tested, a parent's overlap
+    inherited) against a brute force over every configuration of <= 6 modules with
+    sampled_overlap: 1, 3, 12, 55, 261, 1274, the README's row, derived twice."""
+    e = enumerate_configurations(6)
+    brute = {n: sum(not sampled_overlap(c) for c in level)
+             for n, level in e.configurations.items()}
+    assert brute == {1: 1, 2: 3, 3: 12, 4: 55, 5: 261, 6: 1274}
+    assert straight_buildable(e) == brute
+
+
+def test_find_overlap_agrees_with_the_brute_force_where_something_overlaps():
+    """At 5 modules, the first size where modules can overlap (12 of 273): geometry's
+    find_overlap (used by assembly validation) flags exactly the brute force's overlapping
+    configurations, checked on those 12 and on 30 of the others."""
+    level = enumerate_configurations(5).configurations[5]
+    flags = [sampled_overlap(c) for c in level]
+    bad = [c for c, f in zip(level, flags, strict=True) if f]
+    good = [c for c, f in zip(level, flags, strict=True) if not f][::8]
+    assert len(bad) == 12 and len(good) >= 30
+    assert all(find_overlap(c) is not None for c in bad)
+    assert all(find_overlap(c) is None for c in good)
 
 
 def test_generators():
