@@ -69,3 +69,25 @@ def test_control_hook_sees_the_commanded_clipped_targets():
     run_gait(sim, g, {1: "a", 2: "b"}, 0.5, on_control=hook)
     assert all(a == b for a, b in seen)
     assert max(a for a, _ in seen) == pytest.approx(math.radians(90))
+
+
+@pytest.mark.parametrize("name", ["hexapod", "loop8", "quadruped", "snake6", "snake8"])
+def test_live_commands_agree_with_gait_targets(name):
+    """run_gait commands from wave_arrays (vectorised); Gait.targets is the readable form.
+    Every command actually sent in a run equals Gait.targets at that time, clipped to the
+    joint range."""
+    from conro_mj import catalog as cat
+    from conro_mj import module as mod
+
+    spec = cat.find(cat.load_catalog(), name)
+    sim = Sim(build_model(spec.assembly))
+    seen = []
+    run_gait(sim, spec.gait, spec.roles, 1.5,
+             on_control=lambda s, t, targets: seen.append((t, dict(targets))))
+    assert len(seen) == round(1.5 / mod.SERVO_COMMAND_PERIOD)
+    for t, sent in seen[::5]:
+        want = spec.gait.targets(t, spec.roles)
+        for m, joints in want.items():
+            for j, angle in joints.items():
+                lo, hi = mod.joint_range(j)
+                assert sent[m][j] == pytest.approx(min(hi, max(lo, angle)), abs=1e-12)

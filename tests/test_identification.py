@@ -96,7 +96,16 @@ def test_relabelling_keeps_key(n, seed, orientations):
     config = random_tree(n, seed, orientations=orientations)
     other = relabelled(config, seed + 1)
     assert canonical_key(config, orientations) == canonical_key(other, orientations)
-    assert canonical_key(other, orientations) == canonical_key(other, orientations)
+    # and the canonical orders line the two up: position i of one is position i of the
+    # other, so mapping one's connections through them gives the other's, port for port
+    fa, fb = canonical_form(config, orientations), canonical_form(other, orientations)
+    ren = dict(zip(fa.order, fb.order, strict=True))
+
+    def ends(conf, rename=lambda m: m):
+        return {(frozenset({(rename(c.a), c.port_a), (rename(c.b), c.port_b)}),
+                 c.orientation if orientations else None) for c in conf.connections}
+
+    assert ends(config, ren.__getitem__) == ends(other)
 
 
 @SETTINGS
@@ -359,7 +368,11 @@ def test_feature_vector_collisions_loops():
     """Collision search over all one-loop configurations of 2..5 modules (1103 of them). Found:
     2 modules: 6 configurations, 5 vectors (1 colliding group, largest 2); 3: 29, 15 (9 groups,
     largest 3); 4: 162, 32 (26, 15); 5: 906, 57 (50, 75). With loops C2's spectrum says more,
-    but far from enough to identify."""
+    but far from enough to identify.
+
+    REGRESSION VALUES: these numbers were found by this code and are not derived
+    independently; the test pins them so that a change shows up. What is checked
+    independently here is only that a relabelled copy gets the same vector."""
     e = enumerate_configurations(5)
     found = {n: collision_stats(unicyclic(e.configurations[n])) for n in (2, 3, 4, 5)}
     assert found == {2: (6, 5, 1, 2), 3: (29, 15, 9, 3), 4: (162, 32, 26, 15),
