@@ -23,12 +23,6 @@ def test_fig9_through_mujoco_equals_the_paper():
     assert result.complete and result.differences == []
 
 
-def plan_adjacency(assembly):
-    ports = assembly.configuration().ports()
-    ports[assembly.host.module][assembly.host.port - 1] = HOST_ID
-    return ports
-
-
 def permutation_between(order_a, order_b):
     """Q with Q C_a Q^T = C_b, for module lists order_a, order_b (4 rows per module)."""
     n = len(order_a)
@@ -39,16 +33,56 @@ def permutation_between(order_a, order_b):
     return q
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(random_trees(max_modules=30, orientations=False), st.data())
-def test_random_robots_discovered_through_ir_equal_the_plan(assembly, data):
+def reachable(assembly) -> set[int]:
+    """The modules the host can reach: its module's component over belly-down docks (a
+    belly-up dock has no IR link: the emitters meet)."""
+    near: dict[int, set[int]] = {m: set() for m in assembly.ids}
+    for d in assembly.docks:
+        if d.orientation == "belly-down":
+            near[d.active].add(d.passive)
+            near[d.passive].add(d.active)
+    seen, todo = set(), [assembly.host.module]
+    while todo:
+        m = todo.pop()
+        if m not in seen:
+            seen.add(m)
+            todo += near[m]
+    return seen
+
+
+def linked_adjacency(assembly, reached: set[int]) -> dict:
+    """What discovery should report for the reached modules: the plan's port lists with
+    belly-up docks left out, plus the host cable."""
+    ports = {m: [None] * 4 for m in reached}
+    for d in assembly.docks:
+        if d.orientation == "belly-down" and d.active in reached:
+            ports[d.active][0], ports[d.passive][d.port - 1] = d.passive, d.active
+    ports[assembly.host.module][assembly.host.port - 1] = HOST_ID
+    return ports
+
+
+@settings(max_examples=20, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(random_trees(max_modules=12, orientations=True), st.sampled_from([0.0, 180.0]),
+       st.data())
+def test_random_robots_discovered_through_ir_equal_the_plan(assembly, roll, data):
+    """Random trees with belly-up docks, some lying on their backs, through MuJoCo and the
+    IR layer: discovery finds exactly the modules reachable over belly-down docks, with the
+    plan's port lists, and names each belly-up dock as the flipped module it is."""
+    assembly = dataclasses.replace(assembly, euler_deg=(roll, 0.0, 0.0))
     sensed = pipeline.sense(assembly, settle_s=0.2)
     result = pipeline.discover_links(sensed)
-    assert result.complete
-    got = {m: result.adjacency[m] for m in assembly.ids}
-    assert got == plan_adjacency(assembly)
+    reached = reachable(assembly)
+    assert set(result.order[1:]) == reached
+    assert result.complete == (reached == set(assembly.ids))
+    assert result.not_reached == sorted(set(assembly.ids) - reached)
+    assert {m: result.adjacency[m] for m in reached} == linked_adjacency(assembly, reached)
+    for d in assembly.docks:
+        if d.orientation == "belly-up" and d.passive in reached:
+            assert (f"module {d.active} docked to module {d.passive} port {d.port} is not seen "
+                    "(flipped module: IR emitters meet)") in result.differences
     used = {(d.active, 1) for d in assembly.docks} | {(d.passive, d.port) for d in assembly.docks}
-    free = [(m, p) for m in assembly.ids for p in (1, 2, 3, 4) if (m, p) not in used]
+    free = [(m, p) for m in sorted(reached) for p in (1, 2, 3, 4) if (m, p) not in used]
     other = data.draw(st.sampled_from(free))
     moved = dataclasses.replace(assembly, host=Host(*other))
     sensed2 = pipeline.Sensed(sensed.robot, sensed.sim, dataclasses.replace(
