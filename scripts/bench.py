@@ -10,8 +10,12 @@ Robots: catalog snake6 with its gait; 30- and 100-module snakes with the caterpi
 - `realtime_factor`: simulated seconds per wall second of that pipeline run (best pass).
 - `ir_linear`: IR cost per module per call at 100 modules over that at 6 (<= ~1: linear).
 - `key_vs_vf2pp`: time of conro_mj.identification.canonical_key (both keys and the comparison)
-  over networkx vf2pp on the same pair of random trees (bench_identify.bench_pair), 10, 100,
-  1000 modules.
+  over networkx vf2pp on the same pair (bench_identify.bench_pair), 10, 100, 1000 modules, for
+  three kinds of configuration: random trees (the key's linear path, from the one free port
+  1), rings and random trees with extra links between free ports (about one per 10 modules;
+  the general path, a minimum over candidate roots). vf2pp runs on the matching graph
+  (graphs.matching_graph): 4 port vertices per module plus one vertex per connection, about
+  5N vertices.
 - `discovery_messages`: messages and hops of pipeline discovery over the paper's count for
   the same robot (see `paper_count`).
 
@@ -38,7 +42,8 @@ from bench_ir import per_call  # noqa: E402
 
 from conro_mj import catalog as cat  # noqa: E402
 from conro_mj import pipeline, shapes  # noqa: E402
-from conro_mj.enumerate import random_tree, relabelled  # noqa: E402
+from conro_mj.configuration import Configuration, Connection  # noqa: E402
+from conro_mj.enumerate import random_tree, relabelled, ring  # noqa: E402
 from conro_mj.gait import Gait, JointWave, run_gait  # noqa: E402
 from conro_mj.ir import IRSensor  # noqa: E402
 from conro_mj.model import build_model  # noqa: E402
@@ -54,6 +59,26 @@ PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS  # what mujoco.rollout starts from
 # the 6- and 8-module catalog waves bend up to 60 degrees, which arches a long chain past
 # the 60 degree tipping line.
 LONG_AMPLITUDE_DEG, LONG_PERIOD_S, LONG_LAG = 30.0, 0.6, 1 / 3
+
+
+def with_extra_links(tree: Configuration, k: int, seed: int) -> Configuration:
+    """The tree plus `k` stray links, each joining two random free ports of two modules (as
+    IR links between faces that happen to meet): no longer a tree, so the general key path."""
+    import random
+
+    rng = random.Random(seed)
+    ports = tree.ports()
+    free = [(m, p) for m, ps in ports.items() for p, x in enumerate(ps, 1) if x is None]
+    rng.shuffle(free)
+    extra = []
+    while len(extra) < k and len(free) >= 2:
+        a = free.pop()
+        b = next((f for f in free if f[0] != a[0]), None)
+        if b is None:
+            break
+        free.remove(b)
+        extra.append(Connection(a[0], a[1], b[0], b[1]))
+    return Configuration(tree.modules, tree.connections + tuple(extra))
 
 
 def caterpillar(n: int) -> tuple[dict[int, str], Gait]:
@@ -187,15 +212,19 @@ def main(argv=None) -> int:
     keys = []
     for n in (10, 100, 1000):
         tree = random_tree(n, n)
-        r = bench_pair(f"random tree {n}", tree, relabelled(tree, 1), 3)
-        keys.append({"modules": n, "key_s": r["key_s"], "vf2pp_s": r["vf2pp_s"],
-                     "key_vs_vf2pp": r["key_s"] / r["vf2pp_s"]})
+        cases = {"tree": tree, "ring": ring(n),
+                 "tree+links": with_extra_links(tree, max(1, n // 10), n)}
+        for kind, config in cases.items():
+            r = bench_pair(f"{kind} {n}", config, relabelled(config, 1), 3)
+            keys.append({"case": kind, "modules": n, "key_s": r["key_s"],
+                         "vf2pp_s": r["vf2pp_s"], "key_vs_vf2pp": r["key_s"] / r["vf2pp_s"]})
     by_n = {r["modules"]: r for r in rows}
     out = {
         "pipeline_vs_bare": {str(r["modules"]): round(r["pipeline_vs_bare"], 3) for r in rows},
         "realtime_factor": {str(r["modules"]): round(r["realtime_factor"], 3) for r in rows},
         "ir_linear": round(by_n[100]["ir_us_per_module"] / by_n[6]["ir_us_per_module"], 3),
-        "key_vs_vf2pp": {str(k["modules"]): round(k["key_vs_vf2pp"], 4) for k in keys},
+        "key_vs_vf2pp": {f"{k['case']} {k['modules']}": round(k["key_vs_vf2pp"], 4)
+                         for k in keys},
         "discovery_messages": {str(r["modules"]): {
             "messages": round(r["discovery"]["messages_ratio"], 3),
             "hops": round(r["discovery"]["hops_ratio"], 3)} for r in rows},
@@ -214,10 +243,10 @@ def main(argv=None) -> int:
               f"{r['distance_m']:>7.3f} {str(r['tipped']):>7} {r['ir_us_per_module']:>10.1f} "
               f"{d['messages_ratio']:>11.3f} {d['hops_ratio']:>11.3f}")
     print(f"IR cost per module, 100 vs 6 modules: {out['ir_linear']}")
-    print(f"{'modules':>8} {'key ms':>9} {'vf2pp ms':>9} {'key/vf2pp':>10}")
+    print(f"{'case':>10} {'modules':>8} {'key ms':>9} {'vf2pp ms':>9} {'key/vf2pp':>10}")
     for k in keys:
-        print(f"{k['modules']:>8} {k['key_s'] * 1e3:>9.3f} {k['vf2pp_s'] * 1e3:>9.3f} "
-              f"{k['key_vs_vf2pp']:>10.4f}")
+        print(f"{k['case']:>10} {k['modules']:>8} {k['key_s'] * 1e3:>9.3f} "
+              f"{k['vf2pp_s'] * 1e3:>9.3f} {k['key_vs_vf2pp']:>10.4f}")
     print(f"wall {out['wall_s']} s")
     return 0
 
