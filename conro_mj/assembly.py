@@ -15,12 +15,13 @@ from pathlib import Path
 from conro_mj import geometry
 from conro_mj import module as mod
 from conro_mj.configuration import BELLY_DOWN, ORIENTATIONS, Configuration, Connection
-from conro_mj.errors import InputError, read_json
+from conro_mj.errors import InputError, read_json, show
 
 DEFAULT_TYPE = "conro"
 MODULE_TYPES = (DEFAULT_TYPE,)  # module types the model generator can build
 LOOP_POSITION_TOLERANCE = 0.001  # m: a loop-closing dock must meet within 1 mm ...
 LOOP_ANGLE_TOLERANCE_DEG = 1.0  # ... and 1 degree
+SPARE_RANGE = 100.0  # m: a spare module lies within this of the origin (keeps physics finite)
 
 
 class AssemblyError(InputError):
@@ -134,39 +135,44 @@ TOP_KEYS = {"modules", "docks", "host", "joints", "spare", "euler_deg"}
 
 def _int(value, where: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise AssemblyError(f"{where} must be an integer, got {value!r}")
+        raise AssemblyError(f"{where} must be an integer, got {show(value)}")
     return value
 
 
 def _num(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise AssemblyError(f"{where} must be a finite number, got {value!r}")
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    try:
+        ok = ok and math.isfinite(value)
+    except OverflowError:  # an integer too large for a float
+        ok = False
+    if not ok:
+        raise AssemblyError(f"{where} must be a finite number, got {show(value)}")
     return float(value)
 
 
 def _vec3(value, where: str) -> tuple[float, float, float]:
     if not isinstance(value, list) or len(value) != 3:
-        raise AssemblyError(f"{where} must be a list of 3 numbers, got {value!r}")
+        raise AssemblyError(f"{where} must be a list of 3 numbers, got {show(value)}")
     return tuple(_num(v, f"{where}[{i}]") for i, v in enumerate(value))
 
 
 def _obj(value, where: str, required: set[str], optional: set[str]) -> dict:
     if not isinstance(value, dict):
-        raise AssemblyError(f"{where} must be an object, got {value!r}")
+        raise AssemblyError(f"{where} must be an object, got {show(value)}")
     missing = sorted(required - value.keys())
     if missing:
-        raise AssemblyError(f"{where} is missing key {missing[0]!r}")
+        raise AssemblyError(f"{where} is missing key {show(missing[0])}")
     unknown = sorted(value.keys() - required - optional)
     if unknown:
-        raise AssemblyError(f"{where} has unknown key {unknown[0]!r}")
+        raise AssemblyError(f"{where} has unknown key {show(unknown[0])}")
     return value
 
 
 def _type(value, where: str) -> str:
     if not isinstance(value, str):
-        raise AssemblyError(f"{where} must be a string, got {value!r}")
+        raise AssemblyError(f"{where} must be a string, got {show(value)}")
     if value not in MODULE_TYPES:
-        raise AssemblyError(f"{where} {value!r} is not a known module type {MODULE_TYPES}")
+        raise AssemblyError(f"{where} {show(value)} is not a known module type {MODULE_TYPES}")
     return value
 
 
@@ -192,7 +198,7 @@ def from_dict(data) -> Assembly:
         orientation = k.get("orientation", BELLY_DOWN)
         if orientation not in ORIENTATIONS:
             raise AssemblyError(
-                f"{where}.orientation must be 'belly-down' or 'belly-up', got {orientation!r}"
+                f"{where}.orientation must be 'belly-down' or 'belly-up', got {show(orientation)}"
             )
         if "active_port" in k and _int(k["active_port"], f"{where}.active_port") != 1:
             raise AssemblyError(
@@ -211,10 +217,9 @@ def from_dict(data) -> Assembly:
     if not isinstance(raw_joints, dict):
         raise AssemblyError("joints must be an object of module id -> {yaw, pitch}")
     for key, angles in raw_joints.items():
-        try:
-            mid = int(key)
-        except ValueError:
-            raise AssemblyError(f"joints key {key!r} is not a module id") from None
+        if not (key.isascii() and key.isdigit() and str(int(key)) == key):
+            raise AssemblyError(f"joints key {show(key)} is not a module id")
+        mid = int(key)
         angles = _obj(angles, f"joints[{key}]", set(), set(mod.JOINTS))
         joints[mid] = {j: _num(v, f"joints[{key}].{j}") for j, v in angles.items()}
     spare_raw = data.get("spare", [])
@@ -250,6 +255,9 @@ def validate(a: Assembly) -> None:
         _check_id(m.id, f"modules[{i}]", seen)
     for i, s in enumerate(a.spare):
         _check_id(s.id, f"spare[{i}]", seen)
+        if max(abs(x) for x in s.position) > SPARE_RANGE or s.position[2] < 0:
+            raise AssemblyError(f"spare[{i}].position {list(s.position)} must lie within "
+                                f"{SPARE_RANGE:g} m of the origin, not below the floor (z >= 0)")
     ids = set(a.ids)
     used: dict[tuple[int, int], str] = {}
 

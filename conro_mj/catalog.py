@@ -13,7 +13,7 @@ from pathlib import Path
 
 from conro_mj import assembly as asm
 from conro_mj import module as mod
-from conro_mj.errors import InputError, read_json
+from conro_mj.errors import InputError, read_json, show
 from conro_mj.gait import Gait, JointWave
 from conro_mj.identification import Catalog, CatalogEntry
 
@@ -66,7 +66,7 @@ def parse_gait(data, role_names: set[str], where: str) -> Gait:
         raise CatalogError(f"{where}.ramp_s must not be negative, got {ramp}")
     rolls = data.get("rolls", False)
     if not isinstance(rolls, bool):
-        raise CatalogError(f"{where}.rolls must be true or false, got {rolls!r}")
+        raise CatalogError(f"{where}.rolls must be true or false, got {show(rolls)}")
     if not isinstance(data["roles"], dict):
         raise CatalogError(f"{where}.roles must map role names to joint waves")
     roles = {}
@@ -90,7 +90,7 @@ def _number(value, where: str, positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
             value) or (positive and value <= 0):
         kind = "a positive number" if positive else "a finite number"
-        raise CatalogError(f"{where} must be {kind}, got {value!r}")
+        raise CatalogError(f"{where} must be {kind}, got {show(value)}")
     return float(value)
 
 

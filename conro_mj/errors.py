@@ -37,3 +37,14 @@ def read_json(path, error: type[InputError] = InputError, name: str | None = Non
         raise error(f"{name}: JSON nested too deeply") from None
     except ValueError as e:  # e.g. an integer of more than 4300 digits
         raise error(f"{name}: unreadable JSON value ({str(e).splitlines()[0]})") from None
+
+
+def show(value) -> str:
+    """A value as an error message shows it: its repr, shortened (long strings, big lists,
+    deep nesting, huge numbers), so a message stays one readable line."""
+    import reprlib
+
+    r = reprlib.Repr()
+    r.maxlevel, r.maxlist, r.maxdict, r.maxstring, r.maxlong, r.maxother = 2, 4, 3, 40, 40, 40
+    text = r.repr(value)
+    return text if len(text) <= 80 else text[:76] + " ..."

@@ -18,7 +18,7 @@ from dm_control import mjcf
 from conro_mj import geometry
 from conro_mj import module as mod
 from conro_mj.assembly import Assembly, validate
-from conro_mj.errors import InputError
+from conro_mj.errors import InputError, show
 
 ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
 ROOT_JOINT = "root"
@@ -151,7 +151,7 @@ def check_friction(friction) -> float:
     """The floor's sliding friction as a float; InputError unless a positive finite number."""
     ok = isinstance(friction, (int, float)) and not isinstance(friction, bool)
     if not ok or not (np.isfinite(friction) and friction > 0):
-        raise InputError(f"friction must be a positive finite number, got {friction!r}")
+        raise InputError(f"friction must be a positive finite number, got {show(friction)}")
     return float(friction)
 
 

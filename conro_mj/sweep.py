@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from conro_mj.errors import InputError, read_json
+from conro_mj.errors import InputError, read_json, show
 
 GRID_KEYS = ("period_scale", "amplitude_scale")
 COLUMNS = ("robot", "friction", "period_scale", "amplitude_scale", "seed", "seconds", "distance_m",
@@ -56,7 +56,7 @@ def load_spec(path: str | Path) -> dict:
 def _positive(value, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
             math.isfinite(value) and value > 0):
-        raise SpecError(f"sweep {what} must be a positive finite number, got {value!r}")
+        raise SpecError(f"sweep {what} must be a positive finite number, got {show(value)}")
     return float(value)
 
 
@@ -81,7 +81,7 @@ def check_spec(spec: dict) -> dict:
             raise SpecError(f"sweep grid {k!r} must be a non-empty list of positive numbers")
     seed = spec.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise SpecError(f"sweep 'seed' must be a non-negative integer, got {seed!r}")
+        raise SpecError(f"sweep 'seed' must be a non-negative integer, got {show(seed)}")
     return {"robots": list(spec["robots"]), "friction": _frictions(spec.get("friction")),
             "seconds": _positive(spec.get("seconds", 5.0),
                                                                  "'seconds'"),
