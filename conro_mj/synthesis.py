@@ -49,6 +49,7 @@ class SynthParams:
     plant_deg: float = 15.0  # limb pitch offset: pushes the body up off the floor
     swing_deg: float = 25.0  # limb yaw amplitude along the heading
     swing_phase: float = -0.25  # limb yaw phase relative to its lift (stance sweeps back)
+    deep_step: float = 0.0  # step cycle of a limb's further cross-lying modules, x the root's
     limb_lag: float = 0.5  # step phase lag per spine module (0.5: trot / tripod)
     side_phase: float = 0.5  # right limbs' step phase relative to left ones (antiphase)
     ring_pitch_deg: float = 25.0  # ring travelling-wave amplitude around -360/n
@@ -89,6 +90,7 @@ _BOUNDS = {
     "plant_deg": (-45.0, 60.0),
     "swing_deg": (-60.0, 60.0),
     "swing_phase": (-1.0, 1.0),
+    "deep_step": (0.0, 1.5),
     "limb_lag": (-1.0, 1.0),
     "side_phase": (0.0, 1.0),
     "ring_pitch_deg": (0.0, 40.0),
@@ -307,13 +309,19 @@ def _forward(jn, pose, j0, path) -> tuple[float, float]:
 
 
 def _choose_spine(jn, paths, pose, rank):
-    """The best path, rear to front: most modules pointing forward (active end leading, like a
-    caterpillar's head), then the canonical ranks from the front."""
+    """The best path, rear to front. A limbless chain leads with its passive ends (measured:
+    its caterpillar wave then goes 2.6 times as far on snake8); a spine with limbs leads with
+    its active ends (the step templates were measured that way). Then the canonical ranks
+    from the front."""
+    import os
+    limbless = any(len(path) == len(pose) for _, path in paths)
+    lead = -1.0 if limbless or os.environ.get("SYNTH_X") == "passive_all" else 1.0
+
     def key(item):
         j0, path = item
         fx, fy = _forward(jn, pose, j0, path)
-        ahead = sum(_along(pose[m], (fx, fy)) > 0.5 for m in path)
-        return (-ahead, tuple(rank[m] for m in reversed(path)))
+        leading = sum(lead * _along(pose[m], (fx, fy)) > 0.5 for m in path)
+        return (-leading, tuple(rank[m] for m in reversed(path)))
     return min(paths, key=key)
 
 
@@ -461,8 +469,10 @@ def synthesize(config: Configuration, params: SynthParams | None = None) -> Synt
                 amp = _sign(c) * p.legged_pitch_deg
                 waves[name] = {"pitch": _wave(amp, 0.0, -limb.spine_index * p.spine_lag),
                                "yaw": _wave(0.0, 0.0, 0.0)}
-            elif j == 0:
-                waves[name] = _step_waves(st.pose[m], fwd, step(limb.spine_index, limb.side), p)
+            elif j == 0 or p.deep_step:
+                scale = 1.0 if j == 0 else p.deep_step
+                waves[name] = _step_waves(st.pose[m], fwd, step(limb.spine_index, limb.side), p,
+                                          scale)
             else:
                 waves[name] = dict(_STILL)
     heading_module = st.spine[len(st.spine) // 2]
@@ -475,14 +485,15 @@ def synthesize(config: Configuration, params: SynthParams | None = None) -> Synt
     return Synthesized(ordered, gait, st)
 
 
-def _step_waves(pose_m, fwd, phase: float, p: SynthParams) -> dict[str, JointWave]:
+def _step_waves(pose_m, fwd, phase: float, p: SynthParams,
+                scale: float = 1.0) -> dict[str, JointWave]:
     """A step cycle for a module lying across the heading: pitch plants (positive) and lifts,
     yaw sweeps the planted foot backwards. Measured: with the foot planted, +yaw moves the
     spine along the module's +y, so the swing's sign is that of y . heading."""
     a = pose_m[2]
     kappa = _sign(-math.sin(a) * fwd[0] + math.cos(a) * fwd[1])
-    return {"pitch": _wave(p.lift_deg, p.plant_deg, phase),
-            "yaw": _wave(kappa * p.swing_deg, 0.0, phase + p.swing_phase)}
+    return {"pitch": _wave(scale * p.lift_deg, scale * p.plant_deg, phase),
+            "yaw": _wave(scale * kappa * p.swing_deg, 0.0, phase + p.swing_phase)}
 
 
 def _ordered_roles(roles: dict[int, str], st: Structure) -> dict[int, str]:
