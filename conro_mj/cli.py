@@ -328,7 +328,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("discover", help="discover the configuration over IR links",
                        description="Build and settle the robot, derive IR links from the "
-                       "geometry, run GETID/GETADJLIST discovery from the host (ID 0).")
+                       "geometry, run GETID/GETADJLIST discovery from the host (ID 0). Prints "
+                       "retries after lost frames apart from probes of free ports, whether "
+                       "every powered module was reached (complete), the modules not reached, "
+                       "and each difference from the plan with its cause.")
     _robot_arg(d)
     d.add_argument("--loss", type=float, default=0.0, help="message loss rate in [0, 1)")
     d.add_argument("--seed", type=int, default=0, help="seed of the loss draws")
@@ -337,7 +340,10 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_discover)
 
     i = sub.add_parser("identify", help="identify assembly files against the catalog",
-                       description="For each file: IR layer, discovery, canonical key, lookup.")
+                       description="For each file: IR layer, discovery, canonical key, lookup. "
+                       "Every file is reported; a bad one (or one without a host cable) as an "
+                       "error line (with --json an object with 'error'), and the exit code is "
+                       "2 at the end if any failed.")
     i.add_argument("files", nargs="+", metavar="FILE.json",
                    help="assembly files (or robot names)")
     i.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
@@ -346,7 +352,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     w = sub.add_parser("walk", help="discover, identify and run the catalog gait",
                        description="The whole pipeline: build, settle, IR links, discovery, "
-                       "identification, then the identified entry's gait through the mapping.")
+                       "identification, then the identified entry's gait through the mapping. "
+                       "Output paths are checked before anything runs; progress bars appear "
+                       "only when stderr is a terminal; Ctrl-C stops the run, closes the "
+                       "recording and exits 130.")
     w.add_argument("robot", nargs="?", help="robot name "
                    f"({', '.join(shapes.BUILDERS)}) or assembly JSON file")
     w.add_argument("--assembly", metavar="FILE.json", help="assembly file to walk")
@@ -360,7 +369,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--viewer", action="store_true",
                    help="also open the rerun viewer (where a display exists)")
     w.add_argument("--video", metavar="OUT.mp4",
-                   help="render a tracking-camera clip with MuJoCo's renderer")
+                   help="render a tracking-camera clip with MuJoCo's renderer (.mp4, .mkv, "
+                   ".mov or .avi)")
     w.set_defaults(func=cmd_walk)
 
     e = sub.add_parser("enumerate", help="count non-isomorphic Conro trees",
@@ -383,8 +393,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     sw = sub.add_parser("sweep", help="evaluate robots x scaled gaits in parallel -> CSV",
                         description="Run catalog robots with their gaits' period and "
-                        "amplitude scaled over a grid, in worker processes on all cores; "
-                        "spec format: see conro_mj/sweep.py and the README.")
+                        "amplitude scaled over a grid (and the floor friction over a list), in "
+                        "worker processes on all cores; spec keys robots, seconds, settle_s, "
+                        "seed, friction, grid: see conro_mj/sweep.py and the README.")
     sw.add_argument("spec", help="sweep spec JSON")
     sw.add_argument("--out", required=True, help="results CSV path")
     sw.add_argument("--workers", type=int, default=None,
