@@ -270,13 +270,13 @@ def cmd_tune(args) -> int:
         assembly = cat.find(catalog, args.robot).assembly
     else:
         assembly = robot_from_arg(args.robot)
-    target = tune.target_for(assembly, catalog, Path(args.robot).stem)
+    target = tune.target_for(assembly, catalog, Path(args.robot).stem, start=args.start)
     if args.write and target.kind != "catalog":
         raise UsageError(f"{args.robot} is not in the catalog, so there is no file to write; "
                          f"use: conro-mj learn {args.robot} --name NAME")
     best = tune.tune(target, evals=args.evals, seconds=args.seconds, seeds=args.seeds,
                      seed=args.seed, workers=args.workers, address=args.address,
-                     progress=sys.stderr.isatty() and not args.json)
+                     progress=not args.json, friction=_friction(args.friction))
     written = None
     if args.write:
         spec = cat.find(catalog, target.name)
@@ -332,7 +332,7 @@ def cmd_learn(args) -> int:
                          target.gait, target.configuration)
     best = tune.tune(target, evals=args.evals, seconds=args.seconds, seeds=args.seeds,
                      seed=args.seed, workers=args.workers, address=args.address,
-                     progress=sys.stderr.isatty() and not args.json)
+                     progress=not args.json, friction=_friction(args.friction))
     entry = {"name": args.name,
              "description": f"Learned from {Path(args.robot).name}: a gait synthesized from "
              f"the discovered structure, tuned by CMA-ES ({best.evaluations} candidates x "
@@ -364,7 +364,7 @@ def cmd_atlas(args) -> int:
         raise UsageError(f"--tune must be a non-negative number of evaluations, got {args.tune}")
     rows, info = atlas.atlas(args.modules, args.seconds, tune_evals=args.tune,
                              workers=args.workers, address=args.address, seed=args.seed,
-                             progress=sys.stderr.isatty() and not args.json, limit=args.limit)
+                             progress=not args.json, limit=args.limit)
     if args.out:
         atlas.write_csv(rows, args.out)
     if args.json:
@@ -477,6 +477,7 @@ def _batch_args(p, evals: int, seconds: float, seeds: int) -> None:
     p.add_argument("--address", default=None, help="join the Ray cluster at this address")
     p.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    _friction_arg(p)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -555,6 +556,9 @@ def build_parser() -> argparse.ArgumentParser:
     _batch_args(t, evals=100, seconds=10.0, seeds=3)
     t.add_argument("--write", action="store_true",
                    help="store the best gait in the catalog entry's file")
+    t.add_argument("--start", choices=["catalog", "synthesized"], default="catalog",
+                   help="a catalog entry's search starts from its gait (default) or from the "
+                   "gait synthesized from its structure")
     t.set_defaults(func=cmd_tune)
 
     le = sub.add_parser("learn", help="tune a synthesized gait and add the shape to the "

@@ -80,21 +80,38 @@ class Target:
         return waves_from_vector(self.gait, x, slots)
 
 
-def target_for(assembly, catalog, name: str, synthesize: bool = False) -> Target:
+def target_for(assembly, catalog, name: str, synthesize: bool = False,
+               start: str = "catalog") -> Target:
     """The tuning target of a robot, found the way the main command finds its gait: IR
     links, discovery, identification, then the catalog entry's gait, or a synthesized one
-    (always, with `synthesize`)."""
+    (always, with `synthesize`). `start="synthesized"` starts a catalog entry's search from
+    the synthesized gait, its waves carried over to the entry's roles module by module."""
     from conro_mj import identification as ident
     from conro_mj import pipeline
 
+    if start not in ("catalog", "synthesized"):
+        raise InputError(f"the start gait must be 'catalog' or 'synthesized', got {start!r}")
     sensed = pipeline.sense(assembly)
     found = pipeline.discover_links(sensed)
     who = ident.identify(found, catalog, down=sensed.down)
     gait, mapping, source = pipeline.choose_gait(
         found, who, "synthesized" if synthesize else "auto")
+    if source == "catalog" and start == "synthesized":
+        made, made_map, _ = pipeline.choose_gait(found, who, "synthesized")
+        gait = rekeyed(made, made_map, mapping)
     return Target(who.match or name, source, assembly.to_dict(), mapping,
                   cat.gait_to_json(gait), found.configuration() if source == "synthesized"
                   else None)
+
+
+def rekeyed(gait, old: dict[int, str], new: dict[int, str]):
+    """The gait with each module's waves moved from its role in `old` to its role in `new`
+    (both map the same physical modules)."""
+    import dataclasses
+
+    roles = {new[m]: gait.roles.get(role, {}) for m, role in old.items()}
+    heading = next(m for m, role in old.items() if role == gait.heading_role)
+    return dataclasses.replace(gait, roles=roles, heading_role=new[heading])
 
 
 def wave_vector(gait_json: dict) -> tuple[np.ndarray, list, np.ndarray, np.ndarray]:
@@ -146,6 +163,7 @@ class Trial:
     seconds: float
     seed: list[int] | None
     settle_s: float = SETTLE_S
+    friction: float | None = None  # the floor's (None: module.FLOOR_FRICTION)
 
 
 _MODELS: dict[str, object] = {}  # per worker process: plan JSON -> compiled Robot
@@ -159,10 +177,10 @@ def run_trial(trial: Trial) -> dict:
     from conro_mj.model import build_model
     from conro_mj.sim import PhysicsDiverged, Sim
 
-    key = json.dumps(trial.assembly, sort_keys=True)
+    key = json.dumps([trial.assembly, trial.friction], sort_keys=True)
     robot = _MODELS.get(key)
     if robot is None:
-        robot = _MODELS[key] = build_model(from_dict(trial.assembly))
+        robot = _MODELS[key] = build_model(from_dict(trial.assembly), friction=trial.friction)
     sim = Sim(robot)
     if trial.seed is not None:
         pipeline.perturb_start(sim, trial.seed)
@@ -230,10 +248,11 @@ def start_seeds(seed: int, k: int) -> list[list[int]]:
 
 def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3,
          seed: int = 0, workers: int | None = None, address: str | None = None,
-         popsize: int | None = None, sigma0: float | None = None, progress: bool = False
-         ) -> TuneResult:
+         popsize: int | None = None, sigma0: float | None = None, progress: bool = False,
+         friction: float | None = None) -> TuneResult:
     """CMA-ES over the target's parameters for at most `evals` candidates (the start
-    included), each scored over `seeds` perturbed starts of `seconds` of gait.
+    included), each scored over `seeds` perturbed starts of `seconds` of gait, on a floor of
+    `friction` (None: module.FLOOR_FRICTION).
 
     Same target, arguments and seed: same result, whatever `workers` or `address`."""
     from conro_mj import engine
@@ -251,7 +270,7 @@ def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3
     def evaluate(xs: list[np.ndarray]) -> list[tuple[float, list[dict], dict, np.ndarray]]:
         xs = [np.clip(x, lo, hi) for x in xs]
         gaits = [target.gait_json(x) for x in xs]
-        trials = [Trial(target.assembly, target.mapping, g, seconds, s)
+        trials = [Trial(target.assembly, target.mapping, g, seconds, s, friction=friction)
                   for g in gaits for s in starts]
         rows = engine.map_tasks(run_trial, trials, workers=workers, address=address,
                                 progress=progress, desc=f"tuning {target.name}")
@@ -285,5 +304,5 @@ def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3
 
 __all__ = [
     "Target", "Trial", "TuneResult", "robust_score", "run_score", "run_trial", "start_seeds",
-    "target_for", "tune", "wave_vector", "waves_from_vector",
+    "rekeyed", "target_for", "tune", "wave_vector", "waves_from_vector",
 ]
