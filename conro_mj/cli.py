@@ -276,7 +276,8 @@ def cmd_tune(args) -> int:
                          f"use: conro-mj learn {args.robot} --name NAME")
     best = tune.tune(target, evals=args.evals, seconds=args.seconds, seeds=args.seeds,
                      seed=args.seed, workers=args.workers, address=args.address,
-                     progress=not args.json, friction=_friction(args.friction))
+                     progress=not args.json, sigma0=args.sigma,
+                     friction=[_friction(f) for f in args.friction] if args.friction else None)
     written = None
     if args.write:
         spec = cat.find(catalog, target.name)
@@ -332,7 +333,8 @@ def cmd_learn(args) -> int:
                          target.gait, target.configuration)
     best = tune.tune(target, evals=args.evals, seconds=args.seconds, seeds=args.seeds,
                      seed=args.seed, workers=args.workers, address=args.address,
-                     progress=not args.json, friction=_friction(args.friction))
+                     progress=not args.json, sigma0=args.sigma,
+                     friction=[_friction(f) for f in args.friction] if args.friction else None)
     entry = {"name": args.name,
              "description": f"Learned from {Path(args.robot).name}: a gait synthesized from "
              f"the discovered structure, tuned by CMA-ES ({best.evaluations} candidates x "
@@ -477,7 +479,12 @@ def _batch_args(p, evals: int, seconds: float, seeds: int) -> None:
     p.add_argument("--address", default=None, help="join the Ray cluster at this address")
     p.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    _friction_arg(p)
+    p.add_argument("--friction", type=float, nargs="+", default=None, metavar="F",
+                   help="floor friction of every run (default 0.3); several values score "
+                   "every start on each floor")
+    p.add_argument("--sigma", type=float, default=None,
+                   help="initial CMA-ES step as a fraction of each parameter's range (default "
+                   "0.05 for a catalog gait, 0.15 for synthesis parameters)")
 
 
 def build_parser() -> argparse.ArgumentParser:

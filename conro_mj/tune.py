@@ -249,10 +249,11 @@ def start_seeds(seed: int, k: int) -> list[list[int]]:
 def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3,
          seed: int = 0, workers: int | None = None, address: str | None = None,
          popsize: int | None = None, sigma0: float | None = None, progress: bool = False,
-         friction: float | None = None) -> TuneResult:
+         friction: float | list[float] | None = None) -> TuneResult:
     """CMA-ES over the target's parameters for at most `evals` candidates (the start
     included), each scored over `seeds` perturbed starts of `seconds` of gait, on a floor of
-    `friction` (None: module.FLOOR_FRICTION).
+    `friction` (None: module.FLOOR_FRICTION; a list: every start on every one of them, so a
+    gait that only works on one floor loses too).
 
     Same target, arguments and seed: same result, whatever `workers` or `address`."""
     from conro_mj import engine
@@ -260,24 +261,28 @@ def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3
     if evals < 1 or seeds < 1 or not (math.isfinite(seconds) and seconds > 0):
         raise InputError(f"tune needs evals >= 1, seeds >= 1 and seconds > 0, got {evals}, "
                          f"{seeds}, {seconds}")
+    if sigma0 is not None and not (math.isfinite(sigma0) and 0 < sigma0 <= 1):
+        raise InputError(f"the CMA-ES step must be in (0, 1], a fraction of each range, got "
+                         f"{sigma0}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # cma warns that matplotlib is missing
         import cma
     x0, lo, hi = target.space()
     span = np.where(hi > lo, hi - lo, 1.0)
-    starts = start_seeds(seed, seeds)
+    floors = friction if isinstance(friction, (list, tuple)) else [friction]
+    starts = [(s, f) for f in floors for s in start_seeds(seed, seeds)]
 
     def evaluate(xs: list[np.ndarray]) -> list[tuple[float, list[dict], dict, np.ndarray]]:
         xs = [np.clip(x, lo, hi) for x in xs]
         gaits = [target.gait_json(x) for x in xs]
-        trials = [Trial(target.assembly, target.mapping, g, seconds, s, friction=friction)
-                  for g in gaits for s in starts]
+        trials = [Trial(target.assembly, target.mapping, g, seconds, s, friction=f)
+                  for g in gaits for s, f in starts]
         rows = engine.map_tasks(run_trial, trials, workers=workers, address=address,
                                 progress=progress, desc=f"tuning {target.name}")
         rows = [r if isinstance(r, dict) else {"diverged": str(r)} for r in rows]
         out = []
         for i, g in enumerate(gaits):
-            runs = rows[i * seeds:(i + 1) * seeds]
+            runs = rows[i * len(starts):(i + 1) * len(starts)]
             out.append((robust_score(runs), runs, g, xs[i]))
         return out
 
