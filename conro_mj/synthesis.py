@@ -39,6 +39,8 @@ class SynthParams:
 
     period_s: float = 0.6  # one gait cycle
     spine_pitch_deg: float = 45.0  # caterpillar wave amplitude on a limbless spine
+    chain_modules: float = 8.0  # longer limbless chains shrink the wave as (this / n)^0.7: a
+    # long chain buckles into tall arches otherwise (snake30 tips at 20-25 deg, not at 18)
     spine_lag: float = 0.2  # phase lag per spine module towards the front (cycles)
     legged_pitch_deg: float = 30.0  # spine pitch wave amplitude when the spine has limbs
     paired_pitch_deg: float = 0.0  # the same where the module's cube has a left and a right
@@ -81,6 +83,7 @@ class SynthParams:
 _BOUNDS = {
     "period_s": (0.25, 2.0),
     "spine_pitch_deg": (0.0, 85.0),
+    "chain_modules": (4.0, 100.0),
     "spine_lag": (-0.5, 0.5),
     "legged_pitch_deg": (-45.0, 45.0),
     "paired_pitch_deg": (-45.0, 45.0),
@@ -437,7 +440,8 @@ def synthesize(config: Configuration, params: SynthParams | None = None) -> Synt
     if st.ring:
         return _ring_gait(st, p)
     fwd = st.forward
-    pitch_amp = p.legged_pitch_deg if st.limbs else p.spine_pitch_deg
+    taper = min(1.0, (p.chain_modules / len(st.spine)) ** 0.7)
+    pitch_amp = p.legged_pitch_deg if st.limbs else p.spine_pitch_deg * taper
     girdles = {limb.spine_index for limb in st.limbs if limb.side != "axial" and limb.port != 1}
     paired = {i for i in girdles
               if {limb.side for limb in st.limbs if limb.spine_index == i} >= {"left", "right"}}
