@@ -122,12 +122,12 @@ def test_hexapod_walks_on_tripods():
     assert _antiphase(tripod_a[0], tripod_b[0])
 
 
-def test_a_snake_has_no_limbs_and_heads_to_its_free_active_end():
+def test_a_snake_has_no_limbs_and_leads_with_its_passive_end():
     syn = synthesize(shapes.snake(6).configuration())
     st = syn.structure
-    assert st.limbs == () and not st.ring and st.spine == (1, 2, 3, 4, 5, 6)
+    assert st.limbs == () and not st.ring and st.spine == (6, 5, 4, 3, 2, 1)
     assert list(syn.roles.values()) == [f"spine_{i}" for i in range(6)]
-    assert syn.gait.heading_deg == 0.0 and not syn.gait.rolls
+    assert abs(syn.gait.heading_deg) == 180.0 and not syn.gait.rolls
 
 
 def test_a_ring_rolls():
