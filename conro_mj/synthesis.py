@@ -8,11 +8,18 @@ lags along the spine, limbs a step cycle (lift/plant with the pitch joint, swing
 joint) whose phase follows their place on the spine and their side, and a ring rolls with a
 travelling wave of its pitch joints.
 
+Structure: a module is a segment between two junctions, its passive cube (ports 2-4, with
+the active ends docked into it) and its active end. The spine is the path of segments with
+the best score (modules less 1.5 per junction where it turns 90 degrees), so a chain through
+port 3 and two modules docked into the ports 2 and 4 of one cube both run straight; limbs
+are the subtrees off its junctions.
+
 Physics used (all modules belly-down, joints straight, so every module lies flat): a module's
-pitch axis is horizontal (+y), its yaw axis vertical. Positive pitch turns a module's active
-connector down relative to its body (about +y), so for a limb docked beside the spine a
-positive pitch plants the limb and lifts the body. The yaw joint at a limb's hub, with the foot
-planted, moves the spine along -y of the limb per radian; that sets each limb's swing sign.
+pitch axis is horizontal (+y), its yaw axis vertical. A module lying along the heading bends
+in the vertical plane of travel with its pitch (the caterpillar wave); one lying across it
+lifts what is beyond it with its pitch (measured: positive pitch plants a side-docked limb
+and raises the body) and, with its foot planted, pushes the spine along its +y with positive
+yaw (measured), which sets each limb's swing sign.
 """
 
 from __future__ import annotations
@@ -316,9 +323,8 @@ def _choose_spine(jn, paths, pose, rank):
     its caterpillar wave then goes 2.6 times as far on snake8); a spine with limbs leads with
     its active ends (the step templates were measured that way). Then the canonical ranks
     from the front."""
-    import os
     limbless = any(len(path) == len(pose) for _, path in paths)
-    lead = -1.0 if limbless or os.environ.get("SYNTH_X") == "passive_all" else 1.0
+    lead = -1.0 if limbless else 1.0
 
     def key(item):
         j0, path = item
