@@ -417,7 +417,14 @@ class Synthesized:
 
 
 def _wave(amp_deg: float, off_deg: float, phase: float) -> JointWave:
-    return JointWave(math.radians(amp_deg), math.radians(off_deg), phase % 1.0)
+    """A joint wave kept inside the joint range (both joints share it): the offset is clipped
+    and the amplitude shrunk, so the gait is a valid catalog gait for any parameters."""
+    lo, hi = mod.JOINT_RANGE_DEG["pitch"]
+    assert (lo, hi) == tuple(mod.JOINT_RANGE_DEG["yaw"])
+    off = min(hi, max(lo, off_deg))
+    room = min(hi - off, off - lo)
+    amp = math.copysign(min(abs(amp_deg), room), amp_deg)
+    return JointWave(math.radians(amp), math.radians(off), phase % 1.0)
 
 
 _STILL = {"pitch": JointWave(), "yaw": JointWave()}

@@ -170,3 +170,13 @@ def test_analyse_gives_sides_and_places_of_limbs():
     assert [(limb.spine_index, limb.side) for limb in st.limbs] == [
         (0, "left"), (0, "right"), (1, "left"), (1, "right"), (2, "left"), (2, "right")]
     assert {limb.port for limb in st.limbs} == {2, 4}
+
+
+def test_every_synthesized_wave_stays_in_the_joint_range():
+    lo, hi = SynthParams.bounds()
+    extreme = [SynthParams.from_vector(hi), SynthParams.from_vector(lo)]
+    for p in extreme:
+        for config in (ring(4), ring(5), random_tree(12, 7), shapes.hexapod().configuration()):
+            for waves in synthesize(config, p).gait.roles.values():
+                for w in waves.values():
+                    assert abs(w.offset) + abs(w.amplitude) <= math.radians(90.0) + 1e-12
