@@ -8,11 +8,18 @@ lags along the spine, limbs a step cycle (lift/plant with the pitch joint, swing
 joint) whose phase follows their place on the spine and their side, and a ring rolls with a
 travelling wave of its pitch joints.
 
+Structure: a module is a segment between two junctions, its passive cube (ports 2-4, with
+the active ends docked into it) and its active end. The spine is the path of segments with
+the best score (modules less 1.5 per junction where it turns 90 degrees), so a chain through
+port 3 and two modules docked into the ports 2 and 4 of one cube both run straight; limbs
+are the subtrees off its junctions.
+
 Physics used (all modules belly-down, joints straight, so every module lies flat): a module's
-pitch axis is horizontal (+y), its yaw axis vertical. Positive pitch turns a module's active
-connector down relative to its body (about +y), so for a limb docked beside the spine a
-positive pitch plants the limb and lifts the body. The yaw joint at a limb's hub, with the foot
-planted, moves the spine along -y of the limb per radian; that sets each limb's swing sign.
+pitch axis is horizontal (+y), its yaw axis vertical. A module lying along the heading bends
+in the vertical plane of travel with its pitch (the caterpillar wave); one lying across it
+lifts what is beyond it with its pitch (measured: positive pitch plants a side-docked limb
+and raises the body) and, with its foot planted, pushes the spine along its +y with positive
+yaw (measured), which sets each limb's swing sign.
 """
 
 from __future__ import annotations
@@ -39,13 +46,15 @@ class SynthParams:
 
     period_s: float = 0.6  # one gait cycle
     spine_pitch_deg: float = 45.0  # caterpillar wave amplitude on a limbless spine
+    chain_modules: float = 8.0  # longer limbless chains shrink the wave as (this / n)^0.7: a
+    # long chain buckles into tall arches otherwise (snake30 tips at 20-25 deg, not at 18)
     spine_lag: float = 0.2  # phase lag per spine module towards the front (cycles)
     legged_pitch_deg: float = 30.0  # spine pitch wave amplitude when the spine has limbs
     paired_pitch_deg: float = 0.0  # the same where the module's cube has a left and a right
     # limb: a pitch wave breaks a trot's mirror symmetry (half a cycle apart) and turns it
     spine_yaw_deg: float = 15.0  # spine yaw amplitude (girdle swing / lateral wave)
     girdle_phase: float = -0.25  # spine yaw phase relative to its left limbs' step cycle
-    lift_deg: float = 25.0  # limb pitch amplitude: lift (negative) and plant (positive)
+    lift_deg: float = 35.0  # limb pitch amplitude: lift (negative) and plant (positive)
     plant_deg: float = 15.0  # limb pitch offset: pushes the body up off the floor
     swing_deg: float = 25.0  # limb yaw amplitude along the heading
     swing_phase: float = -0.25  # limb yaw phase relative to its lift (stance sweeps back)
@@ -81,6 +90,7 @@ class SynthParams:
 _BOUNDS = {
     "period_s": (0.25, 2.0),
     "spine_pitch_deg": (0.0, 85.0),
+    "chain_modules": (4.0, 100.0),
     "spine_lag": (-0.5, 0.5),
     "legged_pitch_deg": (-45.0, 45.0),
     "paired_pitch_deg": (-45.0, 45.0),
@@ -313,9 +323,8 @@ def _choose_spine(jn, paths, pose, rank):
     its caterpillar wave then goes 2.6 times as far on snake8); a spine with limbs leads with
     its active ends (the step templates were measured that way). Then the canonical ranks
     from the front."""
-    import os
     limbless = any(len(path) == len(pose) for _, path in paths)
-    lead = -1.0 if limbless or os.environ.get("SYNTH_X") == "passive_all" else 1.0
+    lead = -1.0 if limbless else 1.0
 
     def key(item):
         j0, path = item
@@ -408,7 +417,14 @@ class Synthesized:
 
 
 def _wave(amp_deg: float, off_deg: float, phase: float) -> JointWave:
-    return JointWave(math.radians(amp_deg), math.radians(off_deg), phase % 1.0)
+    """A joint wave kept inside the joint range (both joints share it): the offset is clipped
+    and the amplitude shrunk, so the gait is a valid catalog gait for any parameters."""
+    lo, hi = mod.JOINT_RANGE_DEG["pitch"]
+    assert (lo, hi) == tuple(mod.JOINT_RANGE_DEG["yaw"])
+    off = min(hi, max(lo, off_deg))
+    room = min(hi - off, off - lo)
+    amp = math.copysign(min(abs(amp_deg), room), amp_deg)
+    return JointWave(math.radians(amp), math.radians(off), phase % 1.0)
 
 
 _STILL = {"pitch": JointWave(), "yaw": JointWave()}
@@ -437,7 +453,8 @@ def synthesize(config: Configuration, params: SynthParams | None = None) -> Synt
     if st.ring:
         return _ring_gait(st, p)
     fwd = st.forward
-    pitch_amp = p.legged_pitch_deg if st.limbs else p.spine_pitch_deg
+    taper = min(1.0, (p.chain_modules / len(st.spine)) ** 0.7)
+    pitch_amp = p.legged_pitch_deg if st.limbs else p.spine_pitch_deg * taper
     girdles = {limb.spine_index for limb in st.limbs if limb.side != "axial" and limb.port != 1}
     paired = {i for i in girdles
               if {limb.side for limb in st.limbs if limb.spine_index == i} >= {"left", "right"}}

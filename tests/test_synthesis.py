@@ -122,12 +122,12 @@ def test_hexapod_walks_on_tripods():
     assert _antiphase(tripod_a[0], tripod_b[0])
 
 
-def test_a_snake_has_no_limbs_and_heads_to_its_free_active_end():
+def test_a_snake_has_no_limbs_and_leads_with_its_passive_end():
     syn = synthesize(shapes.snake(6).configuration())
     st = syn.structure
-    assert st.limbs == () and not st.ring and st.spine == (1, 2, 3, 4, 5, 6)
+    assert st.limbs == () and not st.ring and st.spine == (6, 5, 4, 3, 2, 1)
     assert list(syn.roles.values()) == [f"spine_{i}" for i in range(6)]
-    assert syn.gait.heading_deg == 0.0 and not syn.gait.rolls
+    assert abs(syn.gait.heading_deg) == 180.0 and not syn.gait.rolls
 
 
 def test_a_ring_rolls():
@@ -170,3 +170,13 @@ def test_analyse_gives_sides_and_places_of_limbs():
     assert [(limb.spine_index, limb.side) for limb in st.limbs] == [
         (0, "left"), (0, "right"), (1, "left"), (1, "right"), (2, "left"), (2, "right")]
     assert {limb.port for limb in st.limbs} == {2, 4}
+
+
+def test_every_synthesized_wave_stays_in_the_joint_range():
+    lo, hi = SynthParams.bounds()
+    extreme = [SynthParams.from_vector(hi), SynthParams.from_vector(lo)]
+    for p in extreme:
+        for config in (ring(4), ring(5), random_tree(12, 7), shapes.hexapod().configuration()):
+            for waves in synthesize(config, p).gait.roles.values():
+                for w in waves.values():
+                    assert abs(w.offset) + abs(w.amplitude) <= math.radians(90.0) + 1e-12
