@@ -70,19 +70,33 @@ def default_path(robot: str, runs_dir: str | Path = "runs", now: datetime | None
     return Path(runs_dir) / f"{stamp}_{safe}.rrd"
 
 
+def read_binary_stl(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vertices, triangles, vertex normals) of a binary STL, equal corners merged; a vertex
+    normal is the normalised sum of its faces' unit normals. Plain numpy: no mesh library
+    import during a run (trimesh's import swallows a Ctrl-C that lands in it)."""
+    data = path.read_bytes()
+    n = int(np.frombuffer(data, np.uint32, 1, 80)[0])
+    rec = np.frombuffer(data, np.dtype([("normal", "<f4", 3), ("corners", "<f4", (3, 3)),
+                                        ("attr", "<u2")]), n, 84)
+    corners = rec["corners"].reshape(-1, 3)
+    vertices, inverse = np.unique(corners, axis=0, return_inverse=True)
+    faces = inverse.reshape(-1, 3).astype(np.uint32)
+    tri = vertices[faces]
+    face_n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    face_n /= np.maximum(np.linalg.norm(face_n, axis=1, keepdims=True), 1e-12)
+    normals = np.zeros_like(vertices)
+    for k in range(3):
+        np.add.at(normals, faces[:, k], face_n)
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    return vertices.astype(np.float32), faces, normals.astype(np.float32)
+
+
 @lru_cache(maxsize=1)
 def segment_meshes() -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """(vertices, triangles, vertex normals) of each segment's STL, in the module frame."""
-    import trimesh
-
     from conro_mj.model import ASSETS_DIR
 
-    out = {}
-    for seg in mod.SEGMENTS:
-        mesh = trimesh.load(ASSETS_DIR / f"{seg}.stl", force="mesh")
-        out[seg] = (np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.uint32),
-                    np.asarray(mesh.vertex_normals, np.float32))
-    return out
+    return {seg: read_binary_stl(ASSETS_DIR / f"{seg}.stl") for seg in mod.SEGMENTS}
 
 
 def blueprint():
@@ -156,6 +170,16 @@ class _Buffers:
     target: list[list[float]] = field(default_factory=list)  # modules x joints, rad
     measured: list[np.ndarray] = field(default_factory=list)
     power: list[float] = field(default_factory=list)
+
+    def trim(self) -> None:
+        """Cut each group of columns to its shortest list: a run interrupted (Ctrl-C) between
+        two appends of one tick or command leaves one row half-filled; it is dropped."""
+        groups = (["tick_t", "pos", "quat", "com", "speed"] + (["cable"] if self.cable else []),
+                  ["ctrl_t", "target", "measured", "power"])
+        for names in groups:
+            n = min(len(getattr(self, k)) for k in names)
+            for k in names:
+                del getattr(self, k)[n:]
 
 
 class Recorder:
@@ -363,6 +387,7 @@ class Recorder:
     def flush(self) -> None:
         """Send the buffered series and transforms as columns and empty the buffers."""
         rr, b, rec = self.rr, self._buf, self.rec
+        b.trim()
         if b.tick_t:
             idx = [rr.TimeColumn("sim_time", duration=np.array(b.tick_t))]
             pos, quat = np.stack(b.pos), np.stack(b.quat)

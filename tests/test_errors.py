@@ -101,3 +101,31 @@ def test_identify_reports_every_file_and_exits_2_at_the_end(tmp_path, capsys):
     assert [r["file"] for r in rows] == [str(a), str(bad), str(c)]
     assert rows[0]["match"] == "quadruped" and rows[2]["match"] == "snake6"
     assert "not valid JSON" in rows[1]["error"] and "match" not in rows[1]
+
+
+def test_a_real_ctrl_c_from_the_shell(tmp_path):
+    """SIGINT to a running `walk`: exit 130, one line, the recording readable."""
+    import signal
+    import time
+
+    rrd = tmp_path / "run.rrd"
+    def default_sigint():  # a shell's background job may ignore SIGINT; the child must not
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    p = subprocess.Popen([sys.executable, "-m", "conro_mj.cli", "walk", "snake6",
+                          "--seconds", "5000", "--record", str(rrd)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=default_sigint)
+    try:
+        deadline = time.monotonic() + 90
+        while not rrd.exists() and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.1)
+        time.sleep(1.0)  # into settling or the gait
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=90)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, (out, err)
+    assert err.strip().splitlines() == ["interrupted"]  # no traceback, no rerun warning
+    assert len(RrdReader(rrd).recordings()) == 1

@@ -237,3 +237,20 @@ def test_video_has_frames(tmp_path, catalog):
     reader.close()
     assert len(frames) == 15 and frames[0].shape == (48, 64, 3)
     assert np.ptp(np.asarray(frames[0], dtype=int)) > 0  # not a blank picture
+
+
+def test_stl_reader_agrees_with_trimesh():
+    """record.read_binary_stl (plain numpy, no mesh library during a run) against trimesh."""
+    import trimesh
+
+    from conro_mj.model import ASSETS_DIR
+
+    for seg in mod.SEGMENTS:
+        ref = trimesh.load(ASSETS_DIR / f"{seg}.stl", force="mesh")
+        v, f, n = record.read_binary_stl(ASSETS_DIR / f"{seg}.stl")
+        assert len(v) == len(ref.vertices) and len(f) == len(ref.faces)
+        order = np.lexsort(v.T[::-1])
+        ref_order = np.lexsort(np.asarray(ref.vertices).T[::-1])
+        np.testing.assert_allclose(v[order], ref.vertices[ref_order], atol=1e-6)
+        dots = (n[order] * ref.vertex_normals[ref_order]).sum(axis=1)
+        assert dots.min() > 0.5 and np.allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-5)
