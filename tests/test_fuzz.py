@@ -40,7 +40,7 @@ def write(path, text: str) -> None:
     path.write_text(text, encoding="utf-8", errors="surrogatepass")  # lone surrogates too
 
 
-@settings(max_examples=120, deadline=None, derandomize=True, database=None,
+@settings(max_examples=150, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(text=mutated_json())
 def test_mutated_files_are_accepted_and_built_or_refused_in_one_line(text, capsys):

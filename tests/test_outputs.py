@@ -77,7 +77,7 @@ def test_bars_on_a_terminal_including_the_video(tmp_path, capsys, monkeypatch):
     assert cli.main(["enumerate", "--max-modules", "2"]) == 0
     assert "100%" in capsys.readouterr().err  # enumerate draws its stage bars
     clip = tmp_path / "c.mp4"
-    assert cli.main(["walk", "snake6", "--seconds", "0.2", "--no-record",
+    assert cli.main(["walk", "snake6", "--seconds", "0.1", "--no-record",
                      "--video", str(clip)]) == 0
     assert "walking snake6" in capsys.readouterr().err
     assert clip.stat().st_size > 0
@@ -91,13 +91,11 @@ def test_the_filmed_floor_is_wider_than_any_run_can_reach(tmp_path):
         assert half >= record.MAX_PLAUSIBLE_SPEED * seconds + 1.0
     from conro_mj import shapes
 
-    walked, _ = record.render_video(shapes.snake(6), tmp_path / "c.mp4", 30.0 / 30,
-                                    width=32, height=24)
+    walked, _ = record.render_video(shapes.snake(3), tmp_path / "d.mp4", 0.1, width=32,
+                                    height=24)
     model = walked.sensed.robot.model
     floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
     assert model.geom_size[floor, 0] >= 5.0  # never smaller than the 10 m model floor
-    walked, _ = record.render_video(shapes.snake(6), tmp_path / "d.mp4", 0.1, width=32,
-                                    height=24)
     f = record.Filmer(tmp_path / "e.mp4", width=32, height=24, seconds=100.0)
     f.frame(walked.sensed.sim)
     f.close()

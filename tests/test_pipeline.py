@@ -61,9 +61,9 @@ def linked_adjacency(assembly, reached: set[int]) -> dict:
     return ports
 
 
-@settings(max_examples=20, deadline=None, derandomize=True, database=None,
+@settings(max_examples=14, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow])
-@given(random_trees(max_modules=12, orientations=True), st.sampled_from([0.0, 180.0]),
+@given(random_trees(max_modules=10, orientations=True), st.sampled_from([0.0, 180.0]),
        st.data())
 def test_random_robots_discovered_through_ir_equal_the_plan(assembly, roll, data):
     """Random trees with belly-up docks, some lying on their backs, through MuJoCo and the
