@@ -138,7 +138,7 @@ def choose_gait(found: DiscoveryResult, who: ident.Identification, source: str =
       (gait, mapping, "catalog" or "synthesized"), or None.
     """
     if source not in GAIT_SOURCES:
-        raise ValueError(f"gait source must be one of {GAIT_SOURCES}, got {source!r}")
+        raise InputError(f"gait source must be one of {GAIT_SOURCES}, got {source!r}")
     if who.match is not None and source != "synthesized":
         return who.entry.data.gait, dict(who.mapping), "catalog"
     if source == "catalog":

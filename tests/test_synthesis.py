@@ -180,3 +180,23 @@ def test_every_synthesized_wave_stays_in_the_joint_range():
             for waves in synthesize(config, p).gait.roles.values():
                 for w in waves.values():
                     assert abs(w.offset) + abs(w.amplitude) <= math.radians(90.0) + 1e-12
+
+
+def test_the_walked_synthesized_gait_does_not_depend_on_the_plan():
+    """The plan's dock list deleted after the build: discovery, synthesis and the gait are
+    the same (the whole chain sees only what the IR links and messages carry)."""
+    import dataclasses
+
+    from conro_mj import pipeline
+    from conro_mj.identification import Catalog, identify
+
+    assembly = shapes.from_configuration(random_tree(6, 3))
+    sensed = sense(assembly, settle_s=0.2)
+    seen = discover_links(sensed)
+    truth = pipeline.choose_gait(seen, identify(seen, Catalog()), "auto")
+    sensed.robot = dataclasses.replace(sensed.robot,
+                                       assembly=dataclasses.replace(assembly, docks=()))
+    found = discover_links(sensed)
+    blind = pipeline.choose_gait(found, identify(found, Catalog()), "auto")
+    assert blind[2] == truth[2] == "synthesized"
+    assert blind[0] == truth[0] and blind[1] == truth[1]
