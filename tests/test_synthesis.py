@@ -180,3 +180,15 @@ def test_every_synthesized_wave_stays_in_the_joint_range():
             for waves in synthesize(config, p).gait.roles.values():
                 for w in waves.values():
                     assert abs(w.offset) + abs(w.amplitude) <= math.radians(90.0) + 1e-12
+
+
+def test_two_modules_in_the_side_ports_of_one_cube_form_a_straight_spine():
+    # module 1 docks into port 2 and module 2 into port 4 of module 0: 1 and 2 in line, 0 a leg
+    t = Configuration({0: "conro", 1: "conro", 2: "conro"},
+                      (Connection(1, 1, 0, 2), Connection(2, 1, 0, 4)))
+    st = analyse(t)
+    assert set(st.spine) == {1, 2} and len(st.limbs) == 1
+    leg = st.limbs[0]
+    assert leg.modules == (0,) and leg.port == 1 and leg.side in ("left", "right")
+    syn = synthesize(t)
+    assert syn.gait.roles[syn.roles[0]]["pitch"].amplitude > 0  # the leg steps
