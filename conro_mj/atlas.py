@@ -10,7 +10,6 @@ first by CMA-ES. A shape "moved" when its centre of mass travelled at least its 
 
 from __future__ import annotations
 
-import csv
 import math
 import time
 from dataclasses import dataclass
@@ -109,14 +108,10 @@ def summary(n: int, rows: list[dict], wall_s: float) -> dict:
 
 
 def write_csv(rows: list[dict], path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: r[k] for k in COLUMNS})
-    return path
+    """The atlas rows as a CSV (the COLUMNS)."""
+    from conro_mj import sweep
+
+    return sweep.write_csv(rows, path, COLUMNS)
 
 
 __all__ = ["COLUMNS", "ShapeTask", "atlas", "run_shape", "shapes_of", "summary", "write_csv"]
