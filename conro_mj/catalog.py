@@ -177,6 +177,22 @@ def load_catalog(directory: str | Path = CATALOG_DIR) -> Catalog:
     return catalog
 
 
+def robot_assembly(name: str, catalog: Catalog, what: str = "robot") -> asm.Assembly:
+    """The assembly a command's robot argument names: a catalog entry, a builder
+    (shapes.BUILDERS) or an assembly file, in that order; InputError naming `what` else."""
+    from conro_mj import shapes
+
+    if any(e.name == name for e in catalog):
+        return find(catalog, name).assembly
+    if name in shapes.BUILDERS:
+        return shapes.BUILDERS[name]()
+    if Path(name).suffix.lower() == ".json" or Path(name).exists():
+        return asm.load_assembly(name)
+    known = ", ".join(sorted({e.name for e in catalog} | set(shapes.BUILDERS)))
+    raise InputError(f"{what} {name!r} is neither a catalog entry, a builder ({known}) "
+                     "nor an assembly file")
+
+
 def find(catalog: Catalog, name: str) -> RobotSpec:
     """The entry called `name`; CatalogError listing the names if there is none."""
     for entry in catalog:

@@ -262,22 +262,14 @@ def cmd_tune(args) -> int:
     from conro_mj import catalog as cat
     from conro_mj import tune
 
-    _positive_int(args.evals, "--evals")
-    _positive_int(args.seeds, "--seeds")
-    _positive_seconds(args.seconds, "--seconds")
+    budget = _tune_budget(args)
     catalog = cat.load_catalog(args.catalog)
-    if any(e.name == args.robot for e in catalog):
-        assembly = cat.find(catalog, args.robot).assembly
-    else:
-        assembly = robot_from_arg(args.robot)
+    assembly = cat.robot_assembly(args.robot, catalog)
     target = tune.target_for(assembly, catalog, Path(args.robot).stem, start=args.start)
     if args.write and target.kind != "catalog":
         raise UsageError(f"{args.robot} is not in the catalog, so there is no file to write; "
                          f"use: conro-mj learn {args.robot} --name NAME")
-    best = tune.tune(target, evals=args.evals, seconds=args.seconds, seeds=args.seeds,
-                     seed=args.seed, workers=args.workers, address=args.address,
-                     progress=not args.json, sigma0=args.sigma,
-                     friction=[_friction(f) for f in args.friction] if args.friction else None)
+    best = tune.tune(target, **budget)
     written = None
     if args.write:
         spec = cat.find(catalog, target.name)
@@ -295,6 +287,16 @@ def cmd_tune(args) -> int:
         if written:
             print(f"wrote {written}")
     return 0
+
+
+def _tune_budget(args) -> dict:
+    """tune.tune's keyword arguments from the options tune and learn share, checked."""
+    return {"evals": _positive_int(args.evals, "--evals"),
+            "seeds": _positive_int(args.seeds, "--seeds"),
+            "seconds": _positive_seconds(args.seconds, "--seconds"),
+            "seed": args.seed, "workers": args.workers, "address": args.address,
+            "progress": not args.json, "sigma0": args.sigma,
+            "friction": [_friction(f) for f in args.friction] if args.friction else None}
 
 
 def _tune_info(target, best, written) -> dict:
@@ -315,9 +317,7 @@ def cmd_learn(args) -> int:
     if not args.name or not set(args.name) <= NAME_CHARS or args.name[0] in "-_":
         raise UsageError(f"--name must be lower-case letters, digits, '_' or '-' (starting "
                          f"with a letter or digit), got {args.name!r}")
-    _positive_int(args.evals, "--evals")
-    _positive_int(args.seeds, "--seeds")
-    _positive_seconds(args.seconds, "--seconds")
+    budget = _tune_budget(args)
     catalog = cat.load_catalog(args.catalog)
     if any(e.name == args.name for e in catalog):
         raise UsageError(f"the catalog already has an entry named {args.name!r}")
@@ -331,10 +331,7 @@ def cmd_learn(args) -> int:
                          f"tune it with: conro-mj tune {target.name}")
     target = tune.Target(args.name, target.kind, target.assembly, target.mapping,
                          target.gait, target.configuration)
-    best = tune.tune(target, evals=args.evals, seconds=args.seconds, seeds=args.seeds,
-                     seed=args.seed, workers=args.workers, address=args.address,
-                     progress=not args.json, sigma0=args.sigma,
-                     friction=[_friction(f) for f in args.friction] if args.friction else None)
+    best = tune.tune(target, **budget)
     entry = {"name": args.name,
              "description": f"Learned from {Path(args.robot).name}: a gait synthesized from "
              f"the discovered structure, tuned by CMA-ES ({best.evaluations} candidates x "

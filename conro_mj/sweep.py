@@ -164,24 +164,6 @@ def _row_head(task: SweepTask) -> dict:
             "amplitude_scale": task.amplitude_scale, "seed": task.seed}
 
 
-def resolve_robot(name: str, catalog) -> dict:
-    """A sweep's robot: a catalog entry name, a builder name, or an assembly file; its
-    assembly's JSON form."""
-    from conro_mj import catalog as cat
-    from conro_mj import shapes
-    from conro_mj.assembly import load_assembly
-
-    if any(e.name == name for e in catalog):
-        return cat.find(catalog, name).assembly.to_dict()
-    if name in shapes.BUILDERS:
-        return shapes.BUILDERS[name]().to_dict()
-    if Path(name).suffix.lower() == ".json" or Path(name).exists():
-        return load_assembly(name).to_dict()
-    known = ", ".join(sorted({e.name for e in catalog} | set(shapes.BUILDERS)))
-    raise InputError(f"sweep robot {name!r} is neither a catalog entry, a builder ({known}) "
-                     "nor an assembly file")
-
-
 def sweep(configs, gait_params_grid: dict, seconds: float, workers: int | None = None,
           seed: int | None = 0, settle_s: float = 0.5, catalog_dir=None,
           progress: bool = True, address: str | None = None, friction=None) -> list[dict]:
@@ -201,7 +183,8 @@ def sweep(configs, gait_params_grid: dict, seconds: float, workers: int | None =
     grid = checked["grid"]
     catalog_dir = str(cat.CATALOG_DIR if catalog_dir is None else catalog_dir)
     catalog = cat.load_catalog(catalog_dir)
-    assemblies = {name: resolve_robot(name, catalog) for name in configs}  # fail before runs
+    assemblies = {name: cat.robot_assembly(name, catalog, "sweep robot").to_dict()
+                  for name in configs}  # fail before runs
     combos = itertools.product(configs, checked["friction"], grid["period_scale"],
                                grid["amplitude_scale"])
     tasks = [SweepTask(i, r, assemblies[r], f, float(p), float(a), float(seconds),
