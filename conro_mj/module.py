@@ -101,12 +101,11 @@ TIMESTEP = 0.002
 # Hessian J'DJ over the contact rows, whose Jacobians span the whole body chain) and the
 # cost per step barely depends on the step size, so 2.5x fewer steps is the one large win
 # (the 100-module caterpillar goes from ~0.7x to ~1.4x real time on one core). The step
-# does change how far a gait goes: scripts/bench_timestep.py, catalog gaits, 20 s, floor
-# friction 0.3, 2 ms -> 5 ms: hexapod 1.815 -> 1.825 m, quadruped 1.859 -> 2.208 m (+19%),
-# snake6 1.412 -> 1.486 m (+5%), snake8 1.585 -> 1.834 m (+16%), none tipped.
+# does change how far a gait goes, much for some gaits: scripts/bench_timestep.py (README,
+# "Performance") measures the catalog gaits at 2 and 5 ms.
 # Not used for robots with a loop-closing weld: the weld's 4 ms time constant needs
-# steps <= 2 ms (MuJoCo clamps solref to 2 steps), and a softer weld lets loop8 fall
-# over (same script: 7.559 m -> 0.687 m, tipped, at 5 ms). Small robots keep 2 ms, so the
+# steps <= 2 ms (MuJoCo clamps solref to 2 steps), and a softer weld let the former loop8
+# gait fall over at 5 ms. Small robots keep 2 ms, so the
 # catalog's tuned gaits run on unchanged physics.
 LARGE_TIMESTEP = 0.005
 LARGE_ROBOT_MODULES = 20  # a loop-free robot with at least this many modules uses it
