@@ -2,7 +2,8 @@
 
 An Assembly is plain data loaded from (and saved to) the JSON format documented in the
 README. `validate` refuses anything that cannot be built, with one message naming the
-offending entry; `AssemblyError` carries it.
+offending entry; `AssemblyError` carries it. A scene may hold several separate robots (what a
+run that undocks produces): `robots` splits it; only one of them can be on the host cable.
 """
 
 from __future__ import annotations
@@ -290,7 +291,6 @@ def validate(a: Assembly) -> None:
         if not 1 <= a.host.port <= 4:
             raise AssemblyError(f"host.port {a.host.port} is outside 1-4")
         use(a.host.module, a.host.port, "host")
-    _check_connected(a)
     for m, angles in a.joints.items():
         if m not in ids:
             raise AssemblyError(f"joints[{m}]: module {m} is not in modules")
@@ -316,26 +316,49 @@ def _check_id(mid: int, where: str, seen: set[int]) -> None:
     seen.add(mid)
 
 
-def _check_connected(a: Assembly) -> None:
+def robots(a: Assembly) -> list[list[int]]:
+    """The separate robots of a scene (connected by docks), each as its module ids in file
+    order: the host's robot first (else the first module's), the others by their first
+    module's place in `modules`."""
     neighbours: dict[int, set[int]] = {m: set() for m in a.ids}
     for d in a.docks:
         neighbours[d.active].add(d.passive)
         neighbours[d.passive].add(d.active)
-    start = a.ids[0]
-    reached, stack = {start}, [start]
-    while stack:
-        for n in neighbours[stack.pop()] - reached:
-            reached.add(n)
-            stack.append(n)
-    for m in a.ids:
-        if m not in reached:
-            raise AssemblyError(
-                f"module {m} is not connected to the rest (module {start}'s robot); "
-                "free modules belong in 'spare'"
-            )
+    first = a.ids[0] if a.host is None else a.host.module
+    starts = [first] + [m for m in a.ids if m != first]
+    place = {m: i for i, m in enumerate(a.ids)}
+    parts, seen = [], set()
+    for start in starts:
+        if start in seen:
+            continue
+        reached, stack = {start}, [start]
+        while stack:
+            for n in neighbours[stack.pop()] - reached:
+                reached.add(n)
+                stack.append(n)
+        seen |= reached
+        parts.append(sorted(reached, key=place.__getitem__))
+    return parts
+
+
+def robot_of(a: Assembly, ids: list[int]) -> Assembly:
+    """The part of a scene made of modules `ids` (one robot of `robots(a)`), as an assembly:
+    their docks and joints, the host if it is on them, no spares, the scene's turn."""
+    keep = set(ids)
+    return Assembly(
+        modules=tuple(m for m in a.modules if m.id in keep),
+        docks=tuple(d for d in a.docks if d.active in keep),
+        host=a.host if a.host is not None and a.host.module in keep else None,
+        joints={m: j for m, j in a.joints.items() if m in keep},
+        euler_deg=a.euler_deg)
 
 
 def _check_geometry(a: Assembly) -> None:
+    for ids in robots(a):
+        _check_robot_geometry(robot_of(a, ids) if len(ids) < len(a.modules) else a)
+
+
+def _check_robot_geometry(a: Assembly) -> None:
     config = a.configuration()
     joints = a.joint_angles()
     poses, loop_errors = geometry.module_poses(config, joints)

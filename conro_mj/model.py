@@ -20,7 +20,7 @@ from dm_control import mjcf
 
 from conro_mj import geometry
 from conro_mj import module as mod
-from conro_mj.assembly import Assembly, validate
+from conro_mj.assembly import Assembly, robot_of, robots, validate
 from conro_mj.errors import InputError, show
 
 ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
@@ -124,6 +124,8 @@ class Robot:
     init_qpos: np.ndarray
     welds: list[tuple[int, int]] = field(default_factory=list)
     init_act: np.ndarray | None = None  # servo commands (activations) at the start
+    layout: Layout | None = field(default=None, repr=False)  # what was composed (see layout)
+    friction: float = mod.FLOOR_FRICTION
 
     @property
     def docked_ids(self) -> list[int]:
@@ -217,7 +219,8 @@ def _scene(name: str, timestep: float = mod.TIMESTEP,
 def _placement(assembly: Assembly, root: int, root_pose: np.ndarray
                ) -> tuple[dict[int, np.ndarray], np.ndarray]:
     """World poses of the robot's modules, the root at `root_pose` (turned by euler_deg, see
-    geometry.resting_root), then moved so that the lowest point is DROP_HEIGHT up."""
+    geometry.resting_root), then centred over the origin with the lowest point DROP_HEIGHT up;
+    and the corners (k x 3) of its boxes so placed."""
     joints = assembly.joint_angles()
     poses, _ = geometry.module_poses(assembly.configuration(), joints, root, root_pose)
     corners, centres = [], []
@@ -229,77 +232,142 @@ def _placement(assembly: Assembly, root: int, root_pose: np.ndarray
     shift = np.array([*(-np.mean(centres, axis=0)[:2]), lift])
     for pose in poses.values():
         pose[:3, 3] += shift
-    return poses, shift
+    return poses, np.vstack(corners) + shift
 
 
 def default_timestep(assembly: Assembly) -> float:
-    """Physics step for an assembly: module.LARGE_TIMESTEP for a loop-free robot of at least
-    LARGE_ROBOT_MODULES docked modules, else module.TIMESTEP (see module.py for why)."""
-    config = assembly.configuration()  # connected (validated), so a tree has n - 1 docks
-    loop_free = len(config.connections) == len(config.modules) - 1
-    if loop_free and len(config.modules) >= mod.LARGE_ROBOT_MODULES:
+    """Physics step for an assembly: module.LARGE_TIMESTEP when nothing closes a loop and the
+    host's robot (the first of `robots`) is loop-free with at least LARGE_ROBOT_MODULES
+    modules, else module.TIMESTEP (see module.py for why)."""
+    parts = robots(assembly)  # validated: each robot is connected, n - 1 docks per tree
+    loop_free = len(assembly.docks) == len(assembly.modules) - len(parts)
+    if loop_free and len(parts[0]) >= mod.LARGE_ROBOT_MODULES:
         return mod.LARGE_TIMESTEP
     return mod.TIMESTEP
 
 
-def build_mjcf(assembly: Assembly, timestep: float | None = None,
-               friction: float | None = None) -> tuple[mjcf.RootElement, int, dict, list]:
-    """Compose the scene: floor, robot tree, welds, excludes, spares.
+@dataclass(frozen=True)
+class Tree:
+    """One nested body tree of a scene: module `root` entered through segment `entry`, its
+    free joint `joint` placed at the world pose `pose` (4x4) of that segment, and the docks
+    nested below it, each parent before its children."""
 
-    Returns (mjcf root, root module id, module id -> name prefix in the compiled model,
-    loop-closing docks). Attached models nest their namespaces, so module 9 docked on
-    module 7 docked on root module 2 is named "m2/m7/m9/...". `timestep` None: see
-    default_timestep; `friction` None: module.FLOOR_FRICTION (the floor's sliding friction)."""
-    friction = mod.FLOOR_FRICTION if friction is None else check_friction(friction)
-    validate(assembly)
-    config = assembly.configuration()
-    turn = geometry.transform(geometry.euler_xyz_deg(assembly.euler_deg))
-    root, root_pose = geometry.resting_root(config, assembly.joint_angles(), turn)
-    poses, _ = _placement(assembly, root, root_pose)
-    scene = _scene("conro_robot", default_timestep(assembly) if timestep is None else timestep,
-                   friction)
-    adj = geometry.port_adjacency(config)
-    order, tree = geometry.port_order_bfs(adj, root)
-    entry = {root: "body"}
-    for e in tree:
-        entry[e.v] = geometry.SEGMENT_OF_PORT[e.port_v]
-    models = {m: module_mjcf(m, entry[m]) for m in order}
-    frame = scene.worldbody.attach(models[root])
-    frame.add("freejoint", name=ROOT_JOINT)
-    frame.pos, frame.quat = (_pose_attrs(poses[root])[k] for k in ("pos", "quat"))
-    tree_ports = set()
-    for e in tree:  # BFS order, so every parent is attached before its children
-        seg_u = geometry.SEGMENT_OF_PORT[e.port_u]
-        site = models[e.u].find("body", seg_u).add(
-            "site", name=f"dock{e.port_u}", group=PORT_GROUP, size=(0.001,),
-            **_pose_attrs(geometry.dock_pose(e.port_u, e.orientation, e.port_v)))
-        site.attach(models[e.v])
-        _exclude(scene, models, e)
-        tree_ports |= {(e.u, e.port_u), (e.v, e.port_v)}
-    loops = []
+    root: int
+    entry: str
+    pose: np.ndarray = field(compare=False, repr=False)
+    edges: tuple[geometry.Edge, ...] = ()
+    joint: str = ROOT_JOINT
+
+    @property
+    def modules(self) -> list[int]:
+        return [self.root] + [e.v for e in self.edges]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """What `compose` builds: the nested trees (the host's robot first) and the docks held by
+    weld equalities instead (a ring's loop-closing dock, a dock latched during a run)."""
+
+    trees: tuple[Tree, ...]
+    welds: tuple[geometry.Edge, ...] = ()
+
+    def docks(self) -> list[geometry.Edge]:
+        """Every latched dock, nested or welded, as seen from its active side."""
+        edges = [e for t in self.trees for e in t.edges] + list(self.welds)
+        return [e if e.port_u == mod.ACTIVE_PORT else
+                geometry.Edge(e.v, e.port_v, e.u, e.port_u, e.orientation) for e in edges]
+
+
+SCENE_GAP = 0.1  # m between the boxes of separate robots laid out side by side (along +y)
+
+
+def _robot_tree(a: Assembly, joint: str) -> tuple[Tree, list[geometry.Edge], np.ndarray]:
+    """One robot of a scene: its body tree from the resting centre (see the module docstring),
+    its loop-closing docks in structural order, and its box corners (k x 3) as placed."""
+    config = a.configuration()
+    turn = geometry.transform(geometry.euler_xyz_deg(a.euler_deg))
+    root, root_pose = geometry.resting_root(config, a.joint_angles(), turn)
+    poses, corners = _placement(a, root, root_pose)
+    order, tree = geometry.port_order_bfs(geometry.port_adjacency(config), root)
+    tree_ports = {p for e in tree for p in ((e.u, e.port_u), (e.v, e.port_v))}
     label = {m: i for i, m in enumerate(order)}
     closing = [c for c in config.connections if (c.a, c.port_a) not in tree_ports]
-    for c in sorted(closing, key=lambda c: (label[c.a], c.port_a)):  # structure, not file order
-        e = geometry.Edge(c.a, c.port_a, c.b, c.port_b, c.orientation)
+    welds = [geometry.Edge(c.a, c.port_a, c.b, c.port_b, c.orientation)
+             for c in sorted(closing, key=lambda c: (label[c.a], c.port_a))]  # not file order
+    return Tree(root, "body", poses[root], tuple(tree), joint), welds, corners
+
+
+def layout(assembly: Assembly) -> Layout:
+    """The scene an assembly plans: the host's robot centred at the origin, resting on the
+    floor; other robots beside it along +y, SCENE_GAP apart; each spare where it is given."""
+    validate(assembly)
+    trees, welds, edge_y = [], [], None
+    for k, ids in enumerate(robots(assembly)):
+        part = robot_of(assembly, ids) if k or len(ids) < len(assembly.modules) else assembly
+        tree, loops, corners = _robot_tree(part, ROOT_JOINT if k == 0 else f"free{ids[0]}")
+        if edge_y is not None:  # beside the robots before it
+            shift = edge_y + SCENE_GAP - corners[:, 1].min()
+            pose = tree.pose.copy()
+            pose[1, 3] += shift
+            tree = Tree(tree.root, tree.entry, pose, tree.edges, tree.joint)
+            corners = corners + (0.0, shift, 0.0)
+        edge_y = corners[:, 1].max()
+        trees.append(tree)
+        welds += loops
+    for sp in assembly.spare:
+        pose = geometry.transform(geometry.euler_xyz_deg(sp.euler_deg), sp.position)
+        trees.append(Tree(sp.id, "body", pose, (), f"spare{sp.id}"))
+    return Layout(tuple(trees), tuple(welds))
+
+
+def compose(lay: Layout, timestep: float = mod.TIMESTEP, friction: float = mod.FLOOR_FRICTION
+            ) -> tuple[mjcf.RootElement, dict[int, str]]:
+    """The MJCF of a layout: floor, each tree attached dock site by dock site, the welds, and
+    no contact between the mating segments of any dock. Returns (mjcf root, module id -> name
+    prefix in the compiled model). Attached models nest their namespaces, so module 9 docked
+    on module 7 docked on root module 2 is named "m2/m7/m9/..."."""
+    scene = _scene("conro_robot", timestep, friction)
+    models = {}
+    for tree in lay.trees:
+        entry = {tree.root: tree.entry} | {e.v: geometry.SEGMENT_OF_PORT[e.port_v]
+                                           for e in tree.edges}
+        for m, seg in entry.items():
+            models[m] = module_mjcf(m, seg)
+        frame = scene.worldbody.attach(models[tree.root])
+        frame.add("freejoint", name=tree.joint)
+        frame.pos, frame.quat = (_pose_attrs(tree.pose)[k] for k in ("pos", "quat"))
+        for e in tree.edges:  # parents before children
+            seg_u = geometry.SEGMENT_OF_PORT[e.port_u]
+            site = models[e.u].find("body", seg_u).add(
+                "site", name=f"dock{e.port_u}", group=PORT_GROUP, size=(0.001,),
+                **_pose_attrs(geometry.dock_pose(e.port_u, e.orientation, e.port_v)))
+            site.attach(models[e.v])
+            _exclude(scene, models, e)
+    for e in lay.welds:
         seg_u, seg_v = geometry.SEGMENT_OF_PORT[e.port_u], geometry.SEGMENT_OF_PORT[e.port_v]
-        rel = geometry.dock_pose(e.port_u, e.orientation, e.port_v)
-        attrs = _pose_attrs(rel)
+        attrs = _pose_attrs(geometry.dock_pose(e.port_u, e.orientation, e.port_v))
         scene.equality.add("weld", name=f"loop_m{e.u}p{e.port_u}_m{e.v}p{e.port_v}",
                            body1=models[e.u].find("body", seg_u),
                            body2=models[e.v].find("body", seg_v),
                            relpose=attrs["pos"] + attrs["quat"], solref=mod.LOOP_WELD_SOLREF)
         _exclude(scene, models, e)
-        loops.append((e.u, e.v))
-    for s in assembly.spare:
-        m = module_mjcf(s.id, "body")
-        models[s.id] = m
-        f = scene.worldbody.attach(m)
-        f.add("freejoint", name=f"spare{s.id}")
-        f.pos = list(s.position)
-        f.quat = geometry.rotation_to_quat(geometry.euler_xyz_deg(s.euler_deg)).tolist()
     prefixes = {m: mm.find("body", "body").full_identifier[: -len("body")]
                 for m, mm in models.items()}
-    return scene, root, prefixes, loops
+    return scene, prefixes
+
+
+def build_mjcf(assembly: Assembly, timestep: float | None = None,
+               friction: float | None = None) -> tuple[mjcf.RootElement, int, dict, list]:
+    """Compose the scene an assembly plans (see `layout` and `compose`).
+
+    Returns (mjcf root, root module id, module id -> name prefix in the compiled model,
+    welded docks as (u, v)). `timestep` None: see default_timestep; `friction` None:
+    module.FLOOR_FRICTION (the floor's sliding friction)."""
+    friction = mod.FLOOR_FRICTION if friction is None else check_friction(friction)
+    lay = layout(assembly)
+    scene, prefixes = compose(lay, default_timestep(assembly) if timestep is None else timestep,
+                              friction)
+    return scene, lay.trees[0].root, prefixes, [(e.u, e.v) for e in lay.welds]
 
 
 def _exclude(scene, models, e: geometry.Edge) -> None:
@@ -318,21 +386,43 @@ def build_model(assembly: Assembly, timestep: float | None = None,
     """Validate, compose and compile an assembly; the result has the initial state ready.
     `timestep` None picks default_timestep(assembly); `friction` is the floor's sliding
     friction (None: module.FLOOR_FRICTION, 0.3)."""
-    scene, root, prefixes, loops = build_mjcf(assembly, timestep, friction)
+    friction = mod.FLOOR_FRICTION if friction is None else check_friction(friction)
+    lay = layout(assembly)
+    timestep = default_timestep(assembly) if timestep is None else timestep
+    qpos_of = {m: dict(zip(mod.JOINTS, a, strict=True))
+               for m, a in assembly.joint_angles().items()}
+    return compile_layout(lay, assembly, timestep, friction, qpos_of)
+
+
+def compile_layout(lay: Layout, assembly: Assembly, timestep: float, friction: float,
+                   angles: dict[int, dict[str, float]]) -> Robot:
+    """Compose and compile a layout into a Robot whose initial state has the trees at their
+    poses, the joints at `angles` (rad, module -> joint -> angle; missing: 0) and the servo
+    commands there too. `assembly` is the scene's plan (its host cable, its module types)."""
+    scene, prefixes = compose(lay, timestep, friction)
     # The initial-state keyframe is declared before the one compile, at its known size (a
-    # free joint per root and spare, two hinges and two servo activations per module), and
-    # filled in below both in the compiled model and in the MJCF that `save` writes.
-    n_modules = len(assembly.modules) + len(assembly.spare)
-    n_free = 1 + len(assembly.spare)
-    key = scene.keyframe.add("key", name="init", qpos=[0.0] * (7 * n_free + 2 * n_modules),
+    # free joint per tree, two hinges and two servo activations per module), and filled in
+    # below both in the compiled model and in the MJCF that `save` writes.
+    n_modules = len(prefixes)
+    key = scene.keyframe.add("key", name="init", qpos=[0.0] * (7 * len(lay.trees) + 2 * n_modules),
                              act=[0.0] * (2 * n_modules))
     model = compile_mjcf(scene)
-    spare_ids = {s.id for s in assembly.spare}
-    # body-tree order (then spares): what iterates over modules sums in an ID-free order
-    handles = {m: _handle(model, m, prefix, m in spare_ids) for m, prefix in prefixes.items()}
+    host = assembly.host.module if assembly.host is not None else lay.trees[0].root
+    on_robot = next(set(t.modules) for t in lay.trees if host in t.modules)
+    joined = True
+    while joined:  # welds join trees into one robot
+        joined = False
+        for t in lay.trees:
+            ids = set(t.modules)
+            if not ids <= on_robot and any({e.u, e.v} & on_robot and {e.u, e.v} & ids
+                                           for e in lay.welds):
+                on_robot |= ids
+                joined = True
+    # body-tree order: what iterates over modules sums in an ID-free order
+    handles = {m: _handle(model, m, prefix, m not in on_robot) for m, prefix in prefixes.items()}
     qpos = model.qpos0.copy()  # the free joints' poses; hinges at zero
-    for m, angles in assembly.joint_angles().items():
-        for j, a in zip(mod.JOINTS, angles, strict=True):
+    for m, joints in angles.items():
+        for j, a in joints.items():
             qpos[handles[m].qpos[j]] = a
     act = np.zeros(model.na)  # servo commands start at the initial joint angles
     for h in handles.values():
@@ -340,7 +430,8 @@ def build_model(assembly: Assembly, timestep: float | None = None,
             act[model.actuator_actadr[h.actuator[j]]] = qpos[h.qpos[j]]
     key.qpos, key.act = qpos.tolist(), act.tolist()
     model.key_qpos[0], model.key_act[0] = qpos, act
-    return Robot(assembly, scene, model, root, handles, qpos, loops, act)
+    return Robot(assembly, scene, model, lay.trees[0].root, handles, qpos,
+                 [(e.u, e.v) for e in lay.welds], act, lay, float(friction))
 
 
 def _handle(model: mujoco.MjModel, m: int, ns: str, spare: bool) -> ModuleHandle:

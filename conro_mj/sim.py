@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import copy
+
 import mujoco
 import numpy as np
 
+from conro_mj import module as mod
 from conro_mj.geometry import box_corners, rotation_to_quat
 from conro_mj.model import Robot
 
@@ -45,6 +48,13 @@ class Sim:
     """
 
     def __init__(self, robot: Robot):
+        self._bind(robot)
+        self.work = 0.0  # J, metered mechanical work since meter_power()
+        self.unpowered: set[int] = set()  # modules whose power is cut (cut_power)
+        self.reset()
+
+    def _bind(self, robot: Robot) -> None:
+        """Own this robot's model with fresh MjData and the lookups the hot paths use."""
         self.robot = robot
         self.model = robot.model
         self.data = mujoco.MjData(self.model)
@@ -59,13 +69,72 @@ class Sim:
         self._act = self.data.act
         self._warnings = self.data.warning.number
         self._slew = np.empty(self.model.nu)
-        self.work = 0.0  # J, metered mechanical work since meter_power()
         docked = [b for m in robot.docked_ids for b in robot.modules[m].body.values()]
         # body-index order (the body tree is built from structure alone), not module-ID
         # order, so relabelled copies sum the COM in the same order: identical distances
         self._com_bodies = np.array(sorted(docked), dtype=int)
         self._com_mass = self.model.body_mass[self._com_bodies]
-        self.reset()
+
+    def rebuild(self, robot: Robot) -> None:
+        """Go on with another compiled scene of the same modules (a latch opened or closed),
+        carrying the state across: every tree's root segment at its world pose and velocity,
+        the joints' angles and speeds, the servo commands and targets, the time, cut power.
+
+        Bodies keep their world poses to rounding (a new tree's free joint is placed where
+        its root segment was; everything below it follows from the same joint angles) and
+        their velocities (the root's 6-D velocity, then the same joint speeds). The metered
+        work is kept; metering stops (the actuator indices change)."""
+        old_m, old_d, old = self.model, self.data, self.robot
+        if set(robot.modules) != set(old.modules):
+            raise ValueError("a rebuild keeps the same modules")
+        mujoco.mj_forward(old_m, old_d)  # after mj_step, xpos & co. lag qpos by one step
+        pose, vel = {}, {}
+        v6 = np.zeros(6)
+        for tree in robot.layout.trees:
+            b = old.modules[tree.root].body[tree.entry]
+            pose[tree.root] = (old_d.xpos[b].copy(), old_d.xquat[b].copy())
+            mujoco.mj_objectVelocity(old_m, old_d, mujoco.mjtObj.mjOBJ_BODY, b, v6, 0)
+            # that is the velocity at the body's centre of mass; a free joint's linear
+            # velocity is that of the body's origin, its angular one in the body's frame
+            origin = v6[3:] + np.cross(v6[:3], old_d.xpos[b] - old_d.xipos[b])
+            vel[tree.root] = (origin, old_d.xmat[b].reshape(3, 3).T @ v6[:3])
+        joints = {(m, j): (old_d.qpos[h.qpos[j]], old_d.qvel[h.dof[j]], old_d.act[h.actuator[j]],
+                           self._targets[h.actuator[j]])
+                  for m, h in old.modules.items() for j in mod.JOINTS}
+        time, work = float(old_d.time), self.work
+        self._bind(robot)
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.time = time
+        for tree in robot.layout.trees:
+            j = self._free_joint(robot.modules[tree.root].body[tree.entry])
+            qa, da = int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
+            d.qpos[qa:qa + 3], d.qpos[qa + 3:qa + 7] = pose[tree.root]
+            d.qvel[da:da + 3], d.qvel[da + 3:da + 6] = vel[tree.root]
+        for (mid, j), (q, qd, a, target) in joints.items():
+            h = robot.modules[mid]
+            d.qpos[h.qpos[j]], d.qvel[h.dof[j]] = q, qd
+            d.act[h.actuator[j]], self._targets[h.actuator[j]] = a, target
+        self.work = work
+        for mid in self.unpowered:
+            self._limp(mid)
+        mujoco.mj_forward(m, d)
+
+    def cut_power(self, module: int) -> None:
+        """The module loses power: its servos go limp (no force) from now on, also after a
+        rebuild. Its joints keep their damping and armature."""
+        if module not in self.robot.modules:
+            raise ValueError(f"module {module} is not in the scene")
+        if self.model is self.robot.model:  # the compiled robot may be shared (cached models)
+            self.model = copy.copy(self.model)
+        self.unpowered.add(module)
+        self._limp(module)
+
+    def _limp(self, module: int) -> None:
+        for j in mod.JOINTS:
+            a = self.robot.modules[module].actuator[j]
+            self.model.actuator_gainprm[a, :] = 0.0
+            self.model.actuator_biasprm[a, :] = 0.0
 
     @property
     def time(self) -> float:

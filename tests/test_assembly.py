@@ -81,8 +81,6 @@ def test_issue_example_parses_and_round_trips(tmp_path):
         (variant(host={"module": 7, "port": 3}), "host: port 3 of module 7 is already used"),
         (variant(host={"module": 7, "port": 0}), "host.port 0 is outside 1-4"),
         (variant(host={"module": 4, "port": 2}), "host.module: module 4 is not in modules"),
-        (variant(docks=[{"active": 2, "passive": 7, "port": 3}]),
-         "module 1 is not connected to the rest"),
         (variant(joints={"7": {"yaw": 0, "pitch": 120}}),
          "joints[7].pitch = 120.0 deg is outside the joint range"),
         (variant(joints={"7": {"roll": 3}}), "joints[7] has unknown key 'roll'"),

@@ -1,0 +1,156 @@
+"""Latches that open and close during a run: the scene is rebuilt and the state carried over.
+
+MuJoCo cannot change a compiled body tree, so a latch event recompiles the scene. The design
+(measured in scripts/bench_events.py, tested in tests/test_latches.py):
+- between events every dock of a body tree stays nested (rigid, exact);
+- opening a nested dock cuts the tree there: the part beyond it becomes a tree of its own
+  with a free joint at the segment it was entered by, so no module changes its body chain;
+- a dock latched during the run becomes a weld equality (the loop-closing weld of a ring
+  plan is one too), and stays one until the run ends: nesting it would snap the faces onto
+  each other, up to the latch tolerance, in one step;
+- `Sim.rebuild` carries the state: every tree's root segment keeps its world pose and
+  velocity, every joint its angle, speed, servo command and target.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from conro_mj import geometry
+from conro_mj import module as mod
+from conro_mj.assembly import Assembly, Dock, ModuleSpec
+from conro_mj.configuration import BELLY_DOWN, BELLY_UP
+from conro_mj.errors import InputError
+from conro_mj.model import Layout, Robot, Tree, compile_layout
+from conro_mj.sim import Sim
+
+
+class LatchError(InputError):
+    """A latch event that cannot happen: the latch is already open, or there is no dock."""
+
+
+def dock_of(lay: Layout, module: int) -> geometry.Edge | None:
+    """The dock held by `module`'s active latch (seen from the active side), or None."""
+    return next((e for e in lay.docks() if e.u == module), None)
+
+
+def latched(robot: Robot) -> set[int]:
+    """The modules whose active latch is closed (their port 1 is docked)."""
+    return {e.u for e in robot.layout.docks()}
+
+
+def _subtree(tree: Tree, top: int) -> tuple[list[geometry.Edge], list[geometry.Edge]]:
+    """A tree's edges split into those below module `top` and the rest (order kept)."""
+    below, inside = [], {top}
+    for e in tree.edges:  # parents come before children
+        if e.u in inside:
+            inside.add(e.v)
+            below.append(e)
+    return below, [e for e in tree.edges if e not in below]
+
+
+def _segment_pose(sim: Sim, module: int, segment: str) -> np.ndarray:
+    b = sim.robot.modules[module].body[segment]
+    t = np.eye(4)
+    t[:3, :3] = sim.data.xmat[b].reshape(3, 3)
+    t[:3, 3] = sim.data.xpos[b]
+    return t
+
+
+def _posed(sim: Sim, lay: Layout) -> Layout:
+    """The layout with every tree placed where its root segment is now."""
+    return Layout(tuple(Tree(t.root, t.entry, _segment_pose(sim, t.root, t.entry), t.edges,
+                             t.joint) for t in lay.trees), lay.welds)
+
+
+def _plan(robot: Robot, lay: Layout) -> Assembly:
+    """The scene's plan after an event: the same modules and host, the docks now latched
+    (not re-validated: a dock latched in a run meets within the latch tolerance only)."""
+    a = robot.assembly
+    docks = tuple(Dock(e.u, e.v, e.port_v, e.orientation) for e in lay.docks())
+    modules = tuple(a.modules) + tuple(ModuleSpec(s.id, s.type) for s in a.spare)
+    return Assembly(modules, docks, a.host)
+
+
+def _rebuild(sim: Sim, lay: Layout) -> None:
+    angles = {m: {j: float(sim.data.qpos[h.qpos[j]]) for j in mod.JOINTS}
+              for m, h in sim.robot.modules.items()}
+    lay = _posed(sim, lay)
+    robot = compile_layout(lay, _plan(sim.robot, lay), sim.model.opt.timestep,
+                           sim.robot.friction, angles)
+    sim.rebuild(robot)
+
+
+def open_latch(sim: Sim, module: int) -> None:
+    """Open `module`'s active latch now: its dock no longer holds (the two parts are free to
+    part under gravity and motion). LatchError if the latch holds no dock."""
+    lay = sim.robot.layout
+    if module not in sim.robot.modules:
+        raise LatchError(f"module {module} is not in the scene")
+    dock = dock_of(lay, module)
+    if dock is None:
+        raise LatchError(f"module {module}'s latch is already open")
+    key = {(dock.u, dock.port_u), (dock.v, dock.port_v)}
+    welds = tuple(e for e in lay.welds if {(e.u, e.port_u), (e.v, e.port_v)} != key)
+    trees = []
+    for t in lay.trees:
+        cut = next((e for e in t.edges if {(e.u, e.port_u), (e.v, e.port_v)} == key), None)
+        if cut is None:
+            trees.append(t)
+            continue
+        below, rest = _subtree(t, cut.v)
+        rest.remove(cut)
+        trees.append(Tree(t.root, t.entry, t.pose, tuple(rest), t.joint))
+        trees.append(Tree(cut.v, geometry.SEGMENT_OF_PORT[cut.port_v], t.pose, tuple(below),
+                          f"free{cut.v}"))
+    _rebuild(sim, Layout(tuple(trees), welds))
+
+
+def face_error(sim: Sim, active: int, passive: int, port: int) -> tuple[float, float, str]:
+    """How far `active`'s port 1 face is from docking into `passive`'s port `port`: centre
+    distance (m), angle (deg) between the face frame and the nearest docked frame, and that
+    orientation (belly-down or belly-up). Reads the simulated geometry: the latch's mechanics."""
+    a = _segment_pose(sim, active, geometry.SEGMENT_OF_PORT[mod.ACTIVE_PORT])
+    p = _segment_pose(sim, passive, geometry.SEGMENT_OF_PORT[port])
+    best = None
+    for orientation in (BELLY_DOWN, BELLY_UP):
+        want = a @ geometry.dock_pose(mod.ACTIVE_PORT, orientation, port)  # passive segment
+        dpos = float(np.linalg.norm(want[:3, 3] - p[:3, 3]))
+        rel = want[:3, :3].T @ p[:3, :3]
+        dang = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1) / 2))))
+        if best is None or dang < best[1]:
+            best = (dpos, dang, orientation)
+    return best
+
+
+def close_latch(sim: Sim, active: int, passive: int, port: int,
+                linked: bool = True) -> geometry.Edge:
+    """Close `active`'s latch into port `port` of `passive`, if the faces meet within the latch
+    tolerance (module.LATCH_POSITION_TOLERANCE, LATCH_ANGLE_TOLERANCE_DEG) and their IR pair
+    is `linked`; the dock is a weld from now on. LatchError says why it cannot close."""
+    lay = sim.robot.layout
+    for m in (active, passive):
+        if m not in sim.robot.modules:
+            raise LatchError(f"module {m} is not in the scene")
+    if port not in mod.PASSIVE_PORTS:
+        raise LatchError(f"port {port} is not a passive port ({mod.PASSIVE_PORTS})")
+    if dock_of(lay, active) is not None:
+        raise LatchError(f"module {active}'s latch is already closed")
+    if any((e.v, e.port_v) == (passive, port) for e in lay.docks()):
+        raise LatchError(f"port {port} of module {passive} is already docked")
+    host = sim.robot.assembly.host
+    if host is not None and (host.module, host.port) == (passive, port):
+        raise LatchError(f"port {port} of module {passive} holds the host cable")
+    dpos, dang, orientation = face_error(sim, active, passive, port)
+    if dpos > mod.LATCH_POSITION_TOLERANCE or dang > mod.LATCH_ANGLE_TOLERANCE_DEG:
+        raise LatchError(f"faces {dpos * 1000:.1f} mm and {dang:.1f} deg apart (latch tolerance "
+                         f"{mod.LATCH_POSITION_TOLERANCE * 1000:g} mm, "
+                         f"{mod.LATCH_ANGLE_TOLERANCE_DEG:g} deg)")
+    if not linked:
+        raise LatchError(f"the IR pair of module {active} port 1 and module {passive} port "
+                         f"{port} is not linked")
+    edge = geometry.Edge(active, mod.ACTIVE_PORT, passive, port, orientation)
+    _rebuild(sim, Layout(lay.trees, lay.welds + (edge,)))
+    return edge

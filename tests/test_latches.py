@@ -1,0 +1,164 @@
+"""Latches opening and closing mid-run: state continuity, welds, refusals, several robots."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from conro_mj import latches, shapes
+from conro_mj import module as mod
+from conro_mj.assembly import Assembly, Dock, ModuleSpec, robots
+from conro_mj.model import SCENE_GAP, build_model
+from conro_mj.sim import Sim
+
+
+def _moving_quadruped(ids=(2, 7, 3, 9, 1, 5)) -> Sim:
+    sim = Sim(build_model(shapes.quadruped(ids, host=(ids[0], 3))))
+    sim.run(0.3)
+    rear, front, fl2, fl4, rl2, rl4 = ids
+    sim.set_targets({front: {"yaw": 0.4}, fl4: {"pitch": -0.5}, rl2: {"pitch": 0.4}})
+    sim.run(0.2)  # mid-motion: the servos are slewing
+    return sim
+
+
+def _state(sim: Sim) -> dict:
+    """World position and 6-D velocity of every segment of every module, freshly computed."""
+    mujoco.mj_forward(sim.model, sim.data)
+    v = np.zeros(6)
+    out = {}
+    for m, h in sim.robot.modules.items():
+        for seg, b in h.body.items():
+            mujoco.mj_objectVelocity(sim.model, sim.data, mujoco.mjtObj.mjOBJ_BODY, b, v, 0)
+            out[m, seg] = (sim.data.xpos[b].copy(), v.copy())
+    return out
+
+
+def _assert_continuous(before: dict, after: dict) -> None:
+    assert before.keys() == after.keys()
+    moving = 0
+    for k, (pos, vel) in before.items():
+        assert np.linalg.norm(after[k][0] - pos) < 1e-4 * 1e-3, k  # 0.1 mm, by far
+        speed = np.linalg.norm(vel)
+        assert np.linalg.norm(after[k][1] - vel) <= 0.01 * speed + 1e-12, k
+        moving += speed > 1e-3
+    assert moving > 0  # the test would be empty at rest
+
+
+def test_undock_keeps_every_segment_and_velocity():
+    sim = _moving_quadruped()
+    before = _state(sim)
+    t = sim.time
+    latches.open_latch(sim, 9)
+    _assert_continuous(before, _state(sim))
+    assert sim.time == t
+    assert latches.latched(sim.robot) == {2, 3, 1, 5}
+    assert 9 not in sim.robot.docked_ids and sorted(sim.robot.docked_ids) == [1, 2, 3, 5, 7]
+    assert [t.root for t in sim.robot.layout.trees] == [sim.robot.root, 9]
+    # the servo commands and targets came along
+    h = sim.robot.modules[9]
+    assert sim.targets()[h.actuator["pitch"]] == pytest.approx(-0.5)
+
+
+def test_an_undocked_leg_parts_from_the_robot():
+    sim = _moving_quadruped()
+    latches.open_latch(sim, 9)
+    before = latches.face_error(sim, 9, 7, 4)[0]
+    # the front spine swings its girdle away and back: the loose leg stays behind
+    for yaw in (-0.9, 0.9, -0.9):
+        sim.set_targets({7: {"yaw": yaw}, 3: {"pitch": -0.6}})
+        sim.run(0.4)
+    assert before < 1e-6
+    assert latches.face_error(sim, 9, 7, 4)[0] > 0.005
+
+
+def test_a_latched_dock_holds_as_a_weld_and_keeps_the_state():
+    sim = _moving_quadruped()
+    latches.open_latch(sim, 9)
+    before = _state(sim)
+    edge = latches.close_latch(sim, 9, 7, 4)
+    _assert_continuous(before, _state(sim))
+    assert (edge.u, edge.port_u, edge.v, edge.port_v) == (9, 1, 7, 4)
+    assert edge in sim.robot.layout.welds and sim.model.neq == 1
+    assert 9 in latches.latched(sim.robot) and 9 in sim.robot.docked_ids
+    for yaw in (-0.9, 0.9):
+        sim.set_targets({7: {"yaw": yaw}})
+        sim.run(0.4)
+    assert latches.face_error(sim, 9, 7, 4)[0] < 0.001  # held, within a millimetre
+
+
+def test_relabelled_robots_stay_identical_across_an_event():
+    paths = []
+    for ids in [(2, 7, 3, 9, 1, 5), (40, 11, 6, 23, 8, 17)]:
+        sim = _moving_quadruped(ids)
+        latches.open_latch(sim, ids[3])
+        sim.run(0.3)
+        paths.append((sim.com(), sim.data.qpos.copy()))
+    assert np.array_equal(paths[0][0], paths[1][0])
+    assert np.array_equal(paths[0][1], paths[1][1])
+
+
+@pytest.mark.parametrize("args, fragment", [
+    ((3, 7, 2), "latch is already closed"),
+    ((2, 7, 3), "latch is already closed"),
+    ((9, 7, 1), "is not a passive port"),
+    ((9, 4, 2), "module 4 is not in the scene"),
+])
+def test_close_refusals(args, fragment):
+    sim = _moving_quadruped()
+    latches.open_latch(sim, 9)
+    with pytest.raises(latches.LatchError, match=fragment):
+        latches.close_latch(sim, *args)
+
+
+def test_close_needs_the_faces_within_tolerance_and_linked():
+    sim = _moving_quadruped()
+    latches.open_latch(sim, 9)
+    with pytest.raises(latches.LatchError, match="port 2 of module 7 is already docked"):
+        latches.close_latch(sim, 9, 7, 2)
+    with pytest.raises(latches.LatchError, match="latch tolerance"):
+        latches.close_latch(sim, 9, 3, 3)  # the other front leg's free back face, far away
+    with pytest.raises(latches.LatchError, match="not linked"):
+        latches.close_latch(sim, 9, 7, 4, linked=False)
+    with pytest.raises(latches.LatchError, match="already open"):
+        latches.open_latch(sim, 9)
+
+
+def test_cut_power_goes_limp_and_stays_limp_after_a_rebuild():
+    sim = _moving_quadruped()
+    shared = sim.robot.model
+    sim.cut_power(3)
+    assert sim.model is not shared  # the compiled robot is left as it was
+    assert shared.actuator_gainprm[sim.robot.modules[3].actuator["yaw"], 0] == mod.SERVO_KP
+    sim.run(0.1)
+    for j in mod.JOINTS:
+        assert sim.data.actuator_force[sim.robot.modules[3].actuator[j]] == 0.0
+    latches.open_latch(sim, 9)
+    sim.run(0.1)
+    h = sim.robot.modules[3]
+    assert all(sim.data.actuator_force[h.actuator[j]] == 0.0 for j in mod.JOINTS)
+    assert any(sim.data.actuator_force[sim.robot.modules[7].actuator[j]] != 0.0
+               for j in mod.JOINTS)
+
+
+def test_a_scene_of_several_robots_builds_side_by_side():
+    q = shapes.quadruped()
+    s = shapes.snake(3, ids=[11, 12, 13], host=None)
+    scene = Assembly(q.modules + s.modules, q.docks + s.docks, q.host)
+    assert robots(scene) == [[2, 7, 3, 9, 1, 5], [11, 12, 13]]
+    robot = build_model(scene)
+    sim = Sim(robot)
+    assert sorted(robot.docked_ids) == [1, 2, 3, 5, 7, 9]  # the host's robot
+    assert [t.root for t in robot.layout.trees][0] == robot.root
+    ys = {m: sim.box_corners([m])[..., 1] for m in robot.modules}
+    gap = min(ys[m].min() for m in (11, 12, 13)) - max(ys[m].max() for m in q.ids)
+    assert gap == pytest.approx(SCENE_GAP, abs=1e-9)
+    sim.settle(1.0)
+    assert sim.max_interpenetration() < 0.002
+
+
+def test_only_one_robot_of_a_scene_takes_the_host_and_a_split_validates():
+    q = shapes.quadruped()
+    docks = tuple(d for d in q.docks if d.active != 9)
+    split = Assembly(q.modules, docks, q.host)
+    assert robots(split) == [[2, 7, 3, 1, 5], [9]]
+    extra = Assembly(q.modules + (ModuleSpec(30),), q.docks + (Dock(30, 9, 3),), q.host)
+    assert robots(extra)[0][-1] == 30
