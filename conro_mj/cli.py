@@ -430,6 +430,32 @@ def cmd_catalog(args) -> int:
     return 0
 
 
+def cmd_reconfigure(args) -> int:
+    from conro_mj import catalog as cat
+    from conro_mj import reconfigure, scenario
+
+    sc = scenario.load_scenario(args.scenario, cat.load_catalog(args.catalog))
+    recording = None
+    if not args.no_record:
+        from conro_mj import record
+
+        recording = Path(args.record) if args.record else record.default_path(sc.name)
+        check_output(recording, "--record" if args.record else "the recording")
+    catalog = cat.load_catalog(args.catalog)
+    if recording is None:
+        outcome = reconfigure.run_scenario(sc, catalog)
+    else:
+        from conro_mj import record
+
+        outcome = record.record_scenario(sc, recording, catalog)
+    if args.json:
+        print(json.dumps(outcome.to_json()))
+        return 0
+    for line in reconfigure.summary_lines(outcome):
+        print(line)
+    return 0
+
+
 def cmd_sweep(args) -> int:
     from conro_mj.sweep import main_sweep
 
@@ -608,6 +634,19 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
     c.add_argument("--json", action="store_true", help="print JSON")
     c.set_defaults(func=cmd_catalog)
+
+    rc = sub.add_parser("reconfigure", help="run a scenario in which the robot changes shape",
+                        description="A scenario (file or shipped name: "
+                        "catalog/scenarios) drives a run: latches open and close, modules lose "
+                        "power; the firmware's topology watch notices, the host re-discovers, "
+                        "re-identifies and switches gaits, all on the physics clock.")
+    rc.add_argument("scenario", help="SCENARIO.json or a shipped scenario's name")
+    rc.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
+    rc.add_argument("--json", action="store_true", help="print one JSON object")
+    rc.add_argument("--record", metavar="PATH", help="rerun recording path "
+                    "(default runs/<time>_<scenario>.rrd)")
+    rc.add_argument("--no-record", action="store_true", help="do not write a recording")
+    rc.set_defaults(func=cmd_reconfigure)
 
     sw = sub.add_parser("sweep", help="evaluate robots x scaled gaits in parallel -> CSV",
                         description="Run robots through the whole pipeline with their gaits' "

@@ -69,7 +69,7 @@ def sense(assembly: Assembly, settle_s: float = SETTLE_S, seed=None,
 def discover_links(sensed: Sensed, loss: float = 0.0, seed: int = 0, dead=None,
                    trace: bool = False) -> DiscoveryResult:
     """Run the modules' firmware on the sensed links; compare with the plan afterwards."""
-    powered = sensed.robot.docked_ids + [s.id for s in sensed.robot.assembly.spare]
+    powered = sensed.robot.docked_ids + [m for m, h in sensed.robot.modules.items() if h.spare]
     result = run_discovery(sensed.links, powered, loss=loss, seed=seed, dead=dead, trace=trace)
     plan = sensed.robot.assembly
     result.differences = differences(plan.configuration(), result.configuration(),

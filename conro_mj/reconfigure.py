@@ -1,0 +1,340 @@
+"""A run in which the shape changes: physics, IR, firmware and the host's reactions on one clock.
+
+Every control period (module.SERVO_COMMAND_PERIOD) the scenario's due events act on the
+physics (latches.open_latch, a guided dock, Sim.cut_power), the IR layer's links and each
+module's latch sensor go to the firmware (every IR_PERIOD_S), the firmware runs up to the same
+simulated time (watch.Watch), and each completed re-discovery is identified. When the robot
+on the host's cable is another shape than the one walking, the host switches to that shape's
+gait (catalog or synthesized) through a ramp. The host knows only what discovery tells it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from conro_mj import catalog as cat
+from conro_mj import identification as ident
+from conro_mj import latches, pipeline
+from conro_mj import module as mod
+from conro_mj.gait import CONTROL_PERIOD, MONITOR_PERIOD, TIPPED_DEG, Gait, heading_vector
+from conro_mj.ir import IRSensor
+from conro_mj.scenario import Event, Scenario
+from conro_mj.sim import Sim
+
+SWITCH_RAMP_S = 1.0  # s over which the targets blend from the old gait into the new one
+IR_PERIOD_S = mod.IR_UPDATE_PERIOD
+
+
+@dataclass
+class EventOutcome:
+    """What became of one scenario event. Times are on the run's clock (s since it began):
+    `detected_s` when the host first heard of the change, `rediscovered_s` when the discovery
+    after it finished; `identified` the robot then found (None: unknown to the catalog)."""
+
+    at: float
+    kind: str
+    module: int
+    ok: bool = False
+    done_s: float | None = None  # when the change happened physically (a dock: when it latched)
+    detected_s: float | None = None
+    rediscovered_s: float | None = None
+    identified: str | None = None
+    gait_source: str | None = None
+    reason: str | None = None
+
+    def to_json(self) -> dict:
+        r = {k: getattr(self, k) for k in ("at", "kind", "module", "ok", "detected_s",
+                                            "rediscovered_s", "identified", "gait_source",
+                                            "reason")}
+        return {k: round(v, 4) if isinstance(v, float) else v for k, v in r.items()}
+
+
+@dataclass
+class Segment:
+    """A stretch of the run under one gait: its distance along that gait's heading (m, the
+    centre of mass of the modules it drives) and whether they tipped."""
+
+    from_s: float
+    to_s: float
+    identified: str | None
+    gait_source: str
+    distance_m: float = 0.0
+    tipped: bool = False
+    modules: list[int] = field(default_factory=list)
+
+    def to_json(self) -> dict:
+        return {"from_s": round(self.from_s, 4), "to_s": round(self.to_s, 4),
+                "identified": self.identified, "gait_source": self.gait_source,
+                "distance_m": round(self.distance_m, 4), "tipped": self.tipped,
+                "modules": self.modules}
+
+
+@dataclass
+class Outcome:
+    """A whole scenario run: the events' outcomes, the gait segments, every re-discovery."""
+
+    scenario: Scenario
+    events: list[EventOutcome]
+    segments: list[Segment]
+    rediscoveries: list = field(default_factory=list, repr=False)
+    gone: list[int] = field(default_factory=list)
+    missing: list[int] = field(default_factory=list)
+    recording: str | None = None
+
+    @property
+    def tipped(self) -> bool:
+        return any(s.tipped for s in self.segments)
+
+    def to_json(self) -> dict:
+        return {"scenario": self.scenario.name, "events": [e.to_json() for e in self.events],
+                "segments": [s.to_json() for s in self.segments], "tipped": self.tipped,
+                "gone": self.gone, "missing": self.missing, "recording": self.recording}
+
+
+@dataclass
+class _Running:
+    """The gait in effect: from when, through which mapping, blending from `start` targets."""
+
+    gait: Gait
+    mapping: dict[int, str]
+    source: str
+    identified: str | None
+    since: float
+    start: np.ndarray
+    segment: Segment
+    heading: np.ndarray
+    com0: np.ndarray
+    acts: np.ndarray
+    bodies: np.ndarray
+
+
+class Run:
+    """One scenario on one clock. `step()` advances one control period; `run()` to the end."""
+
+    def __init__(self, scenario: Scenario, catalog: ident.Catalog | None = None,
+                 on_control=None):
+        from conro_mj.watch import Watch
+
+        pipeline.require_host(scenario.assembly)
+        self.scenario = scenario
+        self.catalog = cat.load_catalog() if catalog is None else catalog
+        self.on_control = on_control
+        sensed = pipeline.sense(scenario.assembly, pipeline.SETTLE_S, scenario.seed,
+                                scenario.friction)
+        self.sim: Sim = sensed.sim
+        self.t0 = self.sim.time
+        self.ir = IRSensor(self.sim.robot)
+        self.links = self.ir.links(self.sim.data)
+        robot = self.sim.robot
+        powered = robot.docked_ids + [m for m, h in robot.modules.items() if h.spare]
+        self.watch = Watch(self.links, powered, latches.latched(robot), loss=scenario.loss,
+                           seed=scenario.seed)
+        self.pending = list(scenario.events)
+        self.outcomes = [EventOutcome(e.at, e.kind, e.module) for e in scenario.events]
+        self._open: list[EventOutcome] = []  # changes done, waiting for the host to react
+        self.running: _Running | None = None
+        self.segments: list[Segment] = []
+        self.rediscoveries: list = []
+        self.known = None  # the configuration the host walks with
+        self.gone: set[int] = set()
+        self.missing: set[int] = set()
+        self._steps = max(1, round(CONTROL_PERIOD / self.sim.model.opt.timestep))
+        self._next_ir = IR_PERIOD_S
+        self._next_monitor = MONITOR_PERIOD
+        self.docking = None
+
+    @property
+    def time(self) -> float:
+        """Run time: simulated seconds since the run began (after settling)."""
+        return self.sim.time - self.t0
+
+    # --- the loop -----------------------------------------------------------------------
+    def run(self) -> Outcome:
+        end = self.scenario.seconds
+        while self.time < end - 1e-9:
+            self.step()
+        if self.running is not None:
+            self._close_segment(self.running)
+        return Outcome(self.scenario, self.outcomes, self.segments, self.rediscoveries,
+                       sorted(self.gone), sorted(self.missing))
+
+    def step(self) -> None:
+        t = self.time
+        while self.pending and self.pending[0].at <= t + 1e-9:
+            e = self.pending.pop(0)
+            self._apply(e, self.outcomes[len(self.scenario.events) - len(self.pending) - 1])
+        if self.docking is not None:
+            self._guide(t)
+        if t + 1e-9 >= self._next_ir:
+            self.links = self.ir.links(self.sim.data)
+            self.watch.set_links(self.links)
+            self._next_ir += IR_PERIOD_S
+        for found in self.watch.advance(t):
+            self._react(found, t)
+        if self.running is not None:
+            self._drive(self.running, t)
+        if self.on_control is not None:
+            self.on_control(self, t)
+        self.sim.step(self._steps)
+        if self.time + 1e-9 >= self._next_monitor and self.running is not None:
+            self._monitor(self.running)
+            self._next_monitor += MONITOR_PERIOD
+
+    # --- events -------------------------------------------------------------------------
+    def _apply(self, e: Event, out: EventOutcome) -> None:
+        t = self.time
+        try:
+            if e.kind == "undock":
+                latches.open_latch(self.sim, e.module)
+                self._changed(out, t)
+            elif e.kind == "kill":
+                self.sim.cut_power(e.module)
+                self.watch.kill(e.module, t)
+                self._changed(out, t)
+            else:
+                self._start_docking(e, out, t)
+        except latches.LatchError as err:
+            out.ok, out.reason = False, str(err)
+
+    def _changed(self, out: EventOutcome, t: float) -> None:
+        """A physical change just happened: a new scene for the IR layer, the latch sensors."""
+        out.ok, out.done_s = True, t
+        self.ir = IRSensor(self.sim.robot)
+        self.watch.set_latched(latches.latched(self.sim.robot))
+        self._open.append(out)
+
+    def _start_docking(self, e: Event, out: EventOutcome, t: float) -> None:
+        from conro_mj import docking
+
+        self.docking = (e, out, docking.Approach(self.sim, e.module, e.passive, e.port), t)
+
+    def _guide(self, t: float) -> None:
+        e, out, approach, began = self.docking
+        status = approach.step(self.sim, t - began)
+        if status.linked_within_tolerance:
+            try:
+                latches.close_latch(self.sim, e.module, e.passive, e.port)
+            except latches.LatchError as err:
+                out.reason = str(err)
+                return
+            self.docking = None
+            self._changed(out, t)
+        elif t - began > self.scenario.dock_timeout_s or status.failed:
+            self.docking = None
+            out.ok, out.reason = False, status.reason or (
+                f"not docked within {self.scenario.dock_timeout_s:g} s")
+
+    # --- the host -----------------------------------------------------------------------
+    def _react(self, found, t: float) -> None:
+        """A discovery finished: identify it; switch gaits when the shape changed."""
+        self.rediscoveries.append(found)
+        result = found.result
+        config = result.configuration()
+        same = self.known is not None and _same(config, self.known)
+        for out in list(self._open):
+            if found.started_s + 1e-9 >= out.done_s:
+                out.detected_s = found.detected_s if found.detected_s is not None else (
+                    found.started_s)
+                out.rediscovered_s = found.finished_s
+                self._open.remove(out)
+                self._note(out, found)
+        if same:
+            return
+        before = set(self.known.modules) if self.known is not None else set()
+        now = set(config.modules)
+        silent = set(getattr(found, "silent", ())) | set(result.missing)
+        self.missing |= (before - now) & silent | set(result.missing)
+        self.gone |= (before - now) - self.missing
+        self.known = config
+        who = ident.identify(result, self.catalog, down=self.sim.tilt())
+        chosen = pipeline.choose_gait(result, who)
+        gait, mapping, source = chosen
+        for out in self.outcomes:
+            if out.rediscovered_s == found.finished_s:
+                out.identified, out.gait_source = who.match, source
+        if self.running is not None:
+            self._close_segment(self.running)
+        self.running = self._begin(gait, mapping, source, who.match, t)
+
+    def _note(self, out: EventOutcome, found) -> None:
+        pass
+
+    # --- gaits --------------------------------------------------------------------------
+    def _begin(self, gait: Gait, mapping: dict[int, str], source: str, name, t: float
+               ) -> _Running:
+        sim = self.sim
+        ref = next(m for m, r in mapping.items() if r == gait.heading_role)
+        heading = heading_vector(sim, ref, gait.heading_deg, gait.rolls)
+        mods = list(mapping)
+        seg = Segment(t, t, name, source, modules=sorted(mods))
+        self.segments.append(seg)
+        acts = np.array([sim.robot.modules[m].actuator[j] for m in mods for j in mod.JOINTS])
+        bodies = np.array([sim.robot.modules[m].body["body"] for m in mods])
+        return _Running(gait, dict(mapping), source, name, t, sim.targets()[acts], seg, heading,
+                        sim.com(mods), acts, bodies)
+
+    def _drive(self, r: _Running, t: float) -> None:
+        g = r.gait.targets(t - r.since, r.mapping)
+        want = np.array([g[m][j] for m in r.mapping for j in mod.JOINTS])
+        # the acts of a rebuilt scene keep their modules, not their indices
+        acts = np.array([self.sim.robot.modules[m].actuator[j] for m in r.mapping
+                         for j in mod.JOINTS])
+        a = min(1.0, (t - r.since) / SWITCH_RAMP_S)
+        self.sim.set_target_array(acts, (1 - a) * r.start + a * want)
+
+    def _monitor(self, r: _Running) -> None:
+        sim = self.sim
+        bodies = [sim.robot.modules[m].body["body"] for m in r.mapping]
+        x = sim.data.xmat[bodies]
+        if r.gait.rolls:
+            tilt = math.degrees(math.asin(min(1.0, float(np.abs(x[:, 7]).max()))))
+        else:
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(x[:, 8].min())))))
+        r.segment.tipped |= tilt > TIPPED_DEG
+
+    def _close_segment(self, r: _Running) -> None:
+        moved = self.sim.com(list(r.mapping)) - r.com0
+        moved[2] = 0.0
+        r.segment.distance_m = float(moved @ r.heading)
+        r.segment.to_s = self.time
+
+
+def _same(a, b) -> bool:
+    """Two configurations with the same modules and the same docks."""
+    def docks(c):
+        return {tuple(sorted(((x.a, x.port_a), (x.b, x.port_b)))) for x in c.connections}
+    return set(a.modules) == set(b.modules) and docks(a) == docks(b)
+
+
+def run_scenario(scenario: Scenario, catalog: ident.Catalog | None = None,
+                 on_control=None) -> Outcome:
+    """Run a scenario to its end (see Run)."""
+    return Run(scenario, catalog, on_control).run()
+
+
+def summary_lines(outcome: Outcome) -> list[str]:
+    """The lines `conro-mj reconfigure` prints."""
+    lines = []
+    for e in outcome.events:
+        what = f"{e.kind} module {e.module} at {e.at:g} s"
+        if not e.ok:
+            lines.append(f"{what}: failed ({e.reason})")
+            continue
+        found = "unknown shape" if e.identified is None else e.identified
+        det = "never" if e.detected_s is None else f"at {e.detected_s:.2f} s"
+        red = "" if e.rediscovered_s is None else f", re-discovered at {e.rediscovered_s:.2f} s"
+        lines.append(f"{what}: detected {det}{red}; now {found} ({e.gait_source or '-'} gait)")
+    for s in outcome.segments:
+        name = s.identified or "unknown shape"
+        lines.append(f"{s.from_s:6.2f}-{s.to_s:6.2f} s  {name} ({s.gait_source}): "
+                     f"{s.distance_m:.3f} m{'  TIPPED' if s.tipped else ''}")
+    if outcome.gone:
+        lines.append(f"gone (left the host's robot): {outcome.gone}")
+    if outcome.missing:
+        lines.append(f"missing (silent): {outcome.missing}")
+    if outcome.recording:
+        lines.append(f"recording: {outcome.recording}  (open with: rerun {outcome.recording})")
+    return lines
