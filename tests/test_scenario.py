@@ -1,0 +1,121 @@
+"""Scenario files: parsing, event order, and refusals before anything runs."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conro_mj import scenario
+from conro_mj.scenario import ScenarioError, from_dict
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _quad(events, **extra):
+    return {"robot": "quadruped", "seconds": 20, "events": events} | extra
+
+
+def test_events_come_in_time_order_and_keep_their_fields():
+    sc = from_dict(_quad([{"at": 8.0, "undock": {"module": 9}},
+                          {"at": 2.0, "kill": {"module": 3}},
+                          {"at": 9.0, "dock": {"active": 9, "passive": 7, "port": 4}}]))
+    assert [(e.at, e.kind, e.module) for e in sc.events] == [
+        (2.0, "kill", 3), (8.0, "undock", 9), (9.0, "dock", 9)]
+    assert (sc.events[2].passive, sc.events[2].port) == (7, 4)
+    assert sc.events[2].to_json() == {"at": 9.0,
+                                      "dock": {"active": 9, "passive": 7, "port": 4}}
+
+
+def test_an_inline_assembly_is_a_robot():
+    from conro_mj import shapes
+
+    sc = from_dict({"robot": shapes.snake(3).to_dict(), "seconds": 5})
+    assert sorted(sc.assembly.ids) == [1, 2, 3] and sc.events == ()
+
+
+@pytest.mark.parametrize("events, fragment", [
+    ([{"at": 1, "undock": {"module": 42}}], "module 42 is not in the scene"),
+    ([{"at": 1, "undock": {"module": 7}}, {"at": 2, "undock": {"module": 7}}],
+     "module 7's latch is already open"),
+    ([{"at": 1, "dock": {"active": 3, "passive": 2, "port": 3}}],
+     "module 3's latch is already closed"),
+    ([{"at": 1, "undock": {"module": 3}}, {"at": 2, "dock": {"active": 3, "passive": 7,
+                                                             "port": 4}}],
+     "port 4 of module 7 is already used"),
+    ([{"at": 1, "undock": {"module": 3}}, {"at": 2, "dock": {"active": 3, "passive": 2,
+                                                             "port": 3}}],
+     "port 3 of module 2 is already used"),  # the host cable
+    ([{"at": 1, "kill": {"module": 3}}, {"at": 2, "undock": {"module": 3}}],
+     "module 3 has no power since an earlier kill"),
+    ([{"at": 1, "undock": {"module": 3}}, {"at": 2, "dock": {"active": 3, "passive": 3,
+                                                             "port": 2}}],
+     "cannot dock into itself"),
+    ([{"at": 1, "undock": {"module": 3}}, {"at": 2, "dock": {"active": 3, "passive": 9,
+                                                             "port": 1}}],
+     "port 1 is not a passive port"),
+    ([{"at": 25, "kill": {"module": 3}}], "not within the run's 20 s"),
+    ([{"at": -1, "kill": {"module": 3}}], "events[0].at must be a finite number >= 0"),
+    ([{"at": 1, "kill": {"module": 3}, "undock": {"module": 3}}], "exactly one of"),
+    ([{"at": 1, "explode": {"module": 3}}], "unknown key 'explode'"),
+    ([{"kill": {"module": 3}}], "needs at"),
+    ([{"at": 1, "kill": {"id": 3}}], "events[0].kill needs module"),
+    ([{"at": 1, "kill": {"module": "3"}}], "events[0].kill.module must be an integer"),
+    ("soon", "events must be a list"),
+])
+def test_bad_events_are_refused_naming_the_entry(events, fragment):
+    with pytest.raises(ScenarioError) as e:
+        from_dict(_quad(events))
+    assert fragment in str(e.value)
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("data, fragment", [
+    ({"seconds": 5}, "needs robot"),
+    ({"robot": "quadruped"}, "needs seconds"),
+    ({"robot": "quadruped", "seconds": 0}, "seconds must be a finite number > 0"),
+    ({"robot": "quadruped", "seconds": 5, "loss": 1.0}, "loss must be below 1"),
+    ({"robot": "quadruped", "seconds": 5, "colour": 1}, "unknown key 'colour'"),
+    ({"robot": 5, "seconds": 5}, "robot must be a name or an assembly"),
+    ({"robot": "tricycle", "seconds": 5}, "robot 'tricycle' is neither"),
+    ([], "a scenario is a JSON object"),
+])
+def test_bad_scenarios_are_refused(data, fragment):
+    with pytest.raises(Exception) as e:
+        from_dict(data)
+    assert fragment in str(e.value)
+
+
+def test_shipped_scenarios_load():
+    names = scenario.named()
+    assert {"quadruped-drops-leg", "module-dies", "snake-closes-loop"} <= set(names)
+    for name in names:
+        sc = scenario.load_scenario(name)
+        assert sc.events and sc.seconds > max(e.at for e in sc.events)
+
+
+@pytest.mark.parametrize("content, fragment", [
+    ('{"robot": "quadruped", "seconds": 10, "events": [{"at": 1, "undock": {"module": 99}}]}',
+     "module 99 is not in the scene"),
+    ("", "is empty"),
+    ("{", "not valid JSON"),
+])
+def test_the_command_refuses_a_bad_scenario_with_exit_2(tmp_path, content, fragment):
+    f = tmp_path / "bad.json"
+    f.write_text(content)
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "reconfigure.py"), str(f),
+                        "--no-record"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert fragment in r.stderr and r.stderr.startswith("error: ")
+    assert not r.stdout
+
+
+def test_an_unknown_scenario_name_is_refused():
+    with pytest.raises(ScenarioError, match="neither a scenario file nor a shipped scenario"):
+        scenario.load_scenario("quadruped-explodes")
+
+
+def test_shipped_files_are_plain_json():
+    for f in scenario.SCENARIO_DIR.glob("*.json"):
+        assert isinstance(json.loads(f.read_text()), dict)
