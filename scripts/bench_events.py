@@ -2,8 +2,8 @@
 
 For snakes of 6, 30 and 100 modules: opening the middle module's latch and closing it again
 (a weld), in wall-clock milliseconds (median of REPEATS), beside one control period of plain
-physics of the straight snake (10 steps at 2 ms, 4 at 5 ms) for scale, and the largest position and relative
-velocity change of any segment at the event (the continuity the tests also assert).
+physics of the straight snake (10 steps at 2 ms, 4 at 5 ms) for scale, and the largest
+position and relative velocity change of any segment at the event (as the tests assert).
 
     python scripts/bench_events.py
 """
