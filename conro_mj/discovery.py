@@ -264,22 +264,39 @@ def _faults(dead: Iterable[Fault] | Mapping[int, float] | None) -> list[Fault]:
 def run_discovery(links: IRLinks, module_ids: Iterable[int], loss: float = 0.0, seed: int = 0,
                   dead: Iterable[Fault] | Mapping[int, float] | None = None, *,
                   max_retries: int = M.MAX_RETRIES,
-                  timeout: float = M.MESSAGE_TIMEOUT, trace: bool = False) -> DiscoveryResult:
+                  timeout: float = M.MESSAGE_TIMEOUT, trace: bool = False,
+                  latched: Iterable[int] | None = None) -> DiscoveryResult:
     """Power up the modules `module_ids` on the IR links, discover the robot from the host.
 
     `dead`: Fault records, or {module id: link time at which it stops answering};
-    `trace`: keep every frame as a LinkEvent in the result (for recording)."""
+    `trace`: keep every frame as a LinkEvent in the result (for recording); `latched`: the
+    modules whose active latch is closed (then only docks count, no stray IR link; None:
+    every IR link counts)."""
     net = Network(links, module_ids, loss, seed, _faults(dead),
                   max_retries=max_retries, timeout=timeout, trace=trace)
+    if latched is not None:
+        net.set_latched(latched)
     modules: list[ListedModule] = []
     net.run(build_adjlist(modules))
     return _result(modules, net)
 
 
-def _result(modules: list[ListedModule], net: Network) -> DiscoveryResult:
+def _since(now: LinkStats, before: LinkStats) -> LinkStats:
+    """The counters' growth from `before` to `now`."""
+    return LinkStats(**{k: v - getattr(before, k) for k, v in vars(now).items()})
+
+
+def _result(modules: list[ListedModule], net: Network, since: LinkStats | None = None,
+            started: float = 0.0) -> DiscoveryResult:
+    """The result of the search that filled `modules` on `net`. A re-discovery on a running
+    network (watch.py) passes the counters and the time at its start: its counts and link
+    time are its own, and modules whose power was cut are not counted as not reached."""
     notes: list[str] = []
     missing = [m.id for m in modules if m.ids is None]
-    not_reached = sorted(set(net.modules) - {m.id for m in modules})
+    powered = set(net.modules)
+    if since is not None:
+        powered = {i for i in powered if net.alive(i)}
+    not_reached = sorted(powered - {m.id for m in modules})
     for m in modules:
         if m.ids is None:
             route = ",".join(map(str, m.route))
@@ -289,13 +306,13 @@ def _result(modules: list[ListedModule], net: Network) -> DiscoveryResult:
         notes.append("no module answers on the host cable")
     links = linked_ports(modules, notes)
     c1 = build_configuration_matrix(modules, links)
-    s = net.stats
+    s = net.stats if since is None else _since(net.stats, since)
     return DiscoveryResult(
         order=[m.id for m in modules],
         adjacency={m.id: (None if m.ids is None else list(m.ids)) for m in modules},
         C1=c1, C2=c1[4:, 4:].copy(),
         messages=s.messages, hops=s.hops, retries=s.retries,
-        link_time_s=net.now, complete=not missing and not not_reached, missing=missing,
+        link_time_s=net.now - started, complete=not missing and not not_reached, missing=missing,
         not_reached=not_reached, probes=s.idle_probe_retries, notes=notes, stats=s,
         routes={m.id: m.route for m in modules}, trace=net.trace or [])
 

@@ -40,14 +40,23 @@ PortList = tuple[int | None, ...]
 # --- Messages -----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class GetId:
-    """GETID(): asks the module on the far side of a port for its ID."""
+    """GETID(): asks the module on the far side of a port for its ID. `watch`: a topology
+    watch probe (watch.py), a flag bit of the header (module.py), counted apart."""
+
+    watch: bool = False
 
 
 @dataclass(frozen=True)
 class IdReply:
-    """ID(id): the answer to GETID(), sent back through the port it came in by."""
+    """ID(id): the answer to GETID(), sent back through the port it came in by.
+
+    `docked`: "I answer through my active port (1) and its latch is closed"; `watch`: the
+    answer to a watch probe. Both are flag bits of the frame header (module.py), so the frame
+    is as long as without them."""
 
     id: int
+    docked: bool = False
+    watch: bool = False
 
 
 @dataclass(frozen=True)
@@ -71,13 +80,24 @@ class AdjList:
 
 
 @dataclass(frozen=True)
+class Changed:
+    """A topology watch's change report, relayed hop by hop through each module's up port
+    to the host: module `origin`'s new docked view (IDs on ports 1..4) and the ports that
+    went silent while docked (a dead or departed neighbour, not an opened latch)."""
+
+    origin: int
+    ports: PortList
+    silent: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
 class Ack:
     """Link-level acknowledgement of the data frame with sequence number `seq`."""
 
     seq: int
 
 
-Message = GetId | IdReply | GetAdjList | AdjList | Ack
+Message = GetId | IdReply | GetAdjList | AdjList | Changed | Ack
 
 
 @dataclass(frozen=True)
@@ -102,6 +122,8 @@ def frame_bytes(frame: Frame) -> int:
         size += 2 * M.ID_BYTES + _route_bytes(p.route) + _route_bytes(p.back)
     elif isinstance(p, AdjList):
         size += 2 * M.ID_BYTES + len(M.PORTS) * M.ID_BYTES + _route_bytes(p.route)
+    elif isinstance(p, Changed):
+        size += M.ID_BYTES + len(M.PORTS) * M.ID_BYTES + M.SILENT_MASK_BYTES
     return size
 
 
@@ -129,6 +151,12 @@ class LinkStats:
     lost: int = 0  # frames the loss model dropped
     dropped: int = 0  # messages a sender gave up on after MAX_RETRIES
     misrouted: int = 0  # requests that reached the end of their route at the wrong module
+    # topology watch (watch.py), apart from the counters above; frames/acks/lost include it
+    watch_messages: int = 0  # watch GETIDs (incl. repeats) and their ID answers
+    reports: int = 0  # Changed reports originated
+    report_hops: int = 0  # first transmissions of a Changed over one link (relaying adds)
+    report_retries: int = 0  # ARQ retransmissions of a Changed
+    reports_unroutable: int = 0  # Changed a module could not send on: no up port learnt yet
 
 
 @dataclass(frozen=True)
@@ -214,7 +242,12 @@ class _ArqSender:
 
     def _transmit(self) -> None:
         net = self.node.net
-        if self.attempts == 0:
+        if isinstance(self.in_flight.payload, Changed):
+            if self.attempts == 0:
+                net.stats.report_hops += 1
+            else:
+                net.stats.report_retries += 1
+        elif self.attempts == 0:
             net.stats.hops += 1
         else:
             net.stats.retries += 1
@@ -251,6 +284,7 @@ class _Node:
         self.senders = {p: _ArqSender(self, p) for p in self.ports}
         self.last_seq: dict[int, int] = {}
         self.local: dict[int, int | None] = {}  # port -> ID seen there, once probed
+        self.docked_reply: dict[int, bool] = {}  # port -> the answer there came docked=True
         self._probe_token: dict[int, int] = {}
         self._probe_attempts: dict[int, int] = {}
 
@@ -270,9 +304,21 @@ class _Node:
 
     def handle(self, port: int, message: Message) -> None:
         if isinstance(message, GetId):
-            self.net.send_raw(self.id, port, IdReply(self.id))
+            self.net.send_raw(self.id, port, IdReply(self.id, self.answers_docked(port),
+                                                     message.watch), watch=message.watch)
         elif isinstance(message, IdReply):
-            self._probe_answered(port, message.id)
+            if message.watch:
+                self.watch_answered(port, message)
+            else:
+                self.docked_reply[port] = message.docked
+                self._probe_answered(port, message.id)
+
+    def answers_docked(self, port: int) -> bool:
+        """The docked flag of an ID answer through `port`: the host's cable has no latch."""
+        return False
+
+    def watch_answered(self, port: int, reply: IdReply) -> None:
+        """The answer to a topology-watch probe (watch.py); plain firmware sends none."""
 
     # GETID probes
     def probe(self, port: int) -> None:
@@ -329,6 +375,33 @@ class ModuleFirmware(_Node):
     def power_up(self) -> None:
         for port in self.ports:
             self.probe(port)
+
+    def latched(self) -> bool:
+        """The latch sensor of the module's own active connector (Network.set_latched)."""
+        return self.net.latched is not None and self.id in self.net.latched
+
+    def answers_docked(self, port: int) -> bool:
+        return port == M.ACTIVE_PORT and self.latched()
+
+    def docked_view(self) -> PortList:
+        """IDs on ports 1..4 that are docks: port 1 when linked and its own latch is closed,
+        a passive port when the answer on it came with docked=True; the host's cable always.
+        Stray IR links (two passive faces, an open active face passing a face) are left out."""
+        out = []
+        for p in M.PORTS:
+            i = self.local.get(p)
+            if i is not None and i != HOST_ID:
+                counts = self.latched() if p == M.ACTIVE_PORT else self.docked_reply.get(p)
+                i = i if counts else None
+            out.append(i)
+        return tuple(out)
+
+    def local_list(self) -> PortList:
+        """What the module answers GETADJLIST with: its docked view once the network has
+        latch information (Network.set_latched), else every port that answered."""
+        if self.net.latched is None:
+            return super().local_list()
+        return self.docked_view()
 
     def handle(self, port: int, message: Message) -> None:
         if isinstance(message, GetAdjList):
@@ -391,7 +464,8 @@ class HostFirmware(_Node):
         self._e2e_attempts = 0
 
     def start(self, program: HostProgram) -> None:
-        self.program = program
+        """Run `program` from now (again, once the previous one has ended)."""
+        self.program, self.result, self.done = program, None, False
         self._resume(None)
 
     def _resume(self, value: object) -> None:
@@ -490,7 +564,14 @@ class _Event:
 
 
 class Network:
-    """The IR network: powered modules' firmware, the host, links, loss and the event clock."""
+    """The IR network: powered modules' firmware, the host, links, loss and the event clock.
+
+    Steppable, so a physics loop can drive it: `advance(until)` runs every event up to
+    `until`; `set_links`, `set_latched` and `kill` change the world from `now` on. `run`
+    runs one host program to its end on a fixed snapshot (what discovery alone uses)."""
+
+    module_class: type[ModuleFirmware] = ModuleFirmware
+    host_class: type[HostFirmware] = HostFirmware
 
     def __init__(self, links: IRLinks, module_ids: Iterable[int], loss: float = 0.0,
                  seed: int = 0, faults: Iterable[Fault] = (), *,
@@ -521,8 +602,10 @@ class Network:
                 raise ValueError(f"fault names module {f.module_id}, which is not powered")
             self.faults[f.module_id] = f
         self.handled: dict[int, int] = dict.fromkeys(ids, 0)
-        self.host = HostFirmware(self)
-        self.modules = {i: ModuleFirmware(i, self) for i in ids}
+        self.latched: frozenset[int] | None = None  # None: no latch information, all links
+        self._powered = False
+        self.host = self.host_class(self)
+        self.modules = {i: self.module_class(i, self) for i in ids}
         self.nodes: dict[int, _Node] = {HOST_ID: self.host, **self.modules}
 
     # clock
@@ -545,11 +628,14 @@ class Network:
 
     # links
     def send_raw(self, sender: int, port: int, message: Message, *, ack: bool = False,
-                 repeat: bool = False) -> float:
-        """Put an unacknowledged frame (GETID, ID, ack) on the air; returns its end time."""
-        counted = not ack and not repeat
+                 repeat: bool = False, watch: bool = False) -> float:
+        """Put an unacknowledged frame (GETID, ID, ack) on the air; returns its end time.
+        `watch`: a topology-watch frame, counted in `watch_messages` only."""
+        counted = not ack and not repeat and not watch
         if ack:
             self.stats.acks += 1
+        elif watch:
+            self.stats.watch_messages += 1
         elif counted:
             self.stats.messages += 1
             self.stats.hops += 1
@@ -564,7 +650,8 @@ class Network:
         self._busy[(sender, port)] = end
         self.stats.frames += 1
         far = self.links.across(sender, port)
-        if far is None and isinstance(frame.payload, GetId) and not message:
+        if (far is None and isinstance(frame.payload, GetId) and not message
+                and not frame.payload.watch):
             self.stats.idle_probe_retries += 1  # a repeated probe into a port with no link
         lost = far is not None and self.loss > 0 and self.rng.random() < self.loss
         if lost:
@@ -592,21 +679,69 @@ class Network:
                       + M.HOP_LATENCY for n in (req, rep))
         return probe + hops * per_hop + self.timeout
 
+    # the world changing (called by whoever owns the physics)
+    def set_links(self, links: IRLinks) -> None:
+        """Replace the IR snapshot from `now` on; frames already on their way still arrive."""
+        if not isinstance(links, IRLinks):
+            raise ValueError(f"links must be IRLinks, got {type(links).__name__}")
+        _check_links(links)
+        self.links = links
+
+    def set_latched(self, ids: Iterable[int]) -> None:
+        """The modules whose active latch (port 1) is closed, from `now` on. Once called,
+        modules answer GETADJLIST from their docked view (ModuleFirmware.docked_view)."""
+        self.latched = frozenset(int(i) for i in ids)
+
+    def kill(self, module_id: int, at: float) -> None:
+        """Module `module_id` loses power at link time `at` (>= now): its firmware falls
+        silent (a Fault; an earlier fault of the same module stays)."""
+        if module_id not in self.modules:
+            raise ValueError(f"kill names module {module_id}, which is not powered")
+        if not at >= self.now:
+            raise ValueError(f"kill of module {module_id} at {at} s: the network is at "
+                             f"{self.now} s")
+        old = self.faults.get(module_id)
+        if old is None or old.after_s is None or old.after_s > at:
+            self.faults[module_id] = Fault(module_id, after_s=float(at),
+                                           after_messages=None if old is None
+                                           else old.after_messages)
+
     # running
+    def power_up(self) -> None:
+        """Power every module up now (once): each probes its ports."""
+        if self._powered:
+            return
+        self._powered = True
+        for mod in self.modules.values():
+            self.at(self.now, mod.id, mod.power_up)
+
+    def _step(self) -> None:
+        ev = heapq.heappop(self._events)
+        self.now = ev.time
+        if self.alive(ev.owner):
+            ev.action()
+
+    def advance(self, until: float) -> None:
+        """Process every event with time <= `until`, then leave `now == until`. Powers the
+        modules up on the first call."""
+        if not until >= self.now:
+            raise ValueError(f"advance to {until} s: the network is already at {self.now} s")
+        self.power_up()
+        while self._events and self._events[0].time <= until:
+            self._step()
+        self.now = float(until)
+
     def run(self, program: HostProgram, max_time: float | None = None) -> object:
         """Power up every module, run the host's program to its end; returns its value.
 
         Stops at the program's end (link time `now`), or when nothing is left to happen or
         `max_time` passes (then the host's `done` is False)."""
-        for mod in self.modules.values():
-            self.at(0.0, mod.id, mod.power_up)
-        self.at(0.0, HOST_ID, lambda: self.host.start(program))
+        self.power_up()
+        self.host.done = False
+        self.at(self.now, HOST_ID, lambda: self.host.start(program))
         while self._events and not self.host.done:
-            ev = heapq.heappop(self._events)
-            if max_time is not None and ev.time > max_time:
+            if max_time is not None and self._events[0].time > max_time:
                 self.now = max_time
                 break
-            self.now = ev.time
-            if self.alive(ev.owner):
-                ev.action()
+            self._step()
         return self.host.result

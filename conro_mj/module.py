@@ -173,9 +173,35 @@ E2E_RETRIES = 1
 # payload; module IDs 2 bytes (0xFFFF = "no module"); source routes packed 2 bits per port
 # behind a 1-byte length.
 FRAME_OVERHEAD_BYTES = 4
+# ASSUMPTION: the type byte of the header has spare bits for two flags, so neither changes a
+# frame's size: DOCKED on an ID answer ("I answer through my active port and its latch is
+# closed", read from the latch sensor) and WATCH on a topology-watch GETID and its answer.
+# A change report (CHANGED) is a type of its own: origin ID, the 4 port IDs, one byte
+# with a bit per port that went silent while docked.
+SILENT_MASK_BYTES = 1
 ID_BYTES = 2
 MAX_MODULE_ID = 2 ** (8 * ID_BYTES) - 2  # the all-ones ID encodes "no module"; 0 is the host
 PORTS_PER_BYTE = 4
+
+# --- Topology watch (watch.py) ------------------------------------------------------------
+# ASSUMPTION: every powered module re-probes each of its ports (GETID with the WATCH flag)
+# once per WATCH_PERIOD, its phase fixed by its ID (WATCH_PHASE_STEP, the golden ratio's
+# fraction, spreads any set of IDs over the period) so modules do not all probe at once.
+WATCH_PERIOD = 0.6  # s
+WATCH_PHASE_STEP = 0.6180339887
+# ASSUMPTION: a watch probe waits WATCH_TIMEOUT after its frame for the answer: the answer
+# comes 2 * HOP_LATENCY + 6.25 ms (6-byte ID) after it, later only while the neighbour's
+# transmitter on that port is busy (the longest frame a module sends, a 25-byte ADJLIST, is
+# 26 ms). Shorter than MESSAGE_TIMEOUT so that more repeats fit into one period.
+WATCH_TIMEOUT = 0.030
+# ASSUMPTION: a docked port is declared lost after 1 + WATCH_RETRIES silent attempts. At 30%
+# loss an attempt fails with 1 - 0.7**2 = 0.51, so a false "lost" has probability
+# 0.51**15 = 4.1e-5 per docked port and round; the quadruped's 11 docked port ends (5 docks
+# both ways, the host cable) make 33 rounds in 20 s: 0.015 false alarms per 20 s (the
+# suggested 10 repeats would give 0.51**11 = 6e-4, 0.22 per 20 s). A round of silent
+# attempts lasts 15 * (4.2 ms GETID + WATCH_TIMEOUT) = 0.51 s, shorter than WATCH_PERIOD,
+# so a lost dock is declared at most WATCH_PERIOD + 0.51 s after it goes (under 2 periods).
+WATCH_RETRIES = 14
 
 
 def face_frame(port: int) -> np.ndarray:
