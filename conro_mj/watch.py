@@ -1,0 +1,309 @@
+"""The topology watch: modules that notice a change of their docks, a host that re-discovers.
+
+Firmware side (`WatchModule`): once its power-up probes are done, every module re-probes each
+of its ports once per WATCH_PERIOD (phase fixed by its ID), each probe repeated up to
+WATCH_RETRIES times (module.py has the arithmetic). At the end of a round it compares its
+*docked view* (ModuleFirmware.docked_view: port 1 when linked and latched, a passive port
+when the answer there came with the DOCKED flag) with the view it last reported; when they
+differ it sends `Changed(origin, view, silent)` through its up port (the port the last
+GETADJLIST came in by), per-hop ARQ, and every module relays it through its own up port.
+A stray IR link (two passive faces, an open active face passing a face) never enters a
+docked view, so it never raises a report.
+
+Host side (`Watch`): powers the network up at t = 0 and runs the paper's BUILDADJLIST
+("start"); on a report it runs BUILDADJLIST again ("change"), in full. Reports that arrive
+during a discovery start one more after it, unless the finished result already agrees with
+them. Everything runs on the network's event clock, driven by `Watch.advance(t)` from the
+physics loop.
+
+    watch = Watch(links0, module_ids, latched, loss=0.0, seed=0)
+    for t in physics_times:
+        for done in watch.advance(t): ...   # Rediscovered records
+        watch.set_links(links_now); watch.set_latched(latched_now); watch.kill(m, at=t)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from . import module as M
+from .discovery import DiscoveryResult, ListedModule, _result, build_adjlist
+from .firmware import (
+    Changed,
+    GetAdjList,
+    GetId,
+    HostFirmware,
+    IdReply,
+    LinkStats,
+    Message,
+    ModuleFirmware,
+    Network,
+    PortList,
+)
+from .ir import IRLinks
+
+
+def watch_phase(module_id: int) -> float:
+    """Seconds into each WATCH_PERIOD at which module `module_id` starts its round."""
+    return (module_id * M.WATCH_PHASE_STEP) % 1.0 * M.WATCH_PERIOD
+
+
+class WatchModule(ModuleFirmware):
+    """Module firmware with the topology watch: periodic re-probes, change reports, relays."""
+
+    def __init__(self, node_id: int, net: Network):
+        super().__init__(node_id, net)
+        self.up_port: int | None = None  # the port the last GETADJLIST came in by
+        self.reported: PortList | None = None  # the docked view last reported (or at start)
+        self.rounds = 0
+        self._slot = 0
+        self._watching = False
+        self._round: dict[int, tuple[int, bool] | None] | None = None  # port -> answer
+        self._attempts: dict[int, int] = {}
+        self._token: dict[int, int] = {}
+        self._again = False  # a round came due while one was running
+        self._relayed: dict[int, Changed] = {}  # origin -> last report sent on (loop guard)
+
+    # receiving
+    def handle(self, port: int, message: Message) -> None:
+        if isinstance(message, GetAdjList):
+            self.up_port = port
+        if isinstance(message, Changed):
+            self._report(message)
+        else:
+            super().handle(port, message)
+
+    def _probe_done(self, port: int, node_id: int | None) -> None:
+        super()._probe_done(port, node_id)
+        if self.ready and not self._watching:
+            self._watching = True
+            self.reported = self.local_list()
+            self._schedule_tick(self.net.now)
+
+    # rounds
+    def _schedule_tick(self, after: float) -> None:
+        """The first round slot after `after` (slots counted as integers: no float drift)."""
+        period, phase = M.WATCH_PERIOD, watch_phase(self.id)
+        self._slot = max(0, int((after - phase) // period) + 1)
+        self.net.at(phase + self._slot * period, self.id, self._tick)
+
+    def _tick(self) -> None:
+        self._slot += 1
+        self.net.at(watch_phase(self.id) + self._slot * M.WATCH_PERIOD, self.id, self._tick)
+        if self._round is not None:
+            self._again = True
+        else:
+            self._start_round()
+
+    def _start_round(self) -> None:
+        self._round, self._again = {}, False
+        self.rounds += 1
+        for port in self.ports:
+            self._attempts[port] = 0
+            self._probe_once(port)
+
+    def _probe_once(self, port: int) -> None:
+        net = self.net
+        self._attempts[port] += 1
+        token = self._token.get(port, 0) + 1
+        self._token[port] = token
+        end = net.send_raw(self.id, port, GetId(watch=True), watch=True)
+        net.at(end + M.WATCH_TIMEOUT, self.id, lambda: self._silent(port, token))
+
+    def _silent(self, port: int, token: int) -> None:
+        if self._round is None or port in self._round or self._token.get(port) != token:
+            return
+        if self._attempts[port] <= M.WATCH_RETRIES:
+            self._probe_once(port)
+        else:
+            self._round[port] = None
+            self._round_done()
+
+    def watch_answered(self, port: int, reply: IdReply) -> None:
+        if self._round is None or port in self._round:
+            return
+        self._token[port] = self._token.get(port, 0) + 1
+        self._round[port] = (reply.id, reply.docked)
+        self._round_done()
+
+    def _round_done(self) -> None:
+        if len(self._round) < len(self.ports):
+            return
+        for port, answer in self._round.items():
+            self.local[port] = None if answer is None else answer[0]
+            self.docked_reply[port] = answer is not None and answer[1]
+        view = self.local_list()
+        old = self.reported
+        silent = tuple(p for p in self.ports
+                       if old[p - 1] is not None and self._round[p] is None)
+        self._round = None
+        if view != old:
+            self.reported = view
+            self.net.stats.reports += 1
+            self._report(Changed(self.id, view, silent), counted=True)
+        if self._again:
+            self._start_round()
+
+    def _report(self, report: Changed, counted: bool = False) -> None:
+        """Send a report (own or relayed) on through the up port, once per content."""
+        if self._relayed.get(report.origin) == report:
+            return  # came round a loop of stale up ports
+        self._relayed[report.origin] = report
+        if self.up_port is None:
+            self.net.stats.reports_unroutable += 1
+            return
+        self.senders[self.up_port].send(report, counted=counted)
+
+
+@dataclass(frozen=True)
+class Report:
+    """A change report as the host received it."""
+
+    time_s: float
+    report: Changed
+
+
+@dataclass
+class Rediscovered:
+    """One completed (re)discovery.
+
+    `reason`: "start" (power-up) or "change" (reports came); `reports`: the reports that
+    triggered it, with arrival times; `messages`: the reports plus the discovery's messages
+    (GETID, ID, GETADJLIST incl. repeats, ADJLIST; the watch's own probes are apart, in
+    `LinkStats.watch_messages`). `missing`: modules known before, not found now, that a
+    neighbour reported silent (dead, or out of IR range); `left`: modules known before, not
+    found now, that nobody reported silent (a latch opened while the faces still talk)."""
+
+    started_s: float
+    finished_s: float
+    reason: str
+    reports: list[Report]
+    result: DiscoveryResult
+    messages: int
+    missing: list[int] = field(default_factory=list)
+    left: list[int] = field(default_factory=list)
+
+
+class WatchHost(HostFirmware):
+    """The host with a Watch attached: change reports go to it, finished programs too."""
+
+    def __init__(self, net: Network):
+        super().__init__(net)
+        self.watch: Watch | None = None
+
+    def handle(self, port: int, message: Message) -> None:
+        if isinstance(message, Changed):
+            if self.watch is not None:
+                self.watch._on_report(message)
+        else:
+            super().handle(port, message)
+
+    def _resume(self, value: object) -> None:
+        super()._resume(value)
+        if self.done and self.watch is not None:
+            self.watch._on_finished()
+
+
+class WatchNetwork(Network):
+    """A Network whose modules run the topology watch."""
+
+    module_class = WatchModule
+    host_class = WatchHost
+
+
+def _agrees(result: DiscoveryResult, report: Changed) -> bool:
+    """The result already shows what `report` says: the origin's list as reported, or the
+    origin cut off from the robot (not found and nothing it lists was found)."""
+    found = result.adjacency.get(report.origin)
+    if report.origin in result.adjacency:
+        return found == list(report.ports)
+    return not any(i is not None and i in result.adjacency for i in report.ports)
+
+
+class Watch:
+    """A host that keeps its robot known: discovery at t = 0, again on each change report.
+
+    `links0`: the IR links at t = 0; `latched`: the modules whose active latch is closed.
+    Drive it with `advance(t)`; tell it about the world with `set_links`, `set_latched`,
+    `kill` (each from the network's `now`, i.e. the last `advance` time)."""
+
+    def __init__(self, links0: IRLinks, module_ids: Iterable[int], latched: Iterable[int],
+                 loss: float = 0.0, seed: int = 0):
+        self.net = WatchNetwork(links0, module_ids, loss, seed)
+        self.net.host.watch = self
+        self.net.set_latched(latched)
+        self.known: DiscoveryResult | None = None  # the last finished discovery's result
+        self.history: list[Rediscovered] = []
+        self.reports: list[Report] = []  # every report received, in arrival order
+        self._done: list[Rediscovered] = []
+        self._pending: list[Report] = []  # reports not yet answered by a discovery
+        self._running: tuple[float, str, list[Report], list[ListedModule], LinkStats] | None
+        self._running = None
+        self.net.power_up()
+        self.net.at(0.0, 0, lambda: self._start("start", []))
+
+    @property
+    def now(self) -> float:
+        return self.net.now
+
+    @property
+    def busy(self) -> bool:
+        """True while a discovery is running."""
+        return self._running is not None
+
+    def advance(self, t: float) -> list[Rediscovered]:
+        """Run the firmware to sim time `t`; the discoveries completed since the last call."""
+        self.net.advance(t)
+        done, self._done = self._done, []
+        return done
+
+    def set_links(self, links: IRLinks) -> None:
+        self.net.set_links(links)
+
+    def set_latched(self, ids: Iterable[int]) -> None:
+        self.net.set_latched(ids)
+
+    def kill(self, module_id: int, at: float | None = None) -> None:
+        self.net.kill(module_id, self.net.now if at is None else at)
+
+    # host side
+    def _start(self, reason: str, reports: list[Report]) -> None:
+        modules: list[ListedModule] = []
+        # the start counts the power-up probes too (its figures are run_discovery's)
+        snapshot = LinkStats() if reason == "start" else LinkStats(**vars(self.net.stats))
+        self._running = (self.net.now, reason, reports, modules, snapshot)
+        self.net.host.start(build_adjlist(modules))
+
+    def _on_report(self, report: Changed) -> None:
+        rep = Report(self.net.now, report)
+        self.reports.append(rep)
+        if self._running is None:
+            self._start("change", [rep])
+        else:
+            self._pending.append(rep)
+
+    def _on_finished(self) -> None:
+        started, reason, reports, modules, snapshot = self._running
+        self._running = None
+        result = _result(modules, self.net, since=snapshot, started=started)
+        missing, left = self._gone(result, reports)
+        done = Rediscovered(started, self.net.now, reason, reports, result,
+                            len(reports) + result.messages, missing, left)
+        self.known = result
+        self.history.append(done)
+        self._done.append(done)
+        pending, self._pending = self._pending, []
+        unanswered = [r for r in pending if not _agrees(result, r.report)]
+        if unanswered:
+            self._start("change", unanswered)
+
+    def _gone(self, result: DiscoveryResult, reports: list[Report]) -> tuple[list, list]:
+        if self.known is None:
+            return [], []
+        silent = set()
+        for r in reports:
+            before = self.known.adjacency.get(r.report.origin) or [None] * 4
+            silent |= {before[p - 1] for p in r.report.silent}
+        gone = set(self.known.order) - set(result.order)
+        return sorted(gone & silent), sorted(gone - silent)
