@@ -1,0 +1,245 @@
+"""The firmware on a steppable clock and the topology watch (watch.py), on hand-made IR links
+built from the catalog shapes' docks plus the host cable."""
+
+from __future__ import annotations
+
+import pytest
+
+from conro_mj import module as M
+from conro_mj import shapes
+from conro_mj.configuration import Connection
+from conro_mj.discovery import ListedModule, _result, build_adjlist, run_discovery
+from conro_mj.firmware import (
+    Changed,
+    Fault,
+    Frame,
+    GetId,
+    IdReply,
+    Network,
+    frame_bytes,
+)
+from conro_mj.ir import HOST_ID, HOST_PORT, IRLinks
+from conro_mj.watch import Watch, watch_phase
+
+P = M.WATCH_PERIOD
+
+
+def assembly_links(a, drop=(), extra=()) -> IRLinks:
+    """IRLinks of an assembly's docks (less those of active modules in `drop`), its host
+    cable and `extra` ((module, port), (module, port)) pairs."""
+    pairs = [((d.active, 1), (d.passive, d.port)) for d in a.docks if d.active not in drop]
+    pairs.append(((HOST_ID, HOST_PORT), (a.host.module, a.host.port)))
+    peer = {}
+    for x, y in [*pairs, *extra]:
+        peer[x], peer[y] = y, x
+    return IRLinks(peer)
+
+
+QUAD = shapes.quadruped()  # the paper's Fig. 9: 2, 7 spine; 3, 9 on 7; 1, 5 on 2
+QUAD_IDS = [m.id for m in QUAD.modules]
+LEG = 9  # docked into port 4 of module 7
+
+
+def quad_watch(loss=0.0, seed=0, ids=QUAD_IDS, latched=None, extra=()):
+    w = Watch(assembly_links(QUAD, extra=extra), ids,
+              set(QUAD_IDS) if latched is None else latched, loss=loss, seed=seed)
+    start = w.advance(5.0)
+    assert [d.reason for d in start] == ["start"]
+    assert start[0].result.order == [0, 2, 7, 3, 9, 1, 5]
+    return w
+
+
+def changes(done):
+    return [d for d in done if d.reason == "change"]
+
+
+def result_messages_bound(d) -> int:
+    """A discovery on ready modules: the host's GETID and its ID, then a GETADJLIST and its
+    ADJLIST per module found, each GETADJLIST at most 1 + E2E_RETRIES times."""
+    n = len(d.result.order) - 1
+    return len(d.reports) + 2 + 2 * n * (1 + M.E2E_RETRIES)
+
+
+# --- The steppable network -------------------------------------------------------------------
+CHAIN = IRLinks({(0, 1): (5, 3), (5, 3): (0, 1), (5, 1): (6, 3), (6, 3): (5, 1)})
+
+
+def test_advance_runs_discovery_like_run():
+    ran = run_discovery(CHAIN, [5, 6])
+    net = Network(CHAIN, [5, 6])
+    modules: list[ListedModule] = []
+    net.at(0.0, HOST_ID, lambda: net.host.start(build_adjlist(modules)))
+    net.advance(0.3)
+    assert net.now == 0.3 and not net.host.done  # free ports still being probed
+    net.advance(10.0)
+    assert net.now == 10.0 and net.host.done
+    got = _result(modules, net)
+    assert (got.order, got.messages, got.hops) == (ran.order, ran.messages, ran.hops)
+    with pytest.raises(ValueError, match="already at"):
+        net.advance(5.0)
+
+
+def test_kill_is_a_fault_and_set_links_keeps_frames_in_flight():
+    a = run_discovery(CHAIN, [5, 6], dead=[Fault(6, after_s=0.0)])
+    net = Network(CHAIN, [5, 6])
+    net.kill(6, at=0.0)
+    modules: list[ListedModule] = []
+    net.run(build_adjlist(modules))
+    assert _result(modules, net).adjacency == a.adjacency
+    with pytest.raises(ValueError, match="not powered"):
+        net.kill(8, at=1.0)
+    # a frame already on its way when the link goes still arrives; later ones do not
+    net = Network(CHAIN, [5, 6])
+    net.advance(0.0)  # power-up GETIDs are on the air
+    net.set_links(IRLinks({(0, 1): (5, 3), (5, 3): (0, 1)}))
+    net.advance(0.02)
+    # 5's GETID reached 6 (it left before), 6's answer was sent after: nowhere to go
+    assert net.handled[6] == 1  # 5's GETID, 6's only frame
+    net.advance(3.0)
+    assert net.modules[5].local[1] is None and net.modules[6].local[3] is None
+
+
+def test_docked_flag_keeps_frame_sizes():
+    o, i = M.FRAME_OVERHEAD_BYTES, M.ID_BYTES
+    assert frame_bytes(Frame(IdReply(9, docked=True, watch=True))) == o + i
+    assert frame_bytes(Frame(GetId(watch=True))) == o
+    assert frame_bytes(Frame(Changed(9, (1, None, 2, None), (4,)), 1)) == o + 5 * i + 1
+
+
+def test_stray_links_are_probed_but_not_answered_as_docks():
+    # a stray passive-passive link 3.4 - 1.4 and module 11's open active face on 5.3
+    stray = [((3, 4), (1, 4)), ((11, 1), (5, 3))]
+    links = assembly_links(QUAD, extra=stray)
+    ids = [*QUAD_IDS, 11]
+    every = run_discovery(links, ids)  # no latch information: every IR link counts
+    assert every.adjacency[3][3] == 1 and every.adjacency[5][2] == 11 and 11 in every.order
+    docks = run_discovery(links, ids, latched=QUAD_IDS)
+    assert docks.adjacency[3] == [7, None, None, None] and 11 not in docks.order
+    assert docks.connections() == run_discovery(assembly_links(QUAD), QUAD_IDS).connections()
+    net = Network(links, ids)
+    net.set_latched(QUAD_IDS)
+    net.advance(2.0)
+    assert net.modules[3].local[4] == 1 and net.modules[3].docked_view()[3] is None
+
+
+# --- Detection -------------------------------------------------------------------------------
+@pytest.mark.parametrize("dt", [0.0, 0.13, 0.29, 0.41, 0.57])
+def test_leg_undock_is_detected_within_two_periods(dt):
+    w = quad_watch()
+    t = 5.0 + dt
+    w.advance(t)
+    w.set_links(assembly_links(QUAD, drop={LEG}))  # the leg fell away
+    done = changes(w.advance(t + 2 * P + 1.0))
+    assert len(done) == 1
+    d = done[0]
+    first = d.reports[0]
+    assert first.report == Changed(7, (None, 3, 2, None), (4,))
+    assert first.time_s - t <= 2 * P  # detection latency
+    assert d.finished_s - t <= 2 * P + d.result.link_time_s
+    assert d.result.order == [0, 2, 7, 3, 1, 5] and LEG not in d.result.adjacency
+    assert d.result.not_reached == [LEG] and not d.result.missing
+    assert d.missing == [LEG] and d.left == []
+    # exactly: 1 report, host GETID + ID, a GETADJLIST and an ADJLIST for each of 5 modules
+    assert d.messages == 1 + 2 + 2 * 5
+    assert changes(w.advance(20.0)) == []  # and then quiet
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_leg_undock_at_30_percent_loss_is_detected_later(seed):
+    w = quad_watch(loss=0.3, seed=seed)
+    w.set_links(assembly_links(QUAD, drop={LEG}))
+    done = changes(w.advance(15.0))
+    assert done, "the undock was never reported"
+    first = done[0].reports[0]
+    # every docked port of 7 answers within 15 attempts (false silence 4e-5 per port-round)
+    assert first.report.origin == 7 and first.report.silent == (4,)
+    assert first.time_s - 5.0 <= 2 * P + 0.5  # the report's hops may need ARQ repeats
+    last = done[-1].result
+    assert last.order[:3] == [0, 2, 7] and sorted(last.order) == [0, 1, 2, 3, 5, 7]
+    assert done[-1].missing == [LEG] or done[0].missing == [LEG]
+    for d in done:
+        assert d.messages <= result_messages_bound(d)
+
+
+def test_killed_module_is_missing_not_unlatched():
+    w = quad_watch()
+    w.kill(3, at=5.2)
+    done = changes(w.advance(8.0))
+    assert len(done) == 1
+    d = done[0]
+    assert [r.report for r in d.reports] == [Changed(7, (None, None, 2, 9), (2,))]
+    assert d.missing == [3] and d.left == []
+    assert d.result.order == [0, 2, 7, 9, 1, 5] and d.result.not_reached == []
+    assert d.reports[0].time_s - 5.2 <= 2 * P
+
+
+def test_opened_latch_is_left_not_missing():
+    # the leg's latch opens, its face still touches: the IR link stays, the dock goes
+    w = quad_watch()
+    w.set_latched(set(QUAD_IDS) - {LEG})
+    done = changes(w.advance(9.0))
+    assert done and all(not r.report.silent for d in done for r in d.reports)
+    # both ends report, 9 through the face that still talks: alone, it agrees with the result
+    assert {r.report.origin for d in done for r in d.reports} == {7, 9}
+    assert Changed(9, (None,) * 4, ()) in [r.report for d in done for r in d.reports]
+    assert done[-1].result.order == [0, 2, 7, 3, 1, 5]
+    # the first report may start a discovery before the other end's round: then the second
+    # report starts one more, which finds the robot without the leg
+    assert done[-1].left == [LEG] and all(d.missing == [] for d in done)
+    assert len(done) <= 2
+
+
+def test_flickering_stray_links_raise_no_rediscovery():
+    # two passive faces (3.4, 1.4) and an open active face (spare module 11) on 5.3 come and
+    # go every 0.1 s for 20 s at 30% loss
+    stray = [((3, 4), (1, 4)), ((11, 1), (5, 3))]
+    ids = [*QUAD_IDS, 11]
+    w = quad_watch(loss=0.3, seed=7, ids=ids)
+    on, off = assembly_links(QUAD, extra=stray), assembly_links(QUAD)
+    for k in range(200):
+        w.set_links(on if k % 2 == 0 else off)
+        assert changes(w.advance(5.0 + 0.1 * (k + 1))) == []
+    assert w.reports == [] and w.net.stats.reports == 0
+    assert w.net.stats.watch_messages > 1000  # the watch was probing all along
+
+
+def test_latched_dock_closes_a_loop():
+    snake = shapes.snake(6, host=(1, 2))  # 1 (tail, host cable on 2) ... 6 (head)
+    ids = [m.id for m in snake.modules]
+    w = Watch(assembly_links(snake), ids, latched=set(ids) - {6})
+    assert [d.reason for d in w.advance(5.0)] == ["start"]
+    loop = assembly_links(snake, extra=[((6, 1), (1, 3))])
+    w.set_links(loop)  # the head's open face reaches the tail: probed, not a dock
+    assert changes(w.advance(8.0)) == []
+    w.set_latched(ids)  # the latch closes
+    done = changes(w.advance(11.0))
+    assert done
+    assert done[0].reports[0].time_s - 8.0 <= 2 * P
+    new = Connection(6, 1, 1, 3)
+    assert new in done[-1].result.connections()
+    assert len(done[-1].result.connections()) == 6 and not done[-1].result.notes
+    for d in done:
+        assert d.messages <= result_messages_bound(d)
+
+
+def _scenario(seed):
+    w = quad_watch(loss=0.3, seed=seed)
+    w.set_links(assembly_links(QUAD, drop={LEG}))
+    w.advance(8.0)
+    w.kill(3, at=8.0)
+    done = w.advance(14.0)
+    return ([(d.started_s, d.finished_s, d.reason, d.reports, d.result.order, d.messages)
+             for d in w.history], w.net.stats, done)
+
+
+def test_same_seed_same_events():
+    a, b, c = _scenario(5), _scenario(5), _scenario(6)
+    assert a[:2] == b[:2]
+    assert a[:2] != c[:2]
+    assert any(3 in d.missing for d in a[2])
+
+
+def test_watch_phases_are_spread():
+    phases = sorted(watch_phase(i) for i in QUAD_IDS)
+    assert all(0 <= p < P for p in phases)
+    assert min(b - a for a, b in zip(phases, phases[1:], strict=False)) > 0.02
