@@ -24,16 +24,19 @@ physics loop.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping, Set
 from dataclasses import dataclass, field
 
 from . import module as M
 from .discovery import DiscoveryResult, ListedModule, _result, build_adjlist
 from .firmware import (
+    AskAdjList,
+    AskId,
     Changed,
     GetAdjList,
     GetId,
     HostFirmware,
+    HostProgram,
     IdReply,
     LinkStats,
     Message,
@@ -41,7 +44,7 @@ from .firmware import (
     Network,
     PortList,
 )
-from .ir import IRLinks
+from .ir import HOST_ID, IRLinks
 
 
 def watch_phase(module_id: int) -> float:
@@ -212,6 +215,27 @@ class WatchNetwork(Network):
     host_class = WatchHost
 
 
+def cached(program: HostProgram, known: Mapping[int, PortList],
+           fresh: Set[int]) -> HostProgram:
+    """Run a discovery program, answering from `known` lists (id -> ports 1..4; the host's
+    entry gives the module on its cable) every call for a module not in `fresh`: only the
+    fresh modules and those the host has never seen are asked. The search itself (order,
+    routes, C1) is the unchanged BUILDADJLIST on the mixed answers."""
+    try:
+        call = program.send(None)
+        while True:
+            if isinstance(call, AskId) and HOST_ID in known and HOST_ID not in fresh:
+                value = known[HOST_ID][0]
+            elif isinstance(call, AskAdjList) and call.s_id in known \
+                    and call.s_id not in fresh:
+                value = known[call.s_id]
+            else:
+                value = yield call
+            call = program.send(value)
+    except StopIteration as stop:
+        return stop.value
+
+
 def _agrees(result: DiscoveryResult, report: Changed) -> bool:
     """The result already shows what `report` says: the origin's list as reported, or the
     origin cut off from the robot (not found and nothing it lists was found)."""
@@ -226,10 +250,15 @@ class Watch:
 
     `links0`: the IR links at t = 0; `latched`: the modules whose active latch is closed.
     Drive it with `advance(t)`; tell it about the world with `set_links`, `set_latched`,
-    `kill` (each from the network's `now`, i.e. the last `advance` time)."""
+    `kill` (each from the network's `now`, i.e. the last `advance` time).
+
+    `incremental`: a re-discovery asks only the reporting modules, the modules reported
+    silent and modules never seen; every other list comes from the last result (`cached`).
+    Off: the paper's full BUILDADJLIST every time."""
 
     def __init__(self, links0: IRLinks, module_ids: Iterable[int], latched: Iterable[int],
-                 loss: float = 0.0, seed: int = 0):
+                 loss: float = 0.0, seed: int = 0, incremental: bool = False):
+        self.incremental = bool(incremental)
         self.net = WatchNetwork(links0, module_ids, loss, seed)
         self.net.host.watch = self
         self.net.set_latched(latched)
@@ -273,7 +302,15 @@ class Watch:
         # the start counts the power-up probes too (its figures are run_discovery's)
         snapshot = LinkStats() if reason == "start" else LinkStats(**vars(self.net.stats))
         self._running = (self.net.now, reason, reports, modules, snapshot)
-        self.net.host.start(build_adjlist(modules))
+        program = build_adjlist(modules)
+        if self.incremental and self.known is not None and reason == "change":
+            known = {i: tuple(v) for i, v in self.known.adjacency.items() if v is not None}
+            fresh = {r.report.origin for r in reports}
+            for r in reports:  # a silent neighbour is asked too: is it dead, or elsewhere?
+                before = self.known.adjacency.get(r.report.origin) or [None] * 4
+                fresh |= {before[p - 1] for p in r.report.silent} - {None}
+            program = cached(program, known, fresh)
+        self.net.host.start(program)
 
     def _on_report(self, report: Changed) -> None:
         rep = Report(self.net.now, report)

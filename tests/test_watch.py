@@ -243,3 +243,48 @@ def test_watch_phases_are_spread():
     phases = sorted(watch_phase(i) for i in QUAD_IDS)
     assert all(0 <= p < P for p in phases)
     assert min(b - a for a, b in zip(phases, phases[1:], strict=False)) > 0.02
+
+
+# --- Incremental re-discovery -------------------------------------------------------------------
+def _final(incremental, change, loss=0.0, seed=0):
+    w = Watch(assembly_links(QUAD), QUAD_IDS, set(QUAD_IDS), loss=loss, seed=seed,
+              incremental=incremental)
+    w.advance(5.0)
+    change(w)
+    return changes(w.advance(12.0))
+
+
+@pytest.mark.parametrize("name, change", [
+    ("undock", lambda w: w.set_links(assembly_links(QUAD, drop={LEG}))),
+    ("kill", lambda w: w.kill(3, at=5.0)),
+    ("latch", lambda w: w.set_latched(set(QUAD_IDS) - {LEG})),
+])
+def test_incremental_finds_what_full_finds_with_fewer_messages(name, change):
+    for loss, seed in ((0.0, 0), (0.3, 4)):
+        full, inc = _final(False, change, loss, seed), _final(True, change, loss, seed)
+        assert full and inc
+        a, b = full[-1].result, inc[-1].result
+        assert (a.order, a.adjacency) == (b.order, b.adjacency)
+        assert (a.C1 == b.C1).all()
+        assert (full[-1].missing, full[-1].left) == (inc[-1].missing, inc[-1].left)
+        assert sum(d.messages for d in inc) < sum(d.messages for d in full)
+    if name != "latch":  # one report, then only module 7 is asked: GETADJLIST, ADJLIST
+        assert [d.messages for d in inc] == [1 + 2]
+
+
+def test_incremental_asks_a_new_module_beyond_the_changed_port():
+    snake = shapes.snake(4, host=(1, 2))
+    ids = [m.id for m in snake.modules]
+    w = Watch(assembly_links(snake, drop={3}), ids, latched=set(ids) - {3},
+              incremental=True)
+    w.advance(5.0)
+    assert w.known.order == [0, 1, 2, 3]
+    w.set_links(assembly_links(snake))  # module 3 docks onto 4's port 3
+    w.set_latched(ids)
+    done = changes(w.advance(9.0))
+    assert done[-1].result.order == [0, 1, 2, 3, 4] and done[-1].result.complete
+    assert Connection(3, 1, 4, 3) in done[-1].result.connections()
+    # 3 reports; 3 and the new 4 are asked (4 answers before its own round has seen the
+    # dock); 4, now with an up port, reports; only 4 is asked again
+    assert [d.messages for d in done] == [1 + 2 + 2, 1 + 2]
+    assert done[0].result.notes and not done[-1].result.notes
