@@ -62,10 +62,11 @@ class WatchModule(ModuleFirmware):
         self.rounds = 0
         self._slot = 0
         self._watching = False
-        self._round: dict[int, tuple[int, bool] | None] | None = None  # port -> answer
+        self._round: dict[int, IdReply | None] | None = None  # port -> answer this round
         self._attempts: dict[int, int] = {}
         self._token: dict[int, int] = {}
         self._again = False  # a round came due while one was running
+        self._round_ports: tuple[int, ...] = self.ports
         self._relayed: dict[int, Changed] = {}  # origin -> last report sent on (loop guard)
 
     # receiving
@@ -74,6 +75,8 @@ class WatchModule(ModuleFirmware):
             self.up_port = port
         if isinstance(message, Changed):
             self._report(message)
+            if message.origin == self.local.get(port):
+                self._recheck(port)
         else:
             super().handle(port, message)
 
@@ -99,13 +102,26 @@ class WatchModule(ModuleFirmware):
         else:
             self._start_round()
 
-    def _start_round(self) -> None:
+    def _start_round(self, ports: tuple[int, ...] | None = None) -> None:
         self._round, self._again = {}, False
+        self._round_ports = self.ports if ports is None else ports
         self.rounds += 1
-        for port in self.ports:
+        for port in self._round_ports:
             self._attempts[port] = 0
             self._probe_once(port)
 
+    def _recheck(self, port: int) -> None:
+        """A neighbour reported a change and it is on `port`: re-probe that port now, so
+        that this end's view is current before the host's re-discovery asks for it (else a
+        dock seen from one end only costs a second re-discovery)."""
+        if self._round is None:
+            self._start_round((port,))
+        elif port in self._round_ports:
+            self._round.pop(port, None)  # probe it again in this round
+            self._attempts[port] = 0
+            self._probe_once(port)
+        else:
+            self._again = True
     def _probe_once(self, port: int) -> None:
         net = self.net
         self._attempts[port] += 1
@@ -120,25 +136,25 @@ class WatchModule(ModuleFirmware):
         if self._attempts[port] <= M.WATCH_RETRIES:
             self._probe_once(port)
         else:
-            self._round[port] = None
-            self._round_done()
+            self._resolved(port, None)
 
     def watch_answered(self, port: int, reply: IdReply) -> None:
         if self._round is None or port in self._round:
             return
         self._token[port] = self._token.get(port, 0) + 1
-        self._round[port] = (reply.id, reply.docked)
-        self._round_done()
+        self._resolved(port, reply)
 
-    def _round_done(self) -> None:
-        if len(self._round) < len(self.ports):
+    def _resolved(self, port: int, reply: IdReply | None) -> None:
+        """A port's answer (None: silent) counts at once (GETADJLIST is answered from it);
+        the view is compared with the reported one when the round is over."""
+        self._round[port] = reply
+        self.local[port] = None if reply is None else reply.id
+        self.docked_reply[port] = reply is not None and reply.docked
+        if len(self._round) < len(self._round_ports):
             return
-        for port, answer in self._round.items():
-            self.local[port] = None if answer is None else answer[0]
-            self.docked_reply[port] = answer is not None and answer[1]
         view = self.local_list()
         old = self.reported
-        silent = tuple(p for p in self.ports
+        silent = tuple(p for p in self._round_ports
                        if old[p - 1] is not None and self._round[p] is None)
         self._round = None
         if view != old:
@@ -265,6 +281,7 @@ class Watch:
         self.known: DiscoveryResult | None = None  # the last finished discovery's result
         self.history: list[Rediscovered] = []
         self.reports: list[Report] = []  # every report received, in arrival order
+        self.agreed: list[Report] = []  # reports the last result already agreed with
         self._done: list[Rediscovered] = []
         self._pending: list[Report] = []  # reports not yet answered by a discovery
         self._running: tuple[float, str, list[Report], list[ListedModule], LinkStats] | None
@@ -306,19 +323,22 @@ class Watch:
         if self.incremental and self.known is not None and reason == "change":
             known = {i: tuple(v) for i, v in self.known.adjacency.items() if v is not None}
             fresh = {r.report.origin for r in reports}
-            for r in reports:  # a silent neighbour is asked too: is it dead, or elsewhere?
+            for r in reports:  # the old neighbours where the view changed are asked too
                 before = self.known.adjacency.get(r.report.origin) or [None] * 4
-                fresh |= {before[p - 1] for p in r.report.silent} - {None}
+                fresh |= {b for b, now in zip(before, r.report.ports, strict=True)
+                          if b != now} - {None, HOST_ID}
             program = cached(program, known, fresh)
         self.net.host.start(program)
 
     def _on_report(self, report: Changed) -> None:
         rep = Report(self.net.now, report)
         self.reports.append(rep)
-        if self._running is None:
-            self._start("change", [rep])
-        else:
+        if self._running is not None:
             self._pending.append(rep)
+        elif self.known is not None and _agrees(self.known, report):
+            self.agreed.append(rep)  # the last discovery already saw this change
+        else:
+            self._start("change", [rep])
 
     def _on_finished(self) -> None:
         started, reason, reports, modules, snapshot = self._running
@@ -332,6 +352,7 @@ class Watch:
         self._done.append(done)
         pending, self._pending = self._pending, []
         unanswered = [r for r in pending if not _agrees(result, r.report)]
+        self.agreed += [r for r in pending if r not in unanswered]
         if unanswered:
             self._start("change", unanswered)
 

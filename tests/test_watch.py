@@ -178,15 +178,15 @@ def test_opened_latch_is_left_not_missing():
     w = quad_watch()
     w.set_latched(set(QUAD_IDS) - {LEG})
     done = changes(w.advance(9.0))
-    assert done and all(not r.report.silent for d in done for r in d.reports)
-    # both ends report, 9 through the face that still talks: alone, it agrees with the result
-    assert {r.report.origin for d in done for r in d.reports} == {7, 9}
-    assert Changed(9, (None,) * 4, ()) in [r.report for d in done for r in d.reports]
-    assert done[-1].result.order == [0, 2, 7, 3, 1, 5]
-    # the first report may start a discovery before the other end's round: then the second
-    # report starts one more, which finds the robot without the leg
-    assert done[-1].left == [LEG] and all(d.missing == [] for d in done)
-    assert len(done) <= 2
+    # both ends report, 9 first (its own latch), through the face that still talks; 7
+    # re-probes the port the report came in by at once, so the one re-discovery sees both
+    # ends and 7's own report, later, agrees with it
+    assert [r.report for r in w.reports] == [Changed(9, (None,) * 4, ()),
+                                             Changed(7, (None, 3, 2, None), ())]
+    assert len(done) == 1 and w.agreed == w.reports[1:]
+    assert done[0].result.order == [0, 2, 7, 3, 1, 5] and not done[0].result.notes
+    assert done[0].left == [LEG] and done[0].missing == []
+    assert done[0].messages == 1 + 2 + 2 * 5
 
 
 def test_flickering_stray_links_raise_no_rediscovery():
@@ -268,8 +268,9 @@ def test_incremental_finds_what_full_finds_with_fewer_messages(name, change):
         assert (a.C1 == b.C1).all()
         assert (full[-1].missing, full[-1].left) == (inc[-1].missing, inc[-1].left)
         assert sum(d.messages for d in inc) < sum(d.messages for d in full)
-    if name != "latch":  # one report, then only module 7 is asked: GETADJLIST, ADJLIST
-        assert [d.messages for d in inc] == [1 + 2]
+    # one report (the latch: 9's; 7's agrees later), then only 7 is asked: GETADJLIST,
+    # ADJLIST (for the latch 9 is fresh too, but 7 no longer leads to it)
+    assert [d.messages for d in inc] == [1 + 2]
 
 
 def test_incremental_asks_a_new_module_beyond_the_changed_port():
@@ -284,7 +285,7 @@ def test_incremental_asks_a_new_module_beyond_the_changed_port():
     done = changes(w.advance(9.0))
     assert done[-1].result.order == [0, 1, 2, 3, 4] and done[-1].result.complete
     assert Connection(3, 1, 4, 3) in done[-1].result.connections()
-    # 3 reports; 3 and the new 4 are asked (4 answers before its own round has seen the
-    # dock); 4, now with an up port, reports; only 4 is asked again
-    assert [d.messages for d in done] == [1 + 2 + 2, 1 + 2]
-    assert done[0].result.notes and not done[-1].result.notes
+    # 3 reports; 3 and the new 4 are asked; 4, now with an up port, reports what the
+    # re-discovery already found
+    assert [d.messages for d in done] == [1 + 2 + 2]
+    assert not done[0].result.notes and [r.report.origin for r in w.agreed] == [4]
