@@ -232,18 +232,19 @@ class WatchNetwork(Network):
 
 
 def cached(program: HostProgram, known: Mapping[int, PortList],
-           fresh: Set[int]) -> HostProgram:
+           routes: Mapping[int, tuple[int, ...]], fresh: Set[int]) -> HostProgram:
     """Run a discovery program, answering from `known` lists (id -> ports 1..4; the host's
-    entry gives the module on its cable) every call for a module not in `fresh`: only the
-    fresh modules and those the host has never seen are asked. The search itself (order,
-    routes, C1) is the unchanged BUILDADJLIST on the mixed answers."""
+    entry gives the module on its cable) every call for a module not in `fresh` that the
+    search reaches by its known route: only the fresh modules, those never seen and those
+    now reached another way are asked (so every module's up port stays on its route). The
+    search itself (order, routes, C1) is the unchanged BUILDADJLIST on the mixed answers."""
     try:
         call = program.send(None)
         while True:
             if isinstance(call, AskId) and HOST_ID in known and HOST_ID not in fresh:
                 value = known[HOST_ID][0]
             elif isinstance(call, AskAdjList) and call.s_id in known \
-                    and call.s_id not in fresh:
+                    and call.s_id not in fresh and routes.get(call.s_id) == call.route:
                 value = known[call.s_id]
             else:
                 value = yield call
@@ -327,7 +328,7 @@ class Watch:
                 before = self.known.adjacency.get(r.report.origin) or [None] * 4
                 fresh |= {b for b, now in zip(before, r.report.ports, strict=True)
                           if b != now} - {None, HOST_ID}
-            program = cached(program, known, fresh)
+            program = cached(program, known, self.known.routes, fresh)
         self.net.host.start(program)
 
     def _on_report(self, report: Changed) -> None:

@@ -289,3 +289,26 @@ def test_incremental_asks_a_new_module_beyond_the_changed_port():
     # re-discovery already found
     assert [d.messages for d in done] == [1 + 2 + 2]
     assert not done[0].result.notes and [r.report.origin for r in w.agreed] == [4]
+
+
+def test_incremental_refreshes_up_ports_when_routes_change():
+    # a closed loop 1..6 (head 6 latched into the tail's port 3), then the dock 3 -> 4 opens
+    # and its link goes: 4, 5, 6 are now reached the other way round, so they are asked
+    # (their up ports follow); a later death of 5 is then reported by 6 through its new up
+    # port. Answered from the cache, 6 would keep its old up port, towards the dead 5.
+    snake = shapes.snake(6, host=(1, 2))
+    ids = [m.id for m in snake.modules]
+    loop = [((6, 1), (1, 3))]
+    w = Watch(assembly_links(snake, extra=loop), ids, latched=ids, incremental=True)
+    w.advance(5.0)
+    assert w.known.order == [0, 1, 2, 3, 4, 5, 6] and len(w.known.connections()) == 6
+    w.set_links(assembly_links(snake, drop={3}, extra=loop))
+    w.set_latched(set(ids) - {3})
+    done = changes(w.advance(9.0))
+    assert done[-1].result.order == [0, 1, 2, 3, 6, 5, 4]
+    assert done[-1].result.routes[4] == (1, 3, 3, 3)
+    assert w.net.modules[6].up_port == 1
+    w.kill(5, at=9.0)
+    done = changes(w.advance(13.0))
+    assert done and done[-1].missing == [5]
+    assert done[-1].result.order == [0, 1, 2, 3, 6]
