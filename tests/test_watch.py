@@ -294,8 +294,8 @@ def test_incremental_asks_a_new_module_beyond_the_changed_port():
 def test_incremental_refreshes_up_ports_when_routes_change():
     # a closed loop 1..6 (head 6 latched into the tail's port 3), then the dock 3 -> 4 opens
     # and its link goes: 4, 5, 6 are now reached the other way round, so they are asked
-    # (their up ports follow); a later death of 5 is then reported by 6 through its new up
-    # port. Answered from the cache, 6 would keep its old up port, towards the dead 5.
+    # (new routes; 4 is also 3's old neighbour) and their up ports follow; a later death of
+    # 5 is then reported by 6 through its new up port (the old one led to 5).
     snake = shapes.snake(6, host=(1, 2))
     ids = [m.id for m in snake.modules]
     loop = [((6, 1), (1, 3))]
@@ -307,7 +307,8 @@ def test_incremental_refreshes_up_ports_when_routes_change():
     done = changes(w.advance(9.0))
     assert done[-1].result.order == [0, 1, 2, 3, 6, 5, 4]
     assert done[-1].result.routes[4] == (1, 3, 3, 3)
-    assert w.net.modules[6].up_port == 1
+    assert w.net.modules[6].up_port == 1 and w.net.modules[5].up_port == 1
+    assert done[-1].messages == 1 + 2 * 4  # 3's report; 3, 6, 5, 4 asked; 1, 2 from cache
     w.kill(5, at=9.0)
     done = changes(w.advance(13.0))
     assert done and done[-1].missing == [5]
