@@ -202,6 +202,11 @@ WATCH_TIMEOUT = 0.030
 # attempts lasts 15 * (4.2 ms GETID + WATCH_TIMEOUT) = 0.51 s, shorter than WATCH_PERIOD,
 # so a lost dock is declared at most WATCH_PERIOD + 0.51 s after it goes (under 2 periods).
 WATCH_RETRIES = 14
+# ASSUMPTION: a port outside the docked view (free, or a stray link) is probed with at most
+# WATCH_FREE_RETRIES repeats: silence there changes nothing, an answer only tells of a new
+# dock, which at 30% loss one round sees with 1 - 0.51**3 = 0.87 (so within 2 rounds with
+# 0.98). Repeating 15 times into every free port would be ~5x the watch's traffic.
+WATCH_FREE_RETRIES = 2
 
 
 def face_frame(port: int) -> np.ndarray:

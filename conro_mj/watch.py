@@ -1,8 +1,9 @@
 """The topology watch: modules that notice a change of their docks, a host that re-discovers.
 
 Firmware side (`WatchModule`): once its power-up probes are done, every module re-probes each
-of its ports once per WATCH_PERIOD (phase fixed by its ID), each probe repeated up to
-WATCH_RETRIES times (module.py has the arithmetic). At the end of a round it compares its
+of its ports once per WATCH_PERIOD (phase fixed by its ID), each probe of a docked port
+repeated up to WATCH_RETRIES times, of any other port up to WATCH_FREE_RETRIES times
+(module.py has the arithmetic). At the end of a round it compares its
 *docked view* (ModuleFirmware.docked_view: port 1 when linked and latched, a passive port
 when the answer there came with the DOCKED flag) with the view it last reported; when they
 differ it sends `Changed(origin, view, silent)` through its up port (the port the last
@@ -133,7 +134,8 @@ class WatchModule(ModuleFirmware):
     def _silent(self, port: int, token: int) -> None:
         if self._round is None or port in self._round or self._token.get(port) != token:
             return
-        if self._attempts[port] <= M.WATCH_RETRIES:
+        docked = self.reported[port - 1] is not None
+        if self._attempts[port] <= (M.WATCH_RETRIES if docked else M.WATCH_FREE_RETRIES):
             self._probe_once(port)
         else:
             self._resolved(port, None)

@@ -178,11 +178,11 @@ def test_opened_latch_is_left_not_missing():
     w = quad_watch()
     w.set_latched(set(QUAD_IDS) - {LEG})
     done = changes(w.advance(9.0))
-    # both ends report, 9 first (its own latch), through the face that still talks; 7
-    # re-probes the port the report came in by at once, so the one re-discovery sees both
-    # ends and 7's own report, later, agrees with it
-    assert [r.report for r in w.reports] == [Changed(9, (None,) * 4, ()),
-                                             Changed(7, (None, 3, 2, None), ())]
+    # both ends report (9 through the face that still talks), neither reports silence; a
+    # relay re-probes the port a neighbour's report came in by at once, so the one
+    # re-discovery sees both ends and the later report agrees with it
+    assert {r.report for r in w.reports} == {Changed(9, (None,) * 4, ()),
+                                             Changed(7, (None, 3, 2, None), ())}
     assert len(done) == 1 and w.agreed == w.reports[1:]
     assert done[0].result.order == [0, 2, 7, 3, 1, 5] and not done[0].result.notes
     assert done[0].left == [LEG] and done[0].missing == []
@@ -285,10 +285,10 @@ def test_incremental_asks_a_new_module_beyond_the_changed_port():
     done = changes(w.advance(9.0))
     assert done[-1].result.order == [0, 1, 2, 3, 4] and done[-1].result.complete
     assert Connection(3, 1, 4, 3) in done[-1].result.connections()
-    # 3 reports; 3 and the new 4 are asked; 4, now with an up port, reports what the
-    # re-discovery already found
-    assert [d.messages for d in done] == [1 + 2 + 2]
-    assert not done[0].result.notes and [r.report.origin for r in w.agreed] == [4]
+    # 3 reports; 3 and the new 4 are asked; 4's own report (if it had an up port in time)
+    # agrees with what the re-discovery found
+    assert [d.messages for d in done] == [1 + 2 + 2] and not done[0].result.notes
+    assert [r.report.origin for r in w.agreed] + [4] * w.net.stats.reports_unroutable == [4]
 
 
 def test_incremental_refreshes_up_ports_when_routes_change():
