@@ -192,15 +192,17 @@ WATCH_PHASE_STEP = 0.6180339887
 # ASSUMPTION: a watch probe waits WATCH_TIMEOUT after its frame for the answer: the answer
 # comes 2 * HOP_LATENCY + 6.25 ms (6-byte ID) after it, later only while the neighbour's
 # transmitter on that port is busy (the longest frame a module sends, a 25-byte ADJLIST, is
-# 26 ms). Shorter than MESSAGE_TIMEOUT so that more repeats fit into one period.
-WATCH_TIMEOUT = 0.030
+# 26 ms; an answer that comes late still counts while the port is being probed). Shorter than
+# MESSAGE_TIMEOUT so that more repeats fit into one period.
+WATCH_TIMEOUT = 0.025
 # ASSUMPTION: a docked port is declared lost after 1 + WATCH_RETRIES silent attempts. At 30%
 # loss an attempt fails with 1 - 0.7**2 = 0.51, so a false "lost" has probability
 # 0.51**15 = 4.1e-5 per docked port and round; the quadruped's 11 docked port ends (5 docks
 # both ways, the host cable) make 33 rounds in 20 s: 0.015 false alarms per 20 s (the
 # suggested 10 repeats would give 0.51**11 = 6e-4, 0.22 per 20 s). A round of silent
-# attempts lasts 15 * (4.2 ms GETID + WATCH_TIMEOUT) = 0.51 s, shorter than WATCH_PERIOD,
-# so a lost dock is declared at most WATCH_PERIOD + 0.51 s after it goes (under 2 periods).
+# attempts lasts 15 * (4.2 ms GETID + WATCH_TIMEOUT) = 0.44 s, shorter than WATCH_PERIOD,
+# so a lost dock is declared at most WATCH_PERIOD + 0.44 s after it goes, which leaves the
+# change report 0.16 s (ARQ repeats at 30% loss) to reach the host within 2 periods.
 WATCH_RETRIES = 14
 # ASSUMPTION: a port outside the docked view (free, or a stray link) is probed with at most
 # WATCH_FREE_RETRIES repeats: silence there changes nothing, an answer only tells of a new

@@ -57,7 +57,10 @@ def change(kind: str, loss: float, seed: int, at: float, incremental: bool) -> d
             "known": done[-1].finished_s - at,
             # every report sent (also those that agreed, or found no way), the discoveries'
             "messages": w.net.stats.reports - reports0 + sum(d.result.messages for d in done),
-            "rediscoveries": len(done)}
+            "rediscoveries": len(done),
+            # the issue's target: known within two periods plus the re-discovery's link time
+            "on_target": done[-1].finished_s - at
+            <= 2 * M.WATCH_PERIOD + sum(d.result.link_time_s for d in done)}
 
 
 def false_alarms(seed: int, stray: bool, seconds: float = 20.0) -> tuple[int, int]:
@@ -85,7 +88,7 @@ def fmt(values: list[float], digits: int = 2) -> str:
 def table(incremental: bool, seeds: int) -> None:
     print(f"\n{'incremental' if incremental else 'full'} re-discovery")
     head = (f"{'change':16} {'loss':>4} {'det':>4} {'latency s':>18} {'link time s':>18} "
-            f"{'known after s':>18} {'messages':>18} {'redisc':>6}")
+            f"{'known after s':>18} {'messages':>18} {'redisc':>6} {'target':>6}")
     print(head)
     print("-" * len(head))
     for kind in ("leg link gone", "leg latch open", "module killed"):
@@ -98,7 +101,8 @@ def table(incremental: bool, seeds: int) -> None:
                   f"{fmt([r['link_time'] for r in ok]):>18} "
                   f"{fmt([r['known'] for r in ok]):>18} "
                   f"{fmt([r['messages'] for r in ok], 1):>18} "
-                  f"{fmt([r['rediscoveries'] for r in ok], 1):>6}")
+                  f"{fmt([r['rediscoveries'] for r in ok], 1):>6} "
+                  f"{sum(r['on_target'] for r in ok):>3}/{len(ok)}")
 
 
 def alarm_line(seeds: int) -> None:
@@ -124,7 +128,8 @@ def main() -> None:
     print(f"WATCH_PERIOD {M.WATCH_PERIOD} s, WATCH_RETRIES {M.WATCH_RETRIES}, "
           f"WATCH_TIMEOUT {M.WATCH_TIMEOUT} s; {args.seeds} seeds, change at 5 s + "
           f"k/{args.seeds} period; mean [min, max]")
-    print(f"target: latency <= 2 periods = {2 * M.WATCH_PERIOD:.2f} s")
+    print(f"target: known after <= 2 periods ({2 * M.WATCH_PERIOD:.2f} s) + the "
+          "re-discovery's link time (column target: runs that meet it)")
     modes = ("full", "incremental") if args.mode == "both" else (args.mode,)
     for mode in modes:
         table(mode == "incremental", args.seeds)
