@@ -123,6 +123,7 @@ class WatchModule(ModuleFirmware):
             self._probe_once(port)
         else:
             self._again = True
+
     def _probe_once(self, port: int) -> None:
         net = self.net
         self._attempts[port] += 1
@@ -190,11 +191,13 @@ class Rediscovered:
     """One completed (re)discovery.
 
     `reason`: "start" (power-up) or "change" (reports came); `reports`: the reports that
-    triggered it, with arrival times; `messages`: the reports plus the discovery's messages
+    triggered it, with arrival times; `messages`: those reports plus the discovery's messages
     (GETID, ID, GETADJLIST incl. repeats, ADJLIST; the watch's own probes are apart, in
-    `LinkStats.watch_messages`). `missing`: modules known before, not found now, that a
-    neighbour reported silent (dead, or out of IR range); `left`: modules known before, not
-    found now, that nobody reported silent (a latch opened while the faces still talk)."""
+    `LinkStats.watch_messages`; reports a result already agreed with are in `Watch.agreed`,
+    reports that never arrived only in `LinkStats.reports`). `missing`: modules known
+    before, not found now, that a neighbour reported silent (dead, or out of IR range);
+    `left`: modules known before, not found now, that nobody reported silent (a latch
+    opened while the faces still talk)."""
 
     started_s: float
     finished_s: float
