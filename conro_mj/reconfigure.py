@@ -64,11 +64,15 @@ class Segment:
     distance_m: float = 0.0
     tipped: bool = False
     modules: list[int] = field(default_factory=list)
+    displacement_m: float = 0.0  # total horizontal displacement of that centre of mass
+    robot_length_m: float = 0.0  # the driven robot's length along the heading, at the start
 
     def to_json(self) -> dict:
         return {"from_s": round(self.from_s, 4), "to_s": round(self.to_s, 4),
                 "identified": self.identified, "gait_source": self.gait_source,
-                "distance_m": round(self.distance_m, 4), "tipped": self.tipped,
+                "distance_m": round(self.distance_m, 4),
+                "displacement_m": round(self.displacement_m, 4),
+                "robot_length_m": round(self.robot_length_m, 4), "tipped": self.tipped,
                 "modules": self.modules}
 
 
@@ -107,8 +111,6 @@ class _Running:
     segment: Segment
     heading: np.ndarray
     com0: np.ndarray
-    acts: np.ndarray
-    bodies: np.ndarray
 
 
 class Run:
@@ -131,7 +133,7 @@ class Run:
         robot = self.sim.robot
         powered = robot.docked_ids + [m for m, h in robot.modules.items() if h.spare]
         self.watch = Watch(self.links, powered, latches.latched(robot), loss=scenario.loss,
-                           seed=scenario.seed)
+                           seed=scenario.seed, incremental=True)
         self.pending = list(scenario.events)
         self.outcomes = [EventOutcome(e.at, e.kind, e.module) for e in scenario.events]
         self._open: list[EventOutcome] = []  # changes done, waiting for the host to react
@@ -233,34 +235,25 @@ class Run:
         self.rediscoveries.append(found)
         result = found.result
         config = result.configuration()
-        same = self.known is not None and _same(config, self.known)
-        for out in list(self._open):
-            if found.started_s + 1e-9 >= out.done_s:
-                out.detected_s = found.detected_s if found.detected_s is not None else (
-                    found.started_s)
-                out.rediscovered_s = found.finished_s
-                self._open.remove(out)
-                self._note(out, found)
-        if same:
+        heard = found.reports[0].time_s if found.reports else found.started_s
+        answered = [out for out in self._open if out.done_s <= heard + 1e-9]
+        for out in answered:
+            out.detected_s, out.rediscovered_s = heard, found.finished_s
+            self._open.remove(out)
+        self.missing |= set(found.missing) | set(result.missing)
+        self.gone |= set(found.left) - self.missing
+        if self.known is not None and _same(config, self.known):
+            for out in answered:
+                out.identified, out.gait_source = self.running.identified, self.running.source
             return
-        before = set(self.known.modules) if self.known is not None else set()
-        now = set(config.modules)
-        silent = set(getattr(found, "silent", ())) | set(result.missing)
-        self.missing |= (before - now) & silent | set(result.missing)
-        self.gone |= (before - now) - self.missing
         self.known = config
         who = ident.identify(result, self.catalog, down=self.sim.tilt())
-        chosen = pipeline.choose_gait(result, who)
-        gait, mapping, source = chosen
-        for out in self.outcomes:
-            if out.rediscovered_s == found.finished_s:
-                out.identified, out.gait_source = who.match, source
+        gait, mapping, source = pipeline.choose_gait(result, who)
+        for out in answered:
+            out.identified, out.gait_source = who.match, source
         if self.running is not None:
             self._close_segment(self.running)
         self.running = self._begin(gait, mapping, source, who.match, t)
-
-    def _note(self, out: EventOutcome, found) -> None:
-        pass
 
     # --- gaits --------------------------------------------------------------------------
     def _begin(self, gait: Gait, mapping: dict[int, str], source: str, name, t: float
@@ -269,12 +262,12 @@ class Run:
         ref = next(m for m, r in mapping.items() if r == gait.heading_role)
         heading = heading_vector(sim, ref, gait.heading_deg, gait.rolls)
         mods = list(mapping)
-        seg = Segment(t, t, name, source, modules=sorted(mods))
+        seg = Segment(t, t, name, source, modules=sorted(mods),
+                      robot_length_m=pipeline.robot_extent(sim, mapping, gait))
         self.segments.append(seg)
         acts = np.array([sim.robot.modules[m].actuator[j] for m in mods for j in mod.JOINTS])
-        bodies = np.array([sim.robot.modules[m].body["body"] for m in mods])
         return _Running(gait, dict(mapping), source, name, t, sim.targets()[acts], seg, heading,
-                        sim.com(mods), acts, bodies)
+                        sim.com(mods))
 
     def _drive(self, r: _Running, t: float) -> None:
         g = r.gait.targets(t - r.since, r.mapping)
@@ -299,6 +292,7 @@ class Run:
         moved = self.sim.com(list(r.mapping)) - r.com0
         moved[2] = 0.0
         r.segment.distance_m = float(moved @ r.heading)
+        r.segment.displacement_m = float(np.linalg.norm(moved))
         r.segment.to_s = self.time
 
 
