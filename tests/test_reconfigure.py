@@ -1,0 +1,126 @@
+"""Runs in which the shape changes: detection, re-identification, the gait switch, on one clock."""
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conro_mj import module as mod
+from conro_mj import reconfigure, scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _scenario(robot, seconds, events, **kw):
+    return scenario.from_dict({"robot": robot, "seconds": seconds, "events": events} | kw)
+
+
+@pytest.fixture(scope="module")
+def dropped():
+    """The quadruped drops its front right leg at 4 s; targets recorded every control step."""
+    sc = _scenario("quadruped", 9.0, [{"at": 4.0, "undock": {"module": 9}}])
+    seen = []
+
+    def hook(run, t):
+        seen.append((t, _targets(run)))
+
+    return reconfigure.run_scenario(sc, on_control=hook), seen
+
+
+def _targets(run):
+    sim = run.sim
+    return {(m, j): float(sim.targets()[h.actuator[j]]) for m, h in sim.robot.modules.items()
+            for j in mod.JOINTS}
+
+
+def test_a_dropped_leg_is_detected_rediscovered_and_walked_without(dropped):
+    out, _ = dropped
+    (e,) = out.events
+    assert e.ok and e.kind == "undock" and e.module == 9
+    # detected within two probe periods; the re-discovery after it
+    assert 4.0 < e.detected_s <= 4.0 + 2 * mod.WATCH_PERIOD
+    assert e.detected_s < e.rediscovered_s < e.detected_s + 1.0
+    assert e.identified is None and e.gait_source == "synthesized"  # no 5-module entry
+    first, second = out.segments
+    assert first.identified == "quadruped" and first.gait_source == "catalog"
+    assert 9 in first.modules and 9 not in second.modules
+    assert second.from_s == pytest.approx(e.rediscovered_s, abs=0.021)
+    assert out.gone == [9] and out.missing == []
+    assert first.distance_m > 0.3  # the catalog gait walked until the event
+    assert not out.tipped
+
+
+def test_the_gait_switch_is_ramped(dropped):
+    out, seen = dropped
+    switch = out.segments[1].from_s
+    steps = [max(abs(b[k] - a[k]) for k in a if k[0] != 9)
+             for (ta, a), (tb, b) in zip(seen, seen[1:], strict=False) if ta >= switch - 0.1]
+    # the synthesized gait's targets reached over SWITCH_RAMP_S, not in one step: no control
+    # step changes a target by more than the gaits themselves do (about 0.12 rad per 20 ms)
+    assert max(steps) < 0.15
+    # and the switch did change the targets (the test would be empty otherwise)
+    before = seen[[t for t, _ in seen].index(min(t for t, _ in seen if t >= switch))][1]
+    later = [b for t, b in seen if t >= switch + reconfigure.SWITCH_RAMP_S][0]
+    assert max(abs(later[k] - before[k]) for k in before if k[0] != 9) > 0.1
+
+
+def test_a_dead_module_is_missing_and_the_rest_goes_on():
+    sc = _scenario("hexapod", 7.0, [{"at": 3.0, "kill": {"module": 7}}])
+    out = reconfigure.run_scenario(sc)
+    (e,) = out.events
+    assert e.ok and 3.0 < e.detected_s <= 3.0 + 2 * mod.WATCH_PERIOD + 0.1
+    assert out.missing == [7] and out.gone == []
+    assert len(out.segments) == 2 and 7 not in out.segments[1].modules
+    assert out.segments[1].gait_source == "synthesized"
+
+
+@pytest.mark.parametrize("robot", ["hexapod", "loop8"])
+def test_no_switch_without_a_change(robot):
+    """Links that come and go during a catalog gait (legs passing faces) switch nothing."""
+    out = reconfigure.run_scenario(_scenario(robot, 10.0, []))
+    assert [r.reason for r in out.rediscoveries] == ["start"]
+    assert len(out.segments) == 1 and out.segments[0].identified == robot
+
+
+def test_loss_delays_but_detects():
+    sc = _scenario("quadruped", 7.0, [{"at": 3.0, "undock": {"module": 9}}], loss=0.3, seed=2)
+    out = reconfigure.run_scenario(sc)
+    (e,) = out.events
+    assert e.ok and e.detected_s is not None and e.rediscovered_s is not None
+    assert out.gone == [9] and 9 not in out.segments[-1].modules
+
+
+def test_same_seed_same_run():
+    sc = _scenario("quadruped", 6.0, [{"at": 3.0, "undock": {"module": 9}}], seed=4)
+    a, b = (reconfigure.run_scenario(sc).to_json() for _ in range(2))
+    assert a == b
+    c = reconfigure.run_scenario(dataclasses.replace(sc, seed=5)).to_json()
+    assert c["segments"][0]["distance_m"] != a["segments"][0]["distance_m"]
+
+
+def test_an_event_that_cannot_happen_at_run_time_fails_with_a_reason():
+    sc = _scenario("quadruped", 5.0, [{"at": 2.0, "undock": {"module": 9}}])
+    sc = dataclasses.replace(sc, events=sc.events + (scenario.Event(3.0, "undock", 9),))
+    out = reconfigure.run_scenario(sc)
+    assert out.events[0].ok and not out.events[1].ok
+    assert "already open" in out.events[1].reason
+
+
+def test_the_command_prints_one_json_object():
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "reconfigure.py"),
+                        "quadruped-drops-leg", "--json", "--no-record"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert set(out) >= {"events", "segments", "tipped", "recording"}
+    (e,) = out["events"]
+    assert set(e) == {"at", "kind", "module", "ok", "detected_s", "rediscovered_s",
+                      "identified", "gait_source", "reason"}
+    assert e["ok"] and out["recording"] is None
+    assert all(set(s) >= {"from_s", "to_s", "identified", "distance_m"}
+               for s in out["segments"])
+    assert np.isclose(out["segments"][-1]["to_s"], 30.0)
