@@ -445,9 +445,9 @@ def cmd_reconfigure(args) -> int:
     if recording is None:
         outcome = reconfigure.run_scenario(sc, catalog)
     else:
-        from conro_mj import record
+        from conro_mj.record_scenario import record_scenario
 
-        outcome = record.record_scenario(sc, recording, catalog)
+        outcome = record_scenario(sc, recording, catalog)
     if args.json:
         print(json.dumps(outcome.to_json()))
         return 0

@@ -114,10 +114,11 @@ class _Running:
 
 
 class Run:
-    """One scenario on one clock. `step()` advances one control period; `run()` to the end."""
+    """One scenario on one clock. `step()` advances one control period; `run()` to the end.
+    `on_control(run, t)` is called every control period; `trace` keeps the firmware's frames."""
 
     def __init__(self, scenario: Scenario, catalog: ident.Catalog | None = None,
-                 on_control=None):
+                 on_control=None, trace: bool = False):
         from conro_mj.watch import Watch
 
         pipeline.require_host(scenario.assembly)
@@ -134,6 +135,8 @@ class Run:
         powered = robot.docked_ids + [m for m, h in robot.modules.items() if h.spare]
         self.watch = Watch(self.links, powered, latches.latched(robot), loss=scenario.loss,
                            seed=scenario.seed, incremental=True)
+        if trace:  # keep every frame the firmware sends (for the recording)
+            self.watch.net.trace = []
         self.pending = list(scenario.events)
         self.outcomes = [EventOutcome(e.at, e.kind, e.module) for e in scenario.events]
         self._open: list[EventOutcome] = []  # changes done, waiting for the host to react

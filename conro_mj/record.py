@@ -230,7 +230,7 @@ class Recorder:
         self.rec.save(self.path, default_blueprint=bp)
 
     # --- time -----------------------------------------------------------------------------
-    def _at(self, sim_time: float | None = None, link_time: float | None = None) -> None:
+    def at(self, sim_time: float | None = None, link_time: float | None = None) -> None:
         """Set exactly the given timelines for the next rec.log calls."""
         self.rec.reset_time()
         if sim_time is not None:
@@ -259,7 +259,7 @@ class Recorder:
                            for r, p in self.port_pos.items()}
         self.host = robot.assembly.host
         self.host_point = self._host_point() if self.host is not None else None
-        self._at(link_time=0.0)
+        self.at(link_time=0.0)
         self._log_labels({m: f"{m}" for m in self.modules})
         self._log_pose_now(sim)
         self._log_links_now(ir_pairs(links))
@@ -272,6 +272,14 @@ class Recorder:
             self.rec.log("/world/host_cable", rr.LineStrips3D.from_fields(
                 radii=0.002, colors=[(30, 30, 30)]), static=True)
         self.started = True
+
+    def rebind(self, sim) -> None:
+        """Follow a rebuilt scene (a latch opened or closed): the same modules and entities,
+        other body and joint indices. What is buffered is sent first."""
+        self.flush()
+        self._bodies = [(m, seg, sim.robot.modules[m].body[seg]) for m, seg, _ in self._bodies]
+        self._body_ids = np.array([b for _, _, b in self._bodies])
+        self._joint_idx = None
 
     def _ports(self, sim) -> tuple[dict, dict]:
         """World position and outward normal of every port face, now."""
@@ -506,10 +514,10 @@ class Recorder:
         naming it has reached the host and both ends are nodes. Final state also at sim_time 0."""
         steps = graph_steps(result)
         for t, nodes, edges in steps:
-            self._at(link_time=t)
+            self.at(link_time=t)
             self._log_graph_state(nodes, edges)
         final = steps[-1] if steps else (0.0, [], [])
-        self._at(sim_time=0.0, link_time=max(final[0], result.link_time_s))
+        self.at(sim_time=0.0, link_time=max(final[0], result.link_time_s))
         self._log_graph_state(final[1], final[2])
         self.rec.reset_time()
 
@@ -532,7 +540,7 @@ class Recorder:
         if self.started:
             if roles is None:
                 roles = who.mapping if who.match is not None else {}
-            self._at(sim_time=0.0, link_time=link_time)
+            self.at(sim_time=0.0, link_time=link_time)
             self._log_labels({m: f"{m} {roles[m]}" if m in roles else f"{m}"
                               for m in self.modules})
             self.rec.reset_time()
