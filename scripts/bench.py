@@ -7,6 +7,10 @@ Robots: catalog snake6 with its gait; 30- and 100-module snakes with the caterpi
   driving the gait at 50 Hz, the IR layer recomputing links at 5 Hz as in pipeline.walk)
   over bare MuJoCo (mujoco.rollout, one thread) replaying the very same control sequence from
   the same state on the same compiled model; best of `--repeat` alternating passes of each.
+- `watch_vs_bare`: the same with the firmware's topology watch running on the physics clock
+  (watch.Watch advanced at every control update, fed every new IR snapshot: probes, the
+  start discovery), over the same bare rollout; `watch_rediscoveries` counts the discoveries
+  a change report started during that gait (stray links must start none).
 - `realtime_factor`: simulated seconds per wall second of that pipeline run (best pass).
 - `ir_linear`: IR cost per module per call at 100 modules over that at 6 (<= ~1: linear).
 - `key_vs_vf2pp`: time of conro_mj.identification.canonical_key (both keys and the comparison)
@@ -41,13 +45,14 @@ from bench_identify import bench_pair  # noqa: E402
 from bench_ir import per_call  # noqa: E402
 
 from conro_mj import catalog as cat  # noqa: E402
-from conro_mj import pipeline, shapes  # noqa: E402
+from conro_mj import latches, pipeline, shapes  # noqa: E402
 from conro_mj.configuration import Configuration, Connection  # noqa: E402
 from conro_mj.enumerate import random_tree, relabelled, ring  # noqa: E402
 from conro_mj.gait import Gait, JointWave, run_gait  # noqa: E402
 from conro_mj.ir import IRSensor  # noqa: E402
 from conro_mj.model import build_model  # noqa: E402
 from conro_mj.sim import Sim  # noqa: E402
+from conro_mj.watch import Watch  # noqa: E402
 
 SETTLE_S = 0.5
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # incl. ctrl and the solver's warm start
@@ -142,6 +147,26 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
                         on_control=lambda s, t, targets: ir.update(s.data))
         return time.perf_counter() - t0, walk
 
+    def watch_pass():
+        """The pipeline with the firmware's topology watch on the physics clock: its events
+        run up to the simulated time at every control update, fed each new IR snapshot."""
+        ir = IRSensor(robot, period=pipeline.IR_PERIOD_S)
+        restore()
+        t0 = time.perf_counter()
+        start = sim.time
+        w = Watch(ir.update(sim.data), robot.docked_ids, latches.latched(robot))
+        last = [None]
+
+        def hook(s, t, targets):
+            links = ir.update(s.data)
+            if links is not last[0]:
+                w.set_links(links)
+                last[0] = links
+            w.advance(s.time - start)
+
+        run_gait(sim, gait, mapping, seconds, on_control=hook)
+        return time.perf_counter() - t0, w
+
     # an untimed pass records the control of every physics step (and checks for NaN: Sim
     # raises PhysicsDiverged); bare MuJoCo then replays exactly these controls
     controls = []
@@ -166,10 +191,13 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
                         initial_warmstart=warmstart[None], skip_checks=True)
         return time.perf_counter() - t0
 
-    t_pipe, t_bare = math.inf, math.inf
-    for _ in range(repeat):  # alternating, so both see the same machine load
+    t_pipe, t_bare, t_watch = math.inf, math.inf, math.inf
+    for _ in range(repeat):  # alternating, so all see the same machine load
         t_pipe = min(t_pipe, pipeline_pass()[0])
         t_bare = min(t_bare, bare_pass())
+        t_watch = min(t_watch, watch_pass()[0])
+    _, watch = watch_pass()
+    switches = sum(r.reason == "change" for r in watch.history)
     restore()
     ir = IRSensor(robot)
     links = ir.links(sim.data)
@@ -182,6 +210,7 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
         "robot": name, "modules": n, "timestep_s": model.opt.timestep, "steps": steps,
         "pipeline_steps_per_s": steps / t_pipe, "bare_steps_per_s": steps / t_bare,
         "pipeline_vs_bare": t_bare / t_pipe, "realtime_factor": seconds / t_pipe,
+        "watch_vs_bare": t_bare / t_watch, "watch_rediscoveries": switches,
         "bare_realtime_factor": seconds / t_bare, "distance_m": walk.distance_m,
         "tipped": walk.tipped, "ir_call_us": ir_call * 1e6, "ir_us_per_module": ir_call * 1e6 / n,
         "links": len(links.pairs()),
@@ -221,6 +250,7 @@ def main(argv=None) -> int:
     by_n = {r["modules"]: r for r in rows}
     out = {
         "pipeline_vs_bare": {str(r["modules"]): round(r["pipeline_vs_bare"], 3) for r in rows},
+        "watch_vs_bare": {str(r["modules"]): round(r["watch_vs_bare"], 3) for r in rows},
         "realtime_factor": {str(r["modules"]): round(r["realtime_factor"], 3) for r in rows},
         "ir_linear": round(by_n[100]["ir_us_per_module"] / by_n[6]["ir_us_per_module"], 3),
         "key_vs_vf2pp": {f"{k['case']} {k['modules']}": round(k["key_vs_vf2pp"], 4)
@@ -234,12 +264,14 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(out, indent=1))
         return 0
-    print(f"{'robot':>9} {'dt ms':>6} {'pipe/bare':>10} {'RTF':>6} {'bare RTF':>9} "
-          f"{'dist m':>7} {'tipped':>7} {'IR us/mod':>10} {'msgs/paper':>11} {'hops/paper':>11}")
+    print(f"{'robot':>9} {'dt ms':>6} {'pipe/bare':>10} {'watch/bare':>11} {'RTF':>6} "
+          f"{'bare RTF':>9} {'dist m':>7} {'tipped':>7} {'IR us/mod':>10} {'msgs/paper':>11} "
+          f"{'hops/paper':>11}")
     for r in rows:
         d = r["discovery"]
         print(f"{r['robot']:>9} {r['timestep_s'] * 1e3:>6.1f} {r['pipeline_vs_bare']:>10.3f} "
-              f"{r['realtime_factor']:>6.2f} {r['bare_realtime_factor']:>9.2f} "
+              f"{r['watch_vs_bare']:>11.3f} {r['realtime_factor']:>6.2f} "
+              f"{r['bare_realtime_factor']:>9.2f} "
               f"{r['distance_m']:>7.3f} {str(r['tipped']):>7} {r['ir_us_per_module']:>10.1f} "
               f"{d['messages_ratio']:>11.3f} {d['hops_ratio']:>11.3f}")
     print(f"IR cost per module, 100 vs 6 modules: {out['ir_linear']}")
