@@ -25,7 +25,7 @@ import itertools
 import math
 from collections import deque
 from collections.abc import Callable, Generator, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -555,12 +555,10 @@ def check_module_ids(module_ids: Iterable[int]) -> list[int]:
     return [int(i) for i in ids]
 
 
-@dataclass(order=True)
-class _Event:
-    time: float
-    order: int
-    owner: int = field(compare=False)
-    action: Callable[[], None] = field(compare=False)
+# A scheduled event: (time, order, owner, action). A plain tuple, so the heap compares
+# in C; `order` (a counter) is unique, so ties in time keep the order of scheduling and
+# the action itself is never compared.
+_Event = tuple[float, int, int, Callable[[], None]]
 
 
 class Network:
@@ -611,7 +609,7 @@ class Network:
     # clock
     def at(self, time: float, owner: int, action: Callable[[], None]) -> None:
         """Run `action` at link time `time`, unless node `owner` is dead by then."""
-        heapq.heappush(self._events, _Event(time, next(self._order), owner, action))
+        heapq.heappush(self._events, (time, next(self._order), owner, action))
 
     def alive(self, node_id: int) -> bool:
         """False once a node's fault has struck (the host never fails)."""
@@ -716,10 +714,9 @@ class Network:
             self.at(self.now, mod.id, mod.power_up)
 
     def _step(self) -> None:
-        ev = heapq.heappop(self._events)
-        self.now = ev.time
-        if self.alive(ev.owner):
-            ev.action()
+        self.now, _, owner, action = heapq.heappop(self._events)
+        if self.alive(owner):
+            action()
 
     def advance(self, until: float) -> None:
         """Process every event with time <= `until`, then leave `now == until`. Powers the
@@ -727,7 +724,7 @@ class Network:
         if not until >= self.now:
             raise ValueError(f"advance to {until} s: the network is already at {self.now} s")
         self.power_up()
-        while self._events and self._events[0].time <= until:
+        while self._events and self._events[0][0] <= until:
             self._step()
         self.now = float(until)
 
@@ -740,7 +737,7 @@ class Network:
         self.host.done = False
         self.at(self.now, HOST_ID, lambda: self.host.start(program))
         while self._events and not self.host.done:
-            if max_time is not None and self._events[0].time > max_time:
+            if max_time is not None and self._events[0][0] > max_time:
                 self.now = max_time
                 break
             self._step()
