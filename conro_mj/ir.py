@@ -1,4 +1,5 @@
-"""The virtual infrared layer: which port pairs can talk, from simulated geometry only."""
+"""The virtual infrared layer: which port pairs can talk, and what each receiver hears
+(received strength, for guided docking), from simulated geometry only."""
 
 from __future__ import annotations
 
@@ -85,6 +86,8 @@ class IRSensor:
                                   for z in (-1, 0, 1)], dtype=np.int64)
         small = len(self.ports) <= SMALL_ROBOT_FACES
         self._all_pairs = np.triu_indices(len(self.ports), k=1) if small else None
+        self._sense_range = mod.IR_SENSE_RANGE
+        self._index = {p: i for i, p in enumerate(self.ports)}
         self._cache: IRLinks | None = None
         self.calls = 0
 
@@ -127,6 +130,50 @@ class IRSensor:
             peer[self.host] = (HOST_ID, HOST_PORT)
             peer[(HOST_ID, HOST_PORT)] = self.host
         return IRLinks(peer, float(data.time))
+
+    def strengths(self, data) -> dict[PortRef, dict[PortRef, float]]:
+        """Received strengths now: receiver (module, port) -> {emitter (module, port): s}
+        for every emitter of another module it hears (s > 0, see strength_model; the ports
+        holding the host cable take no part). Occlusion by collision geoms as for links."""
+        n = len(self.ports)
+        e, r = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+        e, r = e.ravel(), r.ravel()
+        keep = (self._module[e] != self._module[r]) & ~self._cabled[e] & ~self._cabled[r]
+        e, r = e[keep], r[keep]
+        pe, pr = data.site_xpos[self._emit[e]], data.site_xpos[self._recv[r]]
+        near = ((pr - pe) ** 2).sum(axis=1) <= self._sense_range**2
+        e, r = e[near], r[near]
+        s = self._strength_pairs(data, e, r)
+        out: dict[PortRef, dict[PortRef, float]] = {}
+        for k in np.flatnonzero(s > 0):
+            out.setdefault(self.ports[r[k]], {})[self.ports[e[k]]] = float(s[k])
+        return out
+
+    def strength(self, data, receiver: PortRef, emitter: PortRef) -> float:
+        """What one receiver reads from one emitter now (0 if it hears nothing of it)."""
+        e, r = self._index[emitter], self._index[receiver]
+        if self._module[e] == self._module[r] or self._cabled[e] or self._cabled[r]:
+            return 0.0
+        return float(self._strength_pairs(data, np.array([e]), np.array([r]))[0])
+
+    def _strength_pairs(self, data, e: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """Strengths emitter e[k] -> receiver r[k] (indices into self.ports), with one
+        mj_ray per pair that would read more than zero."""
+        normals = data.site_xmat[self._face][:, [0, 3, 6]]
+        emitters, receivers = data.site_xpos[self._emit], data.site_xpos[self._recv]
+        v = receivers[r] - emitters[e]
+        dist = np.sqrt((v**2).sum(axis=1))
+        touching = dist < _CONTACT_DISTANCE
+        u = v / np.where(touching, 1.0, dist)[:, None]
+        # touching: no direction between the two points, the faces' opposition is the angle
+        opposed = -np.einsum("ij,ij->i", normals[e], normals[r])
+        ce = np.where(touching, opposed, np.einsum("ij,ij->i", normals[e], u))
+        cr = np.where(touching, opposed, -np.einsum("ij,ij->i", normals[r], u))
+        s = strength_model(dist, ce, cr)
+        for k in np.flatnonzero((s > 0) & ~touching):
+            if not self._clear(data, int(e[k]), int(r[k]), emitters, receivers, dist[k]):
+                s[k] = 0.0
+        return s
 
     def _nearby(self, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Index pairs (i < j) of faces within one cell size of each other. A spatial hash
@@ -176,3 +223,19 @@ class IRSensor:
                                   int(self._body[i]), geom)
         return not (0 <= hit < dist - _CONTACT_DISTANCE
                     and self.model.geom_bodyid[geom[0]] != self._body[j])
+
+
+
+def strength_model(dist, cos_emitter, cos_receiver):
+    """The received strength (module.py, "Received strength"): 1 at contact and aligned,
+    falling as inverse-square with distance (saturating below IR_STRENGTH_NEAR) and as
+    cos^k with each angle off an axis; 0 below IR_SENSE_FLOOR (so beyond IR_SENSE_RANGE)
+    or outside the IR_SENSE_HALF_ANGLE_DEG cones. Arrays or floats in, an array out."""
+    from conro_mj import module as mod
+
+    dist, ce, cr = (np.asarray(x, dtype=float) for x in (dist, cos_emitter, cos_receiver))
+    cut = math.cos(math.radians(mod.IR_SENSE_HALF_ANGLE_DEG))
+    ok = (dist <= mod.IR_SENSE_RANGE) & (ce >= cut) & (cr >= cut)
+    aim = (np.clip(ce, 0, 1) * np.clip(cr, 0, 1)) ** mod.IR_STRENGTH_EXPONENT
+    s = np.where(ok, aim / (1.0 + (dist / mod.IR_STRENGTH_NEAR) ** 2), 0.0)
+    return np.where(s >= mod.IR_SENSE_FLOOR, s, 0.0)

@@ -152,6 +152,44 @@ IR_RANGE = 0.020  # m. ASSUMPTION: short-range serial link, reliable to 2 cm.
 IR_BEAM_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: emitter half-power half-angle.
 IR_ACCEPT_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: receiver field of view, half-angle.
 IR_UPDATE_PERIOD = 0.2  # s between IR link recomputations during a run (5 Hz). ASSUMPTION.
+# Received strength (IRSensor.strengths), an analog reading of the receiver, for docking:
+#   s = cos^k(theta_e) * cos^k(theta_r) / (1 + (r / r0)^2), 1 at contact and aligned,
+# where r is emitter-receiver distance and theta_e / theta_r the angles of the line between
+# them off the emitter's and the receiver's axes (the face normals). ASSUMPTION, a
+# Lambertian-like LED (cos^k) on a cosine-weighted photodiode with inverse-square spreading.
+# k: the same 30 deg half-power half-angle as IR_BEAM_HALF_ANGLE_DEG, cos^k(30 deg) = 0.5.
+IR_STRENGTH_EXPONENT = math.log(0.5) / math.log(math.cos(math.radians(30.0)))  # 4.82
+# r0: below a few mm the photodiode saturates instead of growing as 1/r^2. ASSUMPTION, of
+# the order of the 5 mm LED package.
+IR_STRENGTH_NEAR = 0.005  # m
+# Sensing (not talking) floor and range: ASSUMPTION, a 10-bit ADC on the photodiode resolves
+# 1/1024 of full scale; a lower reading is noise and is reported as 0. Aligned, s falls to
+# that floor at r = r0 * sqrt(1023) = 16 cm, the sensing range. Larger than the 2 cm link
+# range because a level needs no decoded 9600 baud bits, only a reading above the noise.
+# The cones cut off at 60 deg, where cos^k is 1/28 of the on-axis value.
+IR_SENSE_FLOOR = 1.0 / 1024
+IR_SENSE_RANGE = IR_STRENGTH_NEAR * math.sqrt(1.0 / IR_SENSE_FLOOR - 1.0)  # m, 0.16
+IR_SENSE_HALF_ANGLE_DEG = 60.0
+# --- Docking: latch tolerance and the IR-guided approach (conro_mj/docking.py) ------------
+# Latch tolerance. ASSUMPTION: Conro's latch pins enter chamfered holes that pull a face in
+# from a few mm and degrees off (the suggested values): face centres within 3 mm,
+# face frames within 5 deg (the full relative rotation, so tilt and roll count), and the
+# IR pair of the two faces linked (which also refuses a face turned over).
+LATCH_CENTRE_TOL = 0.003  # m
+LATCH_ANGLE_TOL_DEG = 5.0
+# Approach controller (pattern search on the log of the strengths). ASSUMPTION, tuned in
+# simulation: a probe steps one joint target by DOCK_STEP_DEG (halved down to
+# DOCK_MIN_STEP_DEG when a whole sweep finds nothing better), holds it DOCK_DWELL_S (the
+# servo slews 4 deg in 7 ms; the rest lets the chain settle on the floor) and reads.
+DOCK_STEP_DEG = 4.0
+DOCK_MIN_STEP_DEG = 0.5
+DOCK_DWELL_S = 0.1
+DOCK_TIMEOUT_S = 20.0  # simulated seconds before a dock event fails
+# Nothing heard at the start: scan the targets of the first two joints (the active
+# module's and the next one's) on a square spiral of 8 deg steps out to +-32 deg (80
+# points, 8 s at the dwell) until the target's emitter is heard. ASSUMPTION, tuned.
+DOCK_SCAN_STEP_DEG = 8.0
+DOCK_SCAN_POINTS = 4
 # Link protocol over the IR pair. ASSUMPTION: 9600 baud 8N1 serial (10 bits per byte),
 # 1 ms processing per hop in the module firmware.
 IR_BIT_RATE = 9600.0  # bit/s

@@ -1,0 +1,214 @@
+"""Guided docking: the latch tolerance (physics) and an IR-guided approach (controller).
+
+Two halves with different rights:
+- `latch_tolerance` is the latch's mechanics: it reads the simulated geometry of the two
+  faces (centres, frames) and the IR link, as pins entering holes would "read" them.
+- `dock` is the module's controller: it reads only IR strengths (through a `read`
+  callable) and the latch's yes/no (through `latched`), and writes only the joint targets
+  it was given. It never sees the plan (the assembly's docks) nor any pose: a test deletes
+  the plan and it still docks.
+
+What the controller hears (ASSUMPTION): before a link exists, only M's own receiver on its
+active face (port 1) reading T's port-p emitter; once the IR pair is linked, T can tell M
+what T's receiver reads of M's emitter, and the controller climbs both.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from conro_mj import geometry
+from conro_mj import module as mod
+from conro_mj.configuration import BELLY_DOWN, BELLY_UP
+from conro_mj.ir import IRSensor
+
+Reading = tuple[float, float | None]  # (M hears T, T hears M or None before a link)
+Joint = tuple[int, str]  # (module id, "yaw" | "pitch")
+
+
+def face_world(sim, module: int, port: int) -> np.ndarray:
+    """World pose (4x4) of a port's face frame (x = outward normal)."""
+    site = sim.robot.modules[module].port_site[port]
+    t = np.eye(4)
+    t[:3, :3] = sim.data.site_xmat[site].reshape(3, 3)
+    t[:3, 3] = sim.data.site_xpos[site]
+    return t
+
+
+def _rotation_deg(r: np.ndarray) -> float:
+    return math.degrees(math.acos(float(np.clip((np.trace(r) - 1) / 2, -1, 1))))
+
+
+def latch_tolerance(sim, active: int, passive: int, port: int,
+                    sensor: IRSensor | None = None) -> tuple[bool, float, float]:
+    """Can M's latch close on (passive, port) now? -> (ok, centre_mm, angle_deg).
+
+    centre_mm: distance between the two face centres; angle_deg: the rotation between the
+    passive face's actual frame and where a dock (belly-down or belly-up, the nearer) would
+    put it. ok: centre within LATCH_CENTRE_TOL, angle within LATCH_ANGLE_TOL_DEG and the IR
+    pair of the two faces linked (`sensor`: an IRSensor of sim's robot, made if None).
+    """
+    a, b = face_world(sim, active, mod.ACTIVE_PORT), face_world(sim, passive, port)
+    centre = float(np.linalg.norm(a[:3, 3] - b[:3, 3]))
+    angle = math.inf
+    for orientation in (BELLY_DOWN, BELLY_UP):
+        # where the passive face would be: the dock pose, expressed face to face
+        rel = np.linalg.inv(geometry.face_pose(mod.ACTIVE_PORT)) @ geometry.dock_pose(
+            mod.ACTIVE_PORT, orientation, port) @ geometry.face_pose(port)
+        want = a @ rel
+        angle = min(angle, _rotation_deg(want[:3, :3].T @ b[:3, :3]))
+    ok = centre <= mod.LATCH_CENTRE_TOL and angle <= mod.LATCH_ANGLE_TOL_DEG
+    if ok:
+        sensor = sensor or IRSensor(sim.robot)
+        ok = sensor.links(sim.data).across(active, mod.ACTIVE_PORT) == (passive, port)
+    return ok, centre * 1000.0, angle
+
+
+def ir_reader(sensor: IRSensor, sim, active: int, target: int, port: int
+              ) -> Callable[[], Reading]:
+    """The controller's ears: M's port-1 receiver hearing T's port-p emitter, and (once that
+    pair is linked, as T's message over the link) T's receiver hearing M's emitter."""
+    me, them = (active, mod.ACTIVE_PORT), (target, port)
+
+    def read() -> Reading:
+        heard = sensor.strength(sim.data, me, them)
+        linked = heard > 0 and sensor.links(sim.data).across(*me) == them
+        return heard, sensor.strength(sim.data, them, me) if linked else None
+
+    return read
+
+
+@dataclass
+class DockParams:
+    step_deg: float = mod.DOCK_STEP_DEG
+    min_step_deg: float = mod.DOCK_MIN_STEP_DEG
+    dwell_s: float = mod.DOCK_DWELL_S
+    timeout_s: float = mod.DOCK_TIMEOUT_S
+    scan_deg: float = mod.DOCK_SCAN_STEP_DEG
+    scan_points: int = mod.DOCK_SCAN_POINTS
+
+
+@dataclass
+class DockResult:
+    """ok; simulated seconds the approach took; why it failed ("" on success); the best
+    and last readings; the probe trace (t, M hears, T hears or None)."""
+
+    ok: bool
+    time_s: float
+    reason: str
+    best: Reading
+    last: Reading
+    probes: int
+    trace: list[tuple[float, float, float | None]] = field(default_factory=list, repr=False)
+
+
+def _scan(step_deg: float, points: int) -> list[tuple[float, float]]:
+    """Offsets (deg) of a square spiral of (2 * points + 1)^2 grid points, nearest first."""
+    grid = [(a, b) for a in range(-points, points + 1) for b in range(-points, points + 1)]
+    grid.sort(key=lambda g: (max(abs(g[0]), abs(g[1])), abs(g[0]) + abs(g[1]), g))
+    return [(a * step_deg, b * step_deg) for a, b in grid[1:]]
+
+
+def _score(a: Reading, b: Reading) -> tuple[float, float]:
+    """Comparable scores of two readings: the mean log strength of both receivers when both
+    readings have T's part, else M's alone (so a comparison never mixes the two)."""
+    def one(r: Reading, both: bool) -> float:
+        s = [r[0]] + ([r[1]] if both else [])
+        return float(np.mean([math.log(x) if x > 0 else -1e9 for x in s]))
+    both = a[1] is not None and b[1] is not None
+    return one(a, both), one(b, both)
+
+
+def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callable[[], bool],
+         params: DockParams | None = None) -> DockResult:
+    """Climb the IR strength with `joints` until `latched()` says the latch can close, or
+    time out.
+
+    A pattern search: for each joint in turn, step its target by +-step (kept if the
+    reading improves), halving the step after a sweep that found nothing better. Touches
+    only `sim.set_targets`, `sim.step`, `sim.time` and the servo targets of `joints`.
+    """
+    p = params or DockParams()
+    dt = sim.model.opt.timestep
+    per_tick = max(1, int(round(mod.SERVO_COMMAND_PERIOD / dt)))
+    act = {j: sim.robot.modules[j[0]].actuator[j[1]] for j in joints}
+    lo = {j: sim.model.actuator_actrange[a][0] for j, a in act.items()}
+    hi = {j: sim.model.actuator_actrange[a][1] for j, a in act.items()}
+    now = sim.targets()
+    x = {j: float(now[a]) for j, a in act.items()}
+    start = sim.time
+    trace: list[tuple[float, float, float | None]] = []
+    state = {"done": False}
+
+    def hold(seconds: float) -> Reading | None:
+        """Run with the current targets; None once the latch can close."""
+        end = sim.time + seconds - 1e-9
+        while sim.time < end:
+            sim.step(per_tick)
+            if latched():
+                state["done"] = True
+                return None
+        r = read()
+        trace.append((sim.time - start, r[0], r[1]))
+        return r
+
+    def go(values: dict[Joint, float]) -> Reading | None:
+        sim.set_targets({m: {j: v} for (m, j), v in values.items()})
+        return hold(p.dwell_s)
+
+    def result(ok: bool, reason: str, last: Reading) -> DockResult:
+        best = max(((t[1], t[2]) for t in trace), key=lambda r: r[0], default=(0.0, None))
+        return DockResult(ok, sim.time - start, reason, best, last, len(trace), trace)
+
+    base = hold(0.0) if not latched() else None
+    if base is None:
+        return result(True, "", read())
+    heard_any = base[0] > 0
+    if not heard_any:  # nothing heard: scan the first two joints outwards until something is
+        for offsets in _scan(p.scan_deg, p.scan_points):
+            trial = {j: min(max(x[j] + math.radians(o), lo[j]), hi[j])
+                     for j, o in zip(joints[:2], offsets, strict=False)}
+            r = go(trial)
+            if r is None:
+                return result(True, "", read())
+            if r[0] > 0:
+                x.update(trial)
+                base, heard_any = r, True
+                break
+            if sim.time - start >= p.timeout_s:
+                break
+        else:
+            go({j: x[j] for j in joints[:2]})  # nothing anywhere: back to the start
+    step = math.radians(p.step_deg)
+    while sim.time - start < p.timeout_s:
+        improved = False
+        for j in joints:
+            for sign in (1.0, -1.0):
+                trial = min(max(x[j] + sign * step, lo[j]), hi[j])
+                if trial == x[j]:
+                    continue
+                r = go({j: trial})
+                if r is None:
+                    return result(True, "", read())
+                heard_any |= r[0] > 0
+                new, old = _score(r, base)
+                if new > old:
+                    x[j], base, improved = trial, r, True
+                    break
+            else:  # neither direction helped: back to where it was
+                r = go({j: x[j]})
+                if r is None:
+                    return result(True, "", read())
+                base = r
+        if not improved:
+            step = max(step / 2, math.radians(p.min_step_deg))
+    last = read()
+    if not heard_any:
+        return result(False, f"no IR signal: the active face never heard the target's "
+                      f"emitter in {p.timeout_s:g} s", last)
+    return result(False, f"latch tolerance not reached in {p.timeout_s:g} s (best strength "
+                  f"{max(t[1] for t in trace):.3g}, last {last[0]:.3g})", last)
