@@ -90,6 +90,7 @@ class DockParams:
     timeout_s: float = mod.DOCK_TIMEOUT_S
     scan_deg: float = mod.DOCK_SCAN_STEP_DEG
     scan_points: int = mod.DOCK_SCAN_POINTS
+    pairs: bool = True  # also probe adjacent joints in opposition
 
 
 @dataclass
@@ -129,7 +130,10 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
     time out.
 
     A pattern search: for each joint in turn, step its target by +-step (kept if the
-    reading improves), halving the step after a sweep that found nothing better. Touches
+    reading improves; then adjacent pairs in opposition likewise), halving the step after
+    a sweep that found nothing better. Nothing heard at the start: a spiral scan of the
+    first two joints until something is. Heard, then lost: back through the kept targets,
+    newest first, until heard again. Touches
     only `sim.set_targets`, `sim.step`, `sim.time` and the servo targets of `joints`.
     """
     p = params or DockParams()
@@ -178,29 +182,50 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
             if r[0] > 0:
                 x.update(trial)
                 base, heard_any = r, True
+                kept = [dict(x)]
                 break
             if sim.time - start >= p.timeout_s:
                 break
         else:
             go({j: x[j] for j in joints[:2]})  # nothing anywhere: back to the start
     step = math.radians(p.step_deg)
+    # each joint alone, then adjacent pairs in opposition (turn one way, the next the other:
+    # the face turns or slides sideways with little change of distance, which gets a face
+    # whose corner already touches out of the wedge)
+    directions = [{j: 1.0} for j in joints]
+    directions += [{a: 1.0, b: -1.0} for a, b in zip(joints, joints[1:], strict=False)]
+    directions = directions if p.pairs else directions[: len(joints)]
+    kept = [dict(x)] if heard_any else []  # targets where the target was heard, in order
     while sim.time - start < p.timeout_s:
+        if heard_any and base[0] == 0:
+            # lost it (e.g. the face slid past the other's edge, out of the cones): retrace
+            # the kept targets, newest first, until the emitter is heard again
+            while kept and base[0] == 0 and sim.time - start < p.timeout_s:
+                x = dict(kept.pop())
+                base = go(x)
+                if base is None:
+                    return result(True, "", read())
+            step = max(step / 2, math.radians(p.min_step_deg))
+            if base[0] == 0:
+                continue
         improved = False
-        for j in joints:
+        for d in directions:
             for sign in (1.0, -1.0):
-                trial = min(max(x[j] + sign * step, lo[j]), hi[j])
-                if trial == x[j]:
+                trial = {j: min(max(x[j] + sign * c * step, lo[j]), hi[j]) for j, c in d.items()}
+                if all(trial[j] == x[j] for j in d):
                     continue
-                r = go({j: trial})
+                r = go(trial)
                 if r is None:
                     return result(True, "", read())
                 heard_any |= r[0] > 0
                 new, old = _score(r, base)
                 if new > old:
-                    x[j], base, improved = trial, r, True
+                    x.update(trial)
+                    base, improved = r, True
+                    kept.append(dict(x))
                     break
             else:  # neither direction helped: back to where it was
-                r = go({j: x[j]})
+                r = go({j: x[j] for j in d})
                 if r is None:
                     return result(True, "", read())
                 base = r
@@ -212,3 +237,20 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
                       f"emitter in {p.timeout_s:g} s", last)
     return result(False, f"latch tolerance not reached in {p.timeout_s:g} s (best strength "
                   f"{max(t[1] for t in trace):.3g}, last {last[0]:.3g})", last)
+
+
+def curl_targets(chain: list[int], standoff_deg: float = mod.CURL_STANDOFF_DEG, controlled: int = 3,
+                 error_deg: dict[int, float] | None = None) -> dict[int, dict[str, float]]:
+    """Open-loop targets that curl a belly-down snake into a flat ring: every yaw bent by
+    360/n deg (the bends of a regular n-gon in the floor plane; pitch 0 keeps both end faces
+    on the floor at the same height), the `controlled` modules nearest the head bent
+    `standoff_deg` less so that the head stops short of the tail and the IR approach does the
+    rest. `chain` runs tail to head; `error_deg` adds a per-module yaw error (a sloppy curl)."""
+    n = len(chain)
+    bend = 360.0 / n
+    out = {}
+    for k, m in enumerate(chain):
+        yaw = bend - (standoff_deg if k >= n - controlled else 0.0)
+        yaw += (error_deg or {}).get(m, 0.0)
+        out[m] = {"yaw": math.radians(yaw), "pitch": 0.0}
+    return out

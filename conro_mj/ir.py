@@ -87,6 +87,7 @@ class IRSensor:
         small = len(self.ports) <= SMALL_ROBOT_FACES
         self._all_pairs = np.triu_indices(len(self.ports), k=1) if small else None
         self._sense_range = mod.IR_SENSE_RANGE
+        self._recess = mod.IR_RECESS
         self._index = {p: i for i, p in enumerate(self.ports)}
         self._cache: IRLinks | None = None
         self.calls = 0
@@ -164,11 +165,12 @@ class IRSensor:
         v = receivers[r] - emitters[e]
         dist = np.sqrt((v**2).sum(axis=1))
         touching = dist < _CONTACT_DISTANCE
-        u = v / np.where(touching, 1.0, dist)[:, None]
-        # touching: no direction between the two points, the faces' opposition is the angle
-        opposed = -np.einsum("ij,ij->i", normals[e], normals[r])
-        ce = np.where(touching, opposed, np.einsum("ij,ij->i", normals[e], u))
-        cr = np.where(touching, opposed, -np.einsum("ij,ij->i", normals[r], u))
+        # the angles are those of the line between the recessed LED and photodiode, each
+        # IR_RECESS behind its face: well defined even when the faces touch
+        w = v + self._recess * (normals[e] - normals[r])
+        u = w / np.maximum(np.sqrt((w**2).sum(axis=1)), 1e-9)[:, None]
+        ce = np.einsum("ij,ij->i", normals[e], u)
+        cr = -np.einsum("ij,ij->i", normals[r], u)
         s = strength_model(dist, ce, cr)
         for k in np.flatnonzero((s > 0) & ~touching):
             if not self._clear(data, int(e[k]), int(r[k]), emitters, receivers, dist[k]):
@@ -229,8 +231,9 @@ class IRSensor:
 def strength_model(dist, cos_emitter, cos_receiver):
     """The received strength (module.py, "Received strength"): 1 at contact and aligned,
     falling as inverse-square with distance (saturating below IR_STRENGTH_NEAR) and as
-    cos^k with each angle off an axis; 0 below IR_SENSE_FLOOR (so beyond IR_SENSE_RANGE)
-    or outside the IR_SENSE_HALF_ANGLE_DEG cones. Arrays or floats in, an array out."""
+    cos^k with each angle off an axis (IRSensor measures the angles between the recessed
+    LED and photodiode, IR_RECESS behind their faces); 0 below IR_SENSE_FLOOR (so beyond
+    IR_SENSE_RANGE) or outside the IR_SENSE_HALF_ANGLE_DEG cones. Arrays or floats in, an array out."""
     from conro_mj import module as mod
 
     dist, ce, cr = (np.asarray(x, dtype=float) for x in (dist, cos_emitter, cos_receiver))

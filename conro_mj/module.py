@@ -162,6 +162,11 @@ IR_STRENGTH_EXPONENT = math.log(0.5) / math.log(math.cos(math.radians(30.0)))  #
 # r0: below a few mm the photodiode saturates instead of growing as 1/r^2. ASSUMPTION, of
 # the order of the 5 mm LED package.
 IR_STRENGTH_NEAR = 0.005  # m
+# The angles are measured from the LED and the photodiode, each recessed this far behind its
+# face in its pocket of the delrin cube (so at contact, aligned, they are 2 * 4 mm apart on
+# the axis, and a face offset sideways or turned while touching reads less, smoothly).
+# ASSUMPTION: the pocket depth is not published.
+IR_RECESS = 0.004  # m
 # Sensing (not talking) floor and range: ASSUMPTION, a 10-bit ADC on the photodiode resolves
 # 1/1024 of full scale; a lower reading is noise and is reported as 0. Aligned, s falls to
 # that floor at r = r0 * sqrt(1023) = 16 cm, the sensing range. Larger than the 2 cm link
@@ -189,6 +194,11 @@ DOCK_TIMEOUT_S = 20.0  # simulated seconds before a dock event fails
 # module's and the next one's) on a square spiral of 8 deg steps out to +-32 deg (80
 # points, 8 s at the dwell) until the target's emitter is heard. ASSUMPTION, tuned.
 DOCK_SCAN_STEP_DEG = 8.0
+# The snake's curl (docking.curl_targets) leaves the head this far short per controlled
+# joint: 8 deg on three yaws puts the head ~95 mm and ~38 deg off the tail's face, outside
+# the receiver's cone, so the approach starts with the scan. ASSUMPTION, a choice.
+CURL_STANDOFF_DEG = 8.0
+CURL_SECONDS = 1.0  # simulated seconds the open-loop curl is given before the approach
 DOCK_SCAN_POINTS = 4
 # Link protocol over the IR pair. ASSUMPTION: 9600 baud 8N1 serial (10 bits per byte),
 # 1 ms processing per hop in the module firmware.

@@ -1,0 +1,96 @@
+"""IR-guided docking of a snake's head into its own tail: docked fraction over seeds.
+
+Each run: a belly-down snake of n modules (host cable on the tail's side port 4, so the
+tail's end face is free), a seeded start (pipeline.perturb_start), 0.3 s settling, the
+open-loop curl (docking.curl_targets: every yaw 360/n deg, the three nearest the head
+CURL_STANDOFF_DEG short) for CURL_SECONDS, then docking.dock on the yaws of the head and
+the two modules behind it, reading IR strengths only, until the latch tolerance holds or
+DOCK_TIMEOUT_S. "sloppy" adds a seeded +-5 deg error to every curl target.
+
+    python scripts/bench_docking.py [--seeds 10] [--sizes 6 8] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from conro_mj import docking, shapes
+from conro_mj import module as mod
+from conro_mj.ir import IRSensor
+from conro_mj.model import build_model
+from conro_mj.pipeline import perturb_start
+from conro_mj.sim import Sim
+
+SETTLE_S = 0.3
+SLOPPY_DEG = 5.0
+
+
+def curled_snake(n: int, seed: int, sloppy: bool = False):
+    """A settled, curled n-snake ready for the approach: (sim, sensor, chain tail->head)."""
+    robot = build_model(shapes.snake(n, host=(1, 4)))
+    sim = Sim(robot)
+    perturb_start(sim, seed)
+    sim.settle(SETTLE_S)
+    chain = list(range(1, n + 1))
+    rng = np.random.default_rng([seed, 1])
+    error = {m: float(rng.uniform(-SLOPPY_DEG, SLOPPY_DEG)) for m in chain} if sloppy else None
+    sim.set_targets(docking.curl_targets(chain, error_deg=error))
+    sim.run(mod.CURL_SECONDS)
+    return sim, IRSensor(robot), chain
+
+
+def one_run(n: int, seed: int, sloppy: bool = False) -> dict:
+    sim, ir, chain = curled_snake(n, seed, sloppy)
+    head, tail = chain[-1], chain[0]
+    start = docking.latch_tolerance(sim, head, tail, 3, ir)
+    result = docking.dock(sim, [(m, "yaw") for m in chain[::-1][:3]],
+                          docking.ir_reader(ir, sim, head, tail, 3),
+                          lambda: docking.latch_tolerance(sim, head, tail, 3, ir)[0])
+    ok, centre, angle = docking.latch_tolerance(sim, head, tail, 3, ir)
+    return {"n": n, "seed": seed, "sloppy": sloppy, "ok": result.ok, "time_s": result.time_s,
+            "start_centre_mm": start[1], "start_angle_deg": start[2], "centre_mm": centre,
+            "angle_deg": angle, "probes": result.probes, "reason": result.reason}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--sizes", type=int, nargs="+", default=[6, 8])
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    t0 = time.perf_counter()
+    runs = [one_run(n, s, sloppy) for n in args.sizes for sloppy in (False, True)
+            for s in range(args.seeds)]
+    if args.json:
+        json.dump(runs, sys.stdout, indent=1)
+        print()
+        return 0
+    print(f"{'n':>2} {'curl':<7} {'docked':>7} {'t med s':>8} {'t max s':>8} "
+          f"{'start mm':>9} {'start deg':>9} {'centre mm':>10} {'angle deg':>10}")
+    for n in args.sizes:
+        for sloppy in (False, True):
+            rs = [r for r in runs if r["n"] == n and r["sloppy"] == sloppy]
+            ok = [r for r in rs if r["ok"]]
+            t = [r["time_s"] for r in ok] or [float("nan")]
+            print(f"{n:>2} {'sloppy' if sloppy else 'exact':<7} {len(ok):>3}/{len(rs):<3} "
+                  f"{statistics.median(t):>8.2f} {max(t):>8.2f} "
+                  f"{statistics.mean(r['start_centre_mm'] for r in rs):>9.1f} "
+                  f"{statistics.mean(r['start_angle_deg'] for r in rs):>9.1f} "
+                  f"{statistics.mean(r['centre_mm'] for r in ok or rs):>10.2f} "
+                  f"{statistics.mean(r['angle_deg'] for r in ok or rs):>10.2f}")
+            for r in rs:
+                if not r["ok"]:
+                    print(f"   seed {r['seed']}: {r['reason']}")
+    print(f"({time.perf_counter() - t0:.0f} s wall; centre/angle: final errors of the docked "
+          "runs, start: before the approach)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
