@@ -233,7 +233,8 @@ def strength_model(dist, cos_emitter, cos_receiver):
     falling as inverse-square with distance (saturating below IR_STRENGTH_NEAR) and as
     cos^k with each angle off an axis (IRSensor measures the angles between the recessed
     LED and photodiode, IR_RECESS behind their faces); 0 below IR_SENSE_FLOOR (so beyond
-    IR_SENSE_RANGE) or outside the IR_SENSE_HALF_ANGLE_DEG cones. Arrays or floats in, an array out."""
+    IR_SENSE_RANGE) or outside the IR_SENSE_HALF_ANGLE_DEG cones. Arrays or floats in, an
+    array out."""
     from conro_mj import module as mod
 
     dist, ce, cr = (np.asarray(x, dtype=float) for x in (dist, cos_emitter, cos_receiver))
