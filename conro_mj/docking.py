@@ -90,7 +90,8 @@ class DockParams:
     timeout_s: float = mod.DOCK_TIMEOUT_S
     scan_deg: float = mod.DOCK_SCAN_STEP_DEG
     scan_points: int = mod.DOCK_SCAN_POINTS
-    pairs: bool = True  # also probe adjacent joints in opposition
+    pairs: bool = False  # also probe adjacent joints in opposition (measured: no better)
+    wiggle_deg: tuple[float, ...] = mod.DOCK_WIGGLE_DEG  # () for none
 
 
 @dataclass
@@ -133,7 +134,8 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
     reading improves; then adjacent pairs in opposition likewise), halving the step after
     a sweep that found nothing better. Nothing heard at the start: a spiral scan of the
     first two joints until something is. Heard, then lost: back through the kept targets,
-    newest first, until heard again. Touches
+    newest first, until heard again. Stalled at the smallest step: a wiggle along each
+    direction through DOCK_WIGGLE_DEG offsets, then the search goes on. Touches
     only `sim.set_targets`, `sim.step`, `sim.time` and the servo targets of `joints`.
     """
     p = params or DockParams()
@@ -230,7 +232,23 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
                     return result(True, "", read())
                 base = r
         if not improved:
-            step = max(step / 2, math.radians(p.min_step_deg))
+            if step <= math.radians(p.min_step_deg) + 1e-12 and p.wiggle_deg:
+                # stalled: wiggle through growing offsets about the best targets (the latch
+                # is watched all along, so passing through the tolerance is enough), then
+                # go back and search on with a fresh step
+                for d in directions:
+                    for a in p.wiggle_deg:
+                        for sign in (1.0, -1.0):
+                            trial = {j: min(max(x[j] + sign * c * math.radians(a), lo[j]),
+                                            hi[j]) for j, c in d.items()}
+                            if go(trial) is None:
+                                return result(True, "", read())
+                    base = go({j: x[j] for j in d})
+                    if base is None:
+                        return result(True, "", read())
+                step = math.radians(p.step_deg)
+            else:
+                step = max(step / 2, math.radians(p.min_step_deg))
     last = read()
     if not heard_any:
         return result(False, f"no IR signal: the active face never heard the target's "

@@ -162,11 +162,12 @@ IR_STRENGTH_EXPONENT = math.log(0.5) / math.log(math.cos(math.radians(30.0)))  #
 # r0: below a few mm the photodiode saturates instead of growing as 1/r^2. ASSUMPTION, of
 # the order of the 5 mm LED package.
 IR_STRENGTH_NEAR = 0.005  # m
-# The angles are measured from the LED and the photodiode, each recessed this far behind its
-# face in its pocket of the delrin cube (so at contact, aligned, they are 2 * 4 mm apart on
-# the axis, and a face offset sideways or turned while touching reads less, smoothly).
-# ASSUMPTION: the pocket depth is not published.
-IR_RECESS = 0.004  # m
+# Where the angles are measured from: the LED and the photodiode recessed this far behind
+# their faces (0: on the face, the plain model). Measured with scripts/bench_docking.py at
+# 4 mm: smoother near contact (a face touching while offset or turned still reads some),
+# sloppy 6-curls docked 8/10, but exact 6-curls 8/10 and 8-curls 4/10, against 10/10 and
+# 9/10 at 0; so 0. ASSUMPTION (the pocket depth is not published).
+IR_RECESS = 0.0  # m
 # Sensing (not talking) floor and range: ASSUMPTION, a 10-bit ADC on the photodiode resolves
 # 1/1024 of full scale; a lower reading is noise and is reported as 0. Aligned, s falls to
 # that floor at r = r0 * sqrt(1023) = 16 cm, the sensing range. Larger than the 2 cm link
@@ -189,6 +190,11 @@ LATCH_ANGLE_TOL_DEG = 5.0
 DOCK_STEP_DEG = 4.0
 DOCK_MIN_STEP_DEG = 0.5
 DOCK_DWELL_S = 0.1
+# Stalled at the smallest step without the latch: wiggle each probe direction through these
+# offsets (deg, each way) about the best targets; the latch is watched throughout, so a
+# face that passes through the tolerance latches (chamfered pins do the same for a real
+# face). ASSUMPTION, tuned.
+DOCK_WIGGLE_DEG = (1.0, 2.0, 3.0, 4.5)
 DOCK_TIMEOUT_S = 20.0  # simulated seconds before a dock event fails
 # Nothing heard at the start: scan the targets of the first two joints (the active
 # module's and the next one's) on a square spiral of 8 deg steps out to +-32 deg (80

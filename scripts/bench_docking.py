@@ -31,9 +31,13 @@ SETTLE_S = 0.3
 SLOPPY_DEG = 5.0
 
 
-def curled_snake(n: int, seed: int, sloppy: bool = False):
-    """A settled, curled n-snake ready for the approach: (sim, sensor, chain tail->head)."""
+def curled_snake(n: int, seed: int, sloppy: bool = False, welded=None):
+    """A settled, curled n-snake ready for the approach: (sim, sensor, chain tail->head).
+    `welded(robot, active, passive, port)` may recompile the robot first (bench_standup's
+    latch emulation)."""
     robot = build_model(shapes.snake(n, host=(1, 4)))
+    if welded is not None:
+        robot = welded(robot, n, 1, 3)
     sim = Sim(robot)
     perturb_start(sim, seed)
     sim.settle(SETTLE_S)

@@ -1,0 +1,166 @@
+"""IR received strength, the latch tolerance and the IR-guided docking controller."""
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from conro_mj import docking, geometry, shapes
+from conro_mj import module as mod
+from conro_mj.assembly import Spare
+from conro_mj.ir import IRSensor, strength_model
+from conro_mj.model import build_model, compile_mjcf
+from conro_mj.pipeline import perturb_start
+from conro_mj.sim import Sim
+
+
+def spare_snake():
+    """A 2-snake (no host cable) with a spare module 12 lying far away, placed by hand."""
+    a = shapes.snake(2, host=None)
+    return dataclasses.replace(a, spare=(Spare(12, (0.5, 0.5, 0.02)),))
+
+
+def hold_spare(sim, gap, yaw=0.0, side=0.0):
+    """Spare 12's passive end face (port 3) `gap` in front of module 2's free active face,
+    turned by `yaw` about the face's up axis and moved `side` m sideways."""
+    pose = sim.module_pose(2) @ geometry.dock_pose(1, "belly-down", 3)
+    pose = pose @ geometry.transform(None, [gap, side, 0])
+    face = geometry.face_pose(3)
+    turn = face @ geometry.transform(geometry.rot_z(yaw)) @ np.linalg.inv(face)
+    sim.place_free_module(12, pose @ turn)
+
+
+def heard(ir, sim):
+    """Module 2's active face hearing the spare's end face."""
+    return ir.strength(sim.data, (2, 1), (12, 3))
+
+
+def test_strength_model_is_one_at_contact_and_zero_beyond_range_or_cone():
+    assert strength_model(0.0, 1.0, 1.0) == pytest.approx(1.0)
+    assert strength_model(mod.IR_SENSE_RANGE * 1.01, 1.0, 1.0) == 0.0
+    off = math.cos(math.radians(mod.IR_SENSE_HALF_ANGLE_DEG + 1))
+    assert strength_model(0.01, off, 1.0) == 0.0 and strength_model(0.01, 1.0, off) == 0.0
+    half = math.cos(math.radians(30))  # the half-power half-angle of each cone
+    assert strength_model(0.0, half, 1.0) == pytest.approx(0.5)
+    assert strength_model(mod.IR_STRENGTH_NEAR, 1.0, 1.0) == pytest.approx(0.5)
+
+
+def test_strength_falls_with_distance_and_with_angle():
+    robot = build_model(spare_snake())
+    sim = Sim(robot)
+    ir = IRSensor(robot)
+    readings = []
+    for gap in (0.0005, 0.01, 0.03, 0.08, 0.12):
+        hold_spare(sim, gap)
+        readings.append(heard(ir, sim))
+    assert readings[0] > 0.5
+    assert all(a > b > 0 for a, b in zip(readings, readings[1:], strict=False))
+    hold_spare(sim, 0.2)
+    assert heard(ir, sim) == 0.0  # beyond the sensing range
+    turned = []
+    for deg in (0, 15, 30, 45):
+        hold_spare(sim, 0.03, yaw=math.radians(deg))
+        turned.append(heard(ir, sim))
+    assert all(a > b for a, b in zip(turned, turned[1:], strict=False))
+    hold_spare(sim, 0.03, yaw=math.radians(120))
+    assert heard(ir, sim) == 0.0  # outside the cones
+    hold_spare(sim, 0.01)
+    both = ir.strengths(sim.data)
+    assert both[(2, 1)][(12, 3)] == pytest.approx(heard(ir, sim))
+    assert both[(12, 3)][(2, 1)] > 0  # and the other way round
+
+
+def test_strength_is_zero_when_a_geom_stands_in_between():
+    robot = build_model(spare_snake())
+    sim = Sim(robot)
+    hold_spare(sim, gap=0.03)
+    assert heard(IRSensor(robot), sim) > 0.01
+    face = robot.modules[2].port_site[1]
+    centre = sim.data.site_xpos[face] + 0.015 * sim.data.site_xmat[face].reshape(3, 3)[:, 0]
+    robot.mjcf_model.worldbody.add("geom", type="box", size=(0.001, 0.03, 0.03),
+                                   pos=centre.tolist(), contype=0, conaffinity=0)
+    blocked = dataclasses.replace(robot, model=compile_mjcf(robot.mjcf_model))
+    sim2 = Sim(blocked)
+    sim2.data.qpos[:] = sim.data.qpos
+    mujoco.mj_forward(blocked.model, sim2.data)
+    assert heard(IRSensor(blocked), sim2) == 0.0
+
+
+def test_latch_tolerance_centre_angle_and_link():
+    robot = build_model(spare_snake())
+    sim = Sim(robot)
+    ir = IRSensor(robot)
+    hold_spare(sim, 0.001)
+    ok, centre, angle = docking.latch_tolerance(sim, 2, 12, 3, ir)
+    assert ok and centre == pytest.approx(1.0, abs=0.01) and angle < 0.01
+    hold_spare(sim, 0.0)
+    assert docking.latch_tolerance(sim, 2, 12, 3, ir)[0]
+    hold_spare(sim, 0.0, side=0.004)  # 4 mm sideways: centre out of tolerance
+    ok, centre, _ = docking.latch_tolerance(sim, 2, 12, 3, ir)
+    assert not ok and centre == pytest.approx(4.0, abs=0.01)
+    hold_spare(sim, 0.0, yaw=math.radians(8))  # turned 8 deg: angle out of tolerance
+    ok, _, angle = docking.latch_tolerance(sim, 2, 12, 3, ir)
+    assert not ok and angle == pytest.approx(8.0, abs=0.01)
+    hold_spare(sim, 0.0, yaw=math.radians(4))
+    assert docking.latch_tolerance(sim, 2, 12, 3, ir)[0]
+    assert not docking.latch_tolerance(sim, 2, 12, 2, ir)[0]  # another face of the spare
+
+
+class NoPlan:
+    """Stands in for the assembly: any look at the plan fails the test."""
+
+    def __getattr__(self, name):
+        raise AssertionError(f"the docking controller read the plan (assembly.{name})")
+
+
+def curled_snake(n, seed):
+    """A belly-down n-snake (host on the tail's side port 4), seeded start, curled."""
+    robot = build_model(shapes.snake(n, host=(1, 4)))
+    sim = Sim(robot)
+    perturb_start(sim, seed)
+    sim.settle(0.3)
+    chain = list(range(1, n + 1))
+    sim.set_targets(docking.curl_targets(chain))
+    sim.run(mod.CURL_SECONDS)
+    return sim, IRSensor(robot), chain
+
+
+def blind(sim):
+    """Take the plan and the poses away from the sim the controller gets."""
+    sim.robot = dataclasses.replace(sim.robot, assembly=NoPlan())
+    for name in ("module_pose", "com", "box_corners", "tilt"):
+        setattr(sim, name, NoPlan().__getattr__)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_controller_docks_a_curled_six_snake_without_the_plan(seed):
+    sim, ir, chain = curled_snake(6, seed)
+    head, tail = chain[-1], chain[0]
+    ok, centre, angle = docking.latch_tolerance(sim, head, tail, 3, ir)
+    assert not ok and centre > 50  # the curl alone leaves the head short
+    blind(sim)
+    result = docking.dock(sim, [(6, "yaw"), (5, "yaw"), (4, "yaw")],
+                          docking.ir_reader(ir, sim, head, tail, 3),
+                          lambda: docking.latch_tolerance(sim, head, tail, 3, ir)[0])
+    assert result.ok, result.reason
+    assert result.time_s < 8.0 and result.reason == ""
+    ok, centre, angle = docking.latch_tolerance(sim, head, tail, 3, ir)
+    assert ok and centre <= 3.0 and angle <= 5.0
+
+
+def test_target_out_of_reach_times_out_with_a_reason():
+    a = dataclasses.replace(shapes.snake(6, host=(1, 4)), spare=(Spare(12, (0.6, 0.6, 0.02)),))
+    robot = build_model(a)
+    sim = Sim(robot)
+    sim.settle(0.3)
+    ir = IRSensor(robot)
+    blind(sim)
+    result = docking.dock(sim, [(6, "yaw"), (5, "yaw"), (4, "yaw")],
+                          docking.ir_reader(ir, sim, 6, 12, 3),
+                          lambda: docking.latch_tolerance(sim, 6, 12, 3, ir)[0],
+                          docking.DockParams(timeout_s=3.0))
+    assert not result.ok
+    assert result.time_s == pytest.approx(3.0, abs=0.2)
+    assert "no IR signal" in result.reason
