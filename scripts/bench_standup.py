@@ -6,8 +6,8 @@ when docking.dock reports the tolerance; the real latch is someone else's work),
 links are re-read and discovery + identification run on them (the ring's structure, as the
 synthesis sees it). Then the stand-up attempt: the ring's joints ramp from the flat curl
 (yaw 360/n, pitch 0) to the standing ring's pose (yaw 0, pitch -360/n, as shapes.loop and
-catalog/loop8 pose it) in RAMP_S, and the synthesized ring gait runs ROLL_S. "standing":
-the ring's plane (fitted to the module centres) within 30 deg of the vertical.
+catalog/loop8 pose it) in RAMP_S, and a synthesized ring gait (RING6_PARAMS) runs ROLL_S.
+"standing": the ring's plane (fitted to the module centres) within 30 deg of the vertical.
 
 Then the other start: the belly-down snake curls in pitch (lifting its ends first, as a
 ring standing like a wheel would need) with servo torque limits scaled from 0.22 N*m
@@ -85,7 +85,7 @@ def one_run(seed: int, catalog) -> dict:
     found = run_discovery(ir.links(sim.data), chain)
     config = found.configuration()
     who = ident.identify(found, catalog, down=sim.tilt())
-    made = synthesis.synthesize(config)
+    made = ring_gait(config, tuned=True)
     out.update(identified=who.match, ring=made.structure.ring,
                modules=len(config.modules), links=len(config.connections))
     bend = math.radians(360.0 / N)
@@ -136,13 +136,24 @@ def pitch_curl(torque: float, seed: int = 0, seconds: float = 8.0) -> dict:
             "peak": [float(x) for x in peak[pitch]]}
 
 
-def standing_ring_roll() -> float:
+# The default synthesized ring gait (one wave around the ring) rocks a 6-ring in place; two
+# waves the other way round roll it (found by an 18-point sweep of amplitude 15/25/35 deg,
+# waves -1/+1/-2, period 0.6/1.2 s over 10 s; this is the best of them).
+RING6_PARAMS = {"ring_pitch_deg": 25.0, "ring_waves": -2.0, "period_s": 0.6}
+
+
+def ring_gait(config, tuned: bool):
+    params = dataclasses.replace(synthesis.SynthParams(), **RING6_PARAMS) if tuned else None
+    return synthesis.synthesize(config, params)
+
+
+def standing_ring_roll(tuned: bool) -> float:
+    """|COM displacement| (m) in ROLL_S of a ring built standing (shapes.loop(N))."""
     robot = build_model(shapes.loop(N))
     sim = Sim(robot)
     sim.settle(0.5)
-    config = robot.assembly.configuration()
-    made = synthesis.synthesize(config)
-    return run_gait(sim, made.gait, made.roles, ROLL_S).distance_m
+    made = ring_gait(robot.assembly.configuration(), tuned)
+    return run_gait(sim, made.gait, made.roles, ROLL_S).displacement_m
 
 
 def main(argv=None) -> int:
@@ -154,7 +165,7 @@ def main(argv=None) -> int:
     runs = [one_run(s, catalog) for s in range(args.seeds)]
     docked = [r for r in runs if r["docked"]]
     print(f"flat curl, IR dock, emulated latch, ramp to the standing pose in {RAMP_S:g} s, "
-          f"{ROLL_S:g} s of the synthesized ring gait; n = {N}")
+          f"{ROLL_S:g} s of the ring gait; n = {N}")
     print(f"{'seed':>4} {'docked':>6} {'dock s':>6} {'ident':>8} {'ring':>5} "
           f"{'tilt deg':>8} {'COM mm':>11} {'stands':>6} {'roll m':>7} {'moved m':>7}")
     for r in runs:
@@ -179,8 +190,9 @@ def main(argv=None) -> int:
         print(f"{torque:>5.2f} {str(c['closed']):>6} {c['centre_mm']:>9.1f} "
               f"{c['angle_deg']:>6.1f} {c['com_mm']:>6.1f} {c['tilt_deg']:>5.1f}  "
               + " ".join(f"{x:.3f}" for x in c["peak"]))
-    print(f"\na ring built standing (shapes.loop({N})) rolls {standing_ring_roll():.3f} m "
-          f"in {ROLL_S:g} s with the synthesized ring gait")
+    print(f"\na ring built standing (shapes.loop({N})) moves {standing_ring_roll(False):.3f} m "
+          f"in {ROLL_S:g} s with the default synthesized ring gait, "
+          f"{standing_ring_roll(True):.3f} m with {RING6_PARAMS}")
     print(f"({time.perf_counter() - t0:.0f} s wall)")
     return 0
 
