@@ -272,3 +272,21 @@ def curl_targets(chain: list[int], standoff_deg: float = mod.CURL_STANDOFF_DEG, 
         yaw += (error_deg or {}).get(m, 0.0)
         out[m] = {"yaw": math.radians(yaw), "pitch": 0.0}
     return out
+
+
+def standing_curl_stages(chain: list[int], corner_deg: float = mod.STAND_CORNER_DEG
+                         ) -> list[tuple[float, dict[int, dict[str, float]]]]:
+    """Open-loop stages that curl a belly-down 6-snake into a ring standing like a wheel:
+    a 2L x L rectangle (the two middle modules on the floor, one upright each side, the head
+    and the tail across the top, meeting in the middle). Each stage: (ramp seconds, pitch
+    targets of the modules it moves). First the ends bend up (each lifts one module), then
+    the two corners by the floor lift a two-module hook each: the heaviest lift, 2 * 0.115 kg
+    at a 0.79 L lever (0.19 N*m), fits the 0.22 N*m servos where a hexagon's three-module
+    half (0.4 N*m measured) does not. `chain` runs tail to head; pitch joint k bends the
+    junction of modules k and k + 1."""
+    if len(chain) != 6:
+        raise ValueError(f"the standing curl is made for 6 modules, got {len(chain)}")
+    c = -math.radians(corner_deg)
+    ends = {chain[0]: c, chain[4]: c}
+    floor = {chain[1]: c, chain[3]: c}
+    return [(mod.STAND_ENDS_S, ends), (mod.STAND_LIFT_S, floor)]

@@ -204,6 +204,13 @@ DOCK_SCAN_STEP_DEG = 8.0
 # joint: 8 deg on three yaws puts the head ~95 mm and ~38 deg off the tail's face, outside
 # the receiver's cone, so the approach starts with the scan. ASSUMPTION, a choice.
 CURL_STANDOFF_DEG = 8.0
+# The standing curl (docking.standing_curl_stages): a 6-snake bends four pitch joints by
+# 90 deg into a standing 2L x L rectangle, ends first (STAND_ENDS_S ramp), then the two
+# corners by the floor (STAND_LIFT_S ramp: slow, the lift is near the servo's torque).
+# ASSUMPTION, found in simulation (a hexagon curl needs 0.4 N*m, measured).
+STAND_CORNER_DEG = 90.0
+STAND_ENDS_S = 1.0
+STAND_LIFT_S = 3.0
 CURL_SECONDS = 1.0  # simulated seconds the open-loop curl is given before the approach
 DOCK_SCAN_POINTS = 4
 # Link protocol over the IR pair. ASSUMPTION: 9600 baud 8N1 serial (10 bits per byte),

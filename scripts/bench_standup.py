@@ -9,7 +9,9 @@ synthesis sees it). Then the stand-up attempt: the ring's joints ramp from the f
 catalog/loop8 pose it) in RAMP_S, and a synthesized ring gait (RING6_PARAMS) runs ROLL_S.
 "standing": the ring's plane (fitted to the module centres) within 30 deg of the vertical.
 
-Then the other start: the belly-down snake curls in pitch (lifting its ends first, as a
+Then the curl that does stand: docking.standing_curl_stages (a 2L x L rectangle curled in
+pitch from the belly-down snake), the IR dock on the pitch joints, the emulated latch and
+ROLL_S of the ring gait. Then the hexagon curled in pitch (lifting its ends first, as a
 ring standing like a wheel would need) with servo torque limits scaled from 0.22 N*m
 upward (the gain scaled alike): which torque lets it close standing. And, for reference,
 what a standing ring (shapes.loop(6), built standing) rolls in ROLL_S with the
@@ -40,6 +42,7 @@ from conro_mj import identification as ident  # noqa: E402
 from conro_mj import module as mod  # noqa: E402
 from conro_mj.discovery import run_discovery  # noqa: E402
 from conro_mj.gait import run_gait  # noqa: E402
+from conro_mj.ir import IRSensor  # noqa: E402
 from conro_mj.model import _pose_attrs, build_model, compile_mjcf  # noqa: E402
 from conro_mj.pipeline import perturb_start  # noqa: E402
 from conro_mj.sim import Sim  # noqa: E402
@@ -101,6 +104,49 @@ def one_run(seed: int, catalog) -> dict:
     out["standing"] = out["tilt_deg"] < 30
     walk = run_gait(sim, made.gait, made.roles, ROLL_S)
     out.update(roll_m=walk.distance_m, roll_disp_m=walk.displacement_m,
+               tilt_after_deg=ring_tilt_deg(sim, chain))
+    return out
+
+
+def standing_curl_run(seed: int, catalog) -> dict:
+    """The curl that stands: docking.standing_curl_stages (a 2L x L rectangle in pitch),
+    the IR controller on the pitch joints of the head and the two modules behind it (a fine
+    +-4 deg scan: the curl leaves the faces touching), the emulated latch, discovery, and
+    ROLL_S of the ring gait (the targets jump from the rectangle to the gait's hexagon,
+    slew-limited)."""
+    robot = with_latch_weld(build_model(shapes.snake(N, host=(1, 4))), N, 1, 3)
+    sim = Sim(robot)
+    perturb_start(sim, seed)
+    sim.settle(0.3)
+    ir = IRSensor(robot)
+    chain = list(range(1, N + 1))
+    head, tail = chain[-1], chain[0]
+    t0 = sim.time
+    current = {k: 0.0 for k in chain}
+    for seconds, goal in docking.standing_curl_stages(chain):
+        start, s0 = dict(current), sim.time
+        while sim.time - s0 < seconds + 0.5:
+            f = min(1.0, (sim.time - s0) / seconds)
+            current.update({k: start[k] + f * (v - start[k]) for k, v in goal.items()})
+            sim.set_targets({k: {"yaw": 0.0, "pitch": v} for k, v in current.items()})
+            sim.step(10)
+    curl_s = sim.time - t0
+    before = docking.latch_tolerance(sim, head, tail, 3, ir)
+    res = docking.dock(sim, [(head, "pitch"), (chain[-2], "pitch"), (chain[-3], "pitch")],
+                       docking.ir_reader(ir, sim, head, tail, 3),
+                       lambda: docking.latch_tolerance(sim, head, tail, 3, ir)[0],
+                       docking.DockParams(scan_deg=1.0, step_deg=1.0))
+    out = {"seed": seed, "curl_s": curl_s, "start_mm": before[1], "start_deg": before[2],
+           "docked": res.ok, "dock_s": res.time_s, "tilt_deg": ring_tilt_deg(sim, chain)}
+    if not res.ok:
+        return out
+    sim.data.eq_active[0] = 1  # the (emulated) latch closes
+    sim.run(0.3)
+    found = run_discovery(ir.links(sim.data), chain)
+    made = ring_gait(found.configuration(), tuned=True)
+    out["ring"] = made.structure.ring
+    walk = run_gait(sim, made.gait, made.roles, ROLL_S)
+    out.update(roll_m=walk.displacement_m, tipped=walk.tipped,
                tilt_after_deg=ring_tilt_deg(sim, chain))
     return out
 
@@ -181,6 +227,21 @@ def main(argv=None) -> int:
               f"{sum(r['ring'] for r in docked)}/{len(docked)}, standing "
               f"{sum(r['standing'] for r in docked)}/{len(docked)}, median roll "
               f"{statistics.median(r['roll_m'] for r in docked):.3f} m in {ROLL_S:g} s")
+    print("\nthe standing curl (docking.standing_curl_stages: a 2L x L rectangle in pitch), "
+          "IR dock on the pitch joints, emulated latch, ring gait")
+    print(f"{'seed':>4} {'curl s':>6} {'start mm':>8} {'deg':>5} {'docked':>6} {'dock s':>6} "
+          f"{'tilt':>5} {'ring':>5} {'roll m':>7} {'tipped':>6} {'tilt after':>10}")
+    stood = [standing_curl_run(s, catalog) for s in range(args.seeds)]
+    for r in stood:
+        print(f"{r['seed']:>4} {r['curl_s']:>6.1f} {r['start_mm']:>8.1f} {r['start_deg']:>5.1f} "
+              f"{str(r['docked']):>6} {r['dock_s']:>6.1f} {r['tilt_deg']:>5.1f} "
+              + (f"{str(r['ring']):>5} {r['roll_m']:>7.2f} {str(r['tipped']):>6} "
+                 f"{r['tilt_after_deg']:>10.1f}" if r["docked"] else ""))
+    ok = [r for r in stood if r["docked"]]
+    if ok:
+        print(f"docked standing {len(ok)}/{len(stood)}, median roll "
+              f"{statistics.median(r['roll_m'] for r in ok):.2f} m in {ROLL_S:g} s, upright "
+              f"after {sum(r['tilt_after_deg'] < 30 for r in ok)}/{len(ok)}")
     print("\nthe other start: a belly-down snake curling in pitch (ends first, 8 s), "
           "servo torque limit scaled")
     print(f"{'N*m':>5} {'closed':>6} {'centre mm':>9} {'angle':>6} {'COM mm':>6} "

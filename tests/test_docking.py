@@ -164,3 +164,29 @@ def test_target_out_of_reach_times_out_with_a_reason():
     assert not result.ok
     assert result.time_s == pytest.approx(3.0, abs=0.2)
     assert "no IR signal" in result.reason
+
+
+def test_standing_curl_then_ir_dock_on_pitch_joints_closes_a_standing_ring():
+    """The curl that stands with 0.22 N*m servos (a 2L x L rectangle), then the controller
+    on the pitch joints, blind to the plan: latched, the ring's plane upright."""
+    robot = build_model(shapes.snake(6, host=(1, 4)))
+    sim = Sim(robot)
+    perturb_start(sim, 0)
+    sim.settle(0.3)
+    ir = IRSensor(robot)
+    chain = list(range(1, 7))
+    current = {k: 0.0 for k in chain}
+    for seconds, goal in docking.standing_curl_stages(chain):
+        current.update(goal)
+        sim.set_targets({k: {"yaw": 0.0, "pitch": v} for k, v in current.items()})
+        sim.run(seconds + 0.5)  # (steps at once here: the servos' slew limit ramps them)
+    centres = np.array([sim.module_pose(k)[:3, 3] for k in chain])
+    normal = np.linalg.svd(centres - centres.mean(axis=0))[2][2]
+    assert abs(normal[2]) < 0.2  # the ring's plane is vertical: it stands
+    assert sim.com()[2] > 0.05
+    blind(sim)
+    result = docking.dock(sim, [(6, "pitch"), (5, "pitch"), (4, "pitch")],
+                          docking.ir_reader(ir, sim, 6, 1, 3),
+                          lambda: docking.latch_tolerance(sim, 6, 1, 3, ir)[0],
+                          docking.DockParams(scan_deg=1.0, step_deg=1.0, timeout_s=8.0))
+    assert result.ok, result.reason
