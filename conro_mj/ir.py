@@ -168,9 +168,12 @@ class IRSensor:
         # the angles are those of the line between the recessed LED and photodiode, each
         # IR_RECESS behind its face: well defined even when the faces touch
         w = v + self._recess * (normals[e] - normals[r])
-        u = w / np.maximum(np.sqrt((w**2).sum(axis=1)), 1e-9)[:, None]
-        ce = np.einsum("ij,ij->i", normals[e], u)
-        cr = -np.einsum("ij,ij->i", normals[r], u)
+        wn = np.sqrt((w**2).sum(axis=1))
+        close = wn < _CONTACT_DISTANCE  # no direction between them: the faces' opposition
+        u = w / np.where(close, 1.0, wn)[:, None]
+        opposed = -np.einsum("ij,ij->i", normals[e], normals[r])
+        ce = np.where(close, opposed, np.einsum("ij,ij->i", normals[e], u))
+        cr = np.where(close, opposed, -np.einsum("ij,ij->i", normals[r], u))
         s = strength_model(dist, ce, cr)
         for k in np.flatnonzero((s > 0) & ~touching):
             if not self._clear(data, int(e[k]), int(r[k]), emitters, receivers, dist[k]):
