@@ -200,6 +200,7 @@ DOCK_TIMEOUT_S = 20.0  # simulated seconds before a dock event fails
 # module's and the next one's) on a square spiral of 8 deg steps out to +-32 deg (80
 # points, 8 s at the dwell) until the target's emitter is heard. ASSUMPTION, tuned.
 DOCK_SCAN_STEP_DEG = 8.0
+DOCK_SCAN_POINTS = 4
 # The snake's curl (docking.curl_targets) leaves the head this far short per controlled
 # joint: 8 deg on three yaws puts the head ~95 mm and ~38 deg off the tail's face, outside
 # the receiver's cone, so the approach starts with the scan. ASSUMPTION, a choice.
@@ -212,7 +213,6 @@ STAND_CORNER_DEG = 90.0
 STAND_ENDS_S = 1.0
 STAND_LIFT_S = 3.0
 CURL_SECONDS = 1.0  # simulated seconds the open-loop curl is given before the approach
-DOCK_SCAN_POINTS = 4
 # Link protocol over the IR pair. ASSUMPTION: 9600 baud 8N1 serial (10 bits per byte),
 # 1 ms processing per hop in the module firmware.
 IR_BIT_RATE = 9600.0  # bit/s
