@@ -163,10 +163,11 @@ IR_STRENGTH_EXPONENT = math.log(0.5) / math.log(math.cos(math.radians(30.0)))  #
 # the order of the 5 mm LED package.
 IR_STRENGTH_NEAR = 0.005  # m
 # Where the angles are measured from: the LED and the photodiode recessed this far behind
-# their faces (0: on the face, the plain model). Measured with scripts/bench_docking.py at
-# 4 mm: smoother near contact (a face touching while offset or turned still reads some),
-# sloppy 6-curls docked 8/10, but exact 6-curls 8/10 and 8-curls 4/10, against 10/10 and
-# 9/10 at 0; so 0. ASSUMPTION (the pocket depth is not published).
+# their faces (0: on the face, the plain model). Measured with scripts/bench_docking.py
+# (then with the opposed-pair probes on, no wiggle) at 4 mm: smoother near contact (a face
+# touching while offset or turned still reads some), sloppy 6-curls docked 8/10, but exact
+# 6-curls 8/10 and 8-curls 4/10, against 10/10 and 8/10 at 0 (6/10 sloppy); so 0.
+# ASSUMPTION (the pocket depth is not published).
 IR_RECESS = 0.0  # m
 # Sensing (not talking) floor and range: ASSUMPTION, a 10-bit ADC on the photodiode resolves
 # 1/1024 of full scale; a lower reading is noise and is reported as 0. Aligned, s falls to
