@@ -158,6 +158,68 @@ IR_RANGE = 0.020  # m. ASSUMPTION: short-range serial link, reliable to 2 cm.
 IR_BEAM_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: emitter half-power half-angle.
 IR_ACCEPT_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: receiver field of view, half-angle.
 IR_UPDATE_PERIOD = 0.2  # s between IR link recomputations during a run (5 Hz). ASSUMPTION.
+# Received strength (IRSensor.strengths), an analog reading of the receiver, for docking:
+#   s = cos^k(theta_e) * cos^k(theta_r) / (1 + (r / r0)^2), 1 at contact and aligned,
+# where r is emitter-receiver distance and theta_e / theta_r the angles of the line between
+# them off the emitter's and the receiver's axes (the face normals). ASSUMPTION, a
+# Lambertian-like LED (cos^k) on a cosine-weighted photodiode with inverse-square spreading.
+# k: the same 30 deg half-power half-angle as IR_BEAM_HALF_ANGLE_DEG, cos^k(30 deg) = 0.5.
+IR_STRENGTH_EXPONENT = math.log(0.5) / math.log(math.cos(math.radians(30.0)))  # 4.82
+# r0: below a few mm the photodiode saturates instead of growing as 1/r^2. ASSUMPTION, of
+# the order of the 5 mm LED package.
+IR_STRENGTH_NEAR = 0.005  # m
+# Where the angles are measured from: the LED and the photodiode recessed this far behind
+# their faces (0: on the face, the plain model). Measured with scripts/bench_docking.py
+# (then with the opposed-pair probes on, no wiggle) at 4 mm: smoother near contact (a face
+# touching while offset or turned still reads some), sloppy 6-curls docked 8/10, but exact
+# 6-curls 8/10 and 8-curls 4/10, against 10/10 and 8/10 at 0 (6/10 sloppy); so 0.
+# ASSUMPTION (the pocket depth is not published).
+IR_RECESS = 0.0  # m
+# Sensing (not talking) floor and range: ASSUMPTION, a 10-bit ADC on the photodiode resolves
+# 1/1024 of full scale; a lower reading is noise and is reported as 0. Aligned, s falls to
+# that floor at r = r0 * sqrt(1023) = 16 cm, the sensing range. Larger than the 2 cm link
+# range because a level needs no decoded 9600 baud bits, only a reading above the noise.
+# The cones cut off at 60 deg, where cos^k is 1/28 of the on-axis value.
+IR_SENSE_FLOOR = 1.0 / 1024
+IR_SENSE_RANGE = IR_STRENGTH_NEAR * math.sqrt(1.0 / IR_SENSE_FLOOR - 1.0)  # m, 0.16
+IR_SENSE_HALF_ANGLE_DEG = 60.0
+# --- Docking: latch tolerance and the IR-guided approach (conro_mj/docking.py) ------------
+# Latch tolerance. ASSUMPTION: Conro's latch pins enter chamfered holes that pull a face in
+# from a few mm and degrees off (the suggested values): face centres within 3 mm,
+# face frames within 5 deg (the full relative rotation, so tilt and roll count), and the
+# IR pair of the two faces linked (which also refuses a face turned over).
+LATCH_CENTRE_TOL = 0.003  # m
+LATCH_ANGLE_TOL_DEG = 5.0
+# Approach controller (pattern search on the log of the strengths). ASSUMPTION, tuned in
+# simulation: a probe steps one joint target by DOCK_STEP_DEG (halved down to
+# DOCK_MIN_STEP_DEG when a whole sweep finds nothing better), holds it DOCK_DWELL_S (the
+# servo slews 4 deg in 7 ms; the rest lets the chain settle on the floor) and reads.
+DOCK_STEP_DEG = 4.0
+DOCK_MIN_STEP_DEG = 0.5
+DOCK_DWELL_S = 0.1
+# Stalled at the smallest step without the latch: wiggle each probe direction through these
+# offsets (deg, each way) about the best targets; the latch is watched throughout, so a
+# face that passes through the tolerance latches (chamfered pins do the same for a real
+# face). ASSUMPTION, tuned.
+DOCK_WIGGLE_DEG = (1.0, 2.0, 3.0, 4.5)
+DOCK_TIMEOUT_S = 20.0  # simulated seconds before a dock event fails
+# Nothing heard at the start: scan the targets of the first two joints (the active
+# module's and the next one's) on a square spiral of 8 deg steps out to +-32 deg (80
+# points, 8 s at the dwell) until the target's emitter is heard. ASSUMPTION, tuned.
+DOCK_SCAN_STEP_DEG = 8.0
+DOCK_SCAN_POINTS = 4
+# The snake's curl (docking.curl_targets) leaves the head this far short per controlled
+# joint: 8 deg on three yaws puts the head ~95 mm and ~38 deg off the tail's face, outside
+# the receiver's cone, so the approach starts with the scan. ASSUMPTION, a choice.
+CURL_STANDOFF_DEG = 8.0
+# The standing curl (docking.standing_curl_stages): a 6-snake bends four pitch joints by
+# 90 deg into a standing 2L x L rectangle, ends first (STAND_ENDS_S ramp), then the two
+# corners by the floor (STAND_LIFT_S ramp: slow, the lift is near the servo's torque).
+# ASSUMPTION, found in simulation (a hexagon curl needs 0.4 N*m, measured).
+STAND_CORNER_DEG = 90.0
+STAND_ENDS_S = 1.0
+STAND_LIFT_S = 3.0
+CURL_SECONDS = 1.0  # simulated seconds the open-loop curl is given before the approach
 # Link protocol over the IR pair. ASSUMPTION: 9600 baud 8N1 serial (10 bits per byte),
 # 1 ms processing per hop in the module firmware.
 IR_BIT_RATE = 9600.0  # bit/s
