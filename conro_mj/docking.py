@@ -1,9 +1,9 @@
 """Guided docking: the latch tolerance (physics) and an IR-guided approach (controller).
 
 Two halves with different rights:
-- `latch_tolerance` is the latch's mechanics: it reads the simulated geometry of the two
-  faces (centres, frames) and the IR link, as pins entering holes would "read" them.
-- `dock` is the module's controller: it reads only IR strengths (through a `read`
+- `latches.latch_tolerance` is the latch's mechanics: it reads the simulated geometry of the
+  two faces (centres, frames) and the IR link, as pins entering holes would "read" them.
+- `dock` here is the module's controller: it reads only IR strengths (through a `read`
   callable) and the latch's yes/no (through `latched`), and writes only the joint targets
   it was given. It never sees the plan (the assembly's docks) nor any pose: a test deletes
   the plan and it still docks.
@@ -21,51 +21,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from conro_mj import geometry
 from conro_mj import module as mod
-from conro_mj.configuration import BELLY_DOWN, BELLY_UP
 from conro_mj.ir import IRSensor
 
 Reading = tuple[float, float | None]  # (M hears T, T hears M or None before a link)
 Joint = tuple[int, str]  # (module id, "yaw" | "pitch")
-
-
-def face_world(sim, module: int, port: int) -> np.ndarray:
-    """World pose (4x4) of a port's face frame (x = outward normal)."""
-    site = sim.robot.modules[module].port_site[port]
-    t = np.eye(4)
-    t[:3, :3] = sim.data.site_xmat[site].reshape(3, 3)
-    t[:3, 3] = sim.data.site_xpos[site]
-    return t
-
-
-def _rotation_deg(r: np.ndarray) -> float:
-    return math.degrees(math.acos(float(np.clip((np.trace(r) - 1) / 2, -1, 1))))
-
-
-def latch_tolerance(sim, active: int, passive: int, port: int,
-                    sensor: IRSensor | None = None) -> tuple[bool, float, float]:
-    """Can M's latch close on (passive, port) now? -> (ok, centre_mm, angle_deg).
-
-    centre_mm: distance between the two face centres; angle_deg: the rotation between the
-    passive face's actual frame and where a dock (belly-down or belly-up, the nearer) would
-    put it. ok: centre within LATCH_CENTRE_TOL, angle within LATCH_ANGLE_TOL_DEG and the IR
-    pair of the two faces linked (`sensor`: an IRSensor of sim's robot, made if None).
-    """
-    a, b = face_world(sim, active, mod.ACTIVE_PORT), face_world(sim, passive, port)
-    centre = float(np.linalg.norm(a[:3, 3] - b[:3, 3]))
-    angle = math.inf
-    for orientation in (BELLY_DOWN, BELLY_UP):
-        # where the passive face would be: the dock pose, expressed face to face
-        rel = np.linalg.inv(geometry.face_pose(mod.ACTIVE_PORT)) @ geometry.dock_pose(
-            mod.ACTIVE_PORT, orientation, port) @ geometry.face_pose(port)
-        want = a @ rel
-        angle = min(angle, _rotation_deg(want[:3, :3].T @ b[:3, :3]))
-    ok = centre <= mod.LATCH_CENTRE_TOL and angle <= mod.LATCH_ANGLE_TOL_DEG
-    if ok:
-        sensor = sensor or IRSensor(sim.robot)
-        ok = sensor.links(sim.data).across(active, mod.ACTIVE_PORT) == (passive, port)
-    return ok, centre * 1000.0, angle
 
 
 def ir_reader(sensor: IRSensor, sim, active: int, target: int, port: int

@@ -23,6 +23,7 @@ from conro_mj import module as mod
 from conro_mj.assembly import Assembly, Dock, ModuleSpec
 from conro_mj.configuration import BELLY_DOWN, BELLY_UP
 from conro_mj.errors import InputError
+from conro_mj.ir import IRSensor
 from conro_mj.model import Layout, Robot, Tree, compile_layout
 from conro_mj.sim import Sim
 
@@ -108,28 +109,52 @@ def open_latch(sim: Sim, module: int) -> None:
     _rebuild(sim, Layout(tuple(trees), welds))
 
 
+def face_world(sim: Sim, module: int, port: int) -> np.ndarray:
+    """World pose (4x4) of a port's face frame (x = outward normal)."""
+    site = sim.robot.modules[module].port_site[port]
+    t = np.eye(4)
+    t[:3, :3] = sim.data.site_xmat[site].reshape(3, 3)
+    t[:3, 3] = sim.data.site_xpos[site]
+    return t
+
+
 def face_error(sim: Sim, active: int, passive: int, port: int) -> tuple[float, float, str]:
-    """How far `active`'s port 1 face is from docking into `passive`'s port `port`: centre
-    distance (m), angle (deg) between the face frame and the nearest docked frame, and that
-    orientation (belly-down or belly-up). Reads the simulated geometry: the latch's mechanics."""
-    a = _segment_pose(sim, active, geometry.SEGMENT_OF_PORT[mod.ACTIVE_PORT])
-    p = _segment_pose(sim, passive, geometry.SEGMENT_OF_PORT[port])
-    best = None
+    """How far `active`'s port 1 face is from docking into `passive`'s port `port`: the
+    distance of the face centres (m), the rotation (deg) between the passive face's frame and
+    where a dock would put it, and that dock's orientation (belly-down or belly-up, the
+    nearer). Reads the simulated geometry: the latch's mechanics, not a controller's."""
+    a, b = face_world(sim, active, mod.ACTIVE_PORT), face_world(sim, passive, port)
+    centre = float(np.linalg.norm(a[:3, 3] - b[:3, 3]))
+    best = (math.inf, BELLY_DOWN)
     for orientation in (BELLY_DOWN, BELLY_UP):
-        want = a @ geometry.dock_pose(mod.ACTIVE_PORT, orientation, port)  # passive segment
-        dpos = float(np.linalg.norm(want[:3, 3] - p[:3, 3]))
-        rel = want[:3, :3].T @ p[:3, :3]
-        dang = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1) / 2))))
-        if best is None or dang < best[1]:
-            best = (dpos, dang, orientation)
-    return best
+        # where the passive face would be: the dock pose, expressed face to face
+        rel = np.linalg.inv(geometry.face_pose(mod.ACTIVE_PORT)) @ geometry.dock_pose(
+            mod.ACTIVE_PORT, orientation, port) @ geometry.face_pose(port)
+        r = (a @ rel)[:3, :3].T @ b[:3, :3]
+        angle = math.degrees(math.acos(float(np.clip((np.trace(r) - 1) / 2, -1, 1))))
+        best = min(best, (angle, orientation))
+    return centre, best[0], best[1]
+
+
+def latch_tolerance(sim: Sim, active: int, passive: int, port: int,
+                    sensor: IRSensor | None = None) -> tuple[bool, float, float]:
+    """Can `active`'s latch close on (passive, port) now? -> (ok, centre_mm, angle_deg).
+
+    ok: face centres within module.LATCH_CENTRE_TOL, the rotation within
+    LATCH_ANGLE_TOL_DEG (see face_error), and the IR pair of the two faces linked
+    (`sensor`: an IRSensor of sim's robot, made if None)."""
+    centre, angle, _ = face_error(sim, active, passive, port)
+    ok = centre <= mod.LATCH_CENTRE_TOL and angle <= mod.LATCH_ANGLE_TOL_DEG
+    if ok:
+        sensor = sensor or IRSensor(sim.robot)
+        ok = sensor.links(sim.data).across(active, mod.ACTIVE_PORT) == (passive, port)
+    return ok, centre * 1000.0, angle
 
 
 def close_latch(sim: Sim, active: int, passive: int, port: int,
-                linked: bool = True) -> geometry.Edge:
-    """Close `active`'s latch into port `port` of `passive`, if the faces meet within the latch
-    tolerance (module.LATCH_POSITION_TOLERANCE, LATCH_ANGLE_TOLERANCE_DEG) and their IR pair
-    is `linked`; the dock is a weld from now on. LatchError says why it cannot close."""
+                sensor: IRSensor | None = None) -> geometry.Edge:
+    """Close `active`'s latch into port `port` of `passive` if `latch_tolerance` holds; the
+    dock is a weld from now on. LatchError says why it cannot close."""
     lay = sim.robot.layout
     for m in (active, passive):
         if m not in sim.robot.modules:
@@ -143,12 +168,12 @@ def close_latch(sim: Sim, active: int, passive: int, port: int,
     host = sim.robot.assembly.host
     if host is not None and (host.module, host.port) == (passive, port):
         raise LatchError(f"port {port} of module {passive} holds the host cable")
-    dpos, dang, orientation = face_error(sim, active, passive, port)
-    if dpos > mod.LATCH_POSITION_TOLERANCE or dang > mod.LATCH_ANGLE_TOLERANCE_DEG:
-        raise LatchError(f"faces {dpos * 1000:.1f} mm and {dang:.1f} deg apart (latch tolerance "
-                         f"{mod.LATCH_POSITION_TOLERANCE * 1000:g} mm, "
-                         f"{mod.LATCH_ANGLE_TOLERANCE_DEG:g} deg)")
-    if not linked:
+    centre, angle, orientation = face_error(sim, active, passive, port)
+    if centre > mod.LATCH_CENTRE_TOL or angle > mod.LATCH_ANGLE_TOL_DEG:
+        raise LatchError(f"faces {centre * 1000:.1f} mm and {angle:.1f} deg apart (latch "
+                         f"tolerance {mod.LATCH_CENTRE_TOL * 1000:g} mm, "
+                         f"{mod.LATCH_ANGLE_TOL_DEG:g} deg)")
+    if not latch_tolerance(sim, active, passive, port, sensor)[0]:
         raise LatchError(f"the IR pair of module {active} port 1 and module {passive} port "
                          f"{port} is not linked")
     edge = geometry.Edge(active, mod.ACTIVE_PORT, passive, port, orientation)

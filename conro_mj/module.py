@@ -147,12 +147,6 @@ PORT_GEOMETRY = {
 # face centre along lateral = up x normal. Two faces that meet with both modules the same
 # way up put each emitter on the other's receiver; with one module belly-up the emitters
 # meet (the paper, Sec. 4).
-# Latch (the active connector's SMA-driven pins). ASSUMPTION: the pins find their holes when
-# the faces meet within 3 mm and 5 degrees (a guess from the connector's chamfered guides);
-# the issue proposes these figures. A latch closes only with the faces' IR pair linked.
-LATCH_POSITION_TOLERANCE = 0.003  # m, face centre to face centre
-LATCH_ANGLE_TOLERANCE_DEG = 5.0
-
 IR_OFFSET = 0.006  # m. ASSUMPTION: 12 mm between emitter and receiver on a 25.4 mm face.
 IR_RANGE = 0.020  # m. ASSUMPTION: short-range serial link, reliable to 2 cm.
 IR_BEAM_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: emitter half-power half-angle.

@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from conro_mj import docking, shapes
+from conro_mj import docking, latches, shapes
 from conro_mj import module as mod
 from conro_mj.ir import IRSensor
 from conro_mj.model import build_model
@@ -52,11 +52,11 @@ def curled_snake(n: int, seed: int, sloppy: bool = False, welded=None):
 def one_run(n: int, seed: int, sloppy: bool = False) -> dict:
     sim, ir, chain = curled_snake(n, seed, sloppy)
     head, tail = chain[-1], chain[0]
-    start = docking.latch_tolerance(sim, head, tail, 3, ir)
+    start = latches.latch_tolerance(sim, head, tail, 3, ir)
     result = docking.dock(sim, [(m, "yaw") for m in chain[::-1][:3]],
                           docking.ir_reader(ir, sim, head, tail, 3),
-                          lambda: docking.latch_tolerance(sim, head, tail, 3, ir)[0])
-    ok, centre, angle = docking.latch_tolerance(sim, head, tail, 3, ir)
+                          lambda: latches.latch_tolerance(sim, head, tail, 3, ir)[0])
+    ok, centre, angle = latches.latch_tolerance(sim, head, tail, 3, ir)
     return {"n": n, "seed": seed, "sloppy": sloppy, "ok": result.ok, "time_s": result.time_s,
             "start_centre_mm": start[1], "start_angle_deg": start[2], "centre_mm": centre,
             "angle_deg": angle, "probes": result.probes, "reason": result.reason}

@@ -37,7 +37,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_docking import curled_snake  # noqa: E402
 
 from conro_mj import catalog as cat  # noqa: E402
-from conro_mj import docking, geometry, shapes, synthesis  # noqa: E402
+from conro_mj import docking, geometry, latches, shapes, synthesis  # noqa: E402
 from conro_mj import identification as ident  # noqa: E402
 from conro_mj import module as mod  # noqa: E402
 from conro_mj.discovery import run_discovery  # noqa: E402
@@ -79,7 +79,7 @@ def one_run(seed: int, catalog) -> dict:
     head, tail = chain[-1], chain[0]
     res = docking.dock(sim, [(m, "yaw") for m in chain[::-1][:3]],
                        docking.ir_reader(ir, sim, head, tail, 3),
-                       lambda: docking.latch_tolerance(sim, head, tail, 3, ir)[0])
+                       lambda: latches.latch_tolerance(sim, head, tail, 3, ir)[0])
     out = {"seed": seed, "docked": res.ok, "dock_s": res.time_s}
     if not res.ok:
         return out
@@ -131,10 +131,10 @@ def standing_curl_run(seed: int, catalog) -> dict:
             sim.set_targets({k: {"yaw": 0.0, "pitch": v} for k, v in current.items()})
             sim.step(10)
     curl_s = sim.time - t0
-    before = docking.latch_tolerance(sim, head, tail, 3, ir)
+    before = latches.latch_tolerance(sim, head, tail, 3, ir)
     res = docking.dock(sim, [(head, "pitch"), (chain[-2], "pitch"), (chain[-3], "pitch")],
                        docking.ir_reader(ir, sim, head, tail, 3),
-                       lambda: docking.latch_tolerance(sim, head, tail, 3, ir)[0],
+                       lambda: latches.latch_tolerance(sim, head, tail, 3, ir)[0],
                        docking.DockParams(scan_deg=1.0, step_deg=1.0))
     out = {"seed": seed, "curl_s": curl_s, "start_mm": before[1], "start_deg": before[2],
            "docked": res.ok, "dock_s": res.time_s, "tilt_deg": ring_tilt_deg(sim, chain)}
@@ -176,7 +176,7 @@ def pitch_curl(torque: float, seed: int = 0, seconds: float = 8.0) -> dict:
         sim.step(10)
         peak = np.maximum(peak, np.abs(sim.data.actuator_force))
     pitch = [robot.modules[k].actuator["pitch"] for k in chain]
-    ok, centre, angle = docking.latch_tolerance(sim, chain[-1], chain[0], 3)
+    ok, centre, angle = latches.latch_tolerance(sim, chain[-1], chain[0], 3)
     return {"torque": torque, "closed": ok, "centre_mm": centre, "angle_deg": angle,
             "com_mm": sim.com()[2] * 1000, "tilt_deg": ring_tilt_deg(sim, chain),
             "peak": [float(x) for x in peak[pitch]]}

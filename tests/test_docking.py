@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from conro_mj import docking, geometry, shapes
+from conro_mj import docking, geometry, latches, shapes
 from conro_mj import module as mod
 from conro_mj.assembly import Spare
 from conro_mj.ir import IRSensor, strength_model
@@ -93,19 +93,19 @@ def test_latch_tolerance_centre_angle_and_link():
     sim = Sim(robot)
     ir = IRSensor(robot)
     hold_spare(sim, 0.001)
-    ok, centre, angle = docking.latch_tolerance(sim, 2, 12, 3, ir)
+    ok, centre, angle = latches.latch_tolerance(sim, 2, 12, 3, ir)
     assert ok and centre == pytest.approx(1.0, abs=0.01) and angle < 0.01
     hold_spare(sim, 0.0)
-    assert docking.latch_tolerance(sim, 2, 12, 3, ir)[0]
+    assert latches.latch_tolerance(sim, 2, 12, 3, ir)[0]
     hold_spare(sim, 0.0, side=0.004)  # 4 mm sideways: centre out of tolerance
-    ok, centre, _ = docking.latch_tolerance(sim, 2, 12, 3, ir)
+    ok, centre, _ = latches.latch_tolerance(sim, 2, 12, 3, ir)
     assert not ok and centre == pytest.approx(4.0, abs=0.01)
     hold_spare(sim, 0.0, yaw=math.radians(8))  # turned 8 deg: angle out of tolerance
-    ok, _, angle = docking.latch_tolerance(sim, 2, 12, 3, ir)
+    ok, _, angle = latches.latch_tolerance(sim, 2, 12, 3, ir)
     assert not ok and angle == pytest.approx(8.0, abs=0.01)
     hold_spare(sim, 0.0, yaw=math.radians(4))
-    assert docking.latch_tolerance(sim, 2, 12, 3, ir)[0]
-    assert not docking.latch_tolerance(sim, 2, 12, 2, ir)[0]  # another face of the spare
+    assert latches.latch_tolerance(sim, 2, 12, 3, ir)[0]
+    assert not latches.latch_tolerance(sim, 2, 12, 2, ir)[0]  # another face of the spare
 
 
 class NoPlan:
@@ -138,15 +138,15 @@ def blind(sim):
 def test_controller_docks_a_curled_six_snake_without_the_plan(seed):
     sim, ir, chain = curled_snake(6, seed)
     head, tail = chain[-1], chain[0]
-    ok, centre, angle = docking.latch_tolerance(sim, head, tail, 3, ir)
+    ok, centre, angle = latches.latch_tolerance(sim, head, tail, 3, ir)
     assert not ok and centre > 50  # the curl alone leaves the head short
     blind(sim)
     result = docking.dock(sim, [(6, "yaw"), (5, "yaw"), (4, "yaw")],
                           docking.ir_reader(ir, sim, head, tail, 3),
-                          lambda: docking.latch_tolerance(sim, head, tail, 3, ir)[0])
+                          lambda: latches.latch_tolerance(sim, head, tail, 3, ir)[0])
     assert result.ok, result.reason
     assert result.time_s < 8.0 and result.reason == ""
-    ok, centre, angle = docking.latch_tolerance(sim, head, tail, 3, ir)
+    ok, centre, angle = latches.latch_tolerance(sim, head, tail, 3, ir)
     assert ok and centre <= 3.0 and angle <= 5.0
 
 
@@ -159,7 +159,7 @@ def test_target_out_of_reach_times_out_with_a_reason():
     blind(sim)
     result = docking.dock(sim, [(6, "yaw"), (5, "yaw"), (4, "yaw")],
                           docking.ir_reader(ir, sim, 6, 12, 3),
-                          lambda: docking.latch_tolerance(sim, 6, 12, 3, ir)[0],
+                          lambda: latches.latch_tolerance(sim, 6, 12, 3, ir)[0],
                           docking.DockParams(timeout_s=3.0))
     assert not result.ok
     assert result.time_s == pytest.approx(3.0, abs=0.2)
@@ -187,6 +187,6 @@ def test_standing_curl_then_ir_dock_on_pitch_joints_closes_a_standing_ring():
     blind(sim)
     result = docking.dock(sim, [(6, "pitch"), (5, "pitch"), (4, "pitch")],
                           docking.ir_reader(ir, sim, 6, 1, 3),
-                          lambda: docking.latch_tolerance(sim, 6, 1, 3, ir)[0],
+                          lambda: latches.latch_tolerance(sim, 6, 1, 3, ir)[0],
                           docking.DockParams(scan_deg=1.0, step_deg=1.0, timeout_s=8.0))
     assert result.ok, result.reason

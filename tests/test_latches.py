@@ -7,6 +7,7 @@ import pytest
 from conro_mj import latches, shapes
 from conro_mj import module as mod
 from conro_mj.assembly import Assembly, Dock, ModuleSpec, robots
+from conro_mj.ir import IRLinks
 from conro_mj.model import SCENE_GAP, build_model
 from conro_mj.sim import Sim
 
@@ -116,8 +117,12 @@ def test_close_needs_the_faces_within_tolerance_and_linked():
         latches.close_latch(sim, 9, 7, 2)
     with pytest.raises(latches.LatchError, match="latch tolerance"):
         latches.close_latch(sim, 9, 3, 3)  # the other front leg's free back face, far away
+    class Blind:  # an IR layer that sees no link at all (emitters covered)
+        def links(self, data):
+            return IRLinks({})
+
     with pytest.raises(latches.LatchError, match="not linked"):
-        latches.close_latch(sim, 9, 7, 4, linked=False)
+        latches.close_latch(sim, 9, 7, 4, sensor=Blind())
     with pytest.raises(latches.LatchError, match="already open"):
         latches.open_latch(sim, 9)
 
