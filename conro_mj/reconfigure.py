@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from conro_mj import catalog as cat
+from conro_mj import docking, latches, pipeline
 from conro_mj import identification as ident
-from conro_mj import latches, pipeline
 from conro_mj import module as mod
 from conro_mj.gait import CONTROL_PERIOD, MONITOR_PERIOD, TIPPED_DEG, Gait, heading_vector
 from conro_mj.ir import IRSensor
@@ -46,7 +46,7 @@ class EventOutcome:
     reason: str | None = None
 
     def to_json(self) -> dict:
-        r = {k: getattr(self, k) for k in ("at", "kind", "module", "ok", "detected_s",
+        r = {k: getattr(self, k) for k in ("at", "kind", "module", "ok", "done_s", "detected_s",
                                             "rediscovered_s", "identified", "gait_source",
                                             "reason")}
         return {k: round(v, 4) if isinstance(v, float) else v for k, v in r.items()}
@@ -149,7 +149,7 @@ class Run:
         self._steps = max(1, round(CONTROL_PERIOD / self.sim.model.opt.timestep))
         self._next_ir = IR_PERIOD_S
         self._next_monitor = MONITOR_PERIOD
-        self.docking = None
+        self.docking: GuidedDock | None = None
 
     @property
     def time(self) -> float:
@@ -163,30 +163,48 @@ class Run:
             self.step()
         if self.running is not None:
             self._close_segment(self.running)
+            for out in self._open:  # heard of, but the robot the host walks is unchanged
+                if out.detected_s is not None:
+                    out.identified, out.gait_source = (self.running.identified,
+                                                       self.running.source)
         return Outcome(self.scenario, self.outcomes, self.segments, self.rediscoveries,
                        sorted(self.gone), sorted(self.missing))
 
     def step(self) -> None:
+        """One control period: due events, the world's news, the gait's targets, physics."""
         t = self.time
         while self.pending and self.pending[0].at <= t + 1e-9:
             e = self.pending.pop(0)
             self._apply(e, self.outcomes[len(self.scenario.events) - len(self.pending) - 1])
-        if self.docking is not None:
-            self._guide(t)
+        self._sense()
+        if self.running is not None:
+            self._drive(self.running, self.time)
+        self._physics(self._steps)
+
+    def _sense(self) -> None:
+        """IR snapshots and latch sensors to the firmware, the firmware up to now, finished
+        discoveries to the host."""
+        t = self.time
         if t + 1e-9 >= self._next_ir:
             self.links = self.ir.links(self.sim.data)
             self.watch.set_links(self.links)
             self._next_ir += IR_PERIOD_S
         for found in self.watch.advance(t):
             self._react(found, t)
-        if self.running is not None:
-            self._drive(self.running, t)
+
+    def _physics(self, steps: int) -> None:
+        """The hook, `steps` physics steps, the tilt monitor."""
         if self.on_control is not None:
-            self.on_control(self, t)
-        self.sim.step(self._steps)
+            self.on_control(self, self.time)
+        self.sim.step(steps)
         if self.time + 1e-9 >= self._next_monitor and self.running is not None:
             self._monitor(self.running)
             self._next_monitor += MONITOR_PERIOD
+
+    def _tick(self, steps: int) -> None:
+        """One control period of the world without the gait (a guided dock drives)."""
+        self._sense()
+        self._physics(steps)
 
     # --- events -------------------------------------------------------------------------
     def _apply(self, e: Event, out: EventOutcome) -> None:
@@ -212,25 +230,29 @@ class Run:
         self._open.append(out)
 
     def _start_docking(self, e: Event, out: EventOutcome, t: float) -> None:
-        from conro_mj import docking
-
-        self.docking = (e, out, docking.Approach(self.sim, e.module, e.passive, e.port), t)
-
-    def _guide(self, t: float) -> None:
-        e, out, approach, began = self.docking
-        status = approach.step(self.sim, t - began)
-        if status.linked_within_tolerance:
+        """A guided dock, run to its end on the run's clock (the gait pauses meanwhile; the
+        firmware, the IR layer, the recording and other due events go on)."""
+        paused = self.running
+        if paused is not None:
+            self._close_segment(paused)
+            self.running = None
+        approach = GuidedDock(self, e)
+        self.docking = approach
+        try:
+            ok, reason = approach.run()
+        finally:
+            self.docking = None
+        if ok:
             try:
-                latches.close_latch(self.sim, e.module, e.passive, e.port)
-            except latches.LatchError as err:
-                out.reason = str(err)
+                latches.close_latch(self.sim, e.module, e.passive, e.port, self.ir)
+                self._changed(out, self.time)
                 return
-            self.docking = None
-            self._changed(out, t)
-        elif t - began > self.scenario.dock_timeout_s or status.failed:
-            self.docking = None
-            out.ok, out.reason = False, status.reason or (
-                f"not docked within {self.scenario.dock_timeout_s:g} s")
+            except latches.LatchError as err:
+                ok, reason = False, str(err)
+        out.ok, out.reason = False, reason
+        if paused is not None and self.running is None:  # walk on as before
+            self.running = self._begin(paused.gait, paused.mapping, paused.source,
+                                       paused.identified, self.time)
 
     # --- the host -----------------------------------------------------------------------
     def _react(self, found, t: float) -> None:
@@ -240,15 +262,18 @@ class Run:
         config = result.configuration()
         heard = found.reports[0].time_s if found.reports else found.started_s
         answered = [out for out in self._open if out.done_s <= heard + 1e-9]
-        for out in answered:
-            out.detected_s, out.rediscovered_s = heard, found.finished_s
-            self._open.remove(out)
+        for out in answered:  # when the host first heard of it
+            if out.detected_s is None:
+                out.detected_s = heard
         self.missing |= set(found.missing) | set(result.missing)
         self.gone |= set(found.left) - self.missing
         if self.known is not None and _same(config, self.known):
-            for out in answered:
-                out.identified, out.gait_source = self.running.identified, self.running.source
+            for out in answered:  # nothing changed yet for the host: wait for the next one
+                out.rediscovered_s = found.finished_s
             return
+        for out in answered:
+            out.rediscovered_s = found.finished_s
+            self._open.remove(out)
         self.known = config
         who = ident.identify(result, self.catalog, down=self.sim.tilt())
         gait, mapping, source = pipeline.choose_gait(result, who)
@@ -256,7 +281,9 @@ class Run:
             out.identified, out.gait_source = who.match, source
         if self.running is not None:
             self._close_segment(self.running)
-        self.running = self._begin(gait, mapping, source, who.match, t)
+            self.running = None
+        if self.docking is None:  # a guided dock holds the joints until it ends
+            self.running = self._begin(gait, mapping, source, who.match, t)
 
     # --- gaits --------------------------------------------------------------------------
     def _begin(self, gait: Gait, mapping: dict[int, str], source: str, name, t: float
@@ -297,6 +324,110 @@ class Run:
         r.segment.distance_m = float(moved @ r.heading)
         r.segment.displacement_m = float(np.linalg.norm(moved))
         r.segment.to_s = self.time
+
+
+class _Clocked:
+    """The sim as the docking controller drives it: stepping it runs the run's whole world
+    (firmware, IR, recording) on the one clock; everything else is the sim's."""
+
+    def __init__(self, run: Run):
+        self._run = run
+
+    def __getattr__(self, name):
+        return getattr(self._run.sim, name)
+
+    def step(self, n: int = 1) -> None:
+        per = self._run._steps
+        for _ in range(max(1, round(n / per))):
+            self._run._tick(per)
+
+
+class GuidedDock:
+    """A dock event: module M brings its active face to port p of module T, guided by IR.
+
+    Which modules bend comes from what the host discovered (the chain from T to M in the
+    known configuration), never from the plan. A 6-module chain curls in pitch into a
+    standing 2L x L rectangle (docking.standing_curl_stages: it stands, the flat curl cannot
+    with 0.22 N*m servos) and the approach moves the pitch joints of M and the two modules
+    behind it; a longer chain curls flat (docking.curl_targets) and the approach moves
+    their yaws; anything else approaches with M's neighbours' yaws only. The controller
+    reads IR strengths (`strength` keeps the last for the recording)."""
+
+    def __init__(self, run: Run, e: Event):
+        self.world, self.event = run, e
+        self.strength = 0.0
+        self.chain = _chain(run.known, e.passive, e.module) if run.known is not None else []
+
+    def _read(self):
+        r = self.world
+        reading = docking.ir_reader(r.ir, r.sim, self.event.module, self.event.passive,
+                                    self.event.port)()
+        self.strength = reading[0]
+        return reading
+
+    def _latched(self) -> bool:
+        r, e = self.world, self.event
+        return latches.latch_tolerance(r.sim, e.module, e.passive, e.port, r.ir)[0]
+
+    def _ramp(self, seconds: float, goal: dict[int, dict[str, float]]) -> None:
+        sim, clocked = self.world.sim, _Clocked(self.world)
+        now = sim.targets()
+        start = {m: {j: float(now[sim.robot.modules[m].actuator[j]]) for j in js}
+                 for m, js in goal.items()}
+        t0 = sim.time
+        while sim.time - t0 < seconds + 0.5 - 1e-9:
+            f = min(1.0, (sim.time - t0) / seconds) if seconds > 0 else 1.0
+            self.world.sim.set_targets({m: {j: start[m][j] + f * (v - start[m][j])
+                                          for j, v in js.items()} for m, js in goal.items()})
+            clocked.step(self.world._steps)
+
+    def run(self) -> tuple[bool, str]:
+        """Curl, then climb the IR strength until the latch tolerance holds or time runs
+        out: (ok, reason if not)."""
+        e, chain = self.event, self.chain
+        limit = self.world.scenario.dock_timeout_s
+        params = docking.DockParams(timeout_s=limit)
+        if len(chain) == 6:
+            for seconds, pitch in docking.standing_curl_stages(chain):
+                self._ramp(seconds, {m: {"yaw": 0.0, "pitch": v} for m, v in pitch.items()}
+                           | {m: {"yaw": 0.0} for m in chain if m not in pitch})
+            joints = [(m, "pitch") for m in chain[::-1][:3]]
+            params = docking.DockParams(timeout_s=limit, scan_deg=1.0, step_deg=1.0)
+        elif len(chain) > 2:
+            self._ramp(mod.CURL_SECONDS, docking.curl_targets(chain))
+            joints = [(m, "yaw") for m in chain[::-1][:3]]
+        else:
+            near = [e.module] + sorted(_neighbours(self.world.known, e.module))[:2]
+            joints = [(m, "yaw") for m in near if m in self.world.sim.robot.modules]
+        result = docking.dock(_Clocked(self.world), joints, self._read, self._latched, params)
+        return result.ok, result.reason
+
+
+def _neighbours(config, module: int) -> set[int]:
+    if config is None:
+        return set()
+    return {c.b if c.a == module else c.a for c in config.connections
+            if module in (c.a, c.b)}
+
+
+def _chain(config, start: int, end: int) -> list[int]:
+    """The modules on the path from `start` to `end` through the configuration's docks
+    (breadth first), both ends included; [] if there is none."""
+    if start not in config.modules or end not in config.modules:
+        return []
+    back, queue = {start: None}, [start]
+    while queue:
+        u = queue.pop(0)
+        for v in sorted(_neighbours(config, u)):
+            if v not in back:
+                back[v] = u
+                queue.append(v)
+    if end not in back:
+        return []
+    path = [end]
+    while back[path[-1]] is not None:
+        path.append(back[path[-1]])
+    return path[::-1]
 
 
 def _same(a, b) -> bool:

@@ -118,7 +118,7 @@ def test_the_command_prints_one_json_object():
     out = json.loads(r.stdout)
     assert set(out) >= {"events", "segments", "tipped", "recording"}
     (e,) = out["events"]
-    assert set(e) == {"at", "kind", "module", "ok", "detected_s", "rediscovered_s",
+    assert set(e) == {"at", "kind", "module", "ok", "done_s", "detected_s", "rediscovered_s",
                       "identified", "gait_source", "reason"}
     assert e["ok"] and out["recording"] is None
     assert all(set(s) >= {"from_s", "to_s", "identified", "distance_m"}
