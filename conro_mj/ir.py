@@ -72,6 +72,7 @@ class IRSensor:
         self._emit, self._recv = np.array(emit), np.array(recv)
         self._face, self._body = np.array(face), np.array(body)
         self._range = mod.IR_RANGE
+        self._contact_lateral = mod.IR_CONTACT_LATERAL
         self._cos_beam = math.cos(math.radians(mod.IR_BEAM_HALF_ANGLE_DEG))
         self._cos_accept = math.cos(math.radians(mod.IR_ACCEPT_HALF_ANGLE_DEG))
         self._cell = mod.IR_RANGE + 2 * mod.IR_OFFSET  # face centres of a linkable pair
@@ -164,7 +165,9 @@ class IRSensor:
         emitters, receivers = data.site_xpos[self._emit], data.site_xpos[self._recv]
         v = receivers[r] - emitters[e]
         dist = np.sqrt((v**2).sum(axis=1))
-        touching = dist < _CONTACT_DISTANCE
+        along = np.einsum("ij,ij->i", normals[e], v)
+        lateral = np.sqrt(np.maximum(dist**2 - along**2, 0.0))
+        touching = (np.abs(along) < _CONTACT_DISTANCE) & (lateral < self._contact_lateral)
         # the angles are those of the line between the recessed LED and photodiode, each
         # IR_RECESS behind its face: well defined even when the faces touch
         w = v + self._recess * (normals[e] - normals[r])
@@ -213,8 +216,12 @@ class IRSensor:
         whether a ray cast must still confirm nothing stands in between."""
         v = receivers[j] - emitters[i]
         dist = np.sqrt((v**2).sum(axis=1))
-        touching = dist < _CONTACT_DISTANCE
-        u = v / np.where(touching, 1.0, dist)[:, None]
+        # touching: no gap along the emitter's normal, and the photodiode within the LED's
+        # lens (a face pressed on another slid sideways by a millimetre still links)
+        along = np.einsum("ij,ij->i", normals[i], v)
+        lateral = np.sqrt(np.maximum(dist**2 - along**2, 0.0))
+        touching = (np.abs(along) < _CONTACT_DISTANCE) & (lateral < self._contact_lateral)
+        u = v / np.where(dist < _CONTACT_DISTANCE, 1.0, dist)[:, None]
         aimed = (np.einsum("ij,ij->i", normals[i], u) >= self._cos_beam) & (
             -np.einsum("ij,ij->i", normals[j], u) >= self._cos_accept)
         ok = (dist <= self._range) & (touching | aimed)

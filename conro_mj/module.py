@@ -149,6 +149,10 @@ PORT_GEOMETRY = {
 # meet (the paper, Sec. 4).
 IR_OFFSET = 0.006  # m. ASSUMPTION: 12 mm between emitter and receiver on a 25.4 mm face.
 IR_RANGE = 0.020  # m. ASSUMPTION: short-range serial link, reliable to 2 cm.
+# ASSUMPTION: faces pressed together (no gap along the normal) link whatever the beam angle
+# while the photodiode lies within this of the LED's axis: a 3 mm LED lens on the other
+# face. Without it a docked pair slid 1 mm sideways (a soft weld under load) lost its link.
+IR_CONTACT_LATERAL = 0.003  # m
 IR_BEAM_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: emitter half-power half-angle.
 IR_ACCEPT_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: receiver field of view, half-angle.
 IR_UPDATE_PERIOD = 0.2  # s between IR link recomputations during a run (5 Hz). ASSUMPTION.
@@ -271,6 +275,12 @@ WATCH_RETRIES = 14
 # dock, which at 30% loss one round sees with 1 - 0.51**3 = 0.87 (so within 2 rounds with
 # 0.98). Repeating 15 times into every free port would be ~5x the watch's traffic.
 WATCH_FREE_RETRIES = 2
+# ASSUMPTION: ports outside the docked view are probed only every WATCH_FREE_EVERY-th round
+# (2.4 s), except a module's own port 1 while its latch is closed (a dock is expected there):
+# the module that latches sees its new dock in its next round, and a module that hears a
+# watch probe on a port outside its view probes that port back at once, so the other end
+# is current within one round too. This halves the watch's frames on a snake.
+WATCH_FREE_EVERY = 4
 
 
 def face_frame(port: int) -> np.ndarray:

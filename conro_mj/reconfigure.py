@@ -137,8 +137,8 @@ class Run:
                            seed=scenario.seed, incremental=True)
         if trace:  # keep every frame the firmware sends (for the recording)
             self.watch.net.trace = []
-        self.pending = list(scenario.events)
         self.outcomes = [EventOutcome(e.at, e.kind, e.module) for e in scenario.events]
+        self.pending = list(zip(scenario.events, self.outcomes, strict=True))  # in time order
         self._open: list[EventOutcome] = []  # changes done, waiting for the host to react
         self.running: _Running | None = None
         self.segments: list[Segment] = []
@@ -173,9 +173,8 @@ class Run:
     def step(self) -> None:
         """One control period: due events, the world's news, the gait's targets, physics."""
         t = self.time
-        while self.pending and self.pending[0].at <= t + 1e-9:
-            e = self.pending.pop(0)
-            self._apply(e, self.outcomes[len(self.scenario.events) - len(self.pending) - 1])
+        while self.pending and self.pending[0][0].at <= t + 1e-9:
+            self._apply(*self.pending.pop(0))
         self._sense()
         if self.running is not None:
             self._drive(self.running, self.time)

@@ -69,6 +69,7 @@ class WatchModule(ModuleFirmware):
         self._again = False  # a round came due while one was running
         self._round_ports: tuple[int, ...] = self.ports
         self._relayed: dict[int, Changed] = {}  # origin -> last report sent on (loop guard)
+        self._probed: dict[int, float] = {}  # port -> when this module last probed it
 
     # receiving
     def handle(self, port: int, message: Message) -> None:
@@ -80,6 +81,13 @@ class WatchModule(ModuleFirmware):
                 self._recheck(port)
         else:
             super().handle(port, message)
+            if (isinstance(message, GetId) and message.watch and self._watching
+                    and self.reported[port - 1] is None
+                    and self.net.now - self._probed.get(port, -M.WATCH_PERIOD)
+                    >= M.WATCH_PERIOD):
+                # someone probes a port outside the view: look back, once per period (two
+                # stray faces would otherwise answer each other's probes forever)
+                self._recheck(port)
 
     def _probe_done(self, port: int, node_id: int | None) -> None:
         super()._probe_done(port, node_id)
@@ -105,8 +113,15 @@ class WatchModule(ModuleFirmware):
 
     def _start_round(self, ports: tuple[int, ...] | None = None) -> None:
         self._round, self._again = {}, False
-        self._round_ports = self.ports if ports is None else ports
+        if ports is None:  # the docked ports; the others every WATCH_FREE_EVERY-th round
+            every = self.rounds % M.WATCH_FREE_EVERY == 0
+            ports = tuple(p for p in self.ports if every or self.reported[p - 1] is not None
+                          or (p == M.ACTIVE_PORT and self.latched()))
+        self._round_ports = ports
         self.rounds += 1
+        if not ports:
+            self._round = None
+            return
         for port in self._round_ports:
             self._attempts[port] = 0
             self._probe_once(port)
@@ -126,6 +141,7 @@ class WatchModule(ModuleFirmware):
 
     def _probe_once(self, port: int) -> None:
         net = self.net
+        self._probed[port] = net.now
         self._attempts[port] += 1
         token = self._token.get(port, 0) + 1
         self._token[port] = token

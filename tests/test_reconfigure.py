@@ -124,3 +124,42 @@ def test_the_command_prints_one_json_object():
     assert all(set(s) >= {"from_s", "to_s", "identified", "distance_m"}
                for s in out["segments"])
     assert np.isclose(out["segments"][-1]["to_s"], 30.0)
+
+
+class _NoDocks:
+    """The plan with its dock list taken away: reading it fails the test."""
+
+    def __init__(self, plan):
+        self._plan = plan
+
+    def __getattr__(self, name):
+        if name in ("docks", "configuration", "joints", "joint_angles"):
+            raise AssertionError(f"the run read the plan's {name}")
+        return getattr(self._plan, name)
+
+
+def test_the_snake_closes_its_loop_guided_by_ir_without_the_plan():
+    base = scenario.load_scenario("snake-closes-loop")
+    run = reconfigure.Run(dataclasses.replace(base, seconds=12.5))
+    run.sim.robot.assembly = _NoDocks(run.sim.robot.assembly)
+    out = run.run()
+    (e,) = out.events
+    assert e.ok, e.reason
+    assert e.at < e.done_s < e.detected_s < e.rediscovered_s
+    assert e.identified == "loop6" and e.gait_source == "catalog"
+    ring = out.segments[-1]
+    assert ring.identified == "loop6" and sorted(ring.modules) == [1, 2, 3, 4, 5, 6]
+    assert ring.displacement_m > 0.2 and not ring.tipped  # it rolls, standing
+
+
+def test_a_dock_out_of_reach_fails_with_a_reason_and_the_robot_walks_on():
+    sc = _scenario("quadruped", 8.0, [{"at": 2.0, "undock": {"module": 9}},
+                                      {"at": 3.0, "dock": {"active": 9, "passive": 3,
+                                                           "port": 3}}],
+                   dock_timeout_s=1.5)
+    out = reconfigure.run_scenario(sc)
+    undock, dock = out.events
+    assert undock.ok and not dock.ok
+    assert "no IR signal" in dock.reason or "latch tolerance" in dock.reason
+    assert out.segments[-1].to_s == pytest.approx(8.0, abs=0.03)
+    assert out.segments[-1].from_s > 3.0 and out.segments[-1].displacement_m > 0.05

@@ -1,0 +1,132 @@
+"""Issue 11's targets as measured: the three shipped scenarios over seeds, and no switch on
+stray links over every catalog gait.
+
+- quadruped-drops-leg: detection latency (first report at the host - the undock) against two
+  probe periods plus the re-discovery's link time; the 5-module robot's displacement and
+  distance along its heading in the 20 s after the event, in robot lengths.
+- snake-closes-loop: docked runs of SEEDS, simulated seconds from the request to the latch,
+  what it was identified as, and the rolling distance of the ring after it.
+- module-dies: detection latency of a power loss, the module reported missing, distance after.
+- stray links: each catalog robot's gait for 20 s with the watch running and no event: the
+  gait switches (must be 0) and the re-discoveries a change report started.
+The latch event's cost is in scripts/bench_events.py, the watch's cost in scripts/bench.py.
+
+    python scripts/bench_reconfigure.py [--seeds N] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import time
+
+from conro_mj import catalog as cat
+from conro_mj import module as mod
+from conro_mj import reconfigure, scenario
+
+
+def _after(run: reconfigure.Run, since: float, seconds: float):
+    """Run on to `since + seconds` and return the COM displacement and distance along the
+    heading of the gait then running, over that window."""
+    import numpy as np
+
+    while run.time < since - 1e-9:
+        run.step()
+    r = run.running
+    if r is None:
+        return None
+    mods = list(r.mapping)
+    com0 = run.sim.com(mods)
+    end = since + seconds
+    while run.time < end - 1e-9:
+        run.step()
+    if run.running is not r:
+        return None
+    moved = run.sim.com(mods) - com0
+    moved[2] = 0.0
+    return float(np.linalg.norm(moved)), float(moved @ r.heading), r.segment.robot_length_m
+
+
+def _event_row(name: str, sc: scenario.Scenario, catalog, window: float) -> dict:
+    run = reconfigure.Run(sc, catalog)
+    e, out = sc.events[0], run.outcomes[0]
+    while run.time < e.at + 30.0:  # until the host walks on with the new shape, or it failed
+        run.step()
+        if run.time > e.at and (out.reason is not None or (
+                out.gait_source is not None and run.running is not None)):
+            break
+    start = run.time
+    moved = _after(run, start, window) if window else None
+    found = [f for f in run.rediscoveries if f.reason == "change"]
+    link_time = found[0].finished_s - found[0].started_s if found else None
+    row = {"scenario": name, "seed": sc.seed, "ok": out.ok, "done_s": out.done_s,
+           "latency_s": None if out.detected_s is None else out.detected_s - out.done_s,
+           "rediscovery_link_s": link_time, "identified": out.identified,
+           "gait_source": out.gait_source, "gone": sorted(run.gone),
+           "missing": sorted(run.missing), "reason": out.reason}
+    if moved is not None:
+        row.update(displacement_m=moved[0], distance_m=moved[1], robot_length_m=moved[2],
+                   tipped=run.running.segment.tipped)
+    return row
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    t0 = time.perf_counter()
+    catalog = cat.load_catalog()
+    rows = []
+    for name, window in (("quadruped-drops-leg", 20.0), ("module-dies", 10.0),
+                         ("snake-closes-loop", 20.0)):
+        base = scenario.load_scenario(name, catalog)
+        for seed in range(args.seeds):
+            sc = dataclasses.replace(base, seed=seed, seconds=1e9)
+            rows.append(_event_row(name, sc, catalog, window))
+    stray = {}
+    for entry in sorted(e.name for e in catalog):
+        sc = scenario.from_dict({"robot": entry, "seconds": 20.0}, catalog=catalog)
+        out = reconfigure.run_scenario(sc, catalog)
+        stray[entry] = {"gait_switches": len(out.segments) - 1, "rediscoveries": sum(
+            r.reason == "change" for r in out.rediscoveries)}
+    wall = time.perf_counter() - t0
+    if args.json:
+        print(json.dumps({"runs": rows, "stray_rediscoveries": stray, "wall_s": wall},
+                         indent=1))
+        return 0
+    bound = 2 * mod.WATCH_PERIOD
+    for name in ("quadruped-drops-leg", "module-dies", "snake-closes-loop"):
+        rs = [r for r in rows if r["scenario"] == name]
+        ok = [r for r in rs if r["ok"]]
+        print(f"\n{name}: {len(ok)}/{len(rs)} events done")
+        print(f"{'seed':>4} {'done s':>7} {'latency s':>9} {'<= 2P+link':>10} {'identified':>12} "
+              f"{'disp m':>7} {'dist m':>7} {'lengths':>7} {'tipped':>6}  reason")
+        for r in rs:
+            lat, link = r["latency_s"], r["rediscovery_link_s"]
+            within = (lat is not None and link is not None and lat <= bound + link + 1e-9)
+            disp = r.get("displacement_m")
+            lengths = disp / r["robot_length_m"] if disp is not None else None
+            print(f"{r['seed']:>4} {_f(r['done_s'], 2):>7} {_f(lat, 3):>9} {str(within):>10} "
+                  f"{str(r['identified']):>12} {_f(disp, 3):>7} {_f(r.get('distance_m'), 3):>7}"
+                  f" {_f(lengths, 1):>7} {str(r.get('tipped')):>6}  {r['reason'] or ''}")
+        lat = [r["latency_s"] for r in ok if r["latency_s"] is not None]
+        if lat:
+            print(f"latency median {statistics.median(lat):.3f} s, max {max(lat):.3f} s "
+                  f"(two probe periods: {bound:.2f} s)")
+    print("\n20 s of each catalog gait with the watch and no event: gait switches, and "
+          "re-discoveries a change report started")
+    for entry, r in stray.items():
+        print(f"{entry:>10}: {r['gait_switches']} switches, {r['rediscoveries']} re-discoveries")
+    print(f"wall {wall:.0f} s")
+    return 0
+
+
+def _f(x, digits: int) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
