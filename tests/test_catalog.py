@@ -73,5 +73,5 @@ def test_two_files_with_the_same_robot_are_refused(tmp_path):
 
 
 def test_unknown_name_lists_the_known_ones():
-    with pytest.raises(cat.CatalogError, match="known: hexapod, loop8"):
+    with pytest.raises(cat.CatalogError, match="known: hexapod, loop6, loop8"):
         cat.find(cat.load_catalog(), "octopus")

@@ -63,8 +63,12 @@ def test_unknown_robot_fails_before_any_run():
         sw.sweep(["octopus"], {}, 0.2, workers=2, progress=False)
 
 
-def test_a_shape_the_catalog_does_not_know_walks_a_synthesized_gait():
-    rows = sw.sweep(["snake8", "loop6"], {}, 0.5, workers=2, seed=0, settle_s=0.2,
+def test_a_shape_the_catalog_does_not_know_walks_a_synthesized_gait(tmp_path):
+    from conro_mj import shapes
+
+    five = tmp_path / "snake5.json"
+    shapes.snake(5).save(five)
+    rows = sw.sweep(["snake8", str(five)], {}, 0.5, workers=2, seed=0, settle_s=0.2,
                     progress=False)
     assert [(r["identified"], r["gait_source"]) for r in rows] == [
         ("snake8", "catalog"), (None, "synthesized")]
