@@ -434,14 +434,16 @@ def cmd_reconfigure(args) -> int:
     from conro_mj import catalog as cat
     from conro_mj import reconfigure, scenario
 
-    sc = scenario.load_scenario(args.scenario, cat.load_catalog(args.catalog))
+    if args.record and args.no_record:
+        raise UsageError("--record PATH and --no-record exclude each other")
+    catalog = cat.load_catalog(args.catalog)
+    sc = scenario.load_scenario(args.scenario, catalog)
     recording = None
     if not args.no_record:
         from conro_mj import record
 
         recording = Path(args.record) if args.record else record.default_path(sc.name)
         check_output(recording, "--record" if args.record else "the recording")
-    catalog = cat.load_catalog(args.catalog)
     if recording is None:
         outcome = reconfigure.run_scenario(sc, catalog)
     else:

@@ -132,6 +132,11 @@ def transmit_time(nbytes: int) -> float:
     return nbytes * M.IR_BITS_PER_BYTE / M.IR_BIT_RATE
 
 
+# The frames whose size does not depend on their fields (the watch's hot path), by type.
+_FIXED_AIRTIME = {kind: transmit_time(frame_bytes(Frame(example))) for kind, example in
+                  ((GetId, GetId()), (IdReply, IdReply(0)), (Ack, Ack(0)))}
+
+
 # --- Counters and faults --------------------------------------------------------------------
 @dataclass
 class LinkStats:
@@ -643,11 +648,14 @@ class Network:
         """Send one frame through `port`: serialised on the port's transmitter, maybe lost,
         delivered to whatever the IR link joins it to. Returns when the frame has left.
         `message`: this frame originates a counted message (kept in the trace)."""
-        start = max(self.now, self._busy.get((sender, port), 0.0))
-        end = start + transmit_time(frame_bytes(frame))
-        self._busy[(sender, port)] = end
+        key = (sender, port)
+        start = max(self.now, self._busy.get(key, 0.0))
+        payload = type(frame.payload)
+        airtime = _FIXED_AIRTIME.get(payload)
+        end = start + (transmit_time(frame_bytes(frame)) if airtime is None else airtime)
+        self._busy[key] = end
         self.stats.frames += 1
-        far = self.links.across(sender, port)
+        far = self.links.peer.get(key)
         if (far is None and isinstance(frame.payload, GetId) and not message
                 and not frame.payload.watch):
             self.stats.idle_probe_retries += 1  # a repeated probe into a port with no link

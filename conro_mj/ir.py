@@ -172,7 +172,8 @@ class IRSensor:
         # IR_RECESS behind its face: well defined even when the faces touch
         w = v + self._recess * (normals[e] - normals[r])
         wn = np.sqrt((w**2).sum(axis=1))
-        close = wn < _CONTACT_DISTANCE  # no direction between them: the faces' opposition
+        # no direction between them, or faces pressed together: the faces' opposition
+        close = (wn < _CONTACT_DISTANCE) | touching
         u = w / np.where(close, 1.0, wn)[:, None]
         opposed = -np.einsum("ij,ij->i", normals[e], normals[r])
         ce = np.where(close, opposed, np.einsum("ij,ij->i", normals[e], u))

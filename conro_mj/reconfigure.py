@@ -350,19 +350,21 @@ class GuidedDock:
     with 0.22 N*m servos) and the approach moves the pitch joints of M and the two modules
     behind it; a longer chain curls flat (docking.curl_targets) and the approach moves
     their yaws; anything else approaches with M's neighbours' yaws only. The controller
-    reads IR strengths (`strength` keeps the last for the recording)."""
+    reads IR strengths only."""
 
     def __init__(self, run: Run, e: Event):
         self.world, self.event = run, e
-        self.strength = 0.0
         self.chain = _chain(run.known, e.passive, e.module) if run.known is not None else []
 
     def _read(self):
         r = self.world
-        reading = docking.ir_reader(r.ir, r.sim, self.event.module, self.event.passive,
-                                    self.event.port)()
-        self.strength = reading[0]
-        return reading
+        return docking.ir_reader(r.ir, r.sim, self.event.module, self.event.passive,
+                                 self.event.port)()
+
+    def heard(self) -> float:
+        """What M's active-face receiver hears of the target's emitter now (recording)."""
+        r, e = self.world, self.event
+        return r.ir.strength(r.sim.data, (e.module, mod.ACTIVE_PORT), (e.passive, e.port))
 
     def _latched(self) -> bool:
         r, e = self.world, self.event

@@ -50,7 +50,7 @@ class ScenarioRecorder:
                  for m, h in sim.robot.modules.items()}
         self.base.on_control(sim, t, every, run.links)
         if run.docking is not None:
-            self.strength.append((t, float(run.docking.strength)))
+            self.strength.append((t, float(run.docking.heard())))
 
     def log_outcome(self, run: Run, outcome: Outcome) -> None:
         """Everything known after the run: events, latch states, gaits, frames, discoveries."""

@@ -51,3 +51,20 @@ def test_the_motion_follows_the_rebuilt_scene(recorded):
     pos = rows(path, "/world/robot/m9/body", "Transform3D:translation", "sim_time")
     assert pos[-1][0] == pytest.approx(6.0, abs=0.05)  # logged past the event
     assert pos[0][0] < 3.0
+
+
+def test_a_guided_approach_records_its_ir_strength(tmp_path):
+    import dataclasses
+
+    sc = dataclasses.replace(scenario.load_scenario("snake-closes-loop"), seconds=10.0)
+    out = record_scenario(sc, tmp_path / "loop.rrd")
+    (e,) = out.events
+    assert e.ok
+    strength = [(t, v[0]) for t, v in rows(tmp_path / "loop.rrd", "/docking/strength",
+                                           "Scalars:scalars", "sim_time")]
+    assert strength and all(e.at - 1e-6 <= t <= e.done_s + 1e-6 for t, _ in strength)
+    # nothing heard while the snake lies straight; heard once the curl brings the faces close
+    assert strength[0][1] == 0.0 and strength[-1][1] > 0.05
+    latch = rows(tmp_path / "loop.rrd", "/latches/m6", "Scalars:scalars", "sim_time")
+    assert [v[0] for _, v in latch] == [0.0, 1.0]
+    assert latch[1][0] == pytest.approx(e.done_s, abs=1e-6)
