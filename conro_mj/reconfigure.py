@@ -264,8 +264,7 @@ class Run:
         for out in answered:  # when the host first heard of it
             if out.detected_s is None:
                 out.detected_s = heard
-        self.missing |= set(found.missing) | set(result.missing)
-        self.gone |= set(found.left) - self.missing
+        self._account(found, config)
         if self.known is not None and _same(config, self.known):
             for out in answered:  # nothing changed yet for the host: wait for the next one
                 out.rediscovered_s = found.finished_s
@@ -283,6 +282,27 @@ class Run:
             self.running = None
         if self.docking is None:  # a guided dock holds the joints until it ends
             self.running = self._begin(gait, mapping, source, who.match, t)
+
+    def _account(self, found, config) -> None:
+        """Who is no longer on the host's robot, and why: `missing` if it went silent or is
+        cut off behind a module that did (reachable before only through it), `gone` if it
+        left (a latch opened on the way to it)."""
+        silent = set(found.missing) | set(found.result.missing)
+        if self.known is None:
+            self.missing |= silent
+            return
+        vanished = set(self.known.modules) - set(config.modules)
+        host = self.known.anchor[0] if self.known.anchor is not None else None
+        reach = set()
+        if host is not None and host not in silent:  # the old robot without the silent
+            reach, queue = {host}, [host]
+            while queue:
+                u = queue.pop()
+                for v in _neighbours(self.known, u) - reach - silent:
+                    reach.add(v)
+                    queue.append(v)
+        self.missing |= (vanished & silent) | (vanished - reach)
+        self.gone |= (vanished & reach) - silent - self.missing
 
     # --- gaits --------------------------------------------------------------------------
     def _begin(self, gait: Gait, mapping: dict[int, str], source: str, name, t: float
@@ -463,7 +483,7 @@ def summary_lines(outcome: Outcome) -> list[str]:
     if outcome.gone:
         lines.append(f"gone (left the host's robot): {outcome.gone}")
     if outcome.missing:
-        lines.append(f"missing (silent): {outcome.missing}")
+        lines.append(f"missing (silent, or cut off behind a silent module): {outcome.missing}")
     if outcome.recording:
         lines.append(f"recording: {outcome.recording}  (open with: rerun {outcome.recording})")
     return lines

@@ -246,10 +246,23 @@ class WatchHost(HostFirmware):
 
 
 class WatchNetwork(Network):
-    """A Network whose modules run the topology watch."""
+    """A Network whose modules run the topology watch. A module whose latch sensor changes
+    looks at its port 1 at once (it does not wait for its round): a latch that opens is
+    reported while the faces still touch and talk, so the host learns the module left
+    rather than went silent."""
 
     module_class = WatchModule
     host_class = WatchHost
+
+    def set_latched(self, ids: Iterable[int]) -> None:
+        before = self.latched
+        super().set_latched(ids)
+        if before is None:
+            return
+        for m in sorted(before ^ self.latched):
+            node = self.modules.get(m)
+            if node is not None and node._watching:
+                self.at(self.now, m, lambda node=node: node._recheck(M.ACTIVE_PORT))
 
 
 def cached(program: HostProgram, known: Mapping[int, PortList],

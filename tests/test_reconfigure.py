@@ -78,6 +78,18 @@ def test_a_dead_module_is_missing_and_the_rest_goes_on():
     assert out.segments[1].gait_source == "synthesized"
 
 
+def test_modules_cut_off_behind_a_dead_one_are_missing_not_gone():
+    """The hexapod's middle spine module dies: its legs and the front of the spine are cut
+    off (alive, unreachable); the leg that left before by its own latch is gone."""
+    sc = _scenario("hexapod", 8.0, [{"at": 2.5, "undock": {"module": 9}},
+                                    {"at": 4.5, "kill": {"module": 2}}])
+    out = reconfigure.run_scenario(sc)
+    assert all(e.ok for e in out.events)
+    assert out.gone == [9]
+    assert out.missing == [2, 3, 6, 7, 8]
+    assert sorted(out.segments[-1].modules) == [1, 4, 5]
+
+
 @pytest.mark.parametrize("robot", ["hexapod", "loop8"])
 def test_no_switch_without_a_change(robot):
     """Links that come and go during a catalog gait (legs passing faces) switch nothing."""
