@@ -6,7 +6,8 @@ port order from the configuration's centre; where symmetry leaves several equiva
 centres (a ring), the one resting lowest in the planned pose is taken, ties by the host
 cable's module (`geometry.resting_root`). So the tree depends on structure, pose and the
 host's place only, never on IDs or file order; a dock that closes a loop becomes a weld
-equality, in the same structural order.
+equality, in the same structural order. A scene is a `Layout`: one tree per separate robot
+(and per spare) plus the welds; a latch event (latches.py) composes a new layout.
 """
 
 from __future__ import annotations
@@ -304,7 +305,9 @@ def layout(assembly: Assembly) -> Layout:
     trees, welds, edge_y = [], [], None
     for k, ids in enumerate(robots(assembly)):
         part = robot_of(assembly, ids) if k or len(ids) < len(assembly.modules) else assembly
-        tree, loops, corners = _robot_tree(part, ROOT_JOINT if k == 0 else f"free{ids[0]}")
+        tree, loops, corners = _robot_tree(part, ROOT_JOINT)
+        if k:  # a free joint per tree, named by the module at its top (one tree each)
+            tree = Tree(tree.root, tree.entry, tree.pose, tree.edges, f"free{tree.root}")
         if edge_y is not None:  # beside the robots before it
             shift = edge_y + SCENE_GAP - corners[:, 1].min()
             pose = tree.pose.copy()
