@@ -19,6 +19,7 @@ from conro_mj import catalog as cat
 from conro_mj import docking, latches, pipeline
 from conro_mj import identification as ident
 from conro_mj import module as mod
+from conro_mj.errors import InputError
 from conro_mj.gait import CONTROL_PERIOD, MONITOR_PERIOD, TIPPED_DEG, Gait, heading_vector
 from conro_mj.ir import IRSensor
 from conro_mj.scenario import Event, Scenario
@@ -273,13 +274,17 @@ class Run:
             out.rediscovered_s = found.finished_s
             self._open.remove(out)
         self.known = config
+        if self.running is not None:
+            self._close_segment(self.running)
+            self.running = None
+        if not config.modules:  # nothing answers on the host's cable: nothing to walk
+            for out in answered:
+                out.identified, out.gait_source = None, None
+            return
         who = ident.identify(result, self.catalog, down=self.sim.tilt())
         gait, mapping, source = pipeline.choose_gait(result, who)
         for out in answered:
             out.identified, out.gait_source = who.match, source
-        if self.running is not None:
-            self._close_segment(self.running)
-            self.running = None
         if self.docking is None:  # a guided dock holds the joints until it ends
             self.running = self._begin(gait, mapping, source, who.match, t)
 
@@ -309,7 +314,10 @@ class Run:
                ) -> _Running:
         sim = self.sim
         ref = next(m for m, r in mapping.items() if r == gait.heading_role)
-        heading = heading_vector(sim, ref, gait.heading_deg, gait.rolls)
+        try:
+            heading = heading_vector(sim, ref, gait.heading_deg, gait.rolls)
+        except InputError:  # the heading module stands on end: no distance along a heading
+            heading = np.zeros(3)
         mods = list(mapping)
         seg = Segment(t, t, name, source, modules=sorted(mods),
                       robot_length_m=pipeline.robot_extent(sim, mapping, gait))
@@ -472,8 +480,11 @@ def summary_lines(outcome: Outcome) -> list[str]:
         if not e.ok:
             lines.append(f"{what}: failed ({e.reason})")
             continue
+        if e.detected_s is None:
+            lines.append(f"{what}: done at {e.done_s:.2f} s; no report reached the host")
+            continue
         found = "unknown shape" if e.identified is None else e.identified
-        det = "never" if e.detected_s is None else f"at {e.detected_s:.2f} s"
+        det = f"at {e.detected_s:.2f} s"
         red = "" if e.rediscovered_s is None else f", re-discovered at {e.rediscovered_s:.2f} s"
         lines.append(f"{what}: detected {det}{red}; now {found} ({e.gait_source or '-'} gait)")
     for s in outcome.segments:
