@@ -56,7 +56,10 @@ def cmd_assemble(args) -> int:
     assembly = robot_from_arg(args.robot)
     robot = build_model(assembly)
     out = robot.save(out)
+    from conro_mj.assembly import robots
+
     info = {"xml": str(out), "modules": len(robot.docked_ids), "spare": len(assembly.spare),
+            "robots": len(robots(assembly)), "scene_modules": len(robot.modules),
             "bodies": robot.model.nbody, "joints": robot.model.njnt,
             "actuators": robot.model.nu, "welds": len(robot.welds),
             "mass_kg": round(float(sum(robot.model.body_mass[b] for m in robot.docked_ids
@@ -65,7 +68,11 @@ def cmd_assemble(args) -> int:
     if args.json:
         print(json.dumps(info))
     else:
-        print(f"wrote {out}: {info['modules']} modules, {info['welds']} loop welds, "
+        others = info["scene_modules"] - info["modules"] - info["spare"]
+        more = info["robots"] - 1
+        extra = (f" (and {more} more robot{'s' if more > 1 else ''} of {others} modules "
+                 "beside it)" if more else "")
+        print(f"wrote {out}: {info['modules']} modules{extra}, {info['welds']} loop welds, "
               f"{info['mass_kg']} kg, root module {robot.root}")
     return 0
 

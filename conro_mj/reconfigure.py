@@ -10,6 +10,7 @@ gait (catalog or synthesized) through a ramp. The host knows only what discovery
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -151,6 +152,8 @@ class Run:
         self._next_ir = IR_PERIOD_S
         self._next_monitor = MONITOR_PERIOD
         self.docking: GuidedDock | None = None
+        self._paused = None  # (gait, mapping, source, name) to walk with after a guided dock
+        self._resume_at = math.inf
 
     @property
     def time(self) -> float:
@@ -162,6 +165,8 @@ class Run:
         end = self.scenario.seconds
         while self.time < end - 1e-9:
             self.step()
+        for _, out in self.pending:  # a guided dock held the clock past them
+            out.reason = "not run: the run ended while a guided dock held the clock"
         if self.running is not None:
             self._close_segment(self.running)
             for out in self._open:  # heard of, but the robot the host walks is unchanged
@@ -176,6 +181,13 @@ class Run:
         t = self.time
         while self.pending and self.pending[0][0].at <= t + 1e-9:
             self._apply(*self.pending.pop(0))
+        if self.time >= self.scenario.seconds - 1e-9:  # a guided dock used up the run
+            return
+        if (self.running is None and self.docking is None and self._paused is not None
+                and self.time >= self._resume_at):
+            # a dock latched but the host saw no change in time: walk on as before
+            spec, self._paused = self._paused, None
+            self.running = self._begin(*spec, self.time)
         self._sense()
         if self.running is not None:
             self._drive(self.running, self.time)
@@ -202,7 +214,13 @@ class Run:
             self._next_monitor += MONITOR_PERIOD
 
     def _tick(self, steps: int) -> None:
-        """One control period of the world without the gait (a guided dock drives)."""
+        """One control period of the world without the gait (a guided dock drives): other
+        due events still happen on time (a dock waits for the one running)."""
+        t = self.time
+        due = [(e, out) for e, out in self.pending if e.at <= t + 1e-9 and e.kind != "dock"]
+        for e, out in due:
+            self.pending.remove((e, out))
+            self._apply(e, out)
         self._sense()
         self._physics(steps)
 
@@ -232,10 +250,11 @@ class Run:
     def _start_docking(self, e: Event, out: EventOutcome, t: float) -> None:
         """A guided dock, run to its end on the run's clock (the gait pauses meanwhile; the
         firmware, the IR layer, the recording and other due events go on)."""
-        paused = self.running
-        if paused is not None:
-            self._close_segment(paused)
+        if self.running is not None:
+            r = self.running
+            self._close_segment(r)
             self.running = None
+            self._paused = (r.gait, r.mapping, r.source, r.identified)
         approach = GuidedDock(self, e)
         self.docking = approach
         try:
@@ -246,13 +265,17 @@ class Run:
             try:
                 latches.close_latch(self.sim, e.module, e.passive, e.port, self.ir)
                 self._changed(out, self.time)
+                # the host's next gait comes with the re-discovery; if none shows a change
+                # within three probe periods, the interrupted gait goes on
+                self._resume_at = self.time + 3 * mod.WATCH_PERIOD
                 return
             except latches.LatchError as err:
                 ok, reason = False, str(err)
         out.ok, out.reason = False, reason
-        if paused is not None and self.running is None:  # walk on as before
-            self.running = self._begin(paused.gait, paused.mapping, paused.source,
-                                       paused.identified, self.time)
+        if (self._paused is not None and self.running is None
+                and self.time < self.scenario.seconds - 1e-9):  # walk on with the latest
+            spec, self._paused = self._paused, None
+            self.running = self._begin(*spec, self.time)
 
     # --- the host -----------------------------------------------------------------------
     def _react(self, found, t: float) -> None:
@@ -269,6 +292,9 @@ class Run:
         if self.known is not None and _same(config, self.known):
             for out in answered:  # nothing changed yet for the host: wait for the next one
                 out.rediscovered_s = found.finished_s
+            if self.running is None and self.docking is None and self._paused is not None:
+                spec, self._paused = self._paused, None  # e.g. undocked and docked again
+                self.running = self._begin(*spec, t)
             return
         for out in answered:
             out.rediscovered_s = found.finished_s
@@ -287,6 +313,9 @@ class Run:
             out.identified, out.gait_source = who.match, source
         if self.docking is None:  # a guided dock holds the joints until it ends
             self.running = self._begin(gait, mapping, source, who.match, t)
+            self._paused = None
+        else:  # the gait to walk with once the dock ends
+            self._paused = (gait, mapping, source, who.match)
 
     def _account(self, found, config) -> None:
         """Who is no longer on the host's robot, and why: `missing` if it went silent or is
@@ -404,7 +433,8 @@ class GuidedDock:
         start = {m: {j: float(now[sim.robot.modules[m].actuator[j]]) for j in js}
                  for m, js in goal.items()}
         t0 = sim.time
-        while sim.time - t0 < seconds + 0.5 - 1e-9:
+        while sim.time - t0 < seconds + 0.5 - 1e-9 and (
+                self.world.time < self.world.scenario.seconds - 1e-9):
             f = min(1.0, (sim.time - t0) / seconds) if seconds > 0 else 1.0
             self.world.sim.set_targets({m: {j: start[m][j] + f * (v - start[m][j])
                                           for j, v in js.items()} for m, js in goal.items()})
@@ -414,6 +444,7 @@ class GuidedDock:
         """Curl, then climb the IR strength until the latch tolerance holds or time runs
         out: (ok, reason if not)."""
         e, chain = self.event, self.chain
+        end = self.world.scenario.seconds
         limit = self.world.scenario.dock_timeout_s
         params = docking.DockParams(timeout_s=limit)
         if len(chain) == 6:
@@ -428,6 +459,11 @@ class GuidedDock:
         else:
             near = [e.module] + sorted(_neighbours(self.world.known, e.module))[:2]
             joints = [(m, "yaw") for m in near if m in self.world.sim.robot.modules]
+        if self.world.time >= end - 1e-9:
+            return False, "the run ended during the curl"
+        # no longer than the run has left
+        params = dataclasses.replace(params, timeout_s=min(params.timeout_s,
+                                                           end - self.world.time))
         result = docking.dock(_Clocked(self.world), joints, self._read, self._latched, params)
         return result.ok, result.reason
 
@@ -490,7 +526,10 @@ def summary_lines(outcome: Outcome) -> list[str]:
     for s in outcome.segments:
         name = s.identified or "unknown shape"
         lines.append(f"{s.from_s:6.2f}-{s.to_s:6.2f} s  {name} ({s.gait_source}): "
-                     f"{s.distance_m:.3f} m{'  TIPPED' if s.tipped else ''}")
+                     f"{s.distance_m:.3f} m along its heading, {s.displacement_m:.3f} m in all"
+                     f"{'  TIPPED' if s.tipped else ''}")
+    if not outcome.segments:
+        lines.append("no gait ran: the host finished no discovery of a robot it could walk")
     if outcome.gone:
         lines.append(f"gone (left the host's robot): {outcome.gone}")
     if outcome.missing:

@@ -25,6 +25,7 @@ from conro_mj.errors import InputError, read_json, show
 SCENARIO_DIR = cat.CATALOG_DIR / "scenarios"
 EVENT_KINDS = ("undock", "dock", "kill")
 DOCK_TIMEOUT_S = 20.0  # simulated seconds a guided approach may take before the dock fails
+MAX_SECONDS = 3600.0  # the longest run a scenario may ask for (simulated s)
 TOP_KEYS = {"robot", "seconds", "seed", "events", "loss", "friction", "dock_timeout_s",
             "description"}
 
@@ -133,7 +134,12 @@ def from_dict(data, name: str = "scenario", catalog: cat.Catalog | None = None) 
     else:
         raise ScenarioError(f"{name}: robot must be a name or an assembly, got {show(robot)}")
     seconds = _number(data["seconds"], "seconds", strict=True)
+    if seconds > MAX_SECONDS:
+        raise ScenarioError(f"seconds must be at most {MAX_SECONDS:g} (simulated), got "
+                            f"{seconds:g}")
     seed = _int(data.get("seed", 0), "seed")
+    if seed < 0:
+        raise ScenarioError(f"seed must be a non-negative integer, got {seed}")
     loss = _number(data.get("loss", 0.0), "loss")
     if loss >= 1:
         raise ScenarioError(f"loss must be below 1, got {loss:g}")
@@ -147,8 +153,11 @@ def from_dict(data, name: str = "scenario", catalog: cat.Catalog | None = None) 
     events = [(_event(e, f"events[{i}]"), i) for i, e in enumerate(raw)]
     events.sort(key=lambda ei: (ei[0].at, ei[1]))  # time order; ties keep file order
     check_events(assembly, [e for e, _ in events], [i for _, i in events], seconds)
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError(f"description must be a string, got {show(description)}")
     return Scenario(name, assembly, seconds, seed, tuple(e for e, _ in events), loss, friction,
-                    timeout, str(data.get("description", "")))
+                    timeout, description)
 
 
 def check_events(assembly: asm.Assembly, events: list[Event], index: list[int],
@@ -158,8 +167,7 @@ def check_events(assembly: asm.Assembly, events: list[Event], index: list[int],
     ids = set(assembly.ids) | {s.id for s in assembly.spare}
     latched = {d.active: (d.passive, d.port) for d in assembly.docks}
     used = {(d.passive, d.port) for d in assembly.docks}
-    if assembly.host is not None:
-        used.add((assembly.host.module, assembly.host.port))
+    cable = None if assembly.host is None else (assembly.host.module, assembly.host.port)
     dead: set[int] = set()
     for e, i in zip(events, index, strict=True):
         where = f"events[{i}] ({e.kind} at {e.at:g} s)"
@@ -184,6 +192,9 @@ def check_events(assembly: asm.Assembly, events: list[Event], index: list[int],
                 raise ScenarioError(f"{where}: module {e.module} cannot dock into itself")
             if e.module in latched:
                 raise ScenarioError(f"{where}: module {e.module}'s latch is already closed")
+            if (e.passive, e.port) == cable:
+                raise ScenarioError(f"{where}: port {e.port} of module {e.passive} holds the "
+                                    "host cable")
             if (e.passive, e.port) in used:
                 raise ScenarioError(f"{where}: port {e.port} of module {e.passive} is already "
                                     "used")

@@ -175,3 +175,26 @@ def test_a_dock_out_of_reach_fails_with_a_reason_and_the_robot_walks_on():
     assert "no IR signal" in dock.reason or "latch tolerance" in dock.reason
     assert out.segments[-1].to_s == pytest.approx(8.0, abs=0.03)
     assert out.segments[-1].from_s > 3.0 and out.segments[-1].displacement_m > 0.05
+
+
+def test_events_during_a_guided_dock_happen_on_time_and_the_run_ends_on_time():
+    sc = _scenario("snake6", 9.0, [{"at": 2.0, "dock": {"active": 6, "passive": 1,
+                                                        "port": 2}},
+                                   {"at": 4.0, "kill": {"module": 3}}], dock_timeout_s=30)
+    out = reconfigure.run_scenario(sc)
+    dock, kill = out.events
+    assert not dock.ok and dock.reason
+    assert kill.ok and kill.done_s == pytest.approx(4.0, abs=0.021)
+    assert kill.detected_s is not None and kill.detected_s < 4.0 + 2 * mod.WATCH_PERIOD + 0.5
+    assert all(s.to_s <= 9.0 + 1e-9 for s in out.segments)
+
+
+def test_undocked_and_docked_again_at_once_walks_on():
+    sc = _scenario("quadruped", 8.0, [{"at": 3.0, "undock": {"module": 9}},
+                                      {"at": 3.0, "dock": {"active": 9, "passive": 7,
+                                                           "port": 4}}])
+    out = reconfigure.run_scenario(sc)
+    assert all(e.ok for e in out.events)
+    last = out.segments[-1]
+    assert last.identified == "quadruped" and last.to_s == pytest.approx(8.0, abs=0.021)
+    assert last.displacement_m > 0.2 and out.gone == []
