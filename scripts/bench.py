@@ -8,8 +8,9 @@ Robots: catalog snake6 with its gait; 30- and 100-module snakes with the caterpi
   over bare MuJoCo (mujoco.rollout, one thread) replaying the very same control sequence from
   the same state on the same compiled model; best of `--repeat` alternating passes of each.
 - `watch_vs_bare`: the same with the firmware's topology watch running on the physics clock
-  (watch.Watch advanced at every control update, fed every new IR snapshot: probes, the
-  start discovery), over the same bare rollout; `watch_rediscoveries` counts the discoveries
+  (watch.Watch advanced at every control update, fed every new IR snapshot: its probes and
+  any re-discovery; the start discovery runs before the gait, as in pipeline.walk and in a
+  scenario run), over the same bare rollout; `watch_rediscoveries` counts the discoveries
   a change report started during that gait (stray links must start none).
 - `realtime_factor`: simulated seconds per wall second of that pipeline run (best pass).
 - `ir_linear`: IR cost per module per call at 100 modules over that at 6 (<= ~1: linear).
@@ -152,9 +153,13 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
         run up to the simulated time at every control update, fed each new IR snapshot."""
         ir = IRSensor(robot, period=pipeline.IR_PERIOD_S)
         restore()
+        # the start discovery, as in pipeline.walk, before the gait (and the clock) starts
+        w = Watch(ir.update(sim.data), robot.docked_ids, latches.latched(robot))
+        while not w.history:
+            w.advance(w.now + 0.1)
+        offset = w.now
         t0 = time.perf_counter()
         start = sim.time
-        w = Watch(ir.update(sim.data), robot.docked_ids, latches.latched(robot))
         last = [None]
 
         def hook(s, t, targets):
@@ -162,7 +167,7 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
             if links is not last[0]:
                 w.set_links(links)
                 last[0] = links
-            w.advance(s.time - start)
+            w.advance(max(w.now, offset + s.time - start))
 
         run_gait(sim, gait, mapping, seconds, on_control=hook)
         return time.perf_counter() - t0, w
