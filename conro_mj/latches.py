@@ -52,17 +52,9 @@ def _subtree(tree: Tree, top: int) -> tuple[list[geometry.Edge], list[geometry.E
     return below, [e for e in tree.edges if e not in below]
 
 
-def _segment_pose(sim: Sim, module: int, segment: str) -> np.ndarray:
-    b = sim.robot.modules[module].body[segment]
-    t = np.eye(4)
-    t[:3, :3] = sim.data.xmat[b].reshape(3, 3)
-    t[:3, 3] = sim.data.xpos[b]
-    return t
-
-
 def _posed(sim: Sim, lay: Layout) -> Layout:
     """The layout with every tree placed where its root segment is now."""
-    return Layout(tuple(Tree(t.root, t.entry, _segment_pose(sim, t.root, t.entry), t.edges,
+    return Layout(tuple(Tree(t.root, t.entry, sim.segment_pose(t.root, t.entry), t.edges,
                              t.joint) for t in lay.trees), lay.welds)
 
 

@@ -250,7 +250,11 @@ class Sim:
 
     def module_pose(self, module: int) -> np.ndarray:
         """World pose (4x4) of a module's frame (its body segment)."""
-        b = self.robot.modules[module].body["body"]
+        return self.segment_pose(module, "body")
+
+    def segment_pose(self, module: int, segment: str) -> np.ndarray:
+        """World pose (4x4) of one segment body of a module ("passive", "body", "active")."""
+        b = self.robot.modules[module].body[segment]
         t = np.eye(4)
         t[:3, :3] = self.data.xmat[b].reshape(3, 3)
         t[:3, 3] = self.data.xpos[b]
