@@ -3,33 +3,18 @@
 import dataclasses
 import math
 
-import mujoco
 import numpy as np
 import pytest
 
-from conro_mj import docking, geometry, latches, shapes
+from conro_mj import docking, latches, shapes
 from conro_mj import module as mod
 from conro_mj.assembly import Spare
 from conro_mj.ir import IRSensor, strength_model
-from conro_mj.model import build_model, compile_mjcf
+from conro_mj.model import build_model
 from conro_mj.pipeline import perturb_start
 from conro_mj.sim import Sim
 
-
-def spare_snake():
-    """A 2-snake (no host cable) with a spare module 12 lying far away, placed by hand."""
-    a = shapes.snake(2, host=None)
-    return dataclasses.replace(a, spare=(Spare(12, (0.5, 0.5, 0.02)),))
-
-
-def hold_spare(sim, gap, yaw=0.0, side=0.0):
-    """Spare 12's passive end face (port 3) `gap` in front of module 2's free active face,
-    turned by `yaw` about the face's up axis and moved `side` m sideways."""
-    pose = sim.module_pose(2) @ geometry.dock_pose(1, "belly-down", 3)
-    pose = pose @ geometry.transform(None, [gap, side, 0])
-    face = geometry.face_pose(3)
-    turn = face @ geometry.transform(geometry.rot_z(yaw)) @ np.linalg.inv(face)
-    sim.place_free_module(12, pose @ turn)
+from .test_ir import hold_spare, spare_snake, with_plate
 
 
 def heard(ir, sim):
@@ -48,7 +33,7 @@ def test_strength_model_is_one_at_contact_and_zero_beyond_range_or_cone():
 
 
 def test_strength_falls_with_distance_and_with_angle():
-    robot = build_model(spare_snake())
+    robot = build_model(spare_snake(host=None))
     sim = Sim(robot)
     ir = IRSensor(robot)
     readings = []
@@ -73,23 +58,16 @@ def test_strength_falls_with_distance_and_with_angle():
 
 
 def test_strength_is_zero_when_a_geom_stands_in_between():
-    robot = build_model(spare_snake())
+    robot = build_model(spare_snake(host=None))
     sim = Sim(robot)
     hold_spare(sim, gap=0.03)
     assert heard(IRSensor(robot), sim) > 0.01
-    face = robot.modules[2].port_site[1]
-    centre = sim.data.site_xpos[face] + 0.015 * sim.data.site_xmat[face].reshape(3, 3)[:, 0]
-    robot.mjcf_model.worldbody.add("geom", type="box", size=(0.001, 0.03, 0.03),
-                                   pos=centre.tolist(), contype=0, conaffinity=0)
-    blocked = dataclasses.replace(robot, model=compile_mjcf(robot.mjcf_model))
-    sim2 = Sim(blocked)
-    sim2.data.qpos[:] = sim.data.qpos
-    mujoco.mj_forward(blocked.model, sim2.data)
+    blocked, sim2 = with_plate(robot, sim, 0.015)
     assert heard(IRSensor(blocked), sim2) == 0.0
 
 
 def test_latch_tolerance_centre_angle_and_link():
-    robot = build_model(spare_snake())
+    robot = build_model(spare_snake(host=None))
     sim = Sim(robot)
     ir = IRSensor(robot)
     hold_spare(sim, 0.001)
