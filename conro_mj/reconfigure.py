@@ -14,10 +14,11 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+import networkx as nx
 import numpy as np
 
 from conro_mj import catalog as cat
-from conro_mj import docking, latches, pipeline
+from conro_mj import docking, graphs, latches, pipeline
 from conro_mj import identification as ident
 from conro_mj import module as mod
 from conro_mj.errors import InputError
@@ -329,12 +330,9 @@ class Run:
         host = self.known.anchor[0] if self.known.anchor is not None else None
         reach = set()
         if host is not None and host not in silent:  # the old robot without the silent
-            reach, queue = {host}, [host]
-            while queue:
-                u = queue.pop()
-                for v in _neighbours(self.known, u) - reach - silent:
-                    reach.add(v)
-                    queue.append(v)
+            g = graphs.connectivity_graph(self.known)
+            g.remove_nodes_from(silent)
+            reach = nx.node_connected_component(g, host)
         self.missing |= (vanished & silent) | (vanished - reach)
         self.gone |= (vanished & reach) - silent - self.missing
 
@@ -469,30 +467,18 @@ class GuidedDock:
 
 
 def _neighbours(config, module: int) -> set[int]:
-    if config is None:
+    if config is None or module not in config.modules:
         return set()
-    return {c.b if c.a == module else c.a for c in config.connections
-            if module in (c.a, c.b)}
+    return set(graphs.connectivity_graph(config).neighbors(module))
 
 
 def _chain(config, start: int, end: int) -> list[int]:
-    """The modules on the path from `start` to `end` through the configuration's docks
-    (breadth first), both ends included; [] if there is none."""
-    if start not in config.modules or end not in config.modules:
+    """The modules on a shortest path from `start` to `end` through the configuration's
+    docks, both ends included; [] if there is none."""
+    try:
+        return nx.shortest_path(graphs.connectivity_graph(config), start, end)
+    except (nx.NetworkXNoPath, nx.NodeNotFound):
         return []
-    back, queue = {start: None}, [start]
-    while queue:
-        u = queue.pop(0)
-        for v in sorted(_neighbours(config, u)):
-            if v not in back:
-                back[v] = u
-                queue.append(v)
-    if end not in back:
-        return []
-    path = [end]
-    while back[path[-1]] is not None:
-        path.append(back[path[-1]])
-    return path[::-1]
 
 
 def _same(a, b) -> bool:
