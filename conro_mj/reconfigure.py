@@ -114,6 +114,8 @@ class _Running:
     segment: Segment
     heading: np.ndarray
     com0: np.ndarray
+    acts: np.ndarray | None = None  # the mapping's actuators in the scene `acts_of` had
+    acts_of: object = None
 
 
 class Run:
@@ -356,9 +358,11 @@ class Run:
     def _drive(self, r: _Running, t: float) -> None:
         g = r.gait.targets(t - r.since, r.mapping)
         want = np.array([g[m][j] for m in r.mapping for j in mod.JOINTS])
-        # the acts of a rebuilt scene keep their modules, not their indices
-        acts = np.array([self.sim.robot.modules[m].actuator[j] for m in r.mapping
-                         for j in mod.JOINTS])
+        if r.acts_of is not self.sim.robot:  # a rebuilt scene keeps modules, not indices
+            r.acts = np.array([self.sim.robot.modules[m].actuator[j] for m in r.mapping
+                               for j in mod.JOINTS])
+            r.acts_of = self.sim.robot
+        acts = r.acts
         a = min(1.0, (t - r.since) / SWITCH_RAMP_S)
         self.sim.set_target_array(acts, (1 - a) * r.start + a * want)
 
