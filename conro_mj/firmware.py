@@ -41,9 +41,13 @@ PortList = tuple[int | None, ...]
 @dataclass(frozen=True)
 class GetId:
     """GETID(): asks the module on the far side of a port for its ID. `watch`: a topology
-    watch probe (watch.py), a flag bit of the header (module.py), counted apart."""
+    watch probe (watch.py), a flag bit of the header (module.py), counted apart; it carries
+    the prober's own ID (`origin`) and DOCKED flag (`docked`, a header bit), so the module
+    that answers learns as much as its own probe of that port would tell it."""
 
     watch: bool = False
+    origin: int | None = None
+    docked: bool = False
 
 
 @dataclass(frozen=True)
@@ -116,7 +120,7 @@ def frame_bytes(frame: Frame) -> int:
     """Size of a frame on the wire, from its fields (layout constants in module.py)."""
     p = frame.payload
     size = M.FRAME_OVERHEAD_BYTES
-    if isinstance(p, IdReply):
+    if isinstance(p, IdReply) or (isinstance(p, GetId) and p.origin is not None):
         size += M.ID_BYTES
     elif isinstance(p, GetAdjList):
         size += 2 * M.ID_BYTES + _route_bytes(p.route) + _route_bytes(p.back)
@@ -134,7 +138,10 @@ def transmit_time(nbytes: int) -> float:
 
 # The frames whose size does not depend on their fields (the watch's hot path), by type.
 _FIXED_AIRTIME = {kind: transmit_time(frame_bytes(Frame(example))) for kind, example in
-                  ((GetId, GetId()), (IdReply, IdReply(0)), (Ack, Ack(0)))}
+                  ((IdReply, IdReply(0)), (Ack, Ack(0)))}
+# GETID's two sizes: plain (False) and a watch probe carrying its origin (True)
+_GETID_AIRTIME = {False: transmit_time(frame_bytes(Frame(GetId()))),
+                  True: transmit_time(frame_bytes(Frame(GetId(True, origin=1))))}
 
 
 # --- Counters and faults --------------------------------------------------------------------
@@ -530,8 +537,22 @@ class HostFirmware(_Node):
             super().handle(port, message)
 
 
+_PORT_SET = frozenset(M.PORTS)
+
+
 # --- Network ----------------------------------------------------------------------------------
 def _check_links(links: IRLinks) -> None:
+    """ValueError naming the first bad link: ends not (id, port), a port out of range, a
+    link not symmetric or to itself. Checked at every snapshot, so the common case (all
+    well formed) is one pass; the loop below only finds the culprit."""
+    peer = links.peer
+    try:
+        if (all(peer.get(far) == end and far != end for end, far in peer.items())
+                and {p for m, p in peer if m != HOST_ID} <= _PORT_SET
+                and {p for m, p in peer if m == HOST_ID} <= {HOST_PORT}):
+            return
+    except (TypeError, ValueError):  # an end that is not a hashable (id, port) pair
+        pass
     for (m, p), far in links.peer.items():
         if not (isinstance(far, tuple) and len(far) == 2):
             raise ValueError(f"IR link of module {m} port {p}: far end {far!r} is not (id, port)")
@@ -651,7 +672,10 @@ class Network:
         key = (sender, port)
         start = max(self.now, self._busy.get(key, 0.0))
         payload = type(frame.payload)
-        airtime = _FIXED_AIRTIME.get(payload)
+        if payload is GetId:
+            airtime = _GETID_AIRTIME[frame.payload.origin is not None]
+        else:
+            airtime = _FIXED_AIRTIME.get(payload)
         end = start + (transmit_time(frame_bytes(frame)) if airtime is None else airtime)
         self._busy[key] = end
         self.stats.frames += 1

@@ -38,6 +38,9 @@ class IRLinks:
 
 _CONTACT_DISTANCE = 0.001  # m: closer than this the faces touch; no beam angle, no ray
 SMALL_ROBOT_FACES = 64  # up to 16 modules: test all face pairs at once instead of hashing
+# The Verlet list's margin beyond the linking cell (m): wider lists are rebuilt less often
+# but filtered at more pairs per call (an algorithm's parameter, not a physical one).
+NEIGHBOUR_SKIN = 0.1
 
 
 class IRSensor:
@@ -91,6 +94,8 @@ class IRSensor:
         self._recess = mod.IR_RECESS
         self._index = {p: i for i, p in enumerate(self.ports)}
         self._cache: IRLinks | None = None
+        self._list: tuple[np.ndarray, np.ndarray] | None = None  # Verlet list (_nearby)
+        self._list_at: np.ndarray | None = None  # the face centres it was built at
         self.calls = 0
 
     def update(self, data) -> IRLinks:
@@ -115,18 +120,19 @@ class IRSensor:
         d_ij, d_ji = both[: len(i)], both[len(i):]
         ray_ij, ray_ji = ray[: len(i)], ray[len(i):]
         ok = np.isfinite(d_ij) & np.isfinite(d_ji)
-        candidates = []
-        for k in np.flatnonzero(ok):
+        for k in np.flatnonzero(ok & (ray_ij | ray_ji)):  # faces apart: nothing in between?
             a, b = int(i[k]), int(j[k])
-            if ray_ij[k] and not self._clear(data, a, b, emitters, receivers, d_ij[k]):
-                continue
-            if ray_ji[k] and not self._clear(data, b, a, emitters, receivers, d_ji[k]):
-                continue
-            candidates.append((max(float(d_ij[k]), float(d_ji[k])), a, b))
+            ok[k] = not (
+                (ray_ij[k] and not self._clear(data, a, b, emitters, receivers, d_ij[k]))
+                or (ray_ji[k] and not self._clear(data, b, a, emitters, receivers, d_ji[k])))
+        keep = np.flatnonzero(ok)
+        i, j, d = i[keep], j[keep], np.maximum(d_ij[keep], d_ji[keep])
+        order = np.lexsort((j, i, d))  # nearest first (ties by index)
         peer: dict[PortRef, PortRef] = {}
-        for _, a, b in sorted(candidates):  # a port talks to its nearest partner only
-            pa, pb = self.ports[a], self.ports[b]
-            if pa not in peer and pb not in peer:
+        ports = self.ports
+        for a, b in zip(i[order].tolist(), j[order].tolist(), strict=True):
+            pa, pb = ports[a], ports[b]
+            if pa not in peer and pb not in peer:  # a port talks to its nearest partner only
                 peer[pa], peer[pb] = pb, pa
         if self.host is not None:
             peer[self.host] = (HOST_ID, HOST_PORT)
@@ -185,14 +191,27 @@ class IRSensor:
         return s
 
     def _nearby(self, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Index pairs (i < j) of faces within one cell size of each other. A spatial hash
-        keeps the cost linear in the number of faces; below SMALL_ROBOT_FACES one distance
-        matrix is cheaper than the hash's fixed cost."""
+        """Index pairs (i < j) of faces within one cell size of each other, read off a
+        Verlet list: the pairs within cell + NEIGHBOUR_SKIN when it was built, rebuilt once
+        some face has moved more than half the skin since (until then no pair can have come
+        within the cell without being on the list, so the result is exact)."""
+        if self._list is None or float(((centres - self._list_at) ** 2).sum(axis=1).max()) \
+                > (NEIGHBOUR_SKIN / 2) ** 2:
+            self._list = self._pairs_within(centres, self._cell + NEIGHBOUR_SKIN)
+            self._list_at = centres.copy()
+        i, j = self._list
+        close = ((centres[i] - centres[j]) ** 2).sum(axis=1) <= self._cell**2
+        return i[close], j[close]
+
+    def _pairs_within(self, centres: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+        """Index pairs (i < j) of faces within `reach` of each other. A spatial hash keeps
+        the cost linear in the number of faces; below SMALL_ROBOT_FACES one distance matrix
+        is cheaper than the hash's fixed cost."""
         if self._all_pairs is not None:
             i, j = self._all_pairs
-            close = ((centres[i] - centres[j]) ** 2).sum(axis=1) <= self._cell**2
+            close = ((centres[i] - centres[j]) ** 2).sum(axis=1) <= reach**2
             return i[close], j[close]
-        keys = np.floor(centres / self._cell).astype(np.int64)
+        keys = np.floor(centres / reach).astype(np.int64)
         keys -= keys.min(axis=0) - 1  # all >= 1, so key + offset >= 0
         span = int(keys.max()) + 2
         code = (keys[:, 0] * span + keys[:, 1]) * span + keys[:, 2]
@@ -209,7 +228,7 @@ class IRSensor:
         other = order[np.arange(total) + starts]
         keep = owner < other
         i, j = owner[keep], other[keep]
-        close = ((centres[i] - centres[j]) ** 2).sum(axis=1) <= self._cell**2
+        close = ((centres[i] - centres[j]) ** 2).sum(axis=1) <= reach**2
         return i[close], j[close]
 
     def _beams(self, i, j, emitters, receivers, normals):

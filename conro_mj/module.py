@@ -240,8 +240,9 @@ E2E_RETRIES = 1
 # behind a 1-byte length.
 FRAME_OVERHEAD_BYTES = 4
 # ASSUMPTION: the type byte of the header has spare bits for two flags, so neither changes a
-# frame's size: DOCKED on an ID answer ("I answer through my active port and its latch is
-# closed", read from the latch sensor) and WATCH on a topology-watch GETID and its answer.
+# frame's size: DOCKED on an ID answer or a watch probe ("I send through my active port and
+# its latch is closed", read from the latch sensor) and WATCH on a topology-watch GETID and
+# its answer. A watch GETID carries its sender's ID (ID_BYTES more than a plain GETID).
 # A change report (CHANGED) is a type of its own: origin ID, the 4 port IDs, one byte
 # with a bit per port that went silent while docked.
 SILENT_MASK_BYTES = 1
@@ -271,16 +272,25 @@ WATCH_TIMEOUT = 0.025
 # change report 0.16 s (ARQ repeats at 30% loss) to reach the host within 2 periods.
 WATCH_RETRIES = 14
 # ASSUMPTION: a port outside the docked view (free, or a stray link) is probed with at most
-# WATCH_FREE_RETRIES repeats: silence there changes nothing, an answer only tells of a new
-# dock, which at 30% loss one round sees with 1 - 0.51**3 = 0.87 (so within 2 rounds with
-# 0.98). Repeating 15 times into every free port would be ~5x the watch's traffic.
-WATCH_FREE_RETRIES = 2
+# WATCH_FREE_RETRIES repeats: silence there changes nothing, and an answer only tells of a
+# stray face or of a new dock, which its active end announces anyway (its latch sensor makes
+# it probe port 1 at once, with WATCH_RETRIES since a dock is expected there, and that probe
+# carries DOCKED, which the passive end takes as its answer). So one attempt is enough.
+WATCH_FREE_RETRIES = 0
 # ASSUMPTION: ports outside the docked view are probed only every WATCH_FREE_EVERY-th round
 # (2.4 s), except a module's own port 1 while its latch is closed (a dock is expected there):
 # the module that latches sees its new dock in its next round, and a module that hears a
 # watch probe on a port outside its view probes that port back at once, so the other end
 # is current within one round too. This halves the watch's frames on a snake.
 WATCH_FREE_EVERY = 4
+# ASSUMPTION: a dock costs one exchange per period, the one its active end (port 1) makes:
+# the watch probe carries the prober's ID and DOCKED flag, so the passive end takes it as its
+# own answer and does not probe back. The passive end probes for itself when no probe has
+# come WATCH_PERIOD + WATCH_HEARD_SLACK after the last one: two lost attempts of the active
+# end (2 * (6.25 ms GETID with its ID + WATCH_TIMEOUT) = 62.5 ms), so at 30% loss it probes
+# needlessly in 0.3**3 = 2.7% of periods, and a silent active end is declared lost at most
+# WATCH_PERIOD + 0.07 + 15 * 31.25 ms = 1.14 s after its last probe, within 2 periods.
+WATCH_HEARD_SLACK = 0.07  # s
 
 
 def face_frame(port: int) -> np.ndarray:

@@ -29,6 +29,9 @@ from conro_mj.sim import Sim
 
 SWITCH_RAMP_S = 1.0  # s over which the targets blend from the old gait into the new one
 IR_PERIOD_S = mod.IR_UPDATE_PERIOD
+# the firmware runs ahead to this much before the next IR snapshot or event (the control
+# step that takes them is at or after their time, to float rounding)
+_AHEAD_MARGIN_S = 1e-6
 
 
 @dataclass
@@ -204,8 +207,19 @@ class Run:
             self.links = self.ir.links(self.sim.data)
             self.watch.set_links(self.links)
             self._next_ir += IR_PERIOD_S
-        for found in self.watch.advance(t):
+        for found in self.watch.advance(t, self._quiet_until()):
             self._react(found, t)
+
+    def _quiet_until(self) -> float | None:
+        """Until when nothing can change the firmware's world (a little before the next IR
+        snapshot or event), so it may run ahead; None during a guided dock (its latch may
+        close at any control step)."""
+        if self.docking is not None:
+            return None
+        nxt = self._next_ir
+        if self.pending:
+            nxt = min(nxt, self.pending[0][0].at)
+        return nxt - _AHEAD_MARGIN_S
 
     def _physics(self, steps: int) -> None:
         """The hook, `steps` physics steps, the tilt monitor."""

@@ -1,9 +1,14 @@
 """The topology watch: modules that notice a change of their docks, a host that re-discovers.
 
-Firmware side (`WatchModule`): once its power-up probes are done, every module re-probes each
-of its ports once per WATCH_PERIOD (phase fixed by its ID), each probe of a docked port
-repeated up to WATCH_RETRIES times, of any other port up to WATCH_FREE_RETRIES times
-(module.py has the arithmetic). At the end of a round it compares its
+Firmware side (`WatchModule`): once its power-up probes are done, every module looks at its
+ports once per WATCH_PERIOD (phase fixed by its ID): its docked ports every round, the
+others every WATCH_FREE_EVERY-th. A probe of a docked port is repeated up to WATCH_RETRIES
+times, of any other port WATCH_FREE_RETRIES times (module.py has the arithmetic). A watch
+probe carries its sender's ID and DOCKED flag, so the module that answers it learns what
+its own probe would have told it: a passive port on which a probe came within the last
+period counts as answered, and each dock costs one exchange per period, its active end's.
+The passive end probes for itself when its active end's next probe fails to come
+(WATCH_HEARD_SLACK). At the end of a round it compares its
 *docked view* (ModuleFirmware.docked_view: port 1 when linked and latched, a passive port
 when the answer there came with the DOCKED flag) with the view it last reported; when they
 differ it sends `Changed(origin, view, silent)` through its up port (the port the last
@@ -15,7 +20,8 @@ Host side (`Watch`): powers the network up at t = 0 and runs the paper's BUILDAD
 ("start"); on a report it runs BUILDADJLIST again ("change"), in full. Reports that arrive
 during a discovery start one more after it, unless the finished result already agrees with
 them. Everything runs on the network's event clock, driven by `Watch.advance(t)` from the
-physics loop.
+physics loop; `advance(t, ahead)` lets the firmware run on to a time before which the
+caller promises no change (the next IR snapshot): the same events, in fewer batches.
 
     watch = Watch(links0, module_ids, latched, loss=0.0, seed=0)
     for t in physics_times:
@@ -25,6 +31,7 @@ physics loop.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping, Set
 from dataclasses import dataclass, field
 
@@ -65,11 +72,14 @@ class WatchModule(ModuleFirmware):
         self._watching = False
         self._round: dict[int, IdReply | None] | None = None  # port -> answer this round
         self._attempts: dict[int, int] = {}
-        self._token: dict[int, int] = {}
+        self._deadline: dict[int, float] = {}  # port -> when its current attempt times out
+        self._timer_at = math.inf  # when the round's one timer fires (inf: none armed)
+        self._timer_token = 0
         self._again = False  # a round came due while one was running
         self._round_ports: tuple[int, ...] = self.ports
         self._relayed: dict[int, Changed] = {}  # origin -> last report sent on (loop guard)
-        self._probed: dict[int, float] = {}  # port -> when this module last probed it
+        self._heard: dict[int, tuple[float, IdReply]] = {}  # port -> last watch probe on it
+        self._latch_news = False  # the latch sensor changed: port 1 is looked at in earnest
 
     # receiving
     def handle(self, port: int, message: Message) -> None:
@@ -81,13 +91,8 @@ class WatchModule(ModuleFirmware):
                 self._recheck(port)
         else:
             super().handle(port, message)
-            if (isinstance(message, GetId) and message.watch and self._watching
-                    and self.reported[port - 1] is None
-                    and self.net.now - self._probed.get(port, -M.WATCH_PERIOD)
-                    >= M.WATCH_PERIOD):
-                # someone probes a port outside the view: look back, once per period (two
-                # stray faces would otherwise answer each other's probes forever)
-                self._recheck(port)
+            if isinstance(message, GetId) and message.origin is not None:
+                self._hear(port, IdReply(message.origin, message.docked, watch=True))
 
     def _probe_done(self, port: int, node_id: int | None) -> None:
         super()._probe_done(port, node_id)
@@ -111,56 +116,125 @@ class WatchModule(ModuleFirmware):
         else:
             self._start_round()
 
-    def _start_round(self, ports: tuple[int, ...] | None = None) -> None:
+    def _start_round(self, ports: tuple[int, ...] | None = None, probe: bool = False) -> None:
+        """Look at `ports` (default: the docked ports, those heard from within a period, the
+        others every WATCH_FREE_EVERY-th round). A passive port on which a watch probe was
+        heard within the last period counts as answered by it (the probe carried the
+        prober's ID and DOCKED flag), so each dock costs one exchange per period, the one
+        its active end makes; `probe` asks every port anyway."""
         self._round, self._again = {}, False
-        if ports is None:  # the docked ports; the others every WATCH_FREE_EVERY-th round
+        round_, now = self._round, self.net.now
+        fresh = {p: info for p, (t, info) in self._heard.items()
+                 if p != M.ACTIVE_PORT and now - t < M.WATCH_PERIOD}
+        if ports is None:
             every = self.rounds % M.WATCH_FREE_EVERY == 0
-            ports = tuple(p for p in self.ports if every or self.reported[p - 1] is not None
+            ports = tuple(p for p in self.ports if every or p in fresh
+                          or self.reported[p - 1] is not None
                           or (p == M.ACTIVE_PORT and self.latched()))
         self._round_ports = ports
         self.rounds += 1
         if not ports:
             self._round = None
             return
-        for port in self._round_ports:
-            self._attempts[port] = 0
-            self._probe_once(port)
+        heard = []
+        for port in ports:
+            if not probe and port in fresh:
+                heard.append(port)
+            else:
+                self._attempts[port] = 0
+                self._probe_once(port)
+        for port in heard:
+            self._resolved(port, fresh[port])
+        if self._round is round_:
+            self._arm()
 
     def _recheck(self, port: int) -> None:
-        """A neighbour reported a change and it is on `port`: re-probe that port now, so
-        that this end's view is current before the host's re-discovery asks for it (else a
-        dock seen from one end only costs a second re-discovery)."""
+        """Probe `port` now (a neighbour there reported a change, or this module's latch
+        sensor changed), so that this end's view is current before the host's re-discovery
+        asks for it (else a dock seen from one end only costs a second re-discovery)."""
         if self._round is None:
-            self._start_round((port,))
+            self._start_round((port,), probe=True)
         elif port in self._round_ports:
             self._round.pop(port, None)  # probe it again in this round
             self._attempts[port] = 0
             self._probe_once(port)
+            self._arm()
         else:
             self._again = True
 
-    def _probe_once(self, port: int) -> None:
-        net = self.net
-        self._probed[port] = net.now
-        self._attempts[port] += 1
-        token = self._token.get(port, 0) + 1
-        self._token[port] = token
-        end = net.send_raw(self.id, port, GetId(watch=True), watch=True)
-        net.at(end + M.WATCH_TIMEOUT, self.id, lambda: self._silent(port, token))
+    def _latch_changed(self) -> None:
+        """The latch sensor changed: look at port 1 now, with a docked port's repeats (a
+        latch that closed expects a dock there), and say so in the probe."""
+        self._latch_news = True
+        self._recheck(M.ACTIVE_PORT)
 
-    def _silent(self, port: int, token: int) -> None:
-        if self._round is None or port in self._round or self._token.get(port) != token:
+    def _hear(self, port: int, info: IdReply) -> None:
+        """A watch probe came in on `port`: what it says of its sender counts as that
+        port's answer. If it differs from what this module holds (a new dock, an opened
+        latch, a stray face), the port is looked at now, from that, without a frame."""
+        now = self.net.now
+        self._heard[port] = (now, info)
+        if self._watching and port != M.ACTIVE_PORT and info.docked:
+            # the dock's active end probes once a period: if its next probe does not come,
+            # this end looks for itself
+            self.net.at(now + M.WATCH_PERIOD + M.WATCH_HEARD_SLACK, self.id,
+                        lambda: self._expect(port, now))
+        if not self._watching or (self.local.get(port) == info.id
+                                  and self.docked_reply.get(port, False) == info.docked):
             return
-        docked = self.reported[port - 1] is not None
-        if self._attempts[port] <= (M.WATCH_RETRIES if docked else M.WATCH_FREE_RETRIES):
-            self._probe_once(port)
+        if self._round is None:
+            self._start_round((port,))
+        elif port in self._round_ports and port not in self._round:
+            self._resolved(port, info)
         else:
-            self._resolved(port, None)
+            self._again = True
+
+    def _expect(self, port: int, heard_at: float) -> None:
+        """A period (and WATCH_HEARD_SLACK) after the last probe heard on a passive dock:
+        unless another came since, probe that port (its active end is silent or gone)."""
+        if self._heard[port][0] == heard_at and self.reported[port - 1] is not None:
+            self._recheck(port)
+
+    def _probe_once(self, port: int) -> None:
+        self._attempts[port] += 1
+        end = self.net.send_raw(self.id, port, GetId(True, self.id, self.answers_docked(port)),
+                                watch=True)
+        self._deadline[port] = end + M.WATCH_TIMEOUT
+
+    def _arm(self) -> None:
+        """One timer per round, at the earliest deadline of the ports still waiting (the
+        attempts of one round usually share it: one event instead of one per probe)."""
+        due = min((self._deadline[p] for p in self._round_ports if p not in self._round),
+                  default=math.inf)
+        if due < self._timer_at:
+            self._timer_at = due
+            self._timer_token += 1
+            token = self._timer_token
+            self.net.at(due, self.id, lambda: self._timeout(token))
+
+    def _timeout(self, token: int) -> None:
+        """Every port whose attempt has timed out: probe it again, or count it silent."""
+        if token != self._timer_token:
+            return
+        self._timer_at = math.inf
+        now, round_ = self.net.now, self._round
+        for port in self._round_ports:
+            if self._round is not round_:  # the round ended (and maybe a new one began)
+                return
+            if port in round_ or self._deadline[port] > now:
+                continue
+            docked = self.reported[port - 1] is not None or (
+                port == M.ACTIVE_PORT and self._latch_news)  # a dock is expected there
+            if self._attempts[port] <= (M.WATCH_RETRIES if docked else M.WATCH_FREE_RETRIES):
+                self._probe_once(port)
+            else:
+                self._resolved(port, None)
+        if self._round is round_:
+            self._arm()
 
     def watch_answered(self, port: int, reply: IdReply) -> None:
         if self._round is None or port in self._round:
             return
-        self._token[port] = self._token.get(port, 0) + 1
         self._resolved(port, reply)
 
     def _resolved(self, port: int, reply: IdReply | None) -> None:
@@ -176,6 +250,9 @@ class WatchModule(ModuleFirmware):
         silent = tuple(p for p in self._round_ports
                        if old[p - 1] is not None and self._round[p] is None)
         self._round = None
+        self._latch_news = False
+        self._timer_at = math.inf
+        self._timer_token += 1  # the round's timer, if still armed, finds nothing to do
         if view != old:
             self.reported = view
             self.net.stats.reports += 1
@@ -262,7 +339,7 @@ class WatchNetwork(Network):
         for m in sorted(before ^ self.latched):
             node = self.modules.get(m)
             if node is not None and node._watching:
-                self.at(self.now, m, lambda node=node: node._recheck(M.ACTIVE_PORT))
+                self.at(self.now, m, lambda node=node: node._latch_changed())
 
 
 def cached(program: HostProgram, known: Mapping[int, PortList],
@@ -321,31 +398,54 @@ class Watch:
         self._pending: list[Report] = []  # reports not yet answered by a discovery
         self._running: tuple[float, str, list[Report], list[ListedModule], LinkStats] | None
         self._running = None
+        self._now = 0.0  # the last time advanced to
+        self._changed = False  # a change was told since
         self.net.power_up()
         self.net.at(0.0, 0, lambda: self._start("start", []))
 
     @property
     def now(self) -> float:
-        return self.net.now
+        """The world's time: the last `advance` time (the firmware may have run ahead)."""
+        return self._now
 
     @property
     def busy(self) -> bool:
         """True while a discovery is running."""
         return self._running is not None
 
-    def advance(self, t: float) -> list[Rediscovered]:
-        """Run the firmware to sim time `t`; the discoveries completed since the last call."""
-        self.net.advance(t)
-        done, self._done = self._done, []
+    def advance(self, t: float, ahead: float | None = None) -> list[Rediscovered]:
+        """Run the firmware to sim time `t`; the discoveries completed by `t` since the last
+        call, in order.
+
+        `ahead`: the caller's promise that links, latches and power stay as they are until
+        then; the firmware runs on to it now (one batch instead of one per control step:
+        the same events at the same times) and keeps what finishes after `t` for the call
+        that reaches it. A change told before a later `advance` applies from the
+        firmware's `net.now`; ValueError if that is past the time advanced to (a promise
+        broken)."""
+        if not t >= self._now:
+            raise ValueError(f"advance to {t} s: the watch is already at {self._now} s")
+        if self._changed and self.net.now > t:
+            raise ValueError(f"a change came for {t} s, but the firmware had run ahead to "
+                             f"{self.net.now} s (advance's `ahead` promised no change)")
+        self._now, self._changed = float(t), False
+        self.net.advance(max(self.net.now, t if ahead is None else max(t, ahead)))
+        k = 0
+        while k < len(self._done) and self._done[k].finished_s <= t:
+            k += 1
+        done, self._done = self._done[:k], self._done[k:]
         return done
 
     def set_links(self, links: IRLinks) -> None:
+        self._changed = True
         self.net.set_links(links)
 
     def set_latched(self, ids: Iterable[int]) -> None:
+        self._changed = True
         self.net.set_latched(ids)
 
     def kill(self, module_id: int, at: float | None = None) -> None:
+        self._changed = True
         self.net.kill(module_id, self.net.now if at is None else at)
 
     # host side

@@ -6,11 +6,14 @@ Robots: catalog snake6 with its gait; 30- and 100-module snakes with the caterpi
 - `pipeline_vs_bare`: physics steps per second of the full pipeline (conro_mj.gait.run_gait
   driving the gait at 50 Hz, the IR layer recomputing links at 5 Hz as in pipeline.walk)
   over bare MuJoCo (mujoco.rollout, one thread) replaying the very same control sequence from
-  the same state on the same compiled model; best of `--repeat` alternating passes of each.
+  the same state on the same compiled model: the median over `--repeat` rounds of the
+  ratio between neighbouring passes (a round: bare, pipeline, bare, watch), since this
+  machine's speed drifts by tens of percent over seconds.
 - `watch_vs_bare`: the same with the firmware's topology watch running on the physics clock
-  (watch.Watch advanced at every control update, fed every new IR snapshot: its probes and
-  any re-discovery; the start discovery runs before the gait, as in pipeline.walk and in a
-  scenario run), over the same bare rollout; `watch_rediscoveries` counts the discoveries
+  (watch.Watch advanced at every control update and run ahead to just before the next IR
+  snapshot, fed every new snapshot: its probes and any re-discovery; the start discovery
+  runs before the gait, as in pipeline.walk and in a scenario run), over the same bare
+  rollout; `watch_rediscoveries` counts the discoveries
   a change report started during that gait (stray links must start none).
 - `realtime_factor`: simulated seconds per wall second of that pipeline run (best pass).
 - `ir_linear`: IR cost per module per call at 100 modules over that at 6 (<= ~1: linear).
@@ -167,7 +170,10 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
             if links is not last[0]:
                 w.set_links(links)
                 last[0] = links
-            w.advance(max(w.now, offset + s.time - start))
+            # nothing changes the firmware's world before the next IR snapshot: it runs
+            # ahead to just before it, as in a scenario run (reconfigure.Run)
+            w.advance(max(w.now, offset + s.time - start),
+                      ahead=offset + links.time + ir.period - start - 1e-6)
 
         run_gait(sim, gait, mapping, seconds, on_control=hook)
         return time.perf_counter() - t0, w
@@ -196,11 +202,18 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
                         initial_warmstart=warmstart[None], skip_checks=True)
         return time.perf_counter() - t0
 
-    t_pipe, t_bare, t_watch = math.inf, math.inf, math.inf
-    for _ in range(repeat):  # alternating, so all see the same machine load
-        t_pipe = min(t_pipe, pipeline_pass()[0])
-        t_bare = min(t_bare, bare_pass())
-        t_watch = min(t_watch, watch_pass()[0])
+    # rounds of bare, pipeline, bare, watch passes: each ratio is taken between neighbouring
+    # passes (the machine's speed drifts over seconds), its median over the rounds reported
+    passes = {"pipe": [], "bare": [], "watch": []}
+    pipe_ratio, watch_ratio = [], []
+    for _ in range(repeat):
+        b1, tp, b2, tw = bare_pass(), pipeline_pass()[0], bare_pass(), watch_pass()[0]
+        passes["pipe"].append(tp)
+        passes["bare"] += [b1, b2]
+        passes["watch"].append(tw)
+        pipe_ratio.append(min(b1, b2) / tp)
+        watch_ratio.append(b2 / tw)
+    t_pipe, t_bare = min(passes["pipe"]), min(passes["bare"])
     _, watch = watch_pass()
     switches = sum(r.reason == "change" for r in watch.history)
     restore()
@@ -214,8 +227,8 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
     return {
         "robot": name, "modules": n, "timestep_s": model.opt.timestep, "steps": steps,
         "pipeline_steps_per_s": steps / t_pipe, "bare_steps_per_s": steps / t_bare,
-        "pipeline_vs_bare": t_bare / t_pipe, "realtime_factor": seconds / t_pipe,
-        "watch_vs_bare": t_bare / t_watch, "watch_rediscoveries": switches,
+        "pipeline_vs_bare": float(np.median(pipe_ratio)), "realtime_factor": seconds / t_pipe,
+        "watch_vs_bare": float(np.median(watch_ratio)), "watch_rediscoveries": switches,
         "bare_realtime_factor": seconds / t_bare, "distance_m": walk.distance_m,
         "tipped": walk.tipped, "ir_call_us": ir_call * 1e6, "ir_us_per_module": ir_call * 1e6 / n,
         "links": len(links.pairs()),

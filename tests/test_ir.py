@@ -178,3 +178,33 @@ def test_spatial_hash_and_all_pairs_find_the_same_links(monkeypatch):
     hashed = IRSensor(robot)
     assert hashed.links(sim.data) == small
     assert module_pairs(small) == planned_pairs(a)
+
+
+def test_verlet_list_gives_the_links_of_a_fresh_search(monkeypatch):
+    """One sensor kept along a motion (its neighbour list reused until a face has moved half
+    the skin) finds exactly what a new sensor finds each time, also across a jump."""
+    from conro_mj import ir as ir_module
+
+    robot = build_model(spare_snake())
+    sim = Sim(robot)
+    kept = IRSensor(robot)
+    rebuilt = []
+    real = kept._pairs_within
+    monkeypatch.setattr(kept, "_pairs_within", lambda c, r: rebuilt.append(1) or real(c, r))
+    seen = set()
+    for k in range(41):  # the spare comes in from 30 cm to 4 mm in front of port 1
+        gap = 0.30 - 0.0074 * k
+        hold_spare(sim, gap, side=0.002 * np.sin(k))
+        links = kept.links(sim.data)
+        assert links == IRSensor(robot).links(sim.data)
+        seen.add((12, 3) in links.peer)
+    assert seen == {False, True}  # it linked on the way in
+    assert 1 < len(rebuilt) < 41  # reused between rebuilds
+    hold_spare(sim, 0.5)  # a jump: the list is rebuilt, the link gone
+    assert kept.links(sim.data) == IRSensor(robot).links(sim.data)
+    assert (12, 3) not in kept.links(sim.data).peer
+    monkeypatch.setattr(ir_module, "SMALL_ROBOT_FACES", 0)  # the hashed build, the same
+    hashed = IRSensor(robot)
+    for gap in (0.12, 0.05, 0.004, 0.003):
+        hold_spare(sim, gap)
+        assert hashed.links(sim.data) == IRSensor(robot).links(sim.data)

@@ -103,6 +103,7 @@ def test_docked_flag_keeps_frame_sizes():
     o, i = M.FRAME_OVERHEAD_BYTES, M.ID_BYTES
     assert frame_bytes(Frame(IdReply(9, docked=True, watch=True))) == o + i
     assert frame_bytes(Frame(GetId(watch=True))) == o
+    assert frame_bytes(Frame(GetId(watch=True, origin=9, docked=True))) == o + i  # as sent
     assert frame_bytes(Frame(Changed(9, (1, None, 2, None), (4,)), 1)) == o + 5 * i + 1
 
 
@@ -308,8 +309,110 @@ def test_incremental_refreshes_up_ports_when_routes_change():
     assert done[-1].result.order == [0, 1, 2, 3, 6, 5, 4]
     assert done[-1].result.routes[4] == (1, 3, 3, 3)
     assert w.net.modules[6].up_port == 1 and w.net.modules[5].up_port == 1
-    assert done[-1].messages == 1 + 2 * 4  # 3's report; 3, 6, 5, 4 asked; 1, 2 from cache
+    assert done[0].messages == 1 + 2 * 4  # 3's report; 3, 6, 5, 4 asked; 1, 2 from cache
+    # 4 (the passive end) sees its port 3 silent only when 3's next probe fails to come:
+    # its own report then costs one small re-discovery (it and 3 asked), no more
+    assert [d.reports[0].report.origin for d in done[1:]] in ([], [4])
+    assert all(d.messages <= 1 + 2 * 2 for d in done[1:])
     w.kill(5, at=9.0)
     done = changes(w.advance(13.0))
     assert done and done[-1].missing == [5]
     assert done[-1].result.order == [0, 1, 2, 3, 6]
+
+
+# --- One exchange per dock --------------------------------------------------------------------
+def _watch_frames(w, t0, t1):
+    """(sender, port, payload) of every watch frame sent in [t0, t1)."""
+    return [(e.sender[0], e.sender[1], e.frame.payload) for e in w.net.trace
+            if t0 <= e.start < t1 and getattr(e.frame.payload, "watch", False)]
+
+
+def test_each_dock_costs_one_exchange_per_period_made_by_its_active_end():
+    w = quad_watch()
+    w.net.trace = []
+    w.advance(5.0 + 10 * P)
+    frames = _watch_frames(w, 5.0, 5.0 + 10 * P)
+    probes = [(m, p, f) for m, p, f in frames if isinstance(f, GetId)]
+    docked_passive = {(d.passive, d.port) for d in QUAD.docks}
+    # passive ends of docks never probe them: the active end's probe is their answer
+    assert not [x for x in probes if x[:2] in docked_passive]
+    for d in QUAD.docks:  # each active end probes its port 1 once a period, and says who
+        mine = [f for m, p, f in probes if (m, p) == (d.active, 1)]
+        assert len(mine) == 10
+        assert all(f.origin == d.active and f.docked for f in mine)
+    # and the passive ends still hold both the ID and the DOCKED flag of their active end
+    for d in QUAD.docks:
+        assert w.net.modules[d.passive].docked_view()[d.port - 1] == d.active
+
+
+@pytest.mark.parametrize("dt", [0.6, 0.81, 1.03])
+def test_passive_end_notices_a_silent_active_end(dt):
+    # the leg 9 (active end of its dock into 7.4) dies: only 7 can tell, by 9's probes
+    # no longer coming
+    w = quad_watch()
+    w.net.trace = []
+    t = 5.0 + dt
+    w.advance(t)
+    last = max(e.start for e in w.net.trace if e.sender == (LEG, 1))
+    w.kill(LEG, at=t)
+    done = changes(w.advance(t + 3.0))
+    assert done and done[0].missing == [LEG]
+    first = done[0].reports[0]
+    assert first.report == Changed(7, (None, 3, 2, None), (4,))
+    attempts = (1 + M.WATCH_RETRIES) * (
+        frame_bytes(Frame(GetId(True, origin=7))) * M.IR_BITS_PER_BYTE / M.IR_BIT_RATE
+        + M.WATCH_TIMEOUT)
+    assert first.time_s - last <= P + M.WATCH_HEARD_SLACK + attempts + 0.05
+    assert first.time_s - t <= 2 * P
+
+
+def test_free_ports_get_one_attempt_a_free_round():
+    w = quad_watch(latched={d.active for d in QUAD.docks})  # as latches.latched says
+    w.net.trace = []
+    w.advance(5.0 + 4 * M.WATCH_FREE_EVERY * P)
+    free = {(m.id, p) for m in QUAD.modules for p in M.PORTS} - {
+        x for d in QUAD.docks for x in ((d.active, 1), (d.passive, d.port))} - {
+        (QUAD.host.module, QUAD.host.port)}
+    sent = [(m, p) for m, p, f in _watch_frames(w, 5.0, w.now) if isinstance(f, GetId)
+            and (m, p) in free]
+    for port in free:  # one probe per WATCH_FREE_EVERY rounds, no repeats into silence
+        assert 3 <= sent.count(port) <= 5
+
+
+# --- Running ahead ------------------------------------------------------------------------
+def _stepped(ahead: bool):
+    w = quad_watch(loss=0.2, seed=3)
+    w.net.trace = []
+    seen = []
+    for k in range(1, 401):  # 8 s at 20 ms; the links change at 5 Hz, the leg drops at 6 s,
+        t = 5.0 + 0.02 * k  # 3 dies at 9 s
+        if not ahead:  # the reference: the firmware exactly at t when the world changes
+            seen += [(t, d.finished_s, d.result.order) for d in w.advance(t)]
+        if k % 10 == 0:
+            w.set_links(assembly_links(QUAD, drop={LEG} if k >= 50 else ()))
+        if k == 200:
+            w.kill(3, at=t)
+        if ahead:  # told the change, then on to just before the next one
+            nxt = 5.0 + 0.02 * (10 * (k // 10 + 1)) - 1e-6
+            done = w.advance(t, min(nxt, 9.0 - 1e-6) if k < 200 else nxt)
+            seen += [(t, d.finished_s, d.result.order) for d in done]
+    end = 5.0 + 0.02 * 400
+    return seen, [(e.start, e.sender, e.kind, e.lost) for e in w.net.trace if e.start <= end]
+
+
+def test_running_ahead_changes_nothing_but_when_the_work_is_done():
+    stepped, ahead = _stepped(False), _stepped(True)
+    assert stepped == ahead
+    assert [order for *_, order in stepped[0]][-1] == [0, 2, 7, 1, 5]  # no 9, no 3
+    for t, finished, _ in stepped[0]:  # each result handed over at the first step after
+        assert finished <= t < finished + 0.02 + 1e-9
+
+
+def test_a_change_after_running_ahead_is_refused():
+    w = quad_watch()
+    w.advance(5.02, ahead=5.5)
+    w.set_links(assembly_links(QUAD, drop={LEG}))
+    with pytest.raises(ValueError, match="run ahead"):
+        w.advance(5.04)
+    with pytest.raises(ValueError, match="already at"):
+        w.advance(5.0)
