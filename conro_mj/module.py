@@ -291,6 +291,12 @@ WATCH_FREE_EVERY = 4
 # needlessly in 0.3**3 = 2.7% of periods, and a silent active end is declared lost at most
 # WATCH_PERIOD + 0.07 + 15 * 31.25 ms = 1.14 s after its last probe, within 2 periods.
 WATCH_HEARD_SLACK = 0.07  # s
+# ASSUMPTION: the passive end, its active end's probe having failed to come, declares the dock
+# lost after 1 + WATCH_MISSED_RETRIES silent attempts. The missing probe is evidence already:
+# at 30% loss the active end's 3 attempts within the slack all miss with 0.3**3 = 0.027, so
+# 10 attempts (0.027 * 0.51**10 = 3.2e-5) keep a false alarm as rare as a docked port's 15
+# (0.51**15 = 4.1e-5), 0.16 s sooner.
+WATCH_MISSED_RETRIES = 9
 
 
 def face_frame(port: int) -> np.ndarray:

@@ -80,6 +80,7 @@ class WatchModule(ModuleFirmware):
         self._relayed: dict[int, Changed] = {}  # origin -> last report sent on (loop guard)
         self._heard: dict[int, tuple[float, IdReply]] = {}  # port -> last watch probe on it
         self._latch_news = False  # the latch sensor changed: port 1 is looked at in earnest
+        self._missed: set[int] = set()  # passive docks whose active end's probe did not come
 
     # receiving
     def handle(self, port: int, message: Message) -> None:
@@ -193,6 +194,7 @@ class WatchModule(ModuleFirmware):
         """A period (and WATCH_HEARD_SLACK) after the last probe heard on a passive dock:
         unless another came since, probe that port (its active end is silent or gone)."""
         if self._heard[port][0] == heard_at and self.reported[port - 1] is not None:
+            self._missed.add(port)
             self._recheck(port)
 
     def _probe_once(self, port: int) -> None:
@@ -223,9 +225,14 @@ class WatchModule(ModuleFirmware):
                 return
             if port in round_ or self._deadline[port] > now:
                 continue
-            docked = self.reported[port - 1] is not None or (
-                port == M.ACTIVE_PORT and self._latch_news)  # a dock is expected there
-            if self._attempts[port] <= (M.WATCH_RETRIES if docked else M.WATCH_FREE_RETRIES):
+            if port in self._missed:  # its active end's probe already failed to come
+                limit = M.WATCH_MISSED_RETRIES
+            elif self.reported[port - 1] is not None or (
+                    port == M.ACTIVE_PORT and self._latch_news):  # a dock is expected there
+                limit = M.WATCH_RETRIES
+            else:
+                limit = M.WATCH_FREE_RETRIES
+            if self._attempts[port] <= limit:
                 self._probe_once(port)
             else:
                 self._resolved(port, None)
@@ -241,6 +248,7 @@ class WatchModule(ModuleFirmware):
         """A port's answer (None: silent) counts at once (GETADJLIST is answered from it);
         the view is compared with the reported one when the round is over."""
         self._round[port] = reply
+        self._missed.discard(port)
         self.local[port] = None if reply is None else reply.id
         self.docked_reply[port] = reply is not None and reply.docked
         if len(self._round) < len(self._round_ports):

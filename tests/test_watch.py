@@ -359,7 +359,7 @@ def test_passive_end_notices_a_silent_active_end(dt):
     assert done and done[0].missing == [LEG]
     first = done[0].reports[0]
     assert first.report == Changed(7, (None, 3, 2, None), (4,))
-    attempts = (1 + M.WATCH_RETRIES) * (
+    attempts = (1 + M.WATCH_MISSED_RETRIES) * (
         frame_bytes(Frame(GetId(True, origin=7))) * M.IR_BITS_PER_BYTE / M.IR_BIT_RATE
         + M.WATCH_TIMEOUT)
     assert first.time_s - last <= P + M.WATCH_HEARD_SLACK + attempts + 0.05
