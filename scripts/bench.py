@@ -27,7 +27,9 @@ Robots: catalog snake6 with its gait; 30- and 100-module snakes with the caterpi
 - `discovery_messages`: messages and hops of pipeline discovery over the paper's count for
   the same robot (see `paper_count`).
 
-Usage: python scripts/bench.py [--json] [--seconds S] [--repeat N]. Runs in about a minute.
+Usage: python scripts/bench.py [--json] [--seconds S] [--repeat N]. Runs in about four minutes:
+short passes (5 s of gait) and many rounds (30, 12 and 6), since a ratio between neighbouring
+passes is steadier the shorter they are.
 """
 
 from __future__ import annotations
@@ -242,8 +244,8 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--json", action="store_true")
-    p.add_argument("--seconds", type=float, default=20.0, help="simulated s of gait per pass")
-    p.add_argument("--repeat", type=int, default=2, help="timed passes of each kind")
+    p.add_argument("--seconds", type=float, default=5.0, help="simulated s of gait per pass")
+    p.add_argument("--repeat", type=int, default=6, help="rounds of timed passes")
     args = p.parse_args(argv)
     start = time.perf_counter()
     catalog = cat.load_catalog()
@@ -253,7 +255,7 @@ def main(argv=None) -> int:
         mapping, gait = caterpillar(n)
         robots.append((f"snake{n}", shapes.snake(n), mapping, gait))
     # small robots' passes are short and the most exposed to machine noise: more of them
-    extra = {"snake6": 5, "snake30": 2, "snake100": 1}
+    extra = {"snake6": 5, "snake30": 2, "snake100": 1}  # x --repeat rounds
     rows = [bench_robot(*r, seconds=args.seconds, repeat=args.repeat * extra[r[0]])
             for r in robots]
     keys = []
