@@ -5,8 +5,9 @@ limbs hanging off it with their side and place along the spine, and a forward he
 structure alone (ties broken by the canonical order). `synthesize` fills role templates with a
 small shared parameter vector (`SynthParams`): spine modules carry a travelling wave whose phase
 lags along the spine, limbs a step cycle (lift/plant with the pitch joint, swing with the yaw
-joint) whose phase follows their place on the spine and their side, and a ring rolls with a
-travelling wave of its pitch joints.
+joint) whose phase follows their place on the spine and their side, a ring rolls with a
+travelling wave of its pitch joints, and a long straight chain sidewinds (yaw and pitch waves a
+quarter cycle apart).
 
 Structure: a module is a segment between two junctions, its passive cube (ports 2-4, with
 the active ends docked into it) and its active end. The spine is the path of segments with
@@ -63,6 +64,11 @@ class SynthParams:
     side_phase: float = 0.5  # right limbs' step phase relative to left ones (antiphase)
     ring_pitch_deg: float = 25.0  # ring travelling-wave amplitude around -360/n
     ring_waves: float = -1.0  # waves around the ring (phase lag per link = ring_waves / n)
+    sidewind_modules: float = 12.0  # straight limbless chains this long or longer sidewind
+    sidewind_yaw_deg: float = 25.0  # sidewinding: yaw wave amplitude
+    sidewind_pitch_deg: float = 12.0  # sidewinding: pitch wave amplitude, 1/4 cycle after yaw
+    sidewind_lag: float = 0.125  # sidewinding: phase lag per module along the modules' +x
+    sidewind_period_s: float = 1.0  # sidewinding: one cycle
 
     def to_vector(self) -> np.ndarray:
         """The parameters as a float vector, in `names()` order."""
@@ -105,6 +111,11 @@ _BOUNDS = {
     "side_phase": (0.0, 1.0),
     "ring_pitch_deg": (0.0, 40.0),
     "ring_waves": (-3.0, 3.0),
+    "sidewind_modules": (4.0, 200.0),
+    "sidewind_yaw_deg": (0.0, 60.0),
+    "sidewind_pitch_deg": (0.0, 45.0),
+    "sidewind_lag": (-0.5, 0.5),
+    "sidewind_period_s": (0.25, 2.0),
 }
 
 # --- structure ------------------------------------------------------------------------------
@@ -452,6 +463,8 @@ def synthesize(config: Configuration, params: SynthParams | None = None) -> Synt
     st = analyse(config)
     if st.ring:
         return _ring_gait(st, p)
+    if _sidewinds(st, p):
+        return _sidewind_gait(st, p)
     fwd = st.forward
     taper = min(1.0, (p.chain_modules / len(st.spine)) ** 0.7)
     pitch_amp = p.legged_pitch_deg if st.limbs else p.spine_pitch_deg * taper
@@ -517,6 +530,35 @@ def _ordered_roles(roles: dict[int, str], st: Structure) -> dict[int, str]:
     """Roles in structural order: spine rear to front, then the limbs."""
     order = list(st.spine) + [m for limb in st.limbs for m in limb.modules]
     return {m: roles[m] for m in order}
+
+
+def _sidewinds(st: Structure, p: SynthParams) -> bool:
+    """A straight limbless chain of at least `sidewind_modules` modules (all along one line)."""
+    if st.limbs or len(st.spine) < max(2, p.sidewind_modules):
+        return False
+    a0 = st.pose[st.spine[0]][2]
+    return all(math.cos(st.pose[m][2] - a0) > 0.99 for m in st.spine)
+
+
+def _sidewind_gait(st: Structure, p: SynthParams) -> Synthesized:
+    """A long limbless chain sidewinds: a yaw wave and a pitch wave a quarter cycle behind it
+    travel along the chain, which lifts and sets down its body in moving patches and so
+    travels across its own axis, the classic gait of long modular snakes on isotropic
+    friction (measured: a caterpillar wave either crawls or buckles a long chain into arches
+    that tip). The phase lags along the modules' +x (their active ends), so any labelling
+    of the same chain gets the same motion; the heading is the modules' +y."""
+    a0 = st.pose[st.spine[0]][2]
+    u = (math.cos(a0), math.sin(a0))
+    along = sorted(st.spine, key=lambda m: st.pose[m][0] * u[0] + st.pose[m][1] * u[1])
+    rank = {m: k for k, m in enumerate(along)}
+    roles = {m: f"spine_{i}" for i, m in enumerate(st.spine)}
+    waves = {roles[m]: {"yaw": _wave(p.sidewind_yaw_deg, 0.0, -rank[m] * p.sidewind_lag),
+                        "pitch": _wave(p.sidewind_pitch_deg, 0.0,
+                                       -rank[m] * p.sidewind_lag + 0.25)}
+             for m in st.spine}
+    heading_module = st.spine[len(st.spine) // 2]
+    gait = Gait(p.sidewind_period_s, waves, roles[heading_module], 90.0)
+    return Synthesized(_ordered_roles(roles, st), gait, st)
 
 
 def _ring_gait(st: Structure, p: SynthParams) -> Synthesized:

@@ -212,3 +212,44 @@ def test_two_modules_in_the_side_ports_of_one_cube_form_a_straight_spine():
     assert leg.modules == (0,) and leg.port == 1 and leg.side in ("left", "right")
     syn = synthesize(t)
     assert syn.gait.roles[syn.roles[0]]["pitch"].amplitude > 0  # the leg steps
+
+
+def _waves_by_position(assembly, syn):
+    """Each module's (yaw, pitch) waves keyed by its place along the chain from its passive
+    end (module k's active port docks into module k+1's port 3, so id order for a snake)."""
+    return [syn.gait.roles[syn.roles[m]] for m in assembly.ids]
+
+
+def test_a_long_straight_chain_sidewinds_whatever_its_labels_and_host():
+    p = SynthParams()
+    n = int(p.sidewind_modules)
+    short = synthesize(shapes.snake(n - 1).configuration())
+    assert short.gait.period == p.period_s  # below the threshold: the caterpillar
+    base_asm = shapes.snake(n)
+    base = synthesize(base_asm.configuration())
+    g = base.gait
+    assert g.period == p.sidewind_period_s and g.heading_deg == 90.0
+    lag = p.sidewind_lag
+    for k, w in enumerate(_waves_by_position(base_asm, base)):
+        assert math.isclose(w["yaw"].phase, (-k * lag) % 1.0, abs_tol=1e-12)
+        assert math.isclose(w["pitch"].phase, (-k * lag + 0.25) % 1.0, abs_tol=1e-12)
+        assert math.isclose(w["yaw"].amplitude, math.radians(p.sidewind_yaw_deg))
+    ids = [3 * k + 7 for k in range(n)]
+    for asm in (shapes.snake(n, ids=ids), shapes.snake(n, host=(n, 1)),
+                shapes.snake(n, ids=ids[::-1], host=(ids[-1], 2))):
+        _, found = discovered(asm)
+        syn = synthesize(found)
+        assert _waves_by_position(asm, syn) == _waves_by_position(base_asm, base)
+    # a chain with a turn (one module docked into a side port) does not sidewind
+    bent = Configuration({m: "conro" for m in range(1, n + 1)},
+                         tuple(Connection(m, 1, m + 1, 2 if m == n // 2 else 3)
+                               for m in range(1, n)))
+    assert synthesize(bent).gait.period == p.period_s
+
+
+def test_sidewinding_moves_a_long_chain_without_tipping():
+    n = int(SynthParams().sidewind_modules)
+    sensed, found = discovered(shapes.snake(n))
+    syn = synthesize(found)
+    w = run_gait(sensed.sim, syn.gait, syn.roles, 6.0)
+    assert not w.tipped and w.displacement_m > 0.5
