@@ -8,13 +8,13 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede dm_control
 
-from conro_mj.assembly import Assembly, AssemblyError, load_assembly  # noqa: E402
-from conro_mj.catalog import load_catalog  # noqa: E402
-from conro_mj.discovery import DiscoveryResult  # noqa: E402
-from conro_mj.identification import Identification  # noqa: E402
-from conro_mj.model import Robot, build_model  # noqa: E402
-from conro_mj.pipeline import discover, identify, sense, walk  # noqa: E402
-from conro_mj.sim import PhysicsDiverged, Sim  # noqa: E402
+from conro_mj.control.catalog import load_catalog  # noqa: E402
+from conro_mj.physics.sim import PhysicsDiverged, Sim  # noqa: E402
+from conro_mj.robot.assembly import Assembly, AssemblyError, load_assembly  # noqa: E402
+from conro_mj.robot.model import Robot, build_model  # noqa: E402
+from conro_mj.runs.pipeline import discover, identify, sense, walk  # noqa: E402
+from conro_mj.sense.discovery import DiscoveryResult  # noqa: E402
+from conro_mj.topology.identification import Identification  # noqa: E402
 
 __all__ = [
     "Assembly", "AssemblyError", "DiscoveryResult", "Identification", "PhysicsDiverged",

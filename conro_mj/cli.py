@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from conro_mj import shapes
-from conro_mj.assembly import Assembly, load_assembly
 from conro_mj.errors import InputError
 from conro_mj.paths import VIDEO_SUFFIXES, check_output
-from conro_mj.sim import PhysicsDiverged
+from conro_mj.physics.sim import PhysicsDiverged
+from conro_mj.robot import shapes
+from conro_mj.robot.assembly import Assembly, load_assembly
 
 EXIT_BAD_INPUT = 2
 EXIT_UNKNOWN = 3
@@ -50,13 +50,13 @@ def _finite(x: float, digits: int):
 
 
 def cmd_assemble(args) -> int:
-    from conro_mj.model import build_model
+    from conro_mj.robot.model import build_model
 
     out = check_output(args.out, "--out")
     assembly = robot_from_arg(args.robot)
     robot = build_model(assembly)
     out = robot.save(out)
-    from conro_mj.assembly import robots
+    from conro_mj.robot.assembly import robots
 
     info = {"xml": str(out), "modules": len(robot.docked_ids), "spare": len(assembly.spare),
             "robots": len(robots(assembly)), "scene_modules": len(robot.modules),
@@ -78,7 +78,7 @@ def cmd_assemble(args) -> int:
 
 
 def cmd_discover(args) -> int:
-    from conro_mj import pipeline
+    from conro_mj.runs import pipeline
 
     if not 0.0 <= args.loss < 1.0:
         raise UsageError(f"--loss must be in [0, 1), got {args.loss}")
@@ -107,8 +107,8 @@ def cmd_discover(args) -> int:
 
 
 def cmd_identify(args) -> int:
-    from conro_mj import catalog as cat
-    from conro_mj import pipeline
+    from conro_mj.control import catalog as cat
+    from conro_mj.runs import pipeline
 
     catalog = cat.load_catalog(args.catalog)
     worst = 0
@@ -141,9 +141,9 @@ def cmd_identify(args) -> int:
 
 
 def cmd_walk(args) -> int:
-    from conro_mj import catalog as cat
-    from conro_mj import pipeline
-    from conro_mj.gait import CONTROL_PERIOD
+    from conro_mj.control import catalog as cat
+    from conro_mj.control.gait import CONTROL_PERIOD
+    from conro_mj.runs import pipeline
 
     if not math.isfinite(args.seconds) or args.seconds < CONTROL_PERIOD:
         raise UsageError(f"--seconds must be a finite number >= {CONTROL_PERIOD} (one servo "
@@ -166,7 +166,7 @@ def cmd_walk(args) -> int:
                "friction": friction}
     recording = None
     if not args.no_record:
-        from conro_mj import record
+        from conro_mj.runs import record
 
         recording = Path(args.record) if args.record else record.default_path(name)
         check_output(recording, "--record" if args.record else "the recording")
@@ -174,7 +174,7 @@ def cmd_walk(args) -> int:
                                             spawn_viewer=args.viewer, name=name,
                                             video=args.video, progress=progress, **options)
     elif args.video:
-        from conro_mj import record
+        from conro_mj.runs import record
 
         run, _ = record.render_video(assembly, args.video, args.seconds, catalog=catalog,
                                      progress=progress, **options)
@@ -266,8 +266,8 @@ def _positive_seconds(value: float, flag: str) -> float:
 
 
 def cmd_tune(args) -> int:
-    from conro_mj import catalog as cat
-    from conro_mj import tune
+    from conro_mj.control import catalog as cat
+    from conro_mj.runs import tune
 
     budget = _tune_budget(args)
     catalog = cat.load_catalog(args.catalog)
@@ -318,8 +318,8 @@ NAME_CHARS = set("abcdefghijklmnopqrstuvwxyz0123456789_-")
 
 
 def cmd_learn(args) -> int:
-    from conro_mj import catalog as cat
-    from conro_mj import tune
+    from conro_mj.control import catalog as cat
+    from conro_mj.runs import tune
 
     if not args.name or not set(args.name) <= NAME_CHARS or args.name[0] in "-_":
         raise UsageError(f"--name must be lower-case letters, digits, '_' or '-' (starting "
@@ -362,7 +362,7 @@ def cmd_learn(args) -> int:
 
 
 def cmd_atlas(args) -> int:
-    from conro_mj import atlas
+    from conro_mj.runs import atlas
 
     _positive_int(args.modules, "--modules")
     _positive_seconds(args.seconds, "--seconds")
@@ -384,7 +384,7 @@ def cmd_atlas(args) -> int:
 
 
 def cmd_enumerate(args) -> int:
-    from conro_mj import enumerate as en
+    from conro_mj.topology import enumerate as en
 
     if args.max_modules < 1:
         raise UsageError(f"--max-modules must be at least 1, got {args.max_modules}")
@@ -404,7 +404,7 @@ def cmd_enumerate(args) -> int:
 
 
 def cmd_catalog(args) -> int:
-    from conro_mj import catalog as cat
+    from conro_mj.control import catalog as cat
 
     catalog = cat.load_catalog(args.catalog)
     if args.action == "list":
@@ -438,8 +438,8 @@ def cmd_catalog(args) -> int:
 
 
 def cmd_reconfigure(args) -> int:
-    from conro_mj import catalog as cat
-    from conro_mj import reconfigure, scenario
+    from conro_mj.control import catalog as cat
+    from conro_mj.runs import reconfigure, scenario
 
     if args.record and args.no_record:
         raise UsageError("--record PATH and --no-record exclude each other")
@@ -447,14 +447,14 @@ def cmd_reconfigure(args) -> int:
     sc = scenario.load_scenario(args.scenario, catalog)
     recording = None
     if not args.no_record:
-        from conro_mj import record
+        from conro_mj.runs import record
 
         recording = Path(args.record) if args.record else record.default_path(sc.name)
         check_output(recording, "--record" if args.record else "the recording")
     if recording is None:
         outcome = reconfigure.run_scenario(sc, catalog)
     else:
-        from conro_mj.record_scenario import record_scenario
+        from conro_mj.runs.record_scenario import record_scenario
 
         outcome = record_scenario(sc, recording, catalog)
     if args.json:
@@ -466,15 +466,15 @@ def cmd_reconfigure(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from conro_mj.sweep import main_sweep
+    from conro_mj.runs.sweep import main_sweep
 
     return main_sweep(args)
 
 
 def _friction(value: float | None) -> float:
     """The --friction option checked (positive, finite); None: the default floor."""
-    from conro_mj import module as mod
-    from conro_mj.model import check_friction
+    from conro_mj.robot import module as mod
+    from conro_mj.robot.model import check_friction
 
     if value is None:
         return mod.FLOOR_FRICTION
@@ -485,11 +485,11 @@ def _friction(value: float | None) -> float:
 
 
 def _friction_arg(p) -> None:
-    from conro_mj import module as mod
+    from conro_mj.robot import module as mod
 
     p.add_argument("--friction", type=float, default=None, metavar="F",
                    help="floor sliding friction, a positive number (default "
-                   f"{mod.FLOOR_FRICTION}: Delrin on a hard floor, see conro_mj/module.py)")
+                   f"{mod.FLOOR_FRICTION}: Delrin on a hard floor, see conro_mj/robot/module.py)")
 
 
 def _robot_arg(p) -> None:
@@ -661,8 +661,8 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Run robots through the whole pipeline with their gaits' "
                         "period and amplitude scaled over a grid (and the floor friction over a "
                         "list), on Ray (all local cores, or a cluster); spec keys robots, "
-                        "seconds, settle_s, seed, friction, grid: see conro_mj/sweep.py and the "
-                        "README.")
+                        "seconds, settle_s, seed, friction, grid: see conro_mj/runs/sweep.py and "
+                        "the README.")
     sw.add_argument("spec", help="sweep spec JSON")
     sw.add_argument("--out", required=True, help="results CSV path")
     sw.add_argument("--workers", type=int, default=None,
@@ -678,7 +678,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "catalog", None) is None and hasattr(args, "catalog"):
-        from conro_mj.catalog import CATALOG_DIR
+        from conro_mj.control.catalog import CATALOG_DIR
 
         args.catalog = CATALOG_DIR
     try:

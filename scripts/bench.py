@@ -3,7 +3,7 @@
 Robots: catalog snake6 with its gait; 30- and 100-module snakes with the caterpillar gait of
 `caterpillar` (a pitch wave, one role per module). Keys of the JSON (`--json`):
 
-- `pipeline_vs_bare`: physics steps per second of the full pipeline (conro_mj.gait.run_gait
+- `pipeline_vs_bare`: physics steps per second of the full pipeline (conro_mj.control.gait.run_gait
   driving the gait at 50 Hz, the IR layer recomputing links at 5 Hz as in pipeline.walk)
   over bare MuJoCo (mujoco.rollout, one thread) replaying the very same control sequence from
   the same state on the same compiled model: the median over `--repeat` rounds of the
@@ -17,13 +17,13 @@ Robots: catalog snake6 with its gait; 30- and 100-module snakes with the caterpi
   a change report started during that gait (stray links must start none).
 - `realtime_factor`: simulated seconds per wall second of that pipeline run (best pass).
 - `ir_linear`: IR cost per module per call at 100 modules over that at 6 (<= ~1: linear).
-- `key_vs_vf2pp`: time of conro_mj.identification.canonical_key (both keys and the comparison)
-  over networkx vf2pp on the same pair (bench_identify.bench_pair), 10, 100, 1000 modules, for
-  three kinds of configuration: random trees (the key's linear path, from the one free port
-  1), rings and random trees with extra links between free ports (about one per 10 modules;
-  the general path, a minimum over candidate roots). vf2pp runs on the matching graph
-  (graphs.matching_graph): 4 port vertices per module plus one vertex per connection, about
-  5N vertices.
+- `key_vs_vf2pp`: time of conro_mj.topology.identification.canonical_key (both keys and the
+  comparison) over networkx vf2pp on the same pair (bench_identify.bench_pair), 10, 100, 1000
+  modules, for three kinds of configuration: random trees (the key's linear path, from the one
+  free port 1), rings and random trees with extra links between free ports (about one per 10
+  modules; the general path, a minimum over candidate roots). vf2pp runs on the matching graph
+  (graphs.matching_graph): 4 port vertices per module plus one vertex per connection, about 5N
+  vertices.
 - `discovery_messages`: messages and hops of pipeline discovery over the paper's count for
   the same robot (see `paper_count`).
 
@@ -48,15 +48,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_identify import bench_pair  # noqa: E402
 from bench_ir import per_call  # noqa: E402
 
-from conro_mj import catalog as cat  # noqa: E402
-from conro_mj import latches, pipeline, shapes  # noqa: E402
-from conro_mj.configuration import Configuration, Connection  # noqa: E402
-from conro_mj.enumerate import random_tree, relabelled, ring  # noqa: E402
-from conro_mj.gait import Gait, JointWave, run_gait  # noqa: E402
-from conro_mj.ir import IRSensor  # noqa: E402
-from conro_mj.model import build_model  # noqa: E402
-from conro_mj.sim import Sim  # noqa: E402
-from conro_mj.watch import Watch  # noqa: E402
+from conro_mj.control import catalog as cat  # noqa: E402
+from conro_mj.control.gait import Gait, JointWave, run_gait  # noqa: E402
+from conro_mj.physics import latches  # noqa: E402
+from conro_mj.physics.ir import IRSensor  # noqa: E402
+from conro_mj.physics.sim import Sim  # noqa: E402
+from conro_mj.robot import shapes  # noqa: E402
+from conro_mj.robot.configuration import Configuration, Connection  # noqa: E402
+from conro_mj.robot.model import build_model  # noqa: E402
+from conro_mj.runs import pipeline  # noqa: E402
+from conro_mj.sense.watch import Watch  # noqa: E402
+from conro_mj.topology.enumerate import random_tree, relabelled, ring  # noqa: E402
 
 SETTLE_S = 0.5
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # incl. ctrl and the solver's warm start

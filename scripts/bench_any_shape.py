@@ -27,9 +27,10 @@ import time
 
 import mujoco
 
-from conro_mj import atlas, engine, pipeline, shapes, tune
-from conro_mj import catalog as cat
-from conro_mj.identification import Catalog
+from conro_mj.control import catalog as cat
+from conro_mj.robot import shapes
+from conro_mj.runs import atlas, engine, pipeline, tune
+from conro_mj.topology.identification import Catalog
 
 SECONDS = 20.0
 
@@ -49,7 +50,7 @@ def tuned_sample(k, evals, workers):
           f"on a seeded sample of {k} six-module trees, then 20 s")
     configs = atlas.shapes_of(6)
     sample = sorted(random.Random(0).sample(range(len(configs)), k))
-    from conro_mj.identification import canonical_key
+    from conro_mj.topology.identification import canonical_key
 
     tasks = [atlas.ShapeTask(i, canonical_key(configs[i]),
                              shapes.from_configuration(configs[i]).to_dict(), SECONDS, 1.0,
@@ -77,7 +78,7 @@ def catalog_shapes(evals, workers):
             target = tune.target_for(a, catalog, e.name, synthesize=True)
             best = tune.tune(target, evals=evals, seconds=10.0, seeds=2, workers=workers,
                              progress=True)
-            from conro_mj import synthesis
+            from conro_mj.control import synthesis
 
             params = synthesis.SynthParams.from_vector(best.vector)
             tuned_m = pipeline.walk(a, SECONDS, catalog, gait_source="synthesized",
@@ -127,8 +128,8 @@ def robustness(workers, starts):
 
 def _bare_steps_per_s(task) -> float:
     """Bare MuJoCo on one core: the same model, stepped with its servos held, steps/s."""
-    from conro_mj.assembly import from_dict
-    from conro_mj.model import build_model
+    from conro_mj.robot.assembly import from_dict
+    from conro_mj.robot.model import build_model
 
     robot = build_model(from_dict(task))
     m = robot.model

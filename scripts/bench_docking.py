@@ -20,12 +20,14 @@ import time
 
 import numpy as np
 
-from conro_mj import docking, latches, shapes
-from conro_mj import module as mod
-from conro_mj.ir import IRSensor
-from conro_mj.model import build_model
-from conro_mj.pipeline import perturb_start
-from conro_mj.sim import Sim
+from conro_mj.control import docking
+from conro_mj.physics import latches
+from conro_mj.physics.ir import IRSensor
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import module as mod
+from conro_mj.robot import shapes
+from conro_mj.robot.model import build_model
+from conro_mj.runs.pipeline import perturb_start
 
 SETTLE_S = 0.3
 SLOPPY_DEG = 5.0

@@ -14,10 +14,11 @@ import time
 import mujoco
 import numpy as np
 
-from conro_mj import latches, shapes
-from conro_mj.gait import CONTROL_PERIOD
-from conro_mj.model import build_model
-from conro_mj.sim import Sim
+from conro_mj.control.gait import CONTROL_PERIOD
+from conro_mj.physics import latches
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import shapes
+from conro_mj.robot.model import build_model
 
 REPEATS = 3
 

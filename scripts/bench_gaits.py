@@ -14,8 +14,8 @@ import json
 import sys
 import time
 
-from conro_mj import catalog as cat
-from conro_mj import pipeline
+from conro_mj.control import catalog as cat
+from conro_mj.runs import pipeline
 
 
 def main(argv=None) -> int:
@@ -56,7 +56,7 @@ def main(argv=None) -> int:
     cols = ["robot", "distance_m", "lengths", "speed_mps", "lengths_per_s",
             "heading_error_deg", "tipped", "max_tilt_deg", "mean_power_w", "cost_of_transport",
             "max_interpenetration_mm", "wall_s"]
-    from conro_mj import module as mod
+    from conro_mj.robot import module as mod
 
     friction = mod.FLOOR_FRICTION if args.friction is None else args.friction
     print(f"floor friction {friction}, {args.seconds:g} s of gait")

@@ -15,9 +15,9 @@ import time
 
 import networkx as nx
 
-from conro_mj.enumerate import random_tree, relabelled, ring
-from conro_mj.graphs import matching_graph
-from conro_mj.identification import canonical_key
+from conro_mj.topology.enumerate import random_tree, relabelled, ring
+from conro_mj.topology.graphs import matching_graph
+from conro_mj.topology.identification import canonical_key
 
 
 def best_of(fn, repeats: int) -> float:

@@ -16,10 +16,10 @@ import time
 
 import mujoco
 
-from conro_mj import shapes
-from conro_mj.ir import IRSensor
-from conro_mj.model import build_model
-from conro_mj.sim import Sim
+from conro_mj.physics.ir import IRSensor
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import shapes
+from conro_mj.robot.model import build_model
 
 
 def per_call(fn, repeat: int) -> float:

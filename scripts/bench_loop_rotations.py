@@ -16,9 +16,9 @@ import dataclasses
 import json
 import sys
 
-from conro_mj import catalog as cat
-from conro_mj import pipeline
-from conro_mj.assembly import Host
+from conro_mj.control import catalog as cat
+from conro_mj.robot.assembly import Host
+from conro_mj.runs import pipeline
 
 DIAMETER_M = 0.296  # loop8's extent along its heading (robot_length_m)
 

@@ -22,9 +22,9 @@ import json
 import statistics
 import time
 
-from conro_mj import catalog as cat
-from conro_mj import module as mod
-from conro_mj import reconfigure, scenario
+from conro_mj.control import catalog as cat
+from conro_mj.robot import module as mod
+from conro_mj.runs import reconfigure, scenario
 
 
 def _after(run: reconfigure.Run, since: float, seconds: float):

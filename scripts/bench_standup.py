@@ -36,16 +36,18 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from bench_docking import curled_snake  # noqa: E402
 
-from conro_mj import catalog as cat  # noqa: E402
-from conro_mj import docking, geometry, latches, shapes, synthesis  # noqa: E402
-from conro_mj import identification as ident  # noqa: E402
-from conro_mj import module as mod  # noqa: E402
-from conro_mj.discovery import run_discovery  # noqa: E402
-from conro_mj.gait import run_gait  # noqa: E402
-from conro_mj.ir import IRSensor  # noqa: E402
-from conro_mj.model import _pose_attrs, build_model, compile_mjcf  # noqa: E402
-from conro_mj.pipeline import perturb_start  # noqa: E402
-from conro_mj.sim import Sim  # noqa: E402
+from conro_mj.control import catalog as cat  # noqa: E402
+from conro_mj.control import docking, synthesis  # noqa: E402
+from conro_mj.control.gait import run_gait  # noqa: E402
+from conro_mj.physics import latches  # noqa: E402
+from conro_mj.physics.ir import IRSensor  # noqa: E402
+from conro_mj.physics.sim import Sim  # noqa: E402
+from conro_mj.robot import geometry, shapes  # noqa: E402
+from conro_mj.robot import module as mod  # noqa: E402
+from conro_mj.robot.model import _pose_attrs, build_model, compile_mjcf  # noqa: E402
+from conro_mj.runs.pipeline import perturb_start  # noqa: E402
+from conro_mj.sense.discovery import run_discovery  # noqa: E402
+from conro_mj.topology import identification as ident  # noqa: E402
 
 RAMP_S = 2.0
 HOLD_S = 2.0

@@ -13,12 +13,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from conro_mj import catalog as cat
-from conro_mj import module as mod
-from conro_mj.gait import run_gait
-from conro_mj.model import build_model
-from conro_mj.pipeline import SETTLE_S
-from conro_mj.sim import PhysicsDiverged, Sim
+from conro_mj.control import catalog as cat
+from conro_mj.control.gait import run_gait
+from conro_mj.physics.sim import PhysicsDiverged, Sim
+from conro_mj.robot import module as mod
+from conro_mj.robot.model import build_model
+from conro_mj.runs.pipeline import SETTLE_S
 
 
 def distance(spec, timestep: float, seconds: float, friction: float | None):

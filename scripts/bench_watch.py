@@ -1,4 +1,4 @@
-"""Measure the topology watch (conro_mj/watch.py) on the paper's Fig. 9 quadruped.
+"""Measure the topology watch (conro_mj/sense/watch.py) on the paper's Fig. 9 quadruped.
 
 For each change (a leg's IR link gone, a leg's latch opened with its face still touching,
 a module killed) at loss 0 and 0.3 over a few seeds, with the change time spread over a
@@ -19,10 +19,10 @@ import argparse
 import statistics
 import time
 
-from conro_mj import module as M
-from conro_mj import shapes
-from conro_mj.ir import HOST_ID, HOST_PORT, IRLinks
-from conro_mj.watch import Watch
+from conro_mj.physics.ir import HOST_ID, HOST_PORT, IRLinks
+from conro_mj.robot import module as mod
+from conro_mj.robot import shapes
+from conro_mj.sense.watch import Watch
 
 QUAD = shapes.quadruped()
 IDS = [m.id for m in QUAD.modules]
@@ -60,7 +60,7 @@ def change(kind: str, loss: float, seed: int, at: float, incremental: bool) -> d
             "rediscoveries": len(done),
             # the issue's target: known within two periods plus the re-discovery's link time
             "on_target": done[-1].finished_s - at
-            <= 2 * M.WATCH_PERIOD + sum(d.result.link_time_s for d in done)}
+            <= 2 * mod.WATCH_PERIOD + sum(d.result.link_time_s for d in done)}
 
 
 def false_alarms(seed: int, stray: bool, seconds: float = 20.0) -> tuple[int, int]:
@@ -93,7 +93,7 @@ def table(incremental: bool, seeds: int) -> None:
     print("-" * len(head))
     for kind in ("leg link gone", "leg latch open", "module killed"):
         for loss in (0.0, 0.3):
-            rows = [change(kind, loss, s, 5.0 + M.WATCH_PERIOD * s / seeds, incremental)
+            rows = [change(kind, loss, s, 5.0 + mod.WATCH_PERIOD * s / seeds, incremental)
                     for s in range(seeds)]
             ok = [r for r in rows if r["detected"]]
             print(f"{kind:16} {loss:4.1f} {len(ok):>2}/{len(rows):<1} "
@@ -106,10 +106,10 @@ def table(incremental: bool, seeds: int) -> None:
 
 
 def alarm_line(seeds: int) -> None:
-    expected = 11 * 20 / M.WATCH_PERIOD * 0.51 ** (1 + M.WATCH_RETRIES)
+    expected = 11 * 20 / mod.WATCH_PERIOD * 0.51 ** (1 + mod.WATCH_RETRIES)
     print(f"\nfalse alarms in 20 s at loss 0.3, {seeds} seeds (expected from the arithmetic: "
-          f"11 docked port ends x {20 / M.WATCH_PERIOD:.0f} rounds x "
-          f"0.51**{1 + M.WATCH_RETRIES} = {expected:.3f} per 20 s)")
+          f"11 docked port ends x {20 / mod.WATCH_PERIOD:.0f} rounds x "
+          f"0.51**{1 + mod.WATCH_RETRIES} = {expected:.3f} per 20 s)")
     for stray in (False, True):
         alarms = [false_alarms(s, stray) for s in range(seeds)]
         what = "a stray link flickering every 0.1 s" if stray else "nothing changing"
@@ -125,10 +125,10 @@ def main() -> None:
                          "lies beyond them")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    print(f"WATCH_PERIOD {M.WATCH_PERIOD} s, WATCH_RETRIES {M.WATCH_RETRIES}, "
-          f"WATCH_TIMEOUT {M.WATCH_TIMEOUT} s; {args.seeds} seeds, change at 5 s + "
+    print(f"WATCH_PERIOD {mod.WATCH_PERIOD} s, WATCH_RETRIES {mod.WATCH_RETRIES}, "
+          f"WATCH_TIMEOUT {mod.WATCH_TIMEOUT} s; {args.seeds} seeds, change at 5 s + "
           f"k/{args.seeds} period; mean [min, max]")
-    print(f"target: known after <= 2 periods ({2 * M.WATCH_PERIOD:.2f} s) + the "
+    print(f"target: known after <= 2 periods ({2 * mod.WATCH_PERIOD:.2f} s) + the "
           "re-discovery's link time (column target: runs that meet it)")
     modes = ("full", "incremental") if args.mode == "both" else (args.mode,)
     for mode in modes:

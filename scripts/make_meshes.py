@@ -1,7 +1,7 @@
 """Write the visual meshes of the three module segments into assets/ (reproducible).
 
-The meshes are in the module frame (see conro_mj/module.py), so a segment's geom needs no
-offset. Collision uses the boxes of conro_mj.geometry, not these meshes.
+The meshes are in the module frame (see conro_mj/robot/module.py), so a segment's geom needs no
+offset. Collision uses the boxes of conro_mj.robot.geometry, not these meshes.
 Run: python scripts/make_meshes.py [--out assets]
 """
 
@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from conro_mj import geometry
-from conro_mj import module as mod
+from conro_mj.robot import geometry
+from conro_mj.robot import module as mod
 
 PIN_RADIUS = 0.0025  # visual only
 PIN_LENGTH = 0.004

@@ -29,18 +29,18 @@ import time
 
 import numpy as np
 
-from conro_mj import catalog as cat
-from conro_mj import identification as ident
-from conro_mj import shapes
-from conro_mj.enumerate import enumerate_configurations
-from conro_mj.gait import run_gait
-from conro_mj.pipeline import discover_links, robot_extent, sense
-from conro_mj.synthesis import SynthParams, synthesize
+from conro_mj.control import catalog as cat
+from conro_mj.control.gait import run_gait
+from conro_mj.control.synthesis import SynthParams, synthesize
+from conro_mj.robot import shapes
+from conro_mj.runs.pipeline import discover_links, robot_extent, sense
+from conro_mj.topology import identification as ident
+from conro_mj.topology.enumerate import enumerate_configurations
 
 
 def buildable(n: int) -> list:
     """The straight-buildable trees of n modules (no overlap with joints straight)."""
-    from conro_mj.geometry import find_overlap
+    from conro_mj.robot.geometry import find_overlap
 
     return [c for c in enumerate_configurations(n).configurations[n] if find_overlap(c) is None]
 

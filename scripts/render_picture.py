@@ -10,8 +10,8 @@ import sys
 
 import imageio.v3 as iio
 
-from conro_mj import catalog as cat  # first: conro_mj sets MUJOCO_GL=egl for mujoco
-from conro_mj import pipeline
+from conro_mj.control import catalog as cat  # first: conro_mj sets MUJOCO_GL=egl for mujoco
+from conro_mj.runs import pipeline
 
 
 def main(argv=None) -> int:

@@ -20,6 +20,6 @@ def _stop_ray_at_the_end():
     """Tests that run batches start one local Ray instance; stop it when the session ends."""
     yield
     if "ray" in sys.modules:
-        from conro_mj import engine
+        from conro_mj.runs import engine
 
         engine.stop()

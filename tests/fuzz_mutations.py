@@ -7,7 +7,7 @@ import copy
 
 from hypothesis import strategies as st
 
-from conro_mj import shapes
+from conro_mj.robot import shapes
 
 BASES = {
     "quadruped": shapes.quadruped().to_dict(),

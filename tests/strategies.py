@@ -2,9 +2,9 @@
 
 from hypothesis import strategies as st
 
-from conro_mj import geometry
-from conro_mj.assembly import Assembly, Dock, Host, ModuleSpec
-from conro_mj.configuration import ORIENTATIONS
+from conro_mj.robot import geometry
+from conro_mj.robot.assembly import Assembly, Dock, Host, ModuleSpec
+from conro_mj.robot.configuration import ORIENTATIONS
 
 
 @st.composite

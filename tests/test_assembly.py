@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from conro_mj import shapes
-from conro_mj.assembly import AssemblyError, from_dict, load_assembly
+from conro_mj.robot import shapes
+from conro_mj.robot.assembly import AssemblyError, from_dict, load_assembly
 
 BASE = {
     "modules": [{"id": 2}, {"id": 7}, {"id": 1}],

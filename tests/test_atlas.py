@@ -4,9 +4,10 @@ import json
 
 import pytest
 
-from conro_mj import atlas, cli
-from conro_mj import enumerate as en
+from conro_mj import cli
 from conro_mj.errors import InputError
+from conro_mj.runs import atlas
+from conro_mj.topology import enumerate as en
 
 
 def test_shapes_of_three_modules_are_the_twelve_trees():

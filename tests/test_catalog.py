@@ -5,9 +5,9 @@ import shutil
 
 import pytest
 
-from conro_mj import catalog as cat
-from conro_mj import shapes
-from conro_mj.identification import canonical_key
+from conro_mj.control import catalog as cat
+from conro_mj.robot import shapes
+from conro_mj.topology.identification import canonical_key
 
 REQUIRED = {"snake6", "snake8", "quadruped", "hexapod", "loop8"}
 

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import mujoco
 
-from conro_mj import cli, shapes
+from conro_mj import cli
+from conro_mj.robot import shapes
 
 ROOT = Path(__file__).resolve().parent.parent
 

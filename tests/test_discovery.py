@@ -14,11 +14,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conro_mj import module as M
-from conro_mj.configuration import BELLY_UP, Configuration, Connection
-from conro_mj.discovery import differences, pair_ports, run_discovery
-from conro_mj.firmware import MAX_ID, Fault, Network
-from conro_mj.ir import HOST_ID, HOST_PORT, IRLinks
+from conro_mj.physics.ir import HOST_ID, HOST_PORT, IRLinks
+from conro_mj.robot import module as mod
+from conro_mj.robot.configuration import BELLY_UP, Configuration, Connection
+from conro_mj.sense.discovery import differences, pair_ports, run_discovery
+from conro_mj.sense.firmware import MAX_ID, Fault, Network
 
 # --- The paper's Fig. 9, typed from the paper ---------------------------------------------------
 P_EQ1 = np.array([[0, 1, 1, 1],
@@ -131,9 +131,9 @@ def test_fig9_counts_and_link_time():
     free_ports = 24 - 11
     # nothing is lost: no retries; the repeated GETIDs into free ports are probes, apart
     assert r.retries == 0
-    assert r.probes == r.stats.idle_probe_retries == free_ports * M.MAX_RETRIES
+    assert r.probes == r.stats.idle_probe_retries == free_ports * mod.MAX_RETRIES
     # a free port is known free after 1 + MAX_RETRIES timeouts; the rest is the search
-    assert (1 + M.MAX_RETRIES) * M.MESSAGE_TIMEOUT < r.link_time_s < 3.0
+    assert (1 + mod.MAX_RETRIES) * mod.MESSAGE_TIMEOUT < r.link_time_s < 3.0
     # source routes learnt by the search: the ports each request takes from the host
     assert r.routes == {0: (), 2: (1,), 7: (1, 1), 3: (1, 1, 2), 9: (1, 1, 4), 1: (1, 2),
                         5: (1, 4)}
@@ -265,7 +265,7 @@ def test_thirty_percent_loss_gives_the_same_result():
         assert r.stats.frames == (r.hops + r.stats.link_retries + r.stats.probe_retries
                                   + r.stats.acks)
         # each first transmission is repeated at most MAX_RETRIES times
-        assert r.stats.link_retries + r.stats.probe_retries <= M.MAX_RETRIES * r.hops
+        assert r.stats.link_retries + r.stats.probe_retries <= mod.MAX_RETRIES * r.hops
 
 
 @settings(max_examples=25, deadline=None)
@@ -277,7 +277,7 @@ def test_thirty_percent_loss_on_random_trees(tree, data, seed):
     r = run_discovery(links, conf.modules, loss=0.3, seed=seed)
     assert r.complete and r.order == base.order and r.adjacency == base.adjacency
     np.testing.assert_array_equal(r.C1, base.C1)
-    assert r.stats.e2e_retries <= M.E2E_RETRIES * len(conf.modules)
+    assert r.stats.e2e_retries <= mod.E2E_RETRIES * len(conf.modules)
 
 
 def random_tree(rng: np.random.Generator, n: int) -> Configuration:
@@ -302,7 +302,7 @@ def test_thirty_module_tree_at_thirty_percent_loss(seed):
     assert base.complete and r.complete and r.order == base.order
     assert r.adjacency == base.adjacency == with_host(conf, (conf.order[0], 1))
     np.testing.assert_array_equal(r.C1, base.C1)
-    assert 0 < r.stats.link_retries <= M.MAX_RETRIES * r.hops
+    assert 0 < r.stats.link_retries <= mod.MAX_RETRIES * r.hops
     assert r.stats.dropped == 0
 
 
@@ -321,7 +321,7 @@ def test_module_dead_mid_discovery_gives_partial_result():
     assert r.adjacency[7] is None and r.adjacency[2] == [7, 1, 0, 5]
     assert any("module 7" in n for n in r.notes)
     net = Network(make_links(FIG9_PLAN, FIG9_HOST), FIG9_IDS)
-    bound = base.link_time_s + (M.E2E_RETRIES + 1) * net.e2e_timeout(2)
+    bound = base.link_time_s + (mod.E2E_RETRIES + 1) * net.e2e_timeout(2)
     assert r.link_time_s <= bound
     assert s_entries(r.C2) == 2 * 2  # only 2-1 and 2-5 are known from both sides
 

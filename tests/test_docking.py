@@ -6,13 +6,15 @@ import math
 import numpy as np
 import pytest
 
-from conro_mj import docking, latches, shapes
-from conro_mj import module as mod
-from conro_mj.assembly import Spare
-from conro_mj.ir import IRSensor, strength_model
-from conro_mj.model import build_model
-from conro_mj.pipeline import perturb_start
-from conro_mj.sim import Sim
+from conro_mj.control import docking
+from conro_mj.physics import latches
+from conro_mj.physics.ir import IRSensor, strength_model
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import module as mod
+from conro_mj.robot import shapes
+from conro_mj.robot.assembly import Spare
+from conro_mj.robot.model import build_model
+from conro_mj.runs.pipeline import perturb_start
 
 from .test_ir import hold_spare, spare_snake, with_plate
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from conro_mj import engine
+from conro_mj.runs import engine
 
 
 def square_or_fail(x):

@@ -6,8 +6,9 @@ from math import comb
 import numpy as np
 import pytest
 
-from conro_mj.configuration import BELLY_UP
-from conro_mj.enumerate import (
+from conro_mj.robot.configuration import BELLY_UP
+from conro_mj.robot.geometry import find_overlap, module_boxes, module_poses
+from conro_mj.topology.enumerate import (
     count_configurations,
     enumerate_configurations,
     extensions,
@@ -16,8 +17,7 @@ from conro_mj.enumerate import (
     ring,
     straight_buildable,
 )
-from conro_mj.geometry import find_overlap, module_boxes, module_poses
-from conro_mj.identification import canonical_form, canonical_key
+from conro_mj.topology.identification import canonical_form, canonical_key
 
 
 def fuss_catalan(n: int) -> int:

@@ -8,11 +8,13 @@ import sys
 import pytest
 from rerun.chunk import RrdReader
 
-from conro_mj import cli, pipeline, record, shapes
-from conro_mj.assembly import AssemblyError, load_assembly
-from conro_mj.catalog import CatalogError
+from conro_mj import cli
+from conro_mj.control.catalog import CatalogError
 from conro_mj.errors import InputError
-from conro_mj.sweep import SpecError, load_spec
+from conro_mj.robot import shapes
+from conro_mj.robot.assembly import AssemblyError, load_assembly
+from conro_mj.runs import pipeline, record
+from conro_mj.runs.sweep import SpecError, load_spec
 
 
 def test_every_input_error_type_derives_from_the_one_root():
@@ -31,7 +33,7 @@ def test_a_bug_inside_the_package_is_not_reported_as_bad_input(monkeypatch, caps
 
 
 def test_a_bug_gives_a_traceback_and_exit_1_from_the_command_line(tmp_path):
-    code = ("import sys; from conro_mj import cli, pipeline\n"
+    code = ("import sys; from conro_mj import cli; from conro_mj.runs import pipeline\n"
             "def broken(*a, **k): raise ValueError('an internal bug')\n"
             "pipeline.discover = broken\n"
             "sys.exit(cli.main(['discover', 'snake6']))\n")

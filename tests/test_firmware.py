@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from conro_mj import module as M
-from conro_mj.firmware import (
+from conro_mj.physics.ir import IRLinks
+from conro_mj.robot import module as mod
+from conro_mj.sense.firmware import (
     AdjList,
     AskAdjList,
     AskId,
@@ -18,7 +19,6 @@ from conro_mj.firmware import (
     frame_bytes,
     transmit_time,
 )
-from conro_mj.ir import IRLinks
 
 
 def links(*pairs) -> IRLinks:
@@ -43,13 +43,13 @@ def ask(*calls):
 
 
 def test_frame_sizes_follow_the_fields():
-    o, i = M.FRAME_OVERHEAD_BYTES, M.ID_BYTES
+    o, i = mod.FRAME_OVERHEAD_BYTES, mod.ID_BYTES
     assert frame_bytes(Frame(GetId())) == o
     assert frame_bytes(Frame(IdReply(9))) == o + i
     # route of 5 ports packs into 2 bytes behind its length byte; empty back route: 1 byte
     assert frame_bytes(Frame(GetAdjList(0, 9, (1, 2, 3, 4, 1)), seq=1)) == o + 2 * i + 3 + 1
     assert frame_bytes(Frame(AdjList(0, 9, (1, None, 2, None), (3,)), 1)) == o + 6 * i + 2
-    assert transmit_time(12) == pytest.approx(12 * M.IR_BITS_PER_BYTE / M.IR_BIT_RATE)
+    assert transmit_time(12) == pytest.approx(12 * mod.IR_BITS_PER_BYTE / mod.IR_BIT_RATE)
 
 
 def test_getid_exchange_takes_the_exact_link_time():
@@ -57,7 +57,7 @@ def test_getid_exchange_takes_the_exact_link_time():
     assert net.run(ask(AskId())) == [5]
     # host's GETID (4 bytes) + latency; module 5's own GETID probe holds its transmitter for
     # 4 bytes, then its 6-byte reply follows at once, + latency
-    expected = transmit_time(4) + M.HOP_LATENCY + transmit_time(6) + M.HOP_LATENCY
+    expected = transmit_time(4) + mod.HOP_LATENCY + transmit_time(6) + mod.HOP_LATENCY
     assert net.now == pytest.approx(expected)
 
 
@@ -84,9 +84,9 @@ def test_wrong_route_is_not_short_cut_and_times_out():
     net = Network(CHAIN, [5, 6, 7])
     # a route that ends at module 6 while asking for 7: 6 refuses, host gives up, bounded
     assert net.run(ask(AskAdjList(7, (1, 1)))) == [None]
-    assert net.stats.misrouted == 1 + M.E2E_RETRIES
-    assert net.stats.e2e_retries == M.E2E_RETRIES
-    assert net.now <= (M.E2E_RETRIES + 1) * net.e2e_timeout(2) + 1e-9
+    assert net.stats.misrouted == 1 + mod.E2E_RETRIES
+    assert net.stats.e2e_retries == mod.E2E_RETRIES
+    assert net.now <= (mod.E2E_RETRIES + 1) * net.e2e_timeout(2) + 1e-9
 
 
 def test_free_ports_are_probed_a_bounded_number_of_times():
@@ -100,7 +100,7 @@ def test_free_ports_are_probed_a_bounded_number_of_times():
 def test_unpowered_module_never_answers():
     net = Network(links(((0, 1), (5, 3))), [])
     assert net.run(ask(AskId())) == [None]
-    assert net.stats.probe_retries == M.MAX_RETRIES
+    assert net.stats.probe_retries == mod.MAX_RETRIES
     assert net.stats.idle_probe_retries == 0  # the link is there, nobody answers
 
 

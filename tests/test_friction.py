@@ -6,10 +6,13 @@ import json
 import mujoco
 import pytest
 
-from conro_mj import cli, module, pipeline, shapes, sweep
+from conro_mj import cli
 from conro_mj.errors import InputError
-from conro_mj.model import build_model
-from conro_mj.sim import Sim
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import module as mod
+from conro_mj.robot import shapes
+from conro_mj.robot.model import build_model
+from conro_mj.runs import pipeline, sweep
 
 
 def _floor_contacts(robot, sim):
@@ -26,11 +29,11 @@ def test_floor_friction_governs_every_floor_contact(friction):
     sim.settle(0.2)
     contacts = _floor_contacts(robot, sim)
     assert contacts
-    expect = module.FLOOR_FRICTION if friction is None else friction
-    assert module.FLOOR_FRICTION == 0.3
+    expect = mod.FLOOR_FRICTION if friction is None else friction
+    assert mod.FLOOR_FRICTION == 0.3
     for c in contacts:  # the floor's value, not the max with the module's 0.8
         assert c.friction[0] == pytest.approx(expect)
-        assert c.friction[0] != module.MODULE_FRICTION[0]
+        assert c.friction[0] != mod.MODULE_FRICTION[0]
 
 
 def test_friction_changes_the_walk():
@@ -59,7 +62,7 @@ def test_walk_json_reports_the_friction(capsys):
 def test_sweep_spec_friction_key_and_column(tmp_path):
     spec = sweep.check_spec({"robots": ["snake6"], "friction": [0.3, 1.0]})
     assert spec["friction"] == [0.3, 1.0]
-    assert sweep.check_spec({"robots": ["snake6"]})["friction"] == [module.FLOOR_FRICTION]
+    assert sweep.check_spec({"robots": ["snake6"]})["friction"] == [mod.FLOOR_FRICTION]
     for bad in (0, -0.1, "x", [], [0.3, float("inf")], True):
         with pytest.raises(ValueError, match="sweep 'friction'"):
             sweep.check_spec({"robots": ["snake6"], "friction": bad})

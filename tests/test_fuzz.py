@@ -14,8 +14,8 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 
 from conro_mj import cli
-from conro_mj.assembly import load_assembly
 from conro_mj.errors import InputError
+from conro_mj.robot.assembly import load_assembly
 from tests.fuzz_mutations import BASES, mutated_json
 
 CASE_SECONDS = 20  # a case that takes longer has hung (a build takes ~0.1-1 s)

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from conro_mj import shapes
-from conro_mj.gait import Gait, JointWave, run_gait
-from conro_mj.model import build_model
-from conro_mj.sim import Sim
+from conro_mj.control.gait import Gait, JointWave, run_gait
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import shapes
+from conro_mj.robot.model import build_model
 
 
 def test_joint_wave_and_ramp():
@@ -76,8 +76,8 @@ def test_live_commands_agree_with_gait_targets(name):
     """run_gait commands from wave_arrays (vectorised); Gait.targets is the readable form.
     Every command actually sent in a run equals Gait.targets at that time, clipped to the
     joint range."""
-    from conro_mj import catalog as cat
-    from conro_mj import module as mod
+    from conro_mj.control import catalog as cat
+    from conro_mj.robot import module as mod
 
     spec = cat.find(cat.load_catalog(), name)
     sim = Sim(build_model(spec.assembly))

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from networkx.algorithms.isomorphism import DiGraphMatcher, GraphMatcher
 
-from conro_mj.configuration import BELLY_DOWN, BELLY_UP, Configuration, Connection
-from conro_mj.graphs import (
+from conro_mj.robot.configuration import BELLY_DOWN, BELLY_UP, Configuration, Connection
+from conro_mj.topology.graphs import (
     P,
     configuration_from_matrix,
     configuration_matrix,
@@ -19,7 +19,7 @@ from conro_mj.graphs import (
     port_table,
     vf2pp_isomorphic,
 )
-from conro_mj.identification import canonical_key
+from conro_mj.topology.identification import canonical_key
 from tests.test_discovery import FIG9_C2
 from tests.test_discovery import S as s_block
 

@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conro_mj.configuration import BELLY_DOWN, BELLY_UP, Configuration, Connection
-from conro_mj.enumerate import enumerate_configurations, random_tree, relabelled, ring
-from conro_mj.graphs import (
+from conro_mj.robot.configuration import BELLY_DOWN, BELLY_UP, Configuration, Connection
+from conro_mj.topology.enumerate import enumerate_configurations, random_tree, relabelled, ring
+from conro_mj.topology.graphs import (
     PASSIVE_PORTS,
     PORTS,
     configuration_from_matrix,
@@ -21,7 +21,7 @@ from conro_mj.graphs import (
     port_table,
     vf2pp_isomorphic,
 )
-from conro_mj.identification import (
+from conro_mj.topology.identification import (
     Catalog,
     CatalogEntry,
     automorphic_orders,

@@ -5,11 +5,11 @@ import dataclasses
 import mujoco
 import numpy as np
 
-from conro_mj import geometry, shapes
-from conro_mj.assembly import Assembly, Dock, Host, ModuleSpec, Spare, from_dict
-from conro_mj.ir import HOST_ID, IRSensor
-from conro_mj.model import build_model, compile_mjcf
-from conro_mj.sim import Sim
+from conro_mj.physics.ir import HOST_ID, IRSensor
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import geometry, shapes
+from conro_mj.robot.assembly import Assembly, Dock, Host, ModuleSpec, Spare, from_dict
+from conro_mj.robot.model import build_model, compile_mjcf
 
 
 def robot_links(assembly, settle=0.0):
@@ -167,7 +167,7 @@ def test_update_recomputes_after_a_reset():
 
 def test_spatial_hash_and_all_pairs_find_the_same_links(monkeypatch):
     """Small robots test every face pair; large ones hash faces into cells: same answer."""
-    from conro_mj import ir as ir_module
+    from conro_mj.physics import ir as ir_module
 
     a = shapes.hexapod()
     robot = build_model(a)
@@ -183,7 +183,7 @@ def test_spatial_hash_and_all_pairs_find_the_same_links(monkeypatch):
 def test_verlet_list_gives_the_links_of_a_fresh_search(monkeypatch):
     """One sensor kept along a motion (its neighbour list reused until a face has moved half
     the skin) finds exactly what a new sensor finds each time, also across a jump."""
-    from conro_mj import ir as ir_module
+    from conro_mj.physics import ir as ir_module
 
     robot = build_model(spare_snake())
     sim = Sim(robot)

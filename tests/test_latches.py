@@ -4,12 +4,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from conro_mj import latches, shapes
-from conro_mj import module as mod
-from conro_mj.assembly import Assembly, Dock, ModuleSpec, robots
-from conro_mj.ir import IRLinks
-from conro_mj.model import SCENE_GAP, build_model
-from conro_mj.sim import Sim
+from conro_mj.physics import latches
+from conro_mj.physics.ir import IRLinks
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import module as mod
+from conro_mj.robot import shapes
+from conro_mj.robot.assembly import Assembly, Dock, ModuleSpec, robots
+from conro_mj.robot.model import SCENE_GAP, build_model
 
 
 def _moving_quadruped(ids=(2, 7, 3, 9, 1, 5)) -> Sim:

@@ -6,8 +6,10 @@ import shutil
 
 import pytest
 
-from conro_mj import catalog as cat
-from conro_mj import cli, pipeline, shapes
+from conro_mj import cli
+from conro_mj.control import catalog as cat
+from conro_mj.robot import shapes
+from conro_mj.runs import pipeline
 
 
 @pytest.fixture()

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from conro_mj import module as mod
-from conro_mj import shapes
-from conro_mj.assembly import Assembly, from_dict
-from conro_mj.model import build_model
-from conro_mj.sim import Sim
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import module as mod
+from conro_mj.robot import shapes
+from conro_mj.robot.assembly import Assembly, from_dict
+from conro_mj.robot.model import build_model
 from tests.strategies import random_trees
 
 FACE_TOLERANCE = 1e-4  # m

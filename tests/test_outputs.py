@@ -4,7 +4,8 @@ progress bars appear only on a terminal; a filmed floor the robot cannot leave."
 import mujoco
 import pytest
 
-from conro_mj import cli, pipeline, progress, record
+from conro_mj import cli, progress
+from conro_mj.runs import pipeline, record
 from tests.test_walk import README
 
 
@@ -89,7 +90,7 @@ def test_the_filmed_floor_is_wider_than_any_run_can_reach(tmp_path):
     for seconds in (1.0, 20.0, 300.0):
         half = record.filmed_floor_half_size(seconds)
         assert half >= record.MAX_PLAUSIBLE_SPEED * seconds + 1.0
-    from conro_mj import shapes
+    from conro_mj.robot import shapes
 
     walked, _ = record.render_video(shapes.snake(3), tmp_path / "d.mp4", 0.1, width=32,
                                     height=24)

@@ -6,11 +6,12 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conro_mj import pipeline, shapes
-from conro_mj.assembly import Host, Spare, from_dict
-from conro_mj.ir import HOST_ID
-from conro_mj.model import build_model
-from conro_mj.sim import Sim
+from conro_mj.physics.ir import HOST_ID
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import shapes
+from conro_mj.robot.assembly import Host, Spare, from_dict
+from conro_mj.robot.model import build_model
+from conro_mj.runs import pipeline
 from tests.strategies import random_trees
 from tests.test_discovery import FIG9_C1, FIG9_C2, FIG9_ORDER
 

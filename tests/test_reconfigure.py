@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conro_mj import module as mod
-from conro_mj import reconfigure, scenario
+from conro_mj.robot import module as mod
+from conro_mj.runs import reconfigure, scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 

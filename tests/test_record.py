@@ -7,10 +7,11 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from conro_mj import catalog as cat
-from conro_mj import module as mod
-from conro_mj import pipeline, record, shapes
-from conro_mj.ir import HOST_ID, IRLinks
+from conro_mj.control import catalog as cat
+from conro_mj.physics.ir import HOST_ID, IRLinks
+from conro_mj.robot import module as mod
+from conro_mj.robot import shapes
+from conro_mj.runs import pipeline, record
 
 SECONDS = 1.5
 RATE = 25.0
@@ -256,7 +257,7 @@ def test_stl_reader_agrees_with_trimesh():
     """record.read_binary_stl (plain numpy, no mesh library during a run) against trimesh."""
     import trimesh
 
-    from conro_mj.model import ASSETS_DIR
+    from conro_mj.robot.model import ASSETS_DIR
 
     for seg in mod.SEGMENTS:
         ref = trimesh.load(ASSETS_DIR / f"{seg}.stl", force="mesh")

@@ -2,8 +2,8 @@
 
 import pytest
 
-from conro_mj import scenario
-from conro_mj.record_scenario import record_scenario
+from conro_mj.runs import scenario
+from conro_mj.runs.record_scenario import record_scenario
 
 from .test_record import rows
 

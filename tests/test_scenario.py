@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from conro_mj import scenario
-from conro_mj.scenario import ScenarioError, from_dict
+from conro_mj.runs import scenario
+from conro_mj.runs.scenario import ScenarioError, from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -29,7 +29,7 @@ def test_events_come_in_time_order_and_keep_their_fields():
 
 
 def test_an_inline_assembly_is_a_robot():
-    from conro_mj import shapes
+    from conro_mj.robot import shapes
 
     sc = from_dict({"robot": shapes.snake(3).to_dict(), "seconds": 5})
     assert sorted(sc.assembly.ids) == [1, 2, 3] and sc.events == ()

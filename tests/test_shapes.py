@@ -2,8 +2,8 @@
 
 import pytest
 
-from conro_mj import geometry, shapes
-from conro_mj.assembly import AssemblyError
+from conro_mj.robot import geometry, shapes
+from conro_mj.robot.assembly import AssemblyError
 
 
 def test_quadruped_is_the_papers_fig9_with_custom_ids():
@@ -40,8 +40,8 @@ def test_builders_refuse_bad_arguments():
 
 
 def test_from_configuration_builds_every_four_module_tree_with_a_host():
-    from conro_mj.enumerate import enumerate_configurations
-    from conro_mj.identification import canonical_key
+    from conro_mj.topology.enumerate import enumerate_configurations
+    from conro_mj.topology.identification import canonical_key
 
     trees = enumerate_configurations(4).configurations[4]
     for config in trees:
@@ -51,7 +51,7 @@ def test_from_configuration_builds_every_four_module_tree_with_a_host():
 
 
 def test_from_configuration_refuses_a_non_dock_link():
-    from conro_mj.configuration import Configuration, Connection
+    from conro_mj.robot.configuration import Configuration, Connection
 
     config = Configuration({1: "conro", 2: "conro"}, (Connection(1, 2, 2, 4),))
     with pytest.raises(ValueError, match="not a dock"):

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from conro_mj import module as mod
-from conro_mj import shapes
-from conro_mj.model import build_model
-from conro_mj.sim import PhysicsDiverged, Sim
+from conro_mj.physics.sim import PhysicsDiverged, Sim
+from conro_mj.robot import module as mod
+from conro_mj.robot import shapes
+from conro_mj.robot.model import build_model
 
 
 @pytest.mark.parametrize("name", sorted(shapes.BUILDERS))

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from conro_mj import sweep as sw
+from conro_mj.runs import sweep as sw
 
 ROBOTS = ["snake6", "hexapod"]
 GRID = {"period_scale": [0.9, 1.1]}
@@ -64,7 +64,7 @@ def test_unknown_robot_fails_before_any_run():
 
 
 def test_a_shape_the_catalog_does_not_know_walks_a_synthesized_gait(tmp_path):
-    from conro_mj import shapes
+    from conro_mj.robot import shapes
 
     five = tmp_path / "snake5.json"
     shapes.snake(5).save(five)
@@ -76,7 +76,7 @@ def test_a_shape_the_catalog_does_not_know_walks_a_synthesized_gait(tmp_path):
 
 
 def test_a_failed_run_is_a_row_with_its_error(tmp_path):
-    from conro_mj import shapes
+    from conro_mj.robot import shapes
 
     plan = tmp_path / "no_host.json"
     shapes.snake(3, host=None).save(plan)  # nothing can be discovered without a host cable

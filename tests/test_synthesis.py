@@ -6,12 +6,12 @@ import random
 import numpy as np
 import pytest
 
-from conro_mj import shapes
-from conro_mj.configuration import Configuration, Connection
-from conro_mj.enumerate import random_tree, relabelled, ring
-from conro_mj.gait import run_gait
-from conro_mj.pipeline import discover_links, sense
-from conro_mj.synthesis import SynthParams, analyse, synthesize
+from conro_mj.control.gait import run_gait
+from conro_mj.control.synthesis import SynthParams, analyse, synthesize
+from conro_mj.robot import shapes
+from conro_mj.robot.configuration import Configuration, Connection
+from conro_mj.runs.pipeline import discover_links, sense
+from conro_mj.topology.enumerate import random_tree, relabelled, ring
 
 
 def role_graph(config: Configuration, roles: dict[int, str]) -> set:
@@ -187,8 +187,8 @@ def test_the_walked_synthesized_gait_does_not_depend_on_the_plan():
     the same (the whole chain sees only what the IR links and messages carry)."""
     import dataclasses
 
-    from conro_mj import pipeline
-    from conro_mj.identification import Catalog, identify
+    from conro_mj.runs import pipeline
+    from conro_mj.topology.identification import Catalog, identify
 
     assembly = shapes.from_configuration(random_tree(6, 3))
     sensed = sense(assembly, settle_s=0.2)

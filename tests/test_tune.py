@@ -7,9 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from conro_mj import catalog as cat
-from conro_mj import tune
+from conro_mj.control import catalog as cat
 from conro_mj.errors import InputError
+from conro_mj.runs import tune
 
 CATALOG = cat.load_catalog()
 

@@ -11,11 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conro_mj import catalog as cat
-from conro_mj import pipeline, shapes
-from conro_mj.assembly import Assembly, Dock, Host, ModuleSpec, from_dict
-from conro_mj.gait import Gait, JointWave, run_gait
-from conro_mj.identification import Catalog, identify
+from conro_mj.control import catalog as cat
+from conro_mj.control.gait import Gait, JointWave, run_gait
+from conro_mj.robot import shapes
+from conro_mj.robot.assembly import Assembly, Dock, Host, ModuleSpec, from_dict
+from conro_mj.runs import pipeline
+from conro_mj.topology.identification import Catalog, identify
 
 ROOT = Path(__file__).resolve().parent.parent
 SECONDS = 5.0  # the relabelling check: equality needs no long run

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import pytest
 
-from conro_mj import module as M
-from conro_mj import shapes
-from conro_mj.configuration import Connection
-from conro_mj.discovery import ListedModule, _result, build_adjlist, run_discovery
-from conro_mj.firmware import (
+from conro_mj.physics.ir import HOST_ID, HOST_PORT, IRLinks
+from conro_mj.robot import module as mod
+from conro_mj.robot import shapes
+from conro_mj.robot.configuration import Connection
+from conro_mj.sense.discovery import ListedModule, _result, build_adjlist, run_discovery
+from conro_mj.sense.firmware import (
     Changed,
     Fault,
     Frame,
@@ -18,10 +19,9 @@ from conro_mj.firmware import (
     Network,
     frame_bytes,
 )
-from conro_mj.ir import HOST_ID, HOST_PORT, IRLinks
-from conro_mj.watch import Watch, watch_phase
+from conro_mj.sense.watch import Watch, watch_phase
 
-P = M.WATCH_PERIOD
+P = mod.WATCH_PERIOD
 
 
 def assembly_links(a, drop=(), extra=()) -> IRLinks:
@@ -57,7 +57,7 @@ def result_messages_bound(d) -> int:
     """A discovery on ready modules: the host's GETID and its ID, then a GETADJLIST and its
     ADJLIST per module found, each GETADJLIST at most 1 + E2E_RETRIES times."""
     n = len(d.result.order) - 1
-    return len(d.reports) + 2 + 2 * n * (1 + M.E2E_RETRIES)
+    return len(d.reports) + 2 + 2 * n * (1 + mod.E2E_RETRIES)
 
 
 # --- The steppable network -------------------------------------------------------------------
@@ -100,7 +100,7 @@ def test_kill_is_a_fault_and_set_links_keeps_frames_in_flight():
 
 
 def test_docked_flag_keeps_frame_sizes():
-    o, i = M.FRAME_OVERHEAD_BYTES, M.ID_BYTES
+    o, i = mod.FRAME_OVERHEAD_BYTES, mod.ID_BYTES
     assert frame_bytes(Frame(IdReply(9, docked=True, watch=True))) == o + i
     assert frame_bytes(Frame(GetId(watch=True))) == o
     assert frame_bytes(Frame(GetId(watch=True, origin=9, docked=True))) == o + i  # as sent
@@ -359,18 +359,18 @@ def test_passive_end_notices_a_silent_active_end(dt):
     assert done and done[0].missing == [LEG]
     first = done[0].reports[0]
     assert first.report == Changed(7, (None, 3, 2, None), (4,))
-    attempts = (1 + M.WATCH_MISSED_RETRIES) * (
-        frame_bytes(Frame(GetId(True, origin=7))) * M.IR_BITS_PER_BYTE / M.IR_BIT_RATE
-        + M.WATCH_TIMEOUT)
-    assert first.time_s - last <= P + M.WATCH_HEARD_SLACK + attempts + 0.05
+    attempts = (1 + mod.WATCH_MISSED_RETRIES) * (
+        frame_bytes(Frame(GetId(True, origin=7))) * mod.IR_BITS_PER_BYTE / mod.IR_BIT_RATE
+        + mod.WATCH_TIMEOUT)
+    assert first.time_s - last <= P + mod.WATCH_HEARD_SLACK + attempts + 0.05
     assert first.time_s - t <= 2 * P
 
 
 def test_free_ports_get_one_attempt_a_free_round():
     w = quad_watch(latched={d.active for d in QUAD.docks})  # as latches.latched says
     w.net.trace = []
-    w.advance(5.0 + 4 * M.WATCH_FREE_EVERY * P)
-    free = {(m.id, p) for m in QUAD.modules for p in M.PORTS} - {
+    w.advance(5.0 + 4 * mod.WATCH_FREE_EVERY * P)
+    free = {(m.id, p) for m in QUAD.modules for p in mod.PORTS} - {
         x for d in QUAD.docks for x in ((d.active, 1), (d.passive, d.port))} - {
         (QUAD.host.module, QUAD.host.port)}
     sent = [(m, p) for m, p, f in _watch_frames(w, 5.0, w.now) if isinstance(f, GetId)

@@ -1,0 +1,252 @@
+"""Guided docking: the latch tolerance (physics) and an IR-guided approach (controller).
+
+Two halves with different rights:
+- `latches.latch_tolerance` is the latch's mechanics: it reads the simulated geometry of the
+  two faces (centres, frames) and the IR link, as pins entering holes would "read" them.
+- `dock` here is the module's controller: it reads only IR strengths (through a `read`
+  callable) and the latch's yes/no (through `latched`), and writes only the joint targets
+  it was given. It never sees the plan (the assembly's docks) nor any pose: a test deletes
+  the plan and it still docks.
+
+What the controller hears (ASSUMPTION): before a link exists, only M's own receiver on its
+active face (port 1) reading T's port-p emitter; once the IR pair is linked, T can tell M
+what T's receiver reads of M's emitter, and the controller climbs both.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from conro_mj.physics.ir import IRSensor
+from conro_mj.robot import module as mod
+
+Reading = tuple[float, float | None]  # (M hears T, T hears M or None before a link)
+Joint = tuple[int, str]  # (module id, "yaw" | "pitch")
+
+
+def ir_reader(sensor: IRSensor, sim, active: int, target: int, port: int
+              ) -> Callable[[], Reading]:
+    """The controller's ears: M's port-1 receiver hearing T's port-p emitter, and (once that
+    pair is linked, as T's message over the link) T's receiver hearing M's emitter."""
+    me, them = (active, mod.ACTIVE_PORT), (target, port)
+
+    def read() -> Reading:
+        heard = sensor.strength(sim.data, me, them)
+        linked = heard > 0 and sensor.links(sim.data).across(*me) == them
+        return heard, sensor.strength(sim.data, them, me) if linked else None
+
+    return read
+
+
+@dataclass
+class DockParams:
+    step_deg: float = mod.DOCK_STEP_DEG
+    min_step_deg: float = mod.DOCK_MIN_STEP_DEG
+    dwell_s: float = mod.DOCK_DWELL_S
+    timeout_s: float = mod.DOCK_TIMEOUT_S
+    scan_deg: float = mod.DOCK_SCAN_STEP_DEG
+    scan_points: int = mod.DOCK_SCAN_POINTS
+    pairs: bool = False  # also probe adjacent joints in opposition (measured: no better)
+    wiggle_deg: tuple[float, ...] = mod.DOCK_WIGGLE_DEG  # () for none
+
+
+@dataclass
+class DockResult:
+    """ok; simulated seconds the approach took; why it failed ("" on success); the best
+    and last readings; the probe trace (t, M hears, T hears or None)."""
+
+    ok: bool
+    time_s: float
+    reason: str
+    best: Reading
+    last: Reading
+    probes: int
+    trace: list[tuple[float, float, float | None]] = field(default_factory=list, repr=False)
+
+
+def _scan(step_deg: float, points: int) -> list[tuple[float, float]]:
+    """Offsets (deg) of a square spiral of (2 * points + 1)^2 grid points, nearest first."""
+    grid = [(a, b) for a in range(-points, points + 1) for b in range(-points, points + 1)]
+    grid.sort(key=lambda g: (max(abs(g[0]), abs(g[1])), abs(g[0]) + abs(g[1]), g))
+    return [(a * step_deg, b * step_deg) for a, b in grid[1:]]
+
+
+def _score(a: Reading, b: Reading) -> tuple[float, float]:
+    """Comparable scores of two readings: the mean log strength of both receivers when both
+    readings have T's part, else M's alone (so a comparison never mixes the two)."""
+    def one(r: Reading, both: bool) -> float:
+        s = [r[0]] + ([r[1]] if both else [])
+        return float(np.mean([math.log(x) if x > 0 else -1e9 for x in s]))
+    both = a[1] is not None and b[1] is not None
+    return one(a, both), one(b, both)
+
+
+def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callable[[], bool],
+         params: DockParams | None = None) -> DockResult:
+    """Climb the IR strength with `joints` until `latched()` says the latch can close, or
+    time out.
+
+    A pattern search: for each joint in turn, step its target by +-step (kept if the
+    reading improves; then adjacent pairs in opposition likewise), halving the step after
+    a sweep that found nothing better. Nothing heard at the start: a spiral scan of the
+    first two joints until something is. Heard, then lost: back through the kept targets,
+    newest first, until heard again. Stalled at the smallest step: a wiggle along each
+    direction through DOCK_WIGGLE_DEG offsets, then the search goes on. Touches
+    only `sim.set_targets`, `sim.step`, `sim.time` and the servo targets of `joints`.
+    """
+    p = params or DockParams()
+    dt = sim.model.opt.timestep
+    per_tick = max(1, int(round(mod.SERVO_COMMAND_PERIOD / dt)))
+    act = {j: sim.robot.modules[j[0]].actuator[j[1]] for j in joints}
+    lo = {j: sim.model.actuator_actrange[a][0] for j, a in act.items()}
+    hi = {j: sim.model.actuator_actrange[a][1] for j, a in act.items()}
+    now = sim.targets()
+    x = {j: float(now[a]) for j, a in act.items()}
+    start = sim.time
+    trace: list[tuple[float, float, float | None]] = []
+    state = {"done": False}
+
+    def hold(seconds: float) -> Reading | None:
+        """Run with the current targets; None once the latch can close."""
+        end = sim.time + seconds - 1e-9
+        while sim.time < end:
+            sim.step(per_tick)
+            if latched():
+                state["done"] = True
+                return None
+        r = read()
+        trace.append((sim.time - start, r[0], r[1]))
+        return r
+
+    def go(values: dict[Joint, float]) -> Reading | None:
+        sim.set_targets({m: {j: v} for (m, j), v in values.items()})
+        return hold(p.dwell_s)
+
+    def result(ok: bool, reason: str, last: Reading) -> DockResult:
+        best = max(((t[1], t[2]) for t in trace), key=lambda r: r[0], default=(0.0, None))
+        return DockResult(ok, sim.time - start, reason, best, last, len(trace), trace)
+
+    base = hold(0.0) if not latched() else None
+    if base is None:
+        return result(True, "", read())
+    heard_any = base[0] > 0
+    if not heard_any:  # nothing heard: scan the first two joints outwards until something is
+        for offsets in _scan(p.scan_deg, p.scan_points):
+            trial = {j: min(max(x[j] + math.radians(o), lo[j]), hi[j])
+                     for j, o in zip(joints[:2], offsets, strict=False)}
+            r = go(trial)
+            if r is None:
+                return result(True, "", read())
+            if r[0] > 0:
+                x.update(trial)
+                base, heard_any = r, True
+                kept = [dict(x)]
+                break
+            if sim.time - start >= p.timeout_s:
+                break
+        else:
+            go({j: x[j] for j in joints[:2]})  # nothing anywhere: back to the start
+    step = math.radians(p.step_deg)
+    # each joint alone, then adjacent pairs in opposition (turn one way, the next the other:
+    # the face turns or slides sideways with little change of distance, which gets a face
+    # whose corner already touches out of the wedge)
+    directions = [{j: 1.0} for j in joints]
+    directions += [{a: 1.0, b: -1.0} for a, b in zip(joints, joints[1:], strict=False)]
+    directions = directions if p.pairs else directions[: len(joints)]
+    kept = [dict(x)] if heard_any else []  # targets where the target was heard, in order
+    while sim.time - start < p.timeout_s:
+        if heard_any and base[0] == 0:
+            # lost it (e.g. the face slid past the other's edge, out of the cones): retrace
+            # the kept targets, newest first, until the emitter is heard again
+            while kept and base[0] == 0 and sim.time - start < p.timeout_s:
+                x = dict(kept.pop())
+                base = go(x)
+                if base is None:
+                    return result(True, "", read())
+            step = max(step / 2, math.radians(p.min_step_deg))
+            if base[0] == 0:
+                continue
+        improved = False
+        for d in directions:
+            for sign in (1.0, -1.0):
+                trial = {j: min(max(x[j] + sign * c * step, lo[j]), hi[j]) for j, c in d.items()}
+                if all(trial[j] == x[j] for j in d):
+                    continue
+                r = go(trial)
+                if r is None:
+                    return result(True, "", read())
+                heard_any |= r[0] > 0
+                new, old = _score(r, base)
+                if new > old:
+                    x.update(trial)
+                    base, improved = r, True
+                    kept.append(dict(x))
+                    break
+            else:  # neither direction helped: back to where it was
+                r = go({j: x[j] for j in d})
+                if r is None:
+                    return result(True, "", read())
+                base = r
+        if not improved:
+            if step <= math.radians(p.min_step_deg) + 1e-12 and p.wiggle_deg:
+                # stalled: wiggle through growing offsets about the best targets (the latch
+                # is watched all along, so passing through the tolerance is enough), then
+                # go back and search on with a fresh step
+                for d in directions:
+                    for a in p.wiggle_deg:
+                        for sign in (1.0, -1.0):
+                            trial = {j: min(max(x[j] + sign * c * math.radians(a), lo[j]),
+                                            hi[j]) for j, c in d.items()}
+                            if go(trial) is None:
+                                return result(True, "", read())
+                    base = go({j: x[j] for j in d})
+                    if base is None:
+                        return result(True, "", read())
+                step = math.radians(p.step_deg)
+            else:
+                step = max(step / 2, math.radians(p.min_step_deg))
+    last = read()
+    if not heard_any:
+        return result(False, f"no IR signal: the active face never heard the target's "
+                      f"emitter in {p.timeout_s:g} s", last)
+    return result(False, f"latch tolerance not reached in {p.timeout_s:g} s (best strength "
+                  f"{max(t[1] for t in trace):.3g}, last {last[0]:.3g})", last)
+
+
+def curl_targets(chain: list[int], standoff_deg: float = mod.CURL_STANDOFF_DEG, controlled: int = 3,
+                 error_deg: dict[int, float] | None = None) -> dict[int, dict[str, float]]:
+    """Open-loop targets that curl a belly-down snake into a flat ring: every yaw bent by
+    360/n deg (the bends of a regular n-gon in the floor plane; pitch 0 keeps both end faces
+    on the floor at the same height), the `controlled` modules nearest the head bent
+    `standoff_deg` less so that the head stops short of the tail and the IR approach does the
+    rest. `chain` runs tail to head; `error_deg` adds a per-module yaw error (a sloppy curl)."""
+    n = len(chain)
+    bend = 360.0 / n
+    out = {}
+    for k, m in enumerate(chain):
+        yaw = bend - (standoff_deg if k >= n - controlled else 0.0)
+        yaw += (error_deg or {}).get(m, 0.0)
+        out[m] = {"yaw": math.radians(yaw), "pitch": 0.0}
+    return out
+
+
+def standing_curl_stages(chain: list[int], corner_deg: float = mod.STAND_CORNER_DEG
+                         ) -> list[tuple[float, dict[int, dict[str, float]]]]:
+    """Open-loop stages that curl a belly-down 6-snake into a ring standing like a wheel:
+    a 2L x L rectangle (the two middle modules on the floor, one upright each side, the head
+    and the tail across the top, meeting in the middle). Each stage: (ramp seconds, pitch
+    targets of the modules it moves). First the ends bend up (each lifts one module), then
+    the two corners by the floor lift a two-module hook each: the heaviest lift, 2 * 0.115 kg
+    at a 0.79 L lever (0.19 N*m), fits the 0.22 N*m servos where a hexagon's three-module
+    half (0.4 N*m measured) does not. `chain` runs tail to head; pitch joint k bends the
+    junction of modules k and k + 1."""
+    if len(chain) != 6:
+        raise ValueError(f"the standing curl is made for 6 modules, got {len(chain)}")
+    c = -math.radians(corner_deg)
+    ends = {chain[0]: c, chain[4]: c}
+    floor = {chain[1]: c, chain[3]: c}
+    return [(mod.STAND_ENDS_S, ends), (mod.STAND_LIFT_S, floor)]

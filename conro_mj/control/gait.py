@@ -1,0 +1,215 @@
+"""Role-based gaits: each role a cyclic joint motion, driven through a module -> role mapping.
+
+In the spirit of Conro's role-based control (Stoy, Shen & Will 2002): a role is a cyclic
+joint motion with a period, and a module's phase delay relative to its neighbours is part
+of its role. Here every joint of a role follows offset + amplitude * sin(2 pi (t/T + phase)).
+The controller never reads the assembly plan: who does what comes from the mapping alone.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from conro_mj.errors import InputError
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import module as mod
+
+TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
+# (for a rolling ring: its plane further than this from vertical has fallen over)
+CONTROL_PERIOD = mod.SERVO_COMMAND_PERIOD  # s between target updates (50 Hz)
+MONITOR_PERIOD = 0.1  # s between samples of tilt, COM path and interpenetration (10 Hz)
+
+
+@dataclass(frozen=True)
+class JointWave:
+    """target = offset + amplitude * sin(2 pi (t / period + phase)); angles in radians."""
+
+    amplitude: float = 0.0
+    offset: float = 0.0
+    phase: float = 0.0  # in cycles (0..1)
+
+    def at(self, cycles: float, ramp: float = 1.0) -> float:
+        return ramp * (self.offset + self.amplitude * math.sin(2 * math.pi * (cycles + self.phase)))
+
+
+@dataclass(frozen=True)
+class Gait:
+    """A periodic gait: per role, per joint, a JointWave; the heading it walks along.
+
+    `heading_role` names the module whose frame defines forward; `heading_deg` is the
+    direction of travel in that module's x-y plane (0 = its +x, towards its active end).
+    `rolls` marks a ring that rolls: its modules turn over by design, so "tipped" means the
+    ring itself fell on its side.
+    """
+
+    period: float
+    roles: dict[str, dict[str, JointWave]]
+    heading_role: str
+    heading_deg: float = 0.0
+    ramp_s: float = 1.0
+    rolls: bool = False
+
+    def targets(self, t: float, mapping: dict[int, str]) -> dict[int, dict[str, float]]:
+        """Joint targets (rad) for every mapped module at gait time t."""
+        cycles = t / self.period
+        ramp = min(1.0, t / self.ramp_s) if self.ramp_s > 0 else 1.0
+        out = {}
+        for m, role in mapping.items():
+            waves = self.roles.get(role, {})
+            out[m] = {j: waves[j].at(cycles, ramp) if j in waves else 0.0 for j in mod.JOINTS}
+        return out
+
+    def wave_arrays(self, mapping: dict[int, str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(amplitude, offset, phase) per mapped joint, in mapping order x mod.JOINTS; the
+        vectorised form of `targets` (joints without a wave: all zero, target 0)."""
+        amp, off, ph = [], [], []
+        for role in mapping.values():
+            waves = self.roles.get(role, {})
+            for j in mod.JOINTS:
+                w = waves.get(j, JointWave())
+                amp.append(w.amplitude)
+                off.append(w.offset)
+                ph.append(w.phase)
+        return np.array(amp), np.array(off), np.array(ph)
+
+
+class _LazyTargets(Mapping):
+    """The targets just commanded, as {module: {joint: rad}}, built only if a control hook
+    looks at them (`row` is in mapping order x mod.JOINTS, as run_gait commands them)."""
+
+    def __init__(self, mapping: dict[int, str], row: np.ndarray):
+        self._args, self._data = (mapping, row), None
+
+    def _get(self) -> dict:
+        if self._data is None:
+            mapping, row = self._args
+            n = len(mod.JOINTS)
+            self._data = {m: dict(zip(mod.JOINTS, row[k * n:(k + 1) * n].tolist(), strict=True))
+                          for k, m in enumerate(mapping)}
+        return self._data
+
+    def __getitem__(self, key):
+        return self._get()[key]
+
+    def __iter__(self):
+        return iter(self._get())
+
+    def __len__(self):
+        return len(self._get())
+
+
+@dataclass
+class WalkResult:
+    """Locomotion metrics over a run (after settling)."""
+
+    seconds: float
+    distance_m: float  # centre-of-mass displacement along the heading
+    displacement_m: float  # total horizontal displacement
+    heading_error_deg: float
+    speed_mps: float
+    tipped: bool
+    max_tilt_deg: float
+    mean_power_w: float
+    cost_of_transport: float
+    max_interpenetration_m: float
+    com_path: np.ndarray = field(repr=False)  # sampled every MONITOR_PERIOD and at the end
+    times: np.ndarray = field(repr=False)
+    heading: np.ndarray = field(default=None, repr=False)  # unit horizontal vector
+    max_lateral_m: float = 0.0  # furthest the COM strays sideways from the heading line
+
+
+def heading_vector(sim: Sim, module: int, heading_deg: float, rolls: bool = False
+                   ) -> np.ndarray:
+    """Unit horizontal vector of a direction given in a module's x-y plane.
+
+    For a rolling ring (`rolls`) the module's x axis stands in as the horizontal direction
+    square to its pitch axis (y x world z): how far the module is turned about y, which
+    depends on where on the ring it starts, then neither tilts nor flips the heading.
+    """
+    r = sim.data.xmat[sim.robot.modules[module].body["body"]].reshape(3, 3)
+    a = math.radians(heading_deg)
+    if rolls:
+        x = np.cross(r[:, 1], (0.0, 0.0, 1.0))
+        v = math.cos(a) * x + math.sin(a) * r[:, 1]
+    else:
+        v = r @ np.array([math.cos(a), math.sin(a), 0.0])
+    v[2] = 0.0
+    n = np.linalg.norm(v)
+    if n < 1e-6:
+        raise InputError(f"module {module}'s heading is vertical (the robot lies on its "
+                         "side); cannot define a heading")
+    return v / n
+
+
+def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
+             on_control=None) -> WalkResult:
+    """Drive the mapped modules with the gait for `seconds` and measure the locomotion.
+
+    `on_control(sim, t, targets)` is called at every control update (recording hooks).
+    """
+    ref = next((m for m, r in mapping.items() if r == gait.heading_role), None)
+    if ref is None:
+        raise ValueError(f"no module is mapped to the heading role {gait.heading_role!r}")
+    heading = heading_vector(sim, ref, gait.heading_deg, gait.rolls)
+    start_com = sim.com()
+    steps_per_control = max(1, round(CONTROL_PERIOD / sim.model.opt.timestep))
+    n_controls = int(round(seconds / (steps_per_control * sim.model.opt.timestep)))
+    acts = np.array([h.actuator[j] for m in mapping for h in [sim.robot.modules[m]]
+                     for j in mod.JOINTS], dtype=int)
+    amp, off, phase = gait.wave_arrays(mapping)
+    bodies = np.array([sim.robot.modules[m].body["body"] for m in mapping], dtype=int)
+    # tilt: angle of the body's up axis (xmat column z, its world-z entry R[2,2]) from the
+    # vertical; rolling ring: asin |R[2,1]| (pitch axis out of the horizontal plane)
+    tilt_entry = 7 if gait.rolls else 8
+    xmat = sim.data.xmat
+    sim.meter_power(acts)  # |actuator force * joint velocity|, sampled every command
+    max_pen = 0.0
+    com_path, times = [start_com], [0.0]
+    t0 = sim.time
+    control_dt = steps_per_control * sim.model.opt.timestep
+    omega = 2 * math.pi / gait.period
+    phase_rad = 2 * math.pi * phase
+    worst = 0.0 if gait.rolls else 1.0  # extreme tilt entry seen (see tilt_entry)
+    monitor_every = max(1, round(MONITOR_PERIOD / control_dt))
+    # The gait is open loop: every command of the run, computed at once, clipped to range.
+    ts = np.arange(n_controls) * control_dt
+    ramps = np.minimum(1.0, ts / gait.ramp_s) if gait.ramp_s > 0 else np.ones(n_controls)
+    commands = ramps[:, None] * (off + amp * np.sin(omega * ts[:, None] + phase_rad))
+    commands = sim.clip_targets(acts, commands)
+    for k in range(1, n_controls + 1):
+        sim.set_target_array(acts, commands[k - 1], clipped=True)
+        if on_control is not None:
+            t = float(ts[k - 1])
+            on_control(sim, t, _LazyTargets(mapping, commands[k - 1]))
+        sim.step(steps_per_control)
+        if k % monitor_every == 0 or k == n_controls:
+            r = xmat[bodies, tilt_entry]
+            if gait.rolls:
+                worst = max(worst, float(np.abs(r).max()))
+            else:
+                worst = min(worst, float(r.min()))
+            max_pen = max(max_pen, sim.max_interpenetration())
+            com_path.append(sim.com())
+            times.append(sim.time - t0)
+    energy = sim.work
+    sim.meter_power()
+    worst = min(1.0, max(-1.0, worst))
+    max_tilt = math.degrees(math.asin(worst) if gait.rolls else math.acos(worst))
+    moved = com_path[-1] - start_com
+    moved[2] = 0.0
+    path = np.array(com_path) - start_com
+    lateral = float(np.abs(path[:, :2] @ np.array([-heading[1], heading[0]])).max())
+    along = float(moved @ heading)
+    total = float(np.linalg.norm(moved))
+    err = math.degrees(math.acos(np.clip(along / total, -1, 1))) if total > 1e-9 else 180.0
+    elapsed = sim.time - t0
+    power = energy / elapsed if elapsed > 0 else 0.0
+    mass = sum(sim.model.body_mass[b] for m in mapping for b in sim.robot.modules[m].body.values())
+    speed = along / elapsed if elapsed > 0 else 0.0
+    cot = power / (mass * -mod.GRAVITY[2] * speed) if speed > 1e-9 else math.inf
+    return WalkResult(elapsed, along, total, err, speed, max_tilt > TIPPED_DEG, max_tilt, power,
+                      cot, max_pen, np.array(com_path), np.array(times), heading, lateral)

@@ -1,0 +1,532 @@
+"""Gait synthesis from a configuration's structure alone (role-based control, Stoy/Shen/Will).
+
+`analyse` reads a Configuration (what discovery found, never a plan) and derives a spine, the
+limbs hanging off it with their side and place along the spine, and a forward heading, by
+structure alone (ties broken by the canonical order). `synthesize` fills role templates with a
+small shared parameter vector (`SynthParams`): spine modules carry a travelling wave whose phase
+lags along the spine, limbs a step cycle (lift/plant with the pitch joint, swing with the yaw
+joint) whose phase follows their place on the spine and their side, and a ring rolls with a
+travelling wave of its pitch joints.
+
+Structure: a module is a segment between two junctions, its passive cube (ports 2-4, with
+the active ends docked into it) and its active end. The spine is the path of segments with
+the best score (modules less 1.5 per junction where it turns 90 degrees), so a chain through
+port 3 and two modules docked into the ports 2 and 4 of one cube both run straight; limbs
+are the subtrees off its junctions.
+
+Physics used (all modules belly-down, joints straight, so every module lies flat): a module's
+pitch axis is horizontal (+y), its yaw axis vertical. A module lying along the heading bends
+in the vertical plane of travel with its pitch (the caterpillar wave); one lying across it
+lifts what is beyond it with its pitch (measured: positive pitch plants a side-docked limb
+and raises the body) and, with its foot planted, pushes the spine along its +y with positive
+yaw (measured), which sets each limb's swing sign.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from conro_mj.control.gait import Gait, JointWave
+from conro_mj.robot import module as mod
+from conro_mj.robot.configuration import Configuration
+from conro_mj.topology.identification import canonical_form
+
+# --- parameters ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SynthParams:
+    """The shared control parameters that fill the role templates (angles in degrees, phases
+    in cycles). Control parameters, not physical numbers: the defaults are the zero-shot
+    choice measured by scripts/probe_synthesis.py."""
+
+    period_s: float = 0.6  # one gait cycle
+    spine_pitch_deg: float = 45.0  # caterpillar wave amplitude on a limbless spine
+    chain_modules: float = 8.0  # longer limbless chains shrink the wave as (this / n)^0.7: a
+    # long chain buckles into tall arches otherwise (snake30 tips at 20-25 deg, not at 18)
+    spine_lag: float = 0.2  # phase lag per spine module towards the front (cycles)
+    legged_pitch_deg: float = 30.0  # spine pitch wave amplitude when the spine has limbs
+    paired_pitch_deg: float = 0.0  # the same where the module's cube has a left and a right
+    # limb: a pitch wave breaks a trot's mirror symmetry (half a cycle apart) and turns it
+    spine_yaw_deg: float = 15.0  # spine yaw amplitude (girdle swing / lateral wave)
+    girdle_phase: float = -0.25  # spine yaw phase relative to its left limbs' step cycle
+    lift_deg: float = 35.0  # limb pitch amplitude: lift (negative) and plant (positive)
+    plant_deg: float = 15.0  # limb pitch offset: pushes the body up off the floor
+    swing_deg: float = 25.0  # limb yaw amplitude along the heading
+    swing_phase: float = -0.25  # limb yaw phase relative to its lift (stance sweeps back)
+    deep_step: float = 0.0  # step cycle of a limb's further cross-lying modules, x the root's
+    limb_lag: float = 0.5  # step phase lag per spine module (0.5: trot / tripod)
+    side_phase: float = 0.5  # right limbs' step phase relative to left ones (antiphase)
+    ring_pitch_deg: float = 25.0  # ring travelling-wave amplitude around -360/n
+    ring_waves: float = -1.0  # waves around the ring (phase lag per link = ring_waves / n)
+
+    def to_vector(self) -> np.ndarray:
+        """The parameters as a float vector, in `names()` order."""
+        return np.array([getattr(self, n) for n in self.names()], dtype=float)
+
+    @classmethod
+    def from_vector(cls, v) -> SynthParams:
+        """Parameters from a vector in `names()` order, clipped to `bounds()`."""
+        lo, hi = cls.bounds()
+        v = np.clip(np.asarray(v, dtype=float), lo, hi)
+        return cls(**{n: float(x) for n, x in zip(cls.names(), v, strict=True)})
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def bounds(cls) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds per parameter (for CMA-ES and from_vector)."""
+        b = _BOUNDS
+        return (np.array([b[n][0] for n in cls.names()], dtype=float),
+                np.array([b[n][1] for n in cls.names()], dtype=float))
+
+
+_BOUNDS = {
+    "period_s": (0.25, 2.0),
+    "spine_pitch_deg": (0.0, 85.0),
+    "chain_modules": (4.0, 100.0),
+    "spine_lag": (-0.5, 0.5),
+    "legged_pitch_deg": (-45.0, 45.0),
+    "paired_pitch_deg": (-45.0, 45.0),
+    "spine_yaw_deg": (-60.0, 60.0),
+    "girdle_phase": (-1.0, 1.0),
+    "lift_deg": (0.0, 60.0),
+    "plant_deg": (-45.0, 60.0),
+    "swing_deg": (-60.0, 60.0),
+    "swing_phase": (-1.0, 1.0),
+    "deep_step": (0.0, 1.5),
+    "limb_lag": (-1.0, 1.0),
+    "side_phase": (0.0, 1.0),
+    "ring_pitch_deg": (0.0, 40.0),
+    "ring_waves": (-3.0, 3.0),
+}
+
+# --- structure ------------------------------------------------------------------------------
+
+# In-plane direction (deg) of each port's outward normal in the module frame (mod.PORT_GEOMETRY).
+_PORT_ANGLE = {p: math.degrees(math.atan2(g.normal[1], g.normal[0]))
+               for p, g in mod.PORT_GEOMETRY.items()}
+TURN_PENALTY = 1.5  # spine score: modules on the chain less this per 90-degree turn
+_SIDES = ("left", "axial", "right")
+
+
+@dataclass(frozen=True)
+class Limb:
+    """Modules hanging off one junction of the spine: root first, then breadth-first.
+
+    A junction is a passive cube with the active ends docked into it. `port` is the port of
+    that cube the limb root docks into (2, 3, 4), or 1 when the limb root owns the cube (the
+    spine modules dock into it). `spine_module` is the rear spine module at the junction.
+    """
+
+    modules: tuple[int, ...]
+    spine_module: int
+    spine_index: int  # junction along the spine, 0 = the rear end of the rear module
+    port: int
+    side: str  # "left", "right" or "axial" (along the heading)
+
+
+@dataclass(frozen=True)
+class Structure:
+    """What synthesis derives from a configuration: spine (rear to front), limbs, ring.
+
+    `pose` is each module's planar pose with joints straight, (x, y, angle of its +x in rad),
+    in the frame of the first canonical module; `forward` the heading there (unit 2-vector).
+    """
+
+    spine: tuple[int, ...]
+    limbs: tuple[Limb, ...]
+    ring: bool
+    forward: tuple[float, float]
+    pose: dict[int, tuple[float, float, float]]
+    canonical: tuple[int, ...]
+
+
+def _adjacency(config: Configuration) -> dict[int, dict[int, tuple[int, int]]]:
+    """module -> {own port: (neighbour, neighbour's port)}."""
+    adj: dict[int, dict[int, tuple[int, int]]] = {m: {} for m in config.modules}
+    for c in config.connections:
+        adj[c.a][c.port_a] = (c.b, c.port_b)
+        adj[c.b][c.port_b] = (c.a, c.port_a)
+    return adj
+
+
+def _spanning_tree(adj, start: int) -> dict[int, dict[int, tuple[int, int]]]:
+    """Breadth-first spanning tree from `start`, ports in order; docks (a port 1 to a passive
+    port) first, other links only where docks leave a module unreached."""
+    tree: dict[int, dict[int, tuple[int, int]]] = {m: {} for m in adj}
+    seen = {start}
+    for docks_only in (True, False):
+        queue = deque(sorted(seen, key=list(adj).index))
+        while queue:
+            m = queue.popleft()
+            for p in sorted(adj[m]):
+                n, q = adj[m][p]
+                if n in seen or (docks_only and (p == 1) == (q == 1)):
+                    continue
+                seen.add(n)
+                tree[m][p] = (n, q)
+                tree[n][q] = (m, p)
+                queue.append(n)
+    return tree
+
+
+def _planar_poses(tree, start: int) -> dict[int, tuple[float, float, float]]:
+    """Each module's (x, y, heading angle) with joints straight: docked faces coincide with
+    opposite normals (belly-down; discovery sees no belly-up docks)."""
+    pose = {start: (0.0, 0.0, 0.0)}
+    queue = deque([start])
+    while queue:
+        m = queue.popleft()
+        x, y, a = pose[m]
+        for p in sorted(tree[m]):
+            n, q = tree[m][p]
+            if n in pose:
+                continue
+            an = a + math.radians(_PORT_ANGLE[p] + 180.0 - _PORT_ANGLE[q])
+            fx, fy = _rotate(mod.PORT_GEOMETRY[p].center[:2], a)
+            gx, gy = _rotate(mod.PORT_GEOMETRY[q].center[:2], an)
+            pose[n] = (x + fx - gx, y + fy - gy, an)
+            queue.append(n)
+    return pose
+
+
+def _rotate(v, a: float) -> tuple[float, float]:
+    c, s = math.cos(a), math.sin(a)
+    return (c * v[0] - s * v[1], s * v[0] + c * v[1])
+
+
+def _is_ring(adj) -> bool:
+    """A single cycle through every module (each has exactly two links), of 4 or more."""
+    if len(adj) < 4 or any(len(ports) != 2 for ports in adj.values()):
+        return False
+    start = next(iter(adj))
+    seen, queue = {start}, deque([start])
+    while queue:
+        for n, _ in adj[queue.popleft()].values():
+            if n not in seen:
+                seen.add(n)
+                queue.append(n)
+    return len(seen) == len(adj)
+
+
+@dataclass(frozen=True)
+class _Junctions:
+    """The robot as segments between junctions: module m runs from its passive cube
+    (junction hub[m], which carries ports 2-4) to its active end (junction tip[m])."""
+
+    hub: dict[int, int]
+    tip: dict[int, int]
+    at: dict[int, tuple[int, ...]]  # junction -> its modules, in tree order
+    owner: dict[int, int | None]  # junction -> the module whose passive cube it is
+    port: dict[int, int]  # module -> port of the junction's cube its active end docks into
+
+
+def _junctions(tree, modules) -> _Junctions:
+    """Glue docked faces: ports 2-4 of m are its cube, port 1 its active end."""
+    parent = {}
+
+    def slot(m, p):
+        return (m, "a" if p == 1 else "p")
+
+    def find(x):
+        while parent.setdefault(x, x) != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for m in modules:
+        for p, (n, q) in tree[m].items():
+            a, b = find(slot(m, p)), find(slot(n, q))
+            if a != b:
+                parent[max(a, b, key=str)] = min(a, b, key=str)
+    ids: dict = {}
+    hub, tip = {}, {}
+    for m in modules:
+        hub[m] = ids.setdefault(find((m, "p")), len(ids))
+        tip[m] = ids.setdefault(find((m, "a")), len(ids))
+    at: dict[int, list[int]] = {j: [] for j in range(len(ids))}
+    owner: dict[int, int | None] = dict.fromkeys(range(len(ids)))
+    for m in modules:
+        at[hub[m]].append(m)
+        at[tip[m]].append(m)
+        owner[hub[m]] = m
+    port = {m: tree[m][1][1] if 1 in tree[m] else 0 for m in modules}
+    return _Junctions(hub, tip, {j: tuple(v) for j, v in at.items()}, owner, port)
+
+
+def _junction_xy(pose, m: int, end: str) -> tuple[float, float]:
+    """Where a module's passive cube ("hub") or active face ("tip") is, straight pose."""
+    x, y, a = pose[m]
+    dx = mod.PASSIVE_CENTER_X if end == "hub" else mod.HALF_LENGTH
+    ox, oy = _rotate((dx, 0.0), a)
+    return (x + ox, y + oy)
+
+
+def _direction(pose, m: int, from_hub: bool) -> tuple[float, float]:
+    a = pose[m][2] if from_hub else pose[m][2] + math.pi
+    return (math.cos(a), math.sin(a))
+
+
+def _best_paths(jn: _Junctions, pose) -> list[tuple[int, tuple[int, ...]]]:
+    """All (start junction, modules) paths with the best spine score: modules less
+    TURN_PENALTY per junction where the path does not run straight on."""
+    best, paths = -math.inf, []
+    for j0 in jn.at:
+        stack = [(j0, (), None, 0.0)]
+        while stack:
+            j, path, d, score = stack.pop()
+            if path:
+                if score > best + 1e-9:
+                    best, paths = score, []
+                if abs(score - best) <= 1e-9:
+                    paths.append((j0, path))
+            for m in jn.at[j]:
+                if path and m == path[-1]:
+                    continue
+                from_hub = jn.hub[m] == j
+                e = _direction(pose, m, from_hub)
+                turn = d is not None and e[0] * d[0] + e[1] * d[1] < 0.5
+                nxt = jn.tip[m] if from_hub else jn.hub[m]
+                stack.append((nxt, path + (m,), e, score + 1.0 - TURN_PENALTY * turn))
+    return paths
+
+
+def _path_junctions(jn: _Junctions, j0: int, path) -> list[int]:
+    out = [j0]
+    for m in path:
+        out.append(jn.tip[m] if jn.hub[m] == out[-1] else jn.hub[m])
+    return out
+
+
+def _xy_of(jn: _Junctions, pose, j: int) -> tuple[float, float]:
+    m = jn.at[j][0]
+    return _junction_xy(pose, m, "hub" if jn.hub[m] == j else "tip")
+
+
+def _forward(jn, pose, j0, path) -> tuple[float, float]:
+    """Unit vector from the spine's rear junction to its front junction."""
+    js = _path_junctions(jn, j0, path)
+    (x0, y0), (x1, y1) = _xy_of(jn, pose, js[0]), _xy_of(jn, pose, js[-1])
+    d = math.hypot(x1 - x0, y1 - y0)
+    return ((x1 - x0) / d, (y1 - y0) / d)
+
+
+def _choose_spine(jn, paths, pose, rank):
+    """The best path, rear to front. A limbless chain leads with its passive ends (measured:
+    its caterpillar wave then goes 2.6 times as far on snake8); a spine with limbs leads with
+    its active ends (the step templates were measured that way). Then the canonical ranks
+    from the front."""
+    limbless = any(len(path) == len(pose) for _, path in paths)
+    lead = -1.0 if limbless else 1.0
+
+    def key(item):
+        j0, path = item
+        fx, fy = _forward(jn, pose, j0, path)
+        leading = sum(lead * _along(pose[m], (fx, fy)) > 0.5 for m in path)
+        return (-leading, tuple(rank[m] for m in reversed(path)))
+    return min(paths, key=key)
+
+
+def analyse(config: Configuration) -> Structure:
+    """Spine, limbs, ring and heading of a configuration, by structure alone."""
+    if not config.modules:
+        raise ValueError("an empty configuration has no structure")
+    canon = canonical_form(config).order
+    rank = {m: i for i, m in enumerate(canon)}
+    adj = _adjacency(config)
+    if _is_ring(adj):
+        return _ring_structure(adj, canon)
+    tree = _spanning_tree(adj, canon[0])
+    pose = _planar_poses(tree, canon[0])
+    jn = _junctions(tree, canon)
+    j0, spine = _choose_spine(jn, _best_paths(jn, pose), pose, rank)
+    forward = _forward(jn, pose, j0, spine)
+    limbs = _limbs(jn, pose, j0, spine, forward, rank)
+    return Structure(tuple(spine), limbs, False, forward, pose, canon)
+
+
+def _ring_structure(adj, canon) -> Structure:
+    """A ring in link order from the first canonical module, leaving by its lowest port."""
+    start = canon[0]
+    order, prev, m = [start], None, start
+    while True:
+        nxt = [n for p, (n, _) in sorted(adj[m].items()) if n != prev]
+        if not nxt or nxt[0] == start:
+            break
+        prev, m = m, nxt[0]
+        order.append(m)
+    return Structure(tuple(order), (), True, (1.0, 0.0), {}, canon)
+
+
+def _limbs(jn: _Junctions, pose, j0, spine, forward, rank) -> tuple[Limb, ...]:
+    """Subtrees off the spine's junctions, each with its side and place, ordered rear to
+    front, then left, axial, right, then by port and canonical rank."""
+    on_spine = set(spine)
+    js = _path_junctions(jn, j0, spine)
+    out = []
+    for i, j in enumerate(js):
+        rear = spine[max(0, i - 1)] if i > 0 else spine[0]
+        for r in jn.at[j]:
+            if r in on_spine:
+                continue
+            modules, queue, seen = [], deque([r]), {r}
+            while queue:
+                m = queue.popleft()
+                modules.append(m)
+                for k in (jn.hub[m], jn.tip[m]):
+                    if k == j:
+                        continue
+                    for n in jn.at[k]:
+                        if n not in seen and n not in on_spine:
+                            seen.add(n)
+                            queue.append(n)
+            port = 1 if jn.owner[j] == r else jn.port[r]
+            side = _side(_xy_of(jn, pose, j), pose[r], forward)
+            out.append((Limb(tuple(modules), rear, i, port, side), rank[r]))
+    out.sort(key=lambda x: (x[0].spine_index, _SIDES.index(x[0].side), x[0].port, x[1]))
+    return tuple(limb for limb, _ in out)
+
+
+def _side(junction_xy, root_pose, forward) -> str:
+    """Left/right of the heading (cross product sign), axial when nearly along it."""
+    dx, dy = root_pose[0] - junction_xy[0], root_pose[1] - junction_xy[1]
+    d = math.hypot(dx, dy)
+    cross = (forward[0] * dy - forward[1] * dx) / d
+    if abs(cross) < 0.5:
+        return "axial"
+    return "left" if cross > 0 else "right"
+
+
+# --- templates ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Synthesized:
+    """A synthesized gait: structural role per physical module, the gait, the structure."""
+
+    roles: dict[int, str]
+    gait: Gait
+    structure: Structure
+
+
+def _wave(amp_deg: float, off_deg: float, phase: float) -> JointWave:
+    """A joint wave kept inside the joint range (both joints share it): the offset is clipped
+    and the amplitude shrunk, so the gait is a valid catalog gait for any parameters."""
+    lo, hi = mod.JOINT_RANGE_DEG["pitch"]
+    assert (lo, hi) == tuple(mod.JOINT_RANGE_DEG["yaw"])
+    off = min(hi, max(lo, off_deg))
+    room = min(hi - off, off - lo)
+    amp = math.copysign(min(abs(amp_deg), room), amp_deg)
+    return JointWave(math.radians(amp), math.radians(off), phase % 1.0)
+
+
+_STILL = {"pitch": JointWave(), "yaw": JointWave()}
+
+
+def _along(pose_m, forward) -> float:
+    """Cosine between a module's +x and the heading."""
+    a = pose_m[2]
+    return math.cos(a) * forward[0] + math.sin(a) * forward[1]
+
+
+def _sign(x: float) -> float:
+    return 1.0 if x >= 0 else -1.0
+
+
+def synthesize(config: Configuration, params: SynthParams | None = None) -> Synthesized:
+    """A role-based gait for a configuration, from its structure alone (see the module doc).
+
+    Every module gets a template by how it lies against the heading: along it, its pitch
+    carries the travelling wave (phase lagging towards the front); across it, it steps (pitch
+    lifts and plants, yaw swings, phase from its junction's place and its side). A spine
+    module whose passive cube carries limbs swings them with its yaw (a girdle).
+    """
+    p = SynthParams() if params is None else params
+    st = analyse(config)
+    if st.ring:
+        return _ring_gait(st, p)
+    fwd = st.forward
+    taper = min(1.0, (p.chain_modules / len(st.spine)) ** 0.7)
+    pitch_amp = p.legged_pitch_deg if st.limbs else p.spine_pitch_deg * taper
+    girdles = {limb.spine_index for limb in st.limbs if limb.side != "axial" and limb.port != 1}
+    paired = {i for i in girdles
+              if {limb.side for limb in st.limbs if limb.spine_index == i} >= {"left", "right"}}
+    roles: dict[int, str] = {}
+    waves: dict[str, dict[str, JointWave]] = {}
+
+    def step(index: int, side: str) -> float:
+        return index * p.limb_lag + (p.side_phase if side == "right" else 0.0)
+
+    for i, m in enumerate(st.spine):
+        name = roles[m] = f"spine_{i}"
+        c = _along(st.pose[m], fwd)
+        if abs(c) > 0.5:
+            yaw = _wave(0.0, 0.0, 0.0)
+            hub_index = i if _sign(c) > 0 else i + 1  # junction of its passive cube
+            if hub_index in girdles:
+                yaw = _wave(_sign(c) * p.spine_yaw_deg, 0.0, step(hub_index, "left")
+                            + p.girdle_phase)
+            amp = p.paired_pitch_deg if hub_index in paired else pitch_amp
+            waves[name] = {"pitch": _wave(_sign(c) * amp, 0.0, -i * p.spine_lag),
+                           "yaw": yaw}
+        else:
+            waves[name] = _step_waves(st.pose[m], fwd, step(i, "left"), p)
+    for k, limb in enumerate(st.limbs):
+        for j, m in enumerate(limb.modules):
+            name = roles[m] = f"limb_{k}_{limb.side}_{j}"
+            c = _along(st.pose[m], fwd)
+            if abs(c) > 0.5 and j == 0:
+                amp = _sign(c) * p.legged_pitch_deg
+                waves[name] = {"pitch": _wave(amp, 0.0, -limb.spine_index * p.spine_lag),
+                               "yaw": _wave(0.0, 0.0, 0.0)}
+            elif j == 0 or p.deep_step:
+                scale = 1.0 if j == 0 else p.deep_step
+                waves[name] = _step_waves(st.pose[m], fwd, step(limb.spine_index, limb.side), p,
+                                          scale)
+            else:
+                waves[name] = dict(_STILL)
+    heading_module = st.spine[len(st.spine) // 2]
+    a = st.pose[heading_module][2]
+    heading_deg = math.degrees(math.atan2(fwd[1], fwd[0]) - a)
+    heading_deg = round((heading_deg + 180.0) % 360.0 - 180.0, 6)
+    ordered = _ordered_roles(roles, st)
+    gait = Gait(p.period_s, {r: waves[r] for r in ordered.values()}, roles[heading_module],
+                heading_deg)
+    return Synthesized(ordered, gait, st)
+
+
+def _step_waves(pose_m, fwd, phase: float, p: SynthParams,
+                scale: float = 1.0) -> dict[str, JointWave]:
+    """A step cycle for a module lying across the heading: pitch plants (positive) and lifts,
+    yaw sweeps the planted foot backwards. Measured: with the foot planted, +yaw moves the
+    spine along the module's +y, so the swing's sign is that of y . heading."""
+    a = pose_m[2]
+    kappa = _sign(-math.sin(a) * fwd[0] + math.cos(a) * fwd[1])
+    return {"pitch": _wave(scale * p.lift_deg, scale * p.plant_deg, phase),
+            "yaw": _wave(scale * kappa * p.swing_deg, 0.0, phase + p.swing_phase)}
+
+
+def _ordered_roles(roles: dict[int, str], st: Structure) -> dict[int, str]:
+    """Roles in structural order: spine rear to front, then the limbs."""
+    order = list(st.spine) + [m for limb in st.limbs for m in limb.modules]
+    return {m: roles[m] for m in order}
+
+
+def _ring_gait(st: Structure, p: SynthParams) -> Synthesized:
+    """A rolling ring: pitch joints bent -360/n deg to close it, a travelling wave around it."""
+    n = len(st.spine)
+    roles = {m: f"link_{k}" for k, m in enumerate(st.spine)}
+    waves = {f"link_{k}": {"pitch": _wave(p.ring_pitch_deg, -360.0 / n, -k * p.ring_waves / n),
+                           "yaw": _wave(0.0, 0.0, 0.0)} for k in range(n)}
+    gait = Gait(p.period_s, waves, "link_0", 0.0, rolls=True)
+    return Synthesized(roles, gait, st)
+
+
+__all__ = ["Limb", "Structure", "SynthParams", "Synthesized", "analyse", "synthesize"]

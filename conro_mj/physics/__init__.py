@@ -1,0 +1,1 @@
+"""Stage 2, the simulated hardware: the one owner of MjData, IR beams, latch events."""

@@ -1,0 +1,323 @@
+"""The one owner of MjModel/MjData: reset, servo targets, stepping, divergence checks."""
+
+from __future__ import annotations
+
+import copy
+
+import mujoco
+import numpy as np
+
+from conro_mj.robot import module as mod
+from conro_mj.robot.geometry import box_corners, rotation_to_quat
+from conro_mj.robot.model import Robot
+
+REST_LINEAR_SPEED = 0.005  # m/s: a body slower than this is at rest
+REST_ANGULAR_SPEED = 0.1  # rad/s: a joint or body turning slower than this is at rest
+
+
+_INSTABILITY_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADCTRL,
+)
+
+
+def _as_index(idx) -> slice | np.ndarray:
+    """A contiguous, increasing index list as a slice (a view, cheaper than fancy indexing)."""
+    a = np.asarray(idx, dtype=int)
+    if a.size and np.array_equal(a, np.arange(a[0], a[0] + a.size)):
+        return slice(int(a[0]), int(a[0]) + a.size)
+    return a
+
+
+class PhysicsDiverged(RuntimeError):
+    """The simulation produced NaN/Inf or MuJoCo raised an instability warning."""
+
+
+class Sim:
+    """Simulation of one compiled Robot. Servo targets are slew-limited to SERVO_SPEED.
+
+    Each servo is a MuJoCo integrator actuator: its activation is the commanded angle and
+    its control the slew velocity. `step(n)` sets, once per call, the velocity that brings
+    each command to its target by the end of the n steps, within +-SERVO_SPEED, then runs
+    the n steps in one MuJoCo call. Optionally meters the servos' mechanical work
+    (`meter_power`): |force * joint velocity| summed over the metered actuators, sampled
+    at the end of each `step` call and held over its n steps (a Riemann sum at the
+    command rate; see README for its measured agreement with per-step sampling).
+    """
+
+    def __init__(self, robot: Robot):
+        self._bind(robot)
+        self.work = 0.0  # J, metered mechanical work since meter_power()
+        self.unpowered: set[int] = set()  # modules whose power is cut (cut_power)
+        self.reset()
+
+    def _bind(self, robot: Robot) -> None:
+        """Own this robot's model with fresh MjData and the lookups the hot paths use."""
+        self.robot = robot
+        self.model = robot.model
+        self.data = mujoco.MjData(self.model)
+        self._owner = robot.module_of_body()
+        self._geom_owner = self._owner[self.model.geom_bodyid]
+        self._targets = np.zeros(self.model.nu)
+        self._lo, self._hi = self.model.actuator_actrange.T.copy()  # the joint ranges
+        self._meter: tuple | None = None
+        self._ctrl = self.data.ctrl  # views of MjData's buffers
+        if not np.array_equal(self.model.actuator_actadr, np.arange(self.model.nu)):
+            raise ValueError("every actuator must have exactly one activation, in order")
+        self._act = self.data.act
+        self._warnings = self.data.warning.number
+        self._slew = np.empty(self.model.nu)
+        docked = [b for m in robot.docked_ids for b in robot.modules[m].body.values()]
+        # body-index order (the body tree is built from structure alone), not module-ID
+        # order, so relabelled copies sum the COM in the same order: identical distances
+        self._com_bodies = np.array(sorted(docked), dtype=int)
+        self._com_mass = self.model.body_mass[self._com_bodies]
+
+    def rebuild(self, robot: Robot) -> None:
+        """Go on with another compiled scene of the same modules (a latch opened or closed),
+        carrying the state across: every tree's root segment at its world pose and velocity,
+        the joints' angles and speeds, the servo commands and targets, the time, cut power.
+
+        Bodies keep their world poses to rounding (a new tree's free joint is placed where
+        its root segment was; everything below it follows from the same joint angles) and
+        their velocities (the root's 6-D velocity, then the same joint speeds). The metered
+        work is kept; metering stops (the actuator indices change)."""
+        old_m, old_d, old = self.model, self.data, self.robot
+        if set(robot.modules) != set(old.modules):
+            raise ValueError("a rebuild keeps the same modules")
+        mujoco.mj_forward(old_m, old_d)  # after mj_step, xpos & co. lag qpos by one step
+        pose, vel = {}, {}
+        v6 = np.zeros(6)
+        for tree in robot.layout.trees:
+            b = old.modules[tree.root].body[tree.entry]
+            pose[tree.root] = (old_d.xpos[b].copy(), old_d.xquat[b].copy())
+            mujoco.mj_objectVelocity(old_m, old_d, mujoco.mjtObj.mjOBJ_BODY, b, v6, 0)
+            # that is the velocity at the body's centre of mass; a free joint's linear
+            # velocity is that of the body's origin, its angular one in the body's frame
+            origin = v6[3:] + np.cross(v6[:3], old_d.xpos[b] - old_d.xipos[b])
+            vel[tree.root] = (origin, old_d.xmat[b].reshape(3, 3).T @ v6[:3])
+        joints = {(m, j): (old_d.qpos[h.qpos[j]], old_d.qvel[h.dof[j]], old_d.act[h.actuator[j]],
+                           self._targets[h.actuator[j]])
+                  for m, h in old.modules.items() for j in mod.JOINTS}
+        time, work = float(old_d.time), self.work
+        self._bind(robot)
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.time = time
+        for tree in robot.layout.trees:
+            j = self._free_joint(robot.modules[tree.root].body[tree.entry])
+            qa, da = int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
+            d.qpos[qa:qa + 3], d.qpos[qa + 3:qa + 7] = pose[tree.root]
+            d.qvel[da:da + 3], d.qvel[da + 3:da + 6] = vel[tree.root]
+        for (mid, j), (q, qd, a, target) in joints.items():
+            h = robot.modules[mid]
+            d.qpos[h.qpos[j]], d.qvel[h.dof[j]] = q, qd
+            d.act[h.actuator[j]], self._targets[h.actuator[j]] = a, target
+        self.work = work
+        for mid in self.unpowered:
+            self._limp(mid)
+        mujoco.mj_forward(m, d)
+
+    def cut_power(self, module: int) -> None:
+        """The module loses power: its servos go limp (no force) from now on, also after a
+        rebuild. Its joints keep their damping and armature."""
+        if module not in self.robot.modules:
+            raise ValueError(f"module {module} is not in the scene")
+        if self.model is self.robot.model:  # the compiled robot may be shared (cached models)
+            self.model = copy.copy(self.model)
+        self.unpowered.add(module)
+        self._limp(module)
+
+    def _limp(self, module: int) -> None:
+        for j in mod.JOINTS:
+            a = self.robot.modules[module].actuator[j]
+            self.model.actuator_gainprm[a, :] = 0.0
+            self.model.actuator_biasprm[a, :] = 0.0
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def reset(self) -> None:
+        """Back to the assembly's initial pose, targets at the initial joint angles."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = self.robot.init_qpos
+        self.data.act[:] = self.robot.init_act
+        self._targets[:] = self.commands()
+        self._meter, self.work = None, 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def set_joint_angles(self, angles: dict[int, dict[str, float]]) -> None:
+        """Put joints at these angles (rad) now, with servo commands and targets there too
+        (a start pose, not a motion); velocities unchanged."""
+        for m, joints in angles.items():
+            h = self.robot.modules[m]
+            for j, a in joints.items():
+                a = min(max(a, self._lo[h.actuator[j]]), self._hi[h.actuator[j]])
+                self.data.qpos[h.qpos[j]] = a
+                self._act[h.actuator[j]] = self._targets[h.actuator[j]] = a
+        mujoco.mj_forward(self.model, self.data)
+
+    def targets(self) -> np.ndarray:
+        """The servos' targets (rad), by actuator index (a copy)."""
+        return self._targets.copy()
+
+    def commands(self) -> np.ndarray:
+        """The servos' current commanded angles (rad), by actuator index (a copy)."""
+        return self._act.copy()
+
+    def set_targets(self, targets: dict[int, dict[str, float]]) -> None:
+        """Joint targets in radians per module id, clipped to the joint range; reached at
+        most at the servo speed."""
+        for m, joints in targets.items():
+            h = self.robot.modules[m]
+            for j, angle in joints.items():
+                a = h.actuator[j]
+                self._targets[a] = min(max(angle, self._lo[a]), self._hi[a])
+
+    def clip_targets(self, actuators, angles: np.ndarray) -> np.ndarray:
+        """Angles (rad, any leading shape) clipped to these actuators' joint ranges."""
+        return np.minimum(np.maximum(angles, self._lo[actuators]), self._hi[actuators])
+
+    def set_target_array(self, actuators, angles: np.ndarray, clipped: bool = False) -> None:
+        """Joint targets (rad) by actuator index, vectorised; `clipped` says the angles
+        already went through clip_targets (the hot path of a precomputed gait)."""
+        self._targets[actuators] = angles if clipped else self.clip_targets(actuators, angles)
+
+    def meter_power(self, actuators=None) -> None:
+        """Start metering |force * velocity| of these actuators from work = 0 (MuJoCo's
+        actuator_force and actuator_velocity, which for a hinge is the joint's velocity);
+        without arguments, stop metering (work keeps its value)."""
+        if actuators is None:
+            self._meter = None
+            return
+        self._meter = _as_index(np.sort(np.asarray(actuators, dtype=int)))
+        self.work = 0.0
+
+    def step(self, n: int = 1) -> None:
+        """Advance n physics steps, each servo command slewing toward its target.
+
+        The slew velocity (target - command) / (n * timestep), clipped to +-SERVO_SPEED, is
+        held for the n steps (MuJoCo clamps the command to the joint range).
+        """
+        if n <= 0:
+            return
+        m, d = self.model, self.data
+        dt = m.opt.timestep
+        # MuJoCo clamps the control to its ctrlrange, +-SERVO_SPEED (ctrllimited actuators)
+        np.multiply(np.subtract(self._targets, self._act, out=self._slew), 1.0 / (n * dt),
+                    out=self._ctrl)
+        mujoco.mj_step(m, d, n)
+        if self._meter is not None:
+            acts = self._meter
+            self.work += float(np.abs(d.actuator_force[acts]) @ np.abs(d.actuator_velocity[acts])
+                               ) * n * dt
+        self.check()
+
+    def run(self, seconds: float) -> None:
+        self.step(int(round(seconds / self.model.opt.timestep)))
+
+    def check(self) -> None:
+        """Raise PhysicsDiverged on NaN/Inf state or a MuJoCo instability warning."""
+        # MuJoCo checks qpos, qvel and qacc every step and, on NaN/Inf or huge values,
+        # resets the state itself, leaving only a warning count: those counts are the test.
+        bad = not np.isfinite(self.data.qpos).all()
+        if not bad and not self._warnings.any():
+            return
+        warned = [w.name for w in _INSTABILITY_WARNINGS if self.data.warning[w].number]
+        if bad or warned:
+            what = "NaN/Inf in state" if bad else "MuJoCo warning " + ", ".join(warned)
+            raise PhysicsDiverged(f"simulation diverged at t={self.time:.3f} s ({what})")
+
+    def place_free_module(self, module: int, pose: np.ndarray) -> None:
+        """Hold a spare (free) module at a world pose (4x4), e.g. aligned with a port."""
+        h = self.robot.modules[module]
+        if not h.spare:
+            raise ValueError(f"module {module} is docked; only spare modules can be placed")
+        adr = self._free_qpos_adr(h.body["body"])
+        self.data.qpos[adr : adr + 3] = pose[:3, 3]
+        self.data.qpos[adr + 3 : adr + 7] = rotation_to_quat(pose[:3, :3])
+        self.data.qvel[self.model.jnt_dofadr[self._free_joint(h.body["body"])] :][:6] = 0
+        mujoco.mj_forward(self.model, self.data)
+
+    def tilt(self) -> dict[int, tuple[float, float, float]]:
+        """What a tilt sensor (an accelerometer at rest) in each docked module reads: gravity's
+        unit direction in the module's frame, the third row of its rotation, negated."""
+        return {m: tuple(float(x) for x in -self.data.xmat[self.robot.modules[m].body["body"]][6:])
+                for m in self.robot.docked_ids}
+
+    def module_pose(self, module: int) -> np.ndarray:
+        """World pose (4x4) of a module's frame (its body segment)."""
+        return self.segment_pose(module, "body")
+
+    def segment_pose(self, module: int, segment: str) -> np.ndarray:
+        """World pose (4x4) of one segment body of a module ("passive", "body", "active")."""
+        b = self.robot.modules[module].body[segment]
+        t = np.eye(4)
+        t[:3, :3] = self.data.xmat[b].reshape(3, 3)
+        t[:3, 3] = self.data.xpos[b]
+        return t
+
+    def _free_joint(self, body: int) -> int:
+        while body > 0:
+            for j in range(self.model.body_jntadr[body],
+                           self.model.body_jntadr[body] + self.model.body_jntnum[body]):
+                if self.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+                    return j
+            body = self.model.body_parentid[body]
+        raise ValueError("no free joint above this body")
+
+    def _free_qpos_adr(self, body: int) -> int:
+        return int(self.model.jnt_qposadr[self._free_joint(body)])
+
+    def at_rest(self) -> bool:
+        """All bodies slower than REST_LINEAR_SPEED and all turning below REST_ANGULAR_SPEED."""
+        vel = np.zeros(6)
+        for b in range(1, self.model.nbody):
+            mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, b, vel, 0)
+            if np.linalg.norm(vel[3:]) > REST_LINEAR_SPEED or np.linalg.norm(vel[:3]) > (
+                REST_ANGULAR_SPEED
+            ):
+                return False
+        return True
+
+    def settle(self, max_seconds: float = 2.0, check_every: float = 0.1) -> float:
+        """Step until at rest (or max_seconds); returns the simulated time it took."""
+        start = self.time
+        while self.time - start < max_seconds:
+            self.run(check_every)
+            if self.at_rest():
+                break
+        return self.time - start
+
+    def max_interpenetration(self) -> float:
+        """Deepest penetration between geoms of two different modules, m (0 if none)."""
+        if self.data.ncon == 0:
+            return 0.0
+        c = self.data.contact
+        owners = self._geom_owner[c.geom]
+        mine = (owners.min(axis=1) >= 0) & (owners[:, 0] != owners[:, 1])
+        return float((-c.dist[mine]).max()) if mine.any() else 0.0
+
+    def box_corners(self, modules: list[int] | None = None) -> np.ndarray:
+        """World corners of the collision boxes of these modules (default all), (k, 8, 3)."""
+        ids = self.robot.modules if modules is None else modules
+        geoms = [g for m in ids for g in self.robot.modules[m].geom.values()]
+        return np.array([box_corners(self.data.geom_xpos[g],
+                                     self.data.geom_xmat[g].reshape(3, 3), self.model.geom_size[g])
+                         for g in geoms])
+
+    def lowest_point(self) -> float:
+        """Lowest z of any collision box corner, m."""
+        return float(self.box_corners()[..., 2].min())
+
+    def com(self, modules: list[int] | None = None) -> np.ndarray:
+        """Centre of mass of the given modules (default: the docked robot), world frame."""
+        if modules is None:
+            bodies, mass = self._com_bodies, self._com_mass
+        else:
+            bodies = [b for m in modules for b in self.robot.modules[m].body.values()]
+            mass = self.model.body_mass[bodies]
+        return mass @ self.data.xipos[bodies] / mass.sum()

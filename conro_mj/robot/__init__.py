@@ -1,0 +1,1 @@
+"""Stage 1, the plan: module numbers, assemblies, shapes, geometry, the MJCF model."""

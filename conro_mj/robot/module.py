@@ -1,0 +1,320 @@
+"""The Conro module's numbers and geometry, in one place.
+
+Every physical number of the testbed lives here, with its source or marked ASSUMPTION.
+Module frame: origin at the module's geometric centre, +x from the passive end (port 3)
+towards the active connector (port 1), +z out of the back ("belly-down" means -z faces
+the floor), +y completes a right-handed frame. Lengths in metres, masses in kg, angles in
+radians unless a name says otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# --- Overall size and mass -------------------------------------------------------------
+LENGTH = 0.108  # m, passive end face to active face. Source: the paper, Sec. 2.
+MASS = 0.115  # kg. Source: the paper, Sec. 2.
+HALF_LENGTH = LENGTH / 2
+
+# --- Segments ---------------------------------------------------------------------------
+# Passive connector: a 1 in delrin cube. Source: ISI Conro page "Second CONRO prototype".
+PASSIVE_SIZE = (0.0254, 0.0254, 0.0254)
+PASSIVE_CENTER_X = -HALF_LENGTH + PASSIVE_SIZE[0] / 2
+# Active connector (latch + pin holes): ASSUMPTION, 26 mm long, the cube's cross-section.
+ACTIVE_SIZE = (0.0256, 0.0254, 0.0254)
+ACTIVE_CENTER_X = HALF_LENGTH - ACTIVE_SIZE[0] / 2
+
+# Segment masses: ASSUMPTION split of the paper's 115 g (delrin cube of 16.4 cm^3 at
+# 1.41 g/cm^3 is 23 g solid, lightened by its pin and IR pockets; two micro servos of
+# about 20 g plus battery and board in the body; latch mechanism in the active connector).
+PASSIVE_MASS = 0.020
+BODY_MASS = 0.070
+ACTIVE_MASS = 0.025
+assert abs(PASSIVE_MASS + BODY_MASS + ACTIVE_MASS - MASS) < 1e-12
+
+SEGMENTS = ("passive", "body", "active")
+
+# --- Joints -----------------------------------------------------------------------------
+# Yaw between passive connector and body, pitch between body and active connector.
+# Source for the order: ISI Conro page "Second CONRO prototype (HARDWARE)".
+YAW_AXIS = (0.0, 0.0, 1.0)
+YAW_X = -HALF_LENGTH + PASSIVE_SIZE[0] + 0.001  # 1 mm behind the cube. ASSUMPTION.
+PITCH_AXIS = (0.0, 1.0, 0.0)
+PITCH_X = HALF_LENGTH - ACTIVE_SIZE[0] - 0.001  # 1 mm before the connector. ASSUMPTION.
+# Joint ranges: ASSUMPTION, the +-90 deg travel of a 180 deg hobby servo.
+YAW_RANGE_DEG = (-90.0, 90.0)
+PITCH_RANGE_DEG = (-90.0, 90.0)
+# Body (two servos, battery, electronics): ASSUMPTION, filling the space between the two
+# joint axes less 1 mm each side; 30 mm wide, 25.4 mm high.
+BODY_SIZE = (PITCH_X - YAW_X - 0.002, 0.030, 0.0254)
+BODY_CENTER_X = (PITCH_X + YAW_X) / 2
+JOINTS = ("yaw", "pitch")
+JOINT_RANGE_DEG = {"yaw": YAW_RANGE_DEG, "pitch": PITCH_RANGE_DEG}
+
+# --- Servo (position actuator) ----------------------------------------------------------
+# ASSUMPTION: a micro hobby servo, e.g. TowerPro MG90S datasheet: 2.2 kg*cm stall torque
+# at 4.8 V (0.216 N*m), 0.1 s/60 deg no-load speed (10.5 rad/s). Conro's own servo model
+# is not published.
+SERVO_TORQUE = 0.22  # N*m, actuator force limit
+SERVO_SPEED = math.radians(60.0) / 0.10  # rad/s, target slew-rate limit
+# Servo command rate: hobby servos take a new position in every 20 ms PWM frame (50 Hz);
+# source: the standard RC servo signal (1-2 ms pulse, 20 ms frame). The gait controller
+# updates its targets at this rate; the slew limit still applies every physics step.
+SERVO_COMMAND_PERIOD = 0.02  # s
+# ASSUMPTION: proportional gain saturating the torque at about 8 deg of error, a gearbox
+# reflected inertia (armature) and viscous damping typical of geared micro servos.
+SERVO_KP = 1.6  # N*m/rad
+JOINT_ARMATURE = 2.0e-5  # kg*m^2
+JOINT_DAMPING = 0.02  # N*m*s/rad
+
+# --- Contact ----------------------------------------------------------------------------
+# Floor friction (sliding), a scene parameter (build_model(friction=...), --friction).
+# Source: Shackelford, "Materials Science and Engineering Handbook" (CRC, 2001), Table 399:
+# polyacetal (Delrin) homopolymer, static friction 0.1-0.3 against steel. 0.3, the top of
+# that range, is chosen for a hard floor under the plastic modules; that a floor behaves
+# like steel is an ASSUMPTION. The floor geom has contact priority 1, so MuJoCo uses the
+# floor's coefficients (not the max of the two geoms') for every module-floor contact.
+FLOOR_FRICTION = 0.3
+# Torsional and rolling coefficients of every contact. ASSUMPTION (no published value).
+TORSIONAL_FRICTION = 0.005
+ROLLING_FRICTION = 0.0001
+# Module-module contacts (self-collision of the plastic bodies): the max of the two geoms'
+# coefficients, i.e. this value. ASSUMPTION, kept from the first module model (before the
+# floor became a parameter); it matters only where two modules rub.
+MODULE_FRICTION = (0.8, TORSIONAL_FRICTION, ROLLING_FRICTION)
+
+
+def floor_friction(sliding: float | None = None) -> tuple[float, float, float]:
+    """The floor geom's (sliding, torsional, rolling) friction; None: FLOOR_FRICTION."""
+    s = FLOOR_FRICTION if sliding is None else sliding
+    return (s, TORSIONAL_FRICTION, ROLLING_FRICTION)
+
+# --- Simulation -------------------------------------------------------------------------
+# ASSUMPTION (numerics, not hardware): 2 ms steps with the implicit-in-velocity
+# integrator keep the 20 g cube on its servo spring stable.
+TIMESTEP = 0.002
+# ASSUMPTION (numerics): long loop-free robots step at 5 ms (4 physics steps per 20 ms
+# servo command). Why: at 100 modules the constraint solver is ~80% of mj_step (Newton's
+# Hessian J'DJ over the contact rows, whose Jacobians span the whole body chain) and the
+# cost per step barely depends on the step size, so 2.5x fewer steps is the one large win
+# (the 100-module caterpillar goes from ~0.7x to ~1.4x real time on one core). The step
+# does change how far a gait goes, much for some gaits: scripts/bench_timestep.py (README,
+# "Performance") measures the catalog gaits at 2 and 5 ms.
+# Not used for robots with a loop-closing weld: the weld's 4 ms time constant needs
+# steps <= 2 ms (MuJoCo clamps solref to 2 steps), and a softer weld let the former loop8
+# gait fall over at 5 ms. Small robots keep 2 ms, so the
+# catalog's tuned gaits run on unchanged physics.
+LARGE_TIMESTEP = 0.005
+LARGE_ROBOT_MODULES = 20  # a loop-free robot with at least this many modules uses it
+GRAVITY = (0.0, 0.0, -9.81)
+# ASSUMPTION (numerics): a loop-closing dock is a weld with a 4 ms time constant, critically
+# damped: stiff as a latched connector while stable at 2 ms steps.
+LOOP_WELD_SOLREF = (0.004, 1.0)
+DROP_HEIGHT = 0.003  # m, gap between the lowest point and the floor at the start.
+
+# --- Ports ------------------------------------------------------------------------------
+# Numbering from the paper's Fig. 9 (see README): 1 = active connector face,
+# 2 and 4 = passive side faces (+y and -y), 3 = passive end face.
+PORTS = (1, 2, 3, 4)
+ACTIVE_PORT = 1
+PASSIVE_PORTS = (2, 3, 4)
+
+
+@dataclass(frozen=True)
+class Port:
+    """A docking face: its segment, centre and outward normal in the module frame."""
+
+    number: int
+    segment: str
+    center: tuple[float, float, float]
+    normal: tuple[float, float, float]
+
+
+_PC = PASSIVE_CENTER_X
+_PH = PASSIVE_SIZE[0] / 2
+PORT_GEOMETRY = {
+    1: Port(1, "active", (HALF_LENGTH, 0.0, 0.0), (1.0, 0.0, 0.0)),
+    2: Port(2, "passive", (_PC, _PH, 0.0), (0.0, 1.0, 0.0)),
+    3: Port(3, "passive", (-HALF_LENGTH, 0.0, 0.0), (-1.0, 0.0, 0.0)),
+    4: Port(4, "passive", (_PC, -_PH, 0.0), (0.0, -1.0, 0.0)),
+}
+
+# --- Infrared pairs ---------------------------------------------------------------------
+# Each face carries an emitter and a receiver side by side, IR_OFFSET either side of the
+# face centre along lateral = up x normal. Two faces that meet with both modules the same
+# way up put each emitter on the other's receiver; with one module belly-up the emitters
+# meet (the paper, Sec. 4).
+IR_OFFSET = 0.006  # m. ASSUMPTION: 12 mm between emitter and receiver on a 25.4 mm face.
+IR_RANGE = 0.020  # m. ASSUMPTION: short-range serial link, reliable to 2 cm.
+# ASSUMPTION: faces pressed together (no gap along the normal) link whatever the beam angle
+# while the photodiode lies within this of the LED's axis: a 3 mm LED lens on the other
+# face. Without it a docked pair slid 1 mm sideways (a soft weld under load) lost its link.
+IR_CONTACT_LATERAL = 0.003  # m
+IR_BEAM_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: emitter half-power half-angle.
+IR_ACCEPT_HALF_ANGLE_DEG = 30.0  # ASSUMPTION: receiver field of view, half-angle.
+IR_UPDATE_PERIOD = 0.2  # s between IR link recomputations during a run (5 Hz). ASSUMPTION.
+# Received strength (IRSensor.strengths), an analog reading of the receiver, for docking:
+#   s = cos^k(theta_e) * cos^k(theta_r) / (1 + (r / r0)^2), 1 at contact and aligned,
+# where r is emitter-receiver distance and theta_e / theta_r the angles of the line between
+# them off the emitter's and the receiver's axes (the face normals). ASSUMPTION, a
+# Lambertian-like LED (cos^k) on a cosine-weighted photodiode with inverse-square spreading.
+# k: the same 30 deg half-power half-angle as IR_BEAM_HALF_ANGLE_DEG, cos^k(30 deg) = 0.5.
+IR_STRENGTH_EXPONENT = math.log(0.5) / math.log(math.cos(math.radians(30.0)))  # 4.82
+# r0: below a few mm the photodiode saturates instead of growing as 1/r^2. ASSUMPTION, of
+# the order of the 5 mm LED package.
+IR_STRENGTH_NEAR = 0.005  # m
+# Where the angles are measured from: the LED and the photodiode recessed this far behind
+# their faces (0: on the face, the plain model). Measured with scripts/bench_docking.py
+# (then with the opposed-pair probes on, no wiggle) at 4 mm: smoother near contact (a face
+# touching while offset or turned still reads some), sloppy 6-curls docked 8/10, but exact
+# 6-curls 8/10 and 8-curls 4/10, against 10/10 and 8/10 at 0 (6/10 sloppy); so 0.
+# ASSUMPTION (the pocket depth is not published).
+IR_RECESS = 0.0  # m
+# Sensing (not talking) floor and range: ASSUMPTION, a 10-bit ADC on the photodiode resolves
+# 1/1024 of full scale; a lower reading is noise and is reported as 0. Aligned, s falls to
+# that floor at r = r0 * sqrt(1023) = 16 cm, the sensing range. Larger than the 2 cm link
+# range because a level needs no decoded 9600 baud bits, only a reading above the noise.
+# The cones cut off at 60 deg, where cos^k is 1/28 of the on-axis value.
+IR_SENSE_FLOOR = 1.0 / 1024
+IR_SENSE_RANGE = IR_STRENGTH_NEAR * math.sqrt(1.0 / IR_SENSE_FLOOR - 1.0)  # m, 0.16
+IR_SENSE_HALF_ANGLE_DEG = 60.0
+# --- Docking: latch tolerance and the IR-guided approach (conro_mj/control/docking.py) ----
+# Latch tolerance. ASSUMPTION: Conro's latch pins enter chamfered holes that pull a face in
+# from a few mm and degrees off (the issue's suggested values): face centres within 3 mm,
+# face frames within 5 deg (the full relative rotation, so tilt and roll count), and the
+# IR pair of the two faces linked (which also refuses a face turned over).
+LATCH_CENTRE_TOL = 0.003  # m
+LATCH_ANGLE_TOL_DEG = 5.0
+# Approach controller (pattern search on the log of the strengths). ASSUMPTION, tuned in
+# simulation: a probe steps one joint target by DOCK_STEP_DEG (halved down to
+# DOCK_MIN_STEP_DEG when a whole sweep finds nothing better), holds it DOCK_DWELL_S (the
+# servo slews 4 deg in 7 ms; the rest lets the chain settle on the floor) and reads.
+DOCK_STEP_DEG = 4.0
+DOCK_MIN_STEP_DEG = 0.5
+DOCK_DWELL_S = 0.1
+# Stalled at the smallest step without the latch: wiggle each probe direction through these
+# offsets (deg, each way) about the best targets; the latch is watched throughout, so a
+# face that passes through the tolerance latches (chamfered pins do the same for a real
+# face). ASSUMPTION, tuned.
+DOCK_WIGGLE_DEG = (1.0, 2.0, 3.0, 4.5)
+DOCK_TIMEOUT_S = 20.0  # simulated seconds before a dock event fails
+# Nothing heard at the start: scan the targets of the first two joints (the active
+# module's and the next one's) on a square spiral of 8 deg steps out to +-32 deg (80
+# points, 8 s at the dwell) until the target's emitter is heard. ASSUMPTION, tuned.
+DOCK_SCAN_STEP_DEG = 8.0
+DOCK_SCAN_POINTS = 4
+# The snake's curl (docking.curl_targets) leaves the head this far short per controlled
+# joint: 8 deg on three yaws puts the head ~95 mm and ~38 deg off the tail's face, outside
+# the receiver's cone, so the approach starts with the scan. ASSUMPTION, a choice.
+CURL_STANDOFF_DEG = 8.0
+# The standing curl (docking.standing_curl_stages): a 6-snake bends four pitch joints by
+# 90 deg into a standing 2L x L rectangle, ends first (STAND_ENDS_S ramp), then the two
+# corners by the floor (STAND_LIFT_S ramp: slow, the lift is near the servo's torque).
+# ASSUMPTION, found in simulation (a hexagon curl needs 0.4 N*m, measured).
+STAND_CORNER_DEG = 90.0
+STAND_ENDS_S = 1.0
+STAND_LIFT_S = 3.0
+CURL_SECONDS = 1.0  # simulated seconds the open-loop curl is given before the approach
+# Link protocol over the IR pair. ASSUMPTION: 9600 baud 8N1 serial (10 bits per byte),
+# 1 ms processing per hop in the module firmware.
+IR_BIT_RATE = 9600.0  # bit/s
+IR_BITS_PER_BYTE = 10
+HOP_LATENCY = 0.001  # s
+# ASSUMPTION: s a sender waits, after the end of its frame, for the answer (the ack of a
+# relayed frame, the ID reply to a GETID) before sending again.
+MESSAGE_TIMEOUT = 0.050
+# Retransmissions per hop (link-level stop-and-wait ARQ; GETID probes alike). ASSUMPTION,
+# sized for 30% loss: an attempt succeeds when frame and answer both arrive, 0.7**2 = 0.49,
+# so a hop fails with 0.51**(1 + MAX_RETRIES) = 7e-7; a 30-module snake discovered from one
+# end needs ~1000 hop exchanges, so the whole run fails with probability below 1e-3. Also
+# bounds the time a free port is probed: (1 + MAX_RETRIES) timeouts.
+MAX_RETRIES = 20
+# End-to-end repeats of a GETADJLIST the host gets no answer to. ASSUMPTION: per-hop ARQ
+# already makes hop failures rare; one repeat covers a transient, not a dead module.
+E2E_RETRIES = 1
+# Frame layout. ASSUMPTION: start byte, type, sequence number, checksum around each
+# payload; module IDs 2 bytes (0xFFFF = "no module"); source routes packed 2 bits per port
+# behind a 1-byte length.
+FRAME_OVERHEAD_BYTES = 4
+# ASSUMPTION: the type byte of the header has spare bits for two flags, so neither changes a
+# frame's size: DOCKED on an ID answer or a watch probe ("I send through my active port and
+# its latch is closed", read from the latch sensor) and WATCH on a topology-watch GETID and
+# its answer. A watch GETID carries its sender's ID (ID_BYTES more than a plain GETID).
+# A change report (CHANGED) is a type of its own: origin ID, the 4 port IDs, one byte
+# with a bit per port that went silent while docked.
+SILENT_MASK_BYTES = 1
+ID_BYTES = 2
+MAX_MODULE_ID = 2 ** (8 * ID_BYTES) - 2  # the all-ones ID encodes "no module"; 0 is the host
+PORTS_PER_BYTE = 4
+
+# --- Topology watch (watch.py) ------------------------------------------------------------
+# ASSUMPTION: every powered module re-probes each of its ports (GETID with the WATCH flag)
+# once per WATCH_PERIOD, its phase fixed by its ID (WATCH_PHASE_STEP, the golden ratio's
+# fraction, spreads any set of IDs over the period) so modules do not all probe at once.
+WATCH_PERIOD = 0.6  # s
+WATCH_PHASE_STEP = 0.6180339887
+# ASSUMPTION: a watch probe waits WATCH_TIMEOUT after its frame for the answer: the answer
+# comes 2 * HOP_LATENCY + 6.25 ms (6-byte ID) after it, later only while the neighbour's
+# transmitter on that port is busy (the longest frame a module sends, a 25-byte ADJLIST, is
+# 26 ms; an answer that comes late still counts while the port is being probed). Shorter than
+# MESSAGE_TIMEOUT so that more repeats fit into one period.
+WATCH_TIMEOUT = 0.025
+# ASSUMPTION: a docked port is declared lost after 1 + WATCH_RETRIES silent attempts. At 30%
+# loss an attempt fails with 1 - 0.7**2 = 0.51, so a false "lost" has probability
+# 0.51**15 = 4.1e-5 per docked port and round; the quadruped's 11 docked port ends (5 docks
+# both ways, the host cable) make 33 rounds in 20 s: 0.015 false alarms per 20 s (the
+# suggested 10 repeats would give 0.51**11 = 6e-4, 0.22 per 20 s). A round of silent
+# attempts lasts 15 * (4.2 ms GETID + WATCH_TIMEOUT) = 0.44 s, shorter than WATCH_PERIOD,
+# so a lost dock is declared at most WATCH_PERIOD + 0.44 s after it goes, which leaves the
+# change report 0.16 s (ARQ repeats at 30% loss) to reach the host within 2 periods.
+WATCH_RETRIES = 14
+# ASSUMPTION: a port outside the docked view (free, or a stray link) is probed with at most
+# WATCH_FREE_RETRIES repeats: silence there changes nothing, and an answer only tells of a
+# stray face or of a new dock, which its active end announces anyway (its latch sensor makes
+# it probe port 1 at once, with WATCH_RETRIES since a dock is expected there, and that probe
+# carries DOCKED, which the passive end takes as its answer). So one attempt is enough.
+WATCH_FREE_RETRIES = 0
+# ASSUMPTION: ports outside the docked view are probed only every WATCH_FREE_EVERY-th round
+# (2.4 s), except a module's own port 1 while its latch is closed (a dock is expected there):
+# the module that latches sees its new dock in its next round, and a module that hears a
+# watch probe on a port outside its view probes that port back at once, so the other end
+# is current within one round too. This halves the watch's frames on a snake.
+WATCH_FREE_EVERY = 4
+# ASSUMPTION: a dock costs one exchange per period, the one its active end (port 1) makes:
+# the watch probe carries the prober's ID and DOCKED flag, so the passive end takes it as its
+# own answer and does not probe back. The passive end probes for itself when no probe has
+# come WATCH_PERIOD + WATCH_HEARD_SLACK after the last one: two lost attempts of the active
+# end (2 * (6.25 ms GETID with its ID + WATCH_TIMEOUT) = 62.5 ms), so at 30% loss it probes
+# needlessly in 0.3**3 = 2.7% of periods, and a silent active end is declared lost at most
+# WATCH_PERIOD + 0.07 + 15 * 31.25 ms = 1.14 s after its last probe, within 2 periods.
+WATCH_HEARD_SLACK = 0.07  # s
+# ASSUMPTION: the passive end, its active end's probe having failed to come, declares the dock
+# lost after 1 + WATCH_MISSED_RETRIES silent attempts. The missing probe is evidence already:
+# at 30% loss the active end's 3 attempts within the slack all miss with 0.3**3 = 0.027, so
+# 10 attempts (0.027 * 0.51**10 = 3.2e-5) keep a false alarm as rare as a docked port's 15
+# (0.51**15 = 4.1e-5), 0.16 s sooner.
+WATCH_MISSED_RETRIES = 9
+
+
+def face_frame(port: int) -> np.ndarray:
+    """3x3 rotation whose columns are (normal, lateral, up) of a port face, module frame."""
+    n = np.array(PORT_GEOMETRY[port].normal)
+    up = np.array([0.0, 0.0, 1.0])
+    lateral = np.cross(up, n)
+    return np.column_stack([n, lateral, up])
+
+
+def ir_sites(port: int) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (emitter, receiver) of a port's IR pair in the module frame."""
+    c = np.array(PORT_GEOMETRY[port].center)
+    lateral = face_frame(port)[:, 1]
+    return c + IR_OFFSET * lateral, c - IR_OFFSET * lateral
+
+
+def joint_range(joint: str) -> tuple[float, float]:
+    """A joint's range in radians."""
+    lo, hi = JOINT_RANGE_DEG[joint]
+    return math.radians(lo), math.radians(hi)

@@ -1,0 +1,139 @@
+"""Builders for the standard Conro robots, each taking custom module IDs."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from conro_mj.robot.assembly import Assembly, Dock, Host, ModuleSpec, validate
+from conro_mj.robot.configuration import BELLY_DOWN, Configuration
+
+HostSpec = tuple[int, int] | None  # (module id, port) or no host
+
+
+def _ids(ids: Sequence[int] | None, n: int, default: Sequence[int], name: str) -> list[int]:
+    ids = list(default if ids is None else ids)
+    if len(ids) != n:
+        raise ValueError(f"{name} needs {n} module ids, got {len(ids)}")
+    return ids
+
+
+def _make(ids, docks, host: HostSpec, joints=None) -> Assembly:
+    a = Assembly(
+        modules=tuple(ModuleSpec(i) for i in ids),
+        docks=tuple(docks),
+        host=None if host is None else Host(*host),
+        joints=joints or {},
+    )
+    validate(a)
+    return a
+
+
+def snake(n: int, ids: Sequence[int] | None = None, host: HostSpec | str = "tail") -> Assembly:
+    """A chain: module k's active port 1 into port 3 of module k+1 (head = last module).
+
+    The host cable goes by default into port 3 of the first module (the tail end).
+    """
+    if n < 1:
+        raise ValueError(f"snake needs at least 1 module, got {n}")
+    ids = _ids(ids, n, range(1, n + 1), "snake")
+    docks = [Dock(ids[k], ids[k + 1], 3, BELLY_DOWN) for k in range(n - 1)]
+    if host == "tail":
+        host = (ids[0], 3)
+    return _make(ids, docks, host)
+
+
+def quadruped(
+    ids: Sequence[int] = (2, 7, 3, 9, 1, 5), host: HostSpec = (2, 3)
+) -> Assembly:
+    """The paper's Fig. 9 quadruped: two spine modules and four legs.
+
+    ids = (rear spine, front spine, front leg on port 2, front leg on port 4,
+    rear leg on port 2, rear leg on port 4). The rear spine's port 1 enters the front
+    spine's port 3; legs dock their port 1 into the spines' side ports 2 and 4.
+    """
+    rear, front, fl2, fl4, rl2, rl4 = _ids(ids, 6, ids, "quadruped")
+    docks = [
+        Dock(rear, front, 3),
+        Dock(fl2, front, 2),
+        Dock(fl4, front, 4),
+        Dock(rl2, rear, 2),
+        Dock(rl4, rear, 4),
+    ]
+    return _make([rear, front, fl2, fl4, rl2, rl4], docks, host)
+
+
+def hexapod(
+    ids: Sequence[int] | None = None, host: HostSpec | str = "rear"
+) -> Assembly:
+    """Three spine modules (rear, middle, front) and six legs on their side ports.
+
+    ids = (rear, middle, front, then per spine module from rear to front the legs on
+    ports 2 and 4). Host by default on port 3 of the rear spine module.
+    """
+    ids = _ids(ids, 9, range(1, 10), "hexapod")
+    spine, legs = ids[:3], ids[3:]
+    docks = [Dock(spine[0], spine[1], 3), Dock(spine[1], spine[2], 3)]
+    for k, s in enumerate(spine):
+        docks += [Dock(legs[2 * k], s, 2), Dock(legs[2 * k + 1], s, 4)]
+    if host == "rear":
+        host = (spine[0], 3)
+    return _make(ids, docks, host)
+
+
+def loop(
+    n: int, ids: Sequence[int] | None = None, host: HostSpec | str = "side"
+) -> Assembly:
+    """A closed ring standing upright: a snake of n whose head docks into its tail's port 3.
+
+    Every pitch joint bends by 360/n degrees so the ring closes (n >= 4 keeps the bend
+    within the joint range). The host goes on port 2 of the first module by default.
+    """
+    if n < 4:
+        raise ValueError(f"a loop needs at least 4 modules to close, got {n}")
+    ids = _ids(ids, n, range(1, n + 1), "loop")
+    docks = [Dock(ids[k], ids[(k + 1) % n], 3) for k in range(n)]
+    joints = {i: {"yaw": 0.0, "pitch": -360.0 / n} for i in ids}
+    if host == "side":
+        host = (ids[0], 2)
+    return _make(ids, docks, host, joints)
+
+
+def from_configuration(config: Configuration, host: HostSpec | str = "free") -> Assembly:
+    """A tree configuration (e.g. from `conro_mj.topology.enumerate`) as a buildable assembly.
+
+    Every connection must be a dock (a port 1 into a passive port). `host` "free" plugs the
+    host cable into the first free port in the configuration's canonical order (structure
+    alone decides it), None leaves it out, or (module id, port). Module IDs are kept, except
+    that a configuration using ID 0 (the host's) has every ID shifted up by one.
+    """
+    from conro_mj.robot.configuration import Connection
+    from conro_mj.topology.identification import canonical_form
+
+    if 0 in config.modules:
+        config = Configuration(
+            {m + 1: t for m, t in config.modules.items()},
+            tuple(Connection(c.a + 1, c.port_a, c.b + 1, c.port_b, c.orientation)
+                  for c in config.connections))
+    docks = []
+    for c in config.connections:
+        if c.port_a == 1 and c.port_b != 1:
+            docks.append(Dock(c.a, c.b, c.port_b, c.orientation))
+        elif c.port_b == 1 and c.port_a != 1:
+            docks.append(Dock(c.b, c.a, c.port_a, c.orientation))
+        else:
+            raise ValueError(f"connection {c} is not a dock (port 1 into a passive port)")
+    if host == "free":
+        used = {(d.active, 1) for d in docks} | {(d.passive, d.port) for d in docks}
+        order = canonical_form(config).order
+        host = next(((m, p) for m in order for p in (3, 2, 4, 1) if (m, p) not in used), None)
+    return _make(list(config.modules), docks, host)
+
+
+BUILDERS = {
+    "snake6": lambda: snake(6),
+    "snake8": lambda: snake(8),
+    "quadruped": quadruped,
+    "hexapod": hexapod,
+    "loop6": lambda: loop(6),
+    "loop8": lambda: loop(8),
+}

@@ -1,0 +1,1 @@
+"""Stage 6, the stages run end to end: pipeline, scenarios, Ray batches, tuning, recording."""

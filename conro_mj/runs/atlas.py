@@ -1,0 +1,119 @@
+"""The atlas: the synthesized gait on every straight-buildable tree of N modules, on Ray.
+
+It is the honest measure of how general the controller is. Each shape from
+`conro_mj.topology.enumerate` is built with the host cable on its first free port in canonical order
+(`shapes.from_configuration`), goes through the whole pipeline (IR links, discovery,
+identification) and walks the gait synthesized from what discovery found, optionally tuned
+first by CMA-ES. A shape "moved" when its centre of mass travelled at least its own length
+(the longer side of its footprint, along or across its heading) without tipping.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from conro_mj.errors import InputError
+
+COLUMNS = ("index", "key", "modules", "robot_length_m", "displacement_m", "distance_m",
+           "tipped", "moved", "cost_of_transport", "tuned_evals", "error")
+TUNE_SECONDS = 10.0  # gait seconds per tuning run (the issue's budget: 100 x 10 s)
+TUNE_SEEDS = 1
+
+
+@dataclass(frozen=True)
+class ShapeTask:
+    """One atlas shape: its plan (JSON form) and how to run it."""
+
+    index: int
+    key: str
+    assembly: dict
+    seconds: float
+    settle_s: float
+    tune_evals: int = 0
+    seed: int = 0
+
+
+def shapes_of(n: int) -> list:
+    """Every straight-buildable tree of n modules (configurations, in enumeration order)."""
+    from conro_mj.topology import enumerate as en
+
+    if n < 1:
+        raise InputError(f"an atlas needs at least 1 module per shape, got {n}")
+    return en.buildable_configurations(en.enumerate_configurations(n), n)
+
+
+def run_shape(task: ShapeTask) -> dict:
+    """In a worker: (tune, then) walk the synthesized gait of one shape; its atlas row."""
+    from conro_mj.control import synthesis
+    from conro_mj.robot.assembly import from_dict
+    from conro_mj.runs import pipeline, tune
+    from conro_mj.topology.identification import Catalog
+
+    assembly = from_dict(task.assembly)
+    params, evals = None, 0
+    if task.tune_evals > 0:
+        target = tune.target_for(assembly, Catalog(), task.key, synthesize=True)
+        best = tune.tune(target, evals=task.tune_evals, seconds=TUNE_SECONDS,
+                         seeds=TUNE_SEEDS, seed=task.seed, workers=0)
+        params, evals = synthesis.SynthParams.from_vector(best.vector), best.evaluations
+    run = pipeline.walk(assembly, task.seconds, Catalog(), settle_s=task.settle_s,
+                        gait_source="synthesized", synth_params=params)
+    w = run.walk
+    length = run.footprint_m
+    moved = w.displacement_m >= length and not w.tipped
+    return {"index": task.index, "key": task.key, "modules": len(assembly.modules),
+            "robot_length_m": length, "displacement_m": w.displacement_m,
+            "distance_m": w.distance_m, "tipped": bool(w.tipped), "moved": bool(moved),
+            "cost_of_transport": w.cost_of_transport, "tuned_evals": evals, "error": "",
+            "steps": round(run.sensed.sim.time / run.sensed.sim.model.opt.timestep)}
+
+
+def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 1.0,
+          seed: int = 0, workers: int | None = None, address: str | None = None,
+          progress: bool = False, limit: int | None = None) -> tuple[list[dict], dict]:
+    """Rows (one per shape, in enumeration order) and the summary of an atlas of n modules.
+
+    `limit` keeps only the first shapes (for quick looks and tests)."""
+    from conro_mj.robot import shapes
+    from conro_mj.runs import engine
+    from conro_mj.topology.identification import canonical_key
+
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise InputError(f"atlas seconds must be a positive finite number, got {seconds}")
+    t0 = time.perf_counter()
+    configs = shapes_of(n)[:limit]
+    tasks = [ShapeTask(i, canonical_key(c), shapes.from_configuration(c).to_dict(),
+                       float(seconds), float(settle_s), int(tune_evals), int(seed))
+             for i, c in enumerate(configs)]
+    results = engine.map_tasks(run_shape, tasks, workers=workers, address=address,
+                               progress=progress, desc=f"atlas of {n}")
+    rows = []
+    for t, r in zip(tasks, results, strict=True):
+        if not isinstance(r, dict):
+            r = dict.fromkeys(COLUMNS, "") | {"index": t.index, "key": t.key,
+                                              "modules": n, "error": str(r)}
+        rows.append(r)
+    return rows, summary(n, rows, time.perf_counter() - t0)
+
+
+def summary(n: int, rows: list[dict], wall_s: float) -> dict:
+    """The atlas in one object: shapes, how many moved (and the fraction), how many tipped."""
+    moved = sum(1 for r in rows if r["moved"] is True)
+    return {"modules": n, "shapes": len(rows), "moved": moved,
+            "fraction": round(moved / len(rows), 4) if rows else 0.0,
+            "tipped": sum(1 for r in rows if r["tipped"] is True),
+            "failed": sum(1 for r in rows if r["error"]),
+            "wall_s": round(wall_s, 2)}
+
+
+def write_csv(rows: list[dict], path: str | Path) -> Path:
+    """The atlas rows as a CSV (the COLUMNS)."""
+    from conro_mj.runs import sweep
+
+    return sweep.write_csv(rows, path, COLUMNS)
+
+
+__all__ = ["COLUMNS", "ShapeTask", "atlas", "run_shape", "shapes_of", "summary", "write_csv"]

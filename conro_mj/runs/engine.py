@@ -1,0 +1,160 @@
+"""Many independent simulations on Ray: a local instance on all cores, or a running cluster.
+
+Sweeps, atlases and tuning all evaluate thousands of independent runs; this module is the
+one way they are spread out. Tasks are plain, picklable data (assembly dicts, gait JSON,
+numbers), never live MuJoCo objects: each worker builds its own model. Results come back in
+task order whatever the workers' timing, so the same tasks give the same table on one core,
+two cores or a cluster. A task that raises becomes a `TaskError` in its slot instead of
+ending the batch.
+
+Cluster recipe (see README): `ray start --head` on one machine, `ray start --address=HEAD:6379`
+on the others, every machine with conro_mj installed; then pass `address="HEAD:6379"` (or
+`--address` on the command line).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class TaskError:
+    """What a failed task left in its result slot: the exception's type and message."""
+
+    kind: str
+    message: str
+    traceback: str = field(default="", repr=False)
+
+    def __str__(self) -> str:
+        return f"{self.kind}: {self.message}"
+
+
+@dataclass(frozen=True)
+class EngineInfo:
+    """Where the tasks ran: the Ray address (None for a local instance), its CPUs, and the
+    seconds `ray.init` took (reported apart from the runs themselves)."""
+
+    address: str | None
+    cpus: int
+    startup_s: float
+
+
+_STARTED: EngineInfo | None = None
+
+
+def start(workers: int | None = None, address: str | None = None) -> EngineInfo:
+    """Connect to Ray once per process: the cluster at `address`, else a local instance with
+    `workers` CPUs (default: all cores). Later calls reuse the connection."""
+    global _STARTED
+    import time
+
+    import ray
+
+    if _STARTED is not None and ray.is_initialized():
+        return _STARTED
+    t0 = time.perf_counter()
+    if ray.is_initialized():  # inside a Ray worker, or a session opened by the caller
+        _STARTED = EngineInfo(address, int(ray.cluster_resources().get("CPU", 1)), 0.0)
+        return _STARTED
+    quiet = {"include_dashboard": False, "logging_level": logging.ERROR,
+             "log_to_driver": False, "configure_logging": True}
+    if address:
+        ray.init(address=address, **quiet)
+    else:
+        cpus = max(1, int(workers)) if workers else (os.cpu_count() or 1)
+        # Local workers inherit this environment: make them import this very package.
+        here = str(Path(__file__).resolve().parents[2])
+        paths = os.environ.get("PYTHONPATH", "").split(os.pathsep)
+        if here not in paths:
+            os.environ["PYTHONPATH"] = os.pathsep.join([here, *filter(None, paths)])
+        ray.init(num_cpus=cpus, **quiet)
+    cpus = int(ray.cluster_resources().get("CPU", 1))
+    _STARTED = EngineInfo(address, cpus, time.perf_counter() - t0)
+    return _STARTED
+
+
+def stop() -> None:
+    """Disconnect from Ray (and stop the local instance, if this process started one)."""
+    global _STARTED
+    import ray
+
+    if ray.is_initialized():
+        ray.shutdown()
+    _STARTED = None
+
+
+def _guarded(fn: Callable[[Any], Any], task: Any) -> Any:
+    try:
+        return fn(task)
+    except Exception as e:  # noqa: BLE001 - a failed run is a row, not the end of a batch
+        return TaskError(type(e).__name__, str(e).splitlines()[0] if str(e) else "",
+                         traceback.format_exc())
+
+
+def map_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], *, workers: int | None = None,
+              address: str | None = None, progress: bool = False, desc: str = "runs"
+              ) -> list[Any]:
+    """fn(task) for every task on Ray, results in task order (TaskError where one raised).
+
+    Args:
+      fn: a module-level function (Ray ships it by reference) taking one task.
+      tasks: picklable task descriptions.
+      workers: at most this many tasks run at once (default: every CPU Ray has); a local
+        instance is started with this many CPUs if none is running. 0 runs the tasks one
+        after another in this process, without Ray (for work nested inside a Ray task).
+      address: a Ray cluster to join instead of a local instance.
+      progress: a tqdm bar on stderr.
+    Returns:
+      A list as long as `tasks`.
+    """
+    if workers == 0:
+        bar = _bar(len(tasks), desc, progress)
+        try:
+            out = []
+            for t in tasks:
+                out.append(_guarded(fn, t))
+                bar.update(1)
+            return out
+        finally:
+            bar.close()
+    import ray
+
+    info = start(workers, address)
+    limit = max(1, min(int(workers) if workers else info.cpus, len(tasks) or 1))
+    remote = ray.remote(num_cpus=1)(_guarded)
+    fn_ref = ray.put(fn)
+    results: list[Any] = [None] * len(tasks)
+    pending: dict[Any, int] = {}
+    bar = _bar(len(tasks), desc, progress)
+    try:
+        next_task = 0
+        while next_task < len(tasks) or pending:
+            while next_task < len(tasks) and len(pending) < limit:
+                pending[remote.remote(fn_ref, tasks[next_task])] = next_task
+                next_task += 1
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                results[pending.pop(ref)] = ray.get(ref)
+                bar.update(1)
+    except KeyboardInterrupt:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
+    finally:
+        bar.close()
+    return results
+
+
+def _bar(total: int, desc: str, enabled: bool):
+    from conro_mj import progress
+
+    return progress.bar(total, desc, enabled, unit="run")
+
+
+__all__ = ["EngineInfo", "TaskError", "map_tasks", "start", "stop"]

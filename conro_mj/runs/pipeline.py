@@ -1,0 +1,222 @@
+"""The stages composed: assembly -> model -> settle -> IR links -> discovery -> identify -> walk.
+
+Each function takes the previous stage's plain result and passes it on; only this module
+(and the command line) knows the whole chain. Discovery sees only the IR links, and
+identification only the discovery result.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from conro_mj.control import catalog as cat
+from conro_mj.control.gait import Gait, WalkResult, heading_vector, run_gait
+from conro_mj.errors import InputError
+from conro_mj.physics.ir import IRLinks, IRSensor
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import module as mod
+from conro_mj.robot.assembly import Assembly
+from conro_mj.robot.model import Robot, build_model
+from conro_mj.sense.discovery import NO_HOST, DiscoveryResult, differences, run_discovery
+from conro_mj.topology import identification as ident
+
+SETTLE_S = 1.0  # simulated seconds the robot lies still before sensing
+START_JITTER_DEG = 0.5  # a seeded start pose moves each joint by up to this much
+GAIT_SOURCES = ("auto", "catalog", "synthesized")
+
+
+@dataclass
+class Sensed:
+    """A built, settled robot, the IR links and the modules' tilt readings at the end of
+    settling (`down`: module -> gravity's direction in its frame, see Sim.tilt)."""
+
+    robot: Robot
+    sim: Sim
+    links: IRLinks
+    down: dict[int, tuple[float, float, float]] = field(default_factory=dict)
+
+
+def perturb_start(sim: Sim, seed, jitter_deg: float = START_JITTER_DEG) -> None:
+    """Move every joint of the start pose by a seeded uniform draw within +-jitter_deg.
+
+    `seed` is anything numpy's default_rng takes (an int, or a list such as [seed, run]),
+    so a batch derives each run's start from (seed, run index) alone."""
+    rng = np.random.default_rng(seed)
+    start = sim.robot.assembly.joint_angles()
+    sim.set_joint_angles({
+        m: {j: start.get(m, (0.0, 0.0))[k] + math.radians(jitter_deg) * rng.uniform(-1, 1)
+            for k, j in enumerate(mod.JOINTS)}
+        for m in sim.robot.modules})
+
+
+def sense(assembly: Assembly, settle_s: float = SETTLE_S, seed=None,
+          friction: float | None = None) -> Sensed:
+    """Build the model (floor `friction`, None: module.FLOOR_FRICTION), let it settle, and
+    read the IR links and the tilt sensors. A `seed` perturbs the start pose first (see
+    perturb_start); None keeps it exact."""
+    robot = build_model(assembly, friction=friction)
+    sim = Sim(robot)
+    if seed is not None:
+        perturb_start(sim, seed)
+    sim.settle(settle_s)
+    return Sensed(robot, sim, IRSensor(robot).links(sim.data), sim.tilt())
+
+
+def discover_links(sensed: Sensed, loss: float = 0.0, seed: int = 0, dead=None,
+                   trace: bool = False) -> DiscoveryResult:
+    """Run the modules' firmware on the sensed links; compare with the plan afterwards."""
+    powered = sensed.robot.docked_ids + [m for m, h in sensed.robot.modules.items() if h.spare]
+    result = run_discovery(sensed.links, powered, loss=loss, seed=seed, dead=dead, trace=trace)
+    plan = sensed.robot.assembly
+    result.differences = differences(plan.configuration(), result.configuration(),
+                                     host=None if plan.host is None else plan.host.module,
+                                     silent=result.missing)
+    return result
+
+
+def require_host(assembly: Assembly) -> None:
+    """InputError for a robot without a host cable: discovery can find nothing, so there is
+    nothing to identify or walk."""
+    if assembly.host is None:
+        raise InputError(NO_HOST)
+
+
+def discover(assembly: Assembly, loss: float = 0.0, seed: int = 0, dead=None,
+             settle_s: float = SETTLE_S, trace: bool = False,
+             friction: float | None = None) -> DiscoveryResult:
+    """Build, settle, sense and discover an assembly (conro_mj.discover)."""
+    return discover_links(sense(assembly, settle_s, friction=friction), loss, seed, dead,
+                          trace)
+
+
+def identify(config, catalog: ident.Catalog | None = None, **kwargs) -> ident.Identification:
+    """Identify a discovery result, a configuration matrix, a Configuration, or an Assembly
+    (which then goes through the IR layer, discovery and the tilt sensors; InputError if it
+    has no host cable). Default catalog: `catalog/`."""
+    if isinstance(config, Assembly):
+        require_host(config)
+        sensed = sense(config)
+        config = discover_links(sensed)
+        kwargs.setdefault("down", sensed.down)
+    return ident.identify(config, cat.load_catalog() if catalog is None else catalog, **kwargs)
+
+
+@dataclass
+class Walked:
+    """One full run: what was discovered and identified, the gait chosen, and the walk.
+
+    `gait_source` is "catalog" (the identified entry's gait), "synthesized" (made from the
+    discovered structure) or None (unknown and catalog-only: nothing walked); `mapping`
+    sends each physical module to its role in `gait`."""
+
+    discovery: DiscoveryResult
+    identification: ident.Identification
+    walk: WalkResult | None
+    robot_length_m: float = 0.0
+    sensed: Sensed | None = field(default=None, repr=False)
+    gait: Gait | None = field(default=None, repr=False)
+    mapping: dict[int, str] = field(default_factory=dict)
+    gait_source: str | None = None
+    footprint_m: float = 0.0  # the longer of the start extents along and across the heading
+
+
+def choose_gait(found: DiscoveryResult, who: ident.Identification, source: str = "auto",
+                params=None) -> tuple[Gait, dict[int, str], str] | None:
+    """The gait to run and its module -> role mapping, from the identification alone.
+
+    Args:
+      found: the discovery result (its configuration feeds synthesis).
+      who: the identification of that result.
+      source: "auto" (the catalog entry's gait, else one synthesized from the structure),
+        "catalog" (None when the catalog does not know the robot) or "synthesized" (always).
+      params: synthesis parameters (a `synthesis.SynthParams`), default its defaults.
+    Returns:
+      (gait, mapping, "catalog" or "synthesized"), or None.
+    """
+    if source not in GAIT_SOURCES:
+        raise InputError(f"gait source must be one of {GAIT_SOURCES}, got {source!r}")
+    if who.match is not None and source != "synthesized":
+        return who.entry.data.gait, dict(who.mapping), "catalog"
+    if source == "catalog":
+        return None
+    from conro_mj.control import synthesis
+
+    made = synthesis.synthesize(found.configuration(), params)
+    return made.gait, dict(made.roles), "synthesized"
+
+
+IR_PERIOD_S = mod.IR_UPDATE_PERIOD  # how often the IR layer recomputes links during a walk
+
+
+def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | None = None,
+         settle_s: float = SETTLE_S, on_control=None, trace: bool = False,
+         ir_period_s: float = IR_PERIOD_S, progress: bool = False, *, seed=None,
+         gait_source: str = "auto", synth_params=None,
+         transform: Callable[[Gait], Gait] | None = None,
+         friction: float | None = None) -> Walked:
+    """Discover and identify the robot, then run a gait through the mapping: the identified
+    entry's, or one synthesized from the discovered structure (see choose_gait). With
+    gait_source="catalog" an unknown robot comes back with walk=None; a robot without a
+    host cable is an InputError (nothing can be discovered).
+
+    During the gait the IR layer recomputes the links every `ir_period_s` of simulated time;
+    `on_control(sim, t, targets, links)` sees them at every control update (recording).
+    `trace` keeps every discovery frame in the result; `progress` shows a bar on stderr;
+    `seed` perturbs the start pose (perturb_start); `transform` rewrites the chosen gait
+    (e.g. a sweep's scaling) before it runs; `friction` is the floor's sliding friction
+    (None: module.FLOOR_FRICTION).
+    """
+    require_host(assembly)
+    catalog = cat.load_catalog() if catalog is None else catalog
+    sensed = sense(assembly, settle_s, seed, friction)
+    found = discover_links(sensed, trace=trace)
+    who = ident.identify(found, catalog, down=sensed.down)
+    chosen = choose_gait(found, who, gait_source, synth_params)
+    if chosen is None:
+        return Walked(found, who, None, sensed=sensed)
+    gait, mapping, source = chosen
+    if transform is not None:
+        gait = transform(gait)
+    length = robot_extent(sensed.sim, mapping, gait)
+    footprint = max(length, robot_extent(sensed.sim, mapping, gait, across=True))
+    ir = IRSensor(sensed.robot, period=ir_period_s)
+    bar = _progress_bar(seconds, who.match or "(synthesized gait)") if progress else None
+
+    def control(sim, t, targets):
+        links = ir.update(sim.data)
+        if on_control is not None:
+            on_control(sim, t, targets, links)
+        if bar is not None and t - bar.n >= 0.5:
+            bar.update(round(t - bar.n, 1))
+
+    try:
+        result = run_gait(sensed.sim, gait, mapping, seconds, on_control=control)
+        if bar is not None:
+            bar.update(bar.total - bar.n)  # the last half second; not on an error
+    finally:
+        if bar is not None:
+            bar.close()
+    return Walked(found, who, result, length, sensed, gait, mapping, source, footprint)
+
+
+def _progress_bar(seconds: float, name: str):
+    """A tqdm bar on stderr (when it is a terminal) counting simulated seconds of gait."""
+    from conro_mj import progress
+
+    return progress.bar(seconds, f"walking {name}", unit=" sim s",
+                        bar_format="{desc}: {n:.1f}/{total:.1f} sim s |{bar}| {elapsed}")
+
+
+def robot_extent(sim: Sim, mapping: dict[int, str], gait, across: bool = False) -> float:
+    """The robot's length along its gait heading (or, `across`, its width at right angles
+    to it): the extent of its module boxes, m."""
+    ref = next(m for m, r in mapping.items() if r == gait.heading_role)
+    h = heading_vector(sim, ref, gait.heading_deg, gait.rolls)
+    if across:
+        h = np.array([-h[1], h[0], 0.0])
+    along = sim.box_corners(list(mapping)) @ h
+    return float(along.max() - along.min())

@@ -1,0 +1,546 @@
+"""A run in which the shape changes: physics, IR, firmware and the host's reactions on one clock.
+
+Every control period (module.SERVO_COMMAND_PERIOD) the scenario's due events act on the
+physics (latches.open_latch, a guided dock, Sim.cut_power), the IR layer's links and each
+module's latch sensor go to the firmware (every IR_PERIOD_S), the firmware runs up to the same
+simulated time (watch.Watch), and each completed re-discovery is identified. When the robot
+on the host's cable is another shape than the one walking, the host switches to that shape's
+gait (catalog or synthesized) through a ramp. The host knows only what discovery tells it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+
+from conro_mj.control import catalog as cat
+from conro_mj.control import docking
+from conro_mj.control.gait import CONTROL_PERIOD, MONITOR_PERIOD, TIPPED_DEG, Gait, heading_vector
+from conro_mj.errors import InputError
+from conro_mj.physics import latches
+from conro_mj.physics.ir import IRSensor
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import module as mod
+from conro_mj.runs import pipeline
+from conro_mj.runs.scenario import Event, Scenario
+from conro_mj.topology import graphs
+from conro_mj.topology import identification as ident
+
+SWITCH_RAMP_S = 1.0  # s over which the targets blend from the old gait into the new one
+IR_PERIOD_S = mod.IR_UPDATE_PERIOD
+# the firmware runs ahead to this much before the next IR snapshot or event (the control
+# step that takes them is at or after their time, to float rounding)
+_AHEAD_MARGIN_S = 1e-6
+
+
+@dataclass
+class EventOutcome:
+    """What became of one scenario event. Times are on the run's clock (s since it began):
+    `detected_s` when the host first heard of the change, `rediscovered_s` when the discovery
+    after it finished; `identified` the robot then found (None: unknown to the catalog)."""
+
+    at: float
+    kind: str
+    module: int
+    ok: bool = False
+    done_s: float | None = None  # when the change happened physically (a dock: when it latched)
+    detected_s: float | None = None
+    rediscovered_s: float | None = None
+    identified: str | None = None
+    gait_source: str | None = None
+    reason: str | None = None
+
+    def to_json(self) -> dict:
+        r = {k: getattr(self, k) for k in ("at", "kind", "module", "ok", "done_s", "detected_s",
+                                            "rediscovered_s", "identified", "gait_source",
+                                            "reason")}
+        return {k: round(v, 4) if isinstance(v, float) else v for k, v in r.items()}
+
+
+@dataclass
+class Segment:
+    """A stretch of the run under one gait: its distance along that gait's heading (m, the
+    centre of mass of the modules it drives) and whether they tipped."""
+
+    from_s: float
+    to_s: float
+    identified: str | None
+    gait_source: str
+    distance_m: float = 0.0
+    tipped: bool = False
+    modules: list[int] = field(default_factory=list)
+    displacement_m: float = 0.0  # total horizontal displacement of that centre of mass
+    robot_length_m: float = 0.0  # the driven robot's length along the heading, at the start
+
+    def to_json(self) -> dict:
+        return {"from_s": round(self.from_s, 4), "to_s": round(self.to_s, 4),
+                "identified": self.identified, "gait_source": self.gait_source,
+                "distance_m": round(self.distance_m, 4),
+                "displacement_m": round(self.displacement_m, 4),
+                "robot_length_m": round(self.robot_length_m, 4), "tipped": self.tipped,
+                "modules": self.modules}
+
+
+@dataclass
+class Outcome:
+    """A whole scenario run: the events' outcomes, the gait segments, every re-discovery."""
+
+    scenario: Scenario
+    events: list[EventOutcome]
+    segments: list[Segment]
+    rediscoveries: list = field(default_factory=list, repr=False)
+    gone: list[int] = field(default_factory=list)
+    missing: list[int] = field(default_factory=list)
+    recording: str | None = None
+
+    @property
+    def tipped(self) -> bool:
+        return any(s.tipped for s in self.segments)
+
+    def to_json(self) -> dict:
+        return {"scenario": self.scenario.name, "events": [e.to_json() for e in self.events],
+                "segments": [s.to_json() for s in self.segments], "tipped": self.tipped,
+                "gone": self.gone, "missing": self.missing, "recording": self.recording}
+
+
+@dataclass
+class _Running:
+    """The gait in effect: from when, through which mapping, blending from `start` targets."""
+
+    gait: Gait
+    mapping: dict[int, str]
+    source: str
+    identified: str | None
+    since: float
+    start: np.ndarray
+    segment: Segment
+    heading: np.ndarray
+    com0: np.ndarray
+    acts: np.ndarray | None = None  # the mapping's actuators in the scene `acts_of` had
+    acts_of: object = None
+
+
+class Run:
+    """One scenario on one clock. `step()` advances one control period; `run()` to the end.
+    `on_control(run, t)` is called every control period; `trace` keeps the firmware's frames."""
+
+    def __init__(self, scenario: Scenario, catalog: ident.Catalog | None = None,
+                 on_control=None, trace: bool = False):
+        from conro_mj.sense.watch import Watch
+
+        pipeline.require_host(scenario.assembly)
+        self.scenario = scenario
+        self.catalog = cat.load_catalog() if catalog is None else catalog
+        self.on_control = on_control
+        sensed = pipeline.sense(scenario.assembly, pipeline.SETTLE_S, scenario.seed,
+                                scenario.friction)
+        self.sim: Sim = sensed.sim
+        self.t0 = self.sim.time
+        self.ir = IRSensor(self.sim.robot)
+        self.links = self.ir.links(self.sim.data)
+        robot = self.sim.robot
+        powered = robot.docked_ids + [m for m, h in robot.modules.items() if h.spare]
+        self.watch = Watch(self.links, powered, latches.latched(robot), loss=scenario.loss,
+                           seed=scenario.seed, incremental=True)
+        if trace:  # keep every frame the firmware sends (for the recording)
+            self.watch.net.trace = []
+        self.outcomes = [EventOutcome(e.at, e.kind, e.module) for e in scenario.events]
+        self.pending = list(zip(scenario.events, self.outcomes, strict=True))  # in time order
+        self._open: list[EventOutcome] = []  # changes done, waiting for the host to react
+        self.running: _Running | None = None
+        self.segments: list[Segment] = []
+        self.rediscoveries: list = []
+        self.known = None  # the configuration the host walks with
+        self.gone: set[int] = set()
+        self.missing: set[int] = set()
+        self._steps = max(1, round(CONTROL_PERIOD / self.sim.model.opt.timestep))
+        self._next_ir = IR_PERIOD_S
+        self._next_monitor = MONITOR_PERIOD
+        self.docking: GuidedDock | None = None
+        self._paused = None  # (gait, mapping, source, name) to walk with after a guided dock
+        self._resume_at = math.inf
+
+    @property
+    def time(self) -> float:
+        """Run time: simulated seconds since the run began (after settling)."""
+        return self.sim.time - self.t0
+
+    # --- the loop -----------------------------------------------------------------------
+    def run(self) -> Outcome:
+        end = self.scenario.seconds
+        while self.time < end - 1e-9:
+            self.step()
+        for _, out in self.pending:  # a guided dock held the clock past them
+            out.reason = "not run: the run ended while a guided dock held the clock"
+        if self.running is not None:
+            self._close_segment(self.running)
+            for out in self._open:  # heard of, but the robot the host walks is unchanged
+                if out.detected_s is not None:
+                    out.identified, out.gait_source = (self.running.identified,
+                                                       self.running.source)
+        return Outcome(self.scenario, self.outcomes, self.segments, self.rediscoveries,
+                       sorted(self.gone), sorted(self.missing))
+
+    def step(self) -> None:
+        """One control period: due events, the world's news, the gait's targets, physics."""
+        t = self.time
+        while self.pending and self.pending[0][0].at <= t + 1e-9:
+            self._apply(*self.pending.pop(0))
+        if self.time >= self.scenario.seconds - 1e-9:  # a guided dock used up the run
+            return
+        if (self.running is None and self.docking is None and self._paused is not None
+                and self.time >= self._resume_at):
+            # a dock latched but the host saw no change in time: walk on as before
+            spec, self._paused = self._paused, None
+            self.running = self._begin(*spec, self.time)
+        self._sense()
+        if self.running is not None:
+            self._drive(self.running, self.time)
+        self._physics(self._steps)
+
+    def _sense(self) -> None:
+        """IR snapshots and latch sensors to the firmware, the firmware up to now, finished
+        discoveries to the host."""
+        t = self.time
+        if t + 1e-9 >= self._next_ir:
+            self.links = self.ir.links(self.sim.data)
+            self.watch.set_links(self.links)
+            self._next_ir += IR_PERIOD_S
+        for found in self.watch.advance(t, self._quiet_until()):
+            self._react(found, t)
+
+    def _quiet_until(self) -> float | None:
+        """Until when nothing can change the firmware's world (a little before the next IR
+        snapshot or event), so it may run ahead; None during a guided dock (its latch may
+        close at any control step)."""
+        if self.docking is not None:
+            return None
+        nxt = self._next_ir
+        if self.pending:
+            nxt = min(nxt, self.pending[0][0].at)
+        return nxt - _AHEAD_MARGIN_S
+
+    def _physics(self, steps: int) -> None:
+        """The hook, `steps` physics steps, the tilt monitor."""
+        if self.on_control is not None:
+            self.on_control(self, self.time)
+        self.sim.step(steps)
+        if self.time + 1e-9 >= self._next_monitor and self.running is not None:
+            self._monitor(self.running)
+            self._next_monitor += MONITOR_PERIOD
+
+    def _tick(self, steps: int) -> None:
+        """One control period of the world without the gait (a guided dock drives): other
+        due events still happen on time (a dock waits for the one running)."""
+        t = self.time
+        due = [(e, out) for e, out in self.pending if e.at <= t + 1e-9 and e.kind != "dock"]
+        for e, out in due:
+            self.pending.remove((e, out))
+            self._apply(e, out)
+        self._sense()
+        self._physics(steps)
+
+    # --- events -------------------------------------------------------------------------
+    def _apply(self, e: Event, out: EventOutcome) -> None:
+        t = self.time
+        try:
+            if e.kind == "undock":
+                latches.open_latch(self.sim, e.module)
+                self._changed(out, t)
+            elif e.kind == "kill":
+                self.sim.cut_power(e.module)
+                self.watch.kill(e.module, t)
+                self._changed(out, t)
+            else:
+                self._start_docking(e, out, t)
+        except latches.LatchError as err:
+            out.ok, out.reason = False, str(err)
+
+    def _changed(self, out: EventOutcome, t: float) -> None:
+        """A physical change just happened: a new scene for the IR layer, the latch sensors."""
+        out.ok, out.done_s = True, t
+        self.ir = IRSensor(self.sim.robot)
+        self.watch.set_latched(latches.latched(self.sim.robot))
+        self._open.append(out)
+
+    def _start_docking(self, e: Event, out: EventOutcome, t: float) -> None:
+        """A guided dock, run to its end on the run's clock (the gait pauses meanwhile; the
+        firmware, the IR layer, the recording and other due events go on)."""
+        if self.running is not None:
+            r = self.running
+            self._close_segment(r)
+            self.running = None
+            self._paused = (r.gait, r.mapping, r.source, r.identified)
+        approach = GuidedDock(self, e)
+        self.docking = approach
+        try:
+            ok, reason = approach.run()
+        finally:
+            self.docking = None
+        if ok:
+            try:
+                latches.close_latch(self.sim, e.module, e.passive, e.port, self.ir)
+                self._changed(out, self.time)
+                # the host's next gait comes with the re-discovery; if none shows a change
+                # within three probe periods, the interrupted gait goes on
+                self._resume_at = self.time + 3 * mod.WATCH_PERIOD
+                return
+            except latches.LatchError as err:
+                ok, reason = False, str(err)
+        out.ok, out.reason = False, reason
+        if (self._paused is not None and self.running is None
+                and self.time < self.scenario.seconds - 1e-9):  # walk on with the latest
+            spec, self._paused = self._paused, None
+            self.running = self._begin(*spec, self.time)
+
+    # --- the host -----------------------------------------------------------------------
+    def _react(self, found, t: float) -> None:
+        """A discovery finished: identify it; switch gaits when the shape changed."""
+        self.rediscoveries.append(found)
+        result = found.result
+        config = result.configuration()
+        heard = found.reports[0].time_s if found.reports else found.started_s
+        answered = [out for out in self._open if out.done_s <= heard + 1e-9]
+        for out in answered:  # when the host first heard of it
+            if out.detected_s is None:
+                out.detected_s = heard
+        self._account(found, config)
+        if self.known is not None and _same(config, self.known):
+            for out in answered:  # nothing changed yet for the host: wait for the next one
+                out.rediscovered_s = found.finished_s
+            if self.running is None and self.docking is None and self._paused is not None:
+                spec, self._paused = self._paused, None  # e.g. undocked and docked again
+                self.running = self._begin(*spec, t)
+            return
+        for out in answered:
+            out.rediscovered_s = found.finished_s
+            self._open.remove(out)
+        self.known = config
+        if self.running is not None:
+            self._close_segment(self.running)
+            self.running = None
+        if not config.modules:  # nothing answers on the host's cable: nothing to walk
+            for out in answered:
+                out.identified, out.gait_source = None, None
+            return
+        who = ident.identify(result, self.catalog, down=self.sim.tilt())
+        gait, mapping, source = pipeline.choose_gait(result, who)
+        for out in answered:
+            out.identified, out.gait_source = who.match, source
+        if self.docking is None:  # a guided dock holds the joints until it ends
+            self.running = self._begin(gait, mapping, source, who.match, t)
+            self._paused = None
+        else:  # the gait to walk with once the dock ends
+            self._paused = (gait, mapping, source, who.match)
+
+    def _account(self, found, config) -> None:
+        """Who is no longer on the host's robot, and why: `missing` if it went silent or is
+        cut off behind a module that did (reachable before only through it), `gone` if it
+        left (a latch opened on the way to it)."""
+        silent = set(found.missing) | set(found.result.missing)
+        if self.known is None:
+            self.missing |= silent
+            return
+        vanished = set(self.known.modules) - set(config.modules)
+        host = self.known.anchor[0] if self.known.anchor is not None else None
+        reach = set()
+        if host is not None and host not in silent:  # the old robot without the silent
+            g = graphs.connectivity_graph(self.known)
+            g.remove_nodes_from(silent)
+            reach = nx.node_connected_component(g, host)
+        self.missing |= (vanished & silent) | (vanished - reach)
+        self.gone |= (vanished & reach) - silent - self.missing
+
+    # --- gaits --------------------------------------------------------------------------
+    def _begin(self, gait: Gait, mapping: dict[int, str], source: str, name, t: float
+               ) -> _Running:
+        sim = self.sim
+        ref = next(m for m, r in mapping.items() if r == gait.heading_role)
+        try:
+            heading = heading_vector(sim, ref, gait.heading_deg, gait.rolls)
+        except InputError:  # the heading module stands on end: no distance along a heading
+            heading = np.zeros(3)
+        mods = list(mapping)
+        seg = Segment(t, t, name, source, modules=sorted(mods),
+                      robot_length_m=pipeline.robot_extent(sim, mapping, gait))
+        self.segments.append(seg)
+        acts = np.array([sim.robot.modules[m].actuator[j] for m in mods for j in mod.JOINTS])
+        return _Running(gait, dict(mapping), source, name, t, sim.targets()[acts], seg, heading,
+                        sim.com(mods))
+
+    def _drive(self, r: _Running, t: float) -> None:
+        g = r.gait.targets(t - r.since, r.mapping)
+        want = np.array([g[m][j] for m in r.mapping for j in mod.JOINTS])
+        if r.acts_of is not self.sim.robot:  # a rebuilt scene keeps modules, not indices
+            r.acts = np.array([self.sim.robot.modules[m].actuator[j] for m in r.mapping
+                               for j in mod.JOINTS])
+            r.acts_of = self.sim.robot
+        acts = r.acts
+        a = min(1.0, (t - r.since) / SWITCH_RAMP_S)
+        self.sim.set_target_array(acts, (1 - a) * r.start + a * want)
+
+    def _monitor(self, r: _Running) -> None:
+        sim = self.sim
+        bodies = [sim.robot.modules[m].body["body"] for m in r.mapping]
+        x = sim.data.xmat[bodies]
+        if r.gait.rolls:
+            tilt = math.degrees(math.asin(min(1.0, float(np.abs(x[:, 7]).max()))))
+        else:
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(x[:, 8].min())))))
+        r.segment.tipped |= tilt > TIPPED_DEG
+
+    def _close_segment(self, r: _Running) -> None:
+        moved = self.sim.com(list(r.mapping)) - r.com0
+        moved[2] = 0.0
+        r.segment.distance_m = float(moved @ r.heading)
+        r.segment.displacement_m = float(np.linalg.norm(moved))
+        r.segment.to_s = self.time
+
+
+class _Clocked:
+    """The sim as the docking controller drives it: stepping it runs the run's whole world
+    (firmware, IR, recording) on the one clock; everything else is the sim's."""
+
+    def __init__(self, run: Run):
+        self._run = run
+
+    def __getattr__(self, name):
+        return getattr(self._run.sim, name)
+
+    def step(self, n: int = 1) -> None:
+        per = self._run._steps
+        for _ in range(max(1, round(n / per))):
+            self._run._tick(per)
+
+
+class GuidedDock:
+    """A dock event: module M brings its active face to port p of module T, guided by IR.
+
+    Which modules bend comes from what the host discovered (the chain from T to M in the
+    known configuration), never from the plan. A 6-module chain curls in pitch into a
+    standing 2L x L rectangle (docking.standing_curl_stages: it stands, the flat curl cannot
+    with 0.22 N*m servos) and the approach moves the pitch joints of M and the two modules
+    behind it; a longer chain curls flat (docking.curl_targets) and the approach moves
+    their yaws; anything else approaches with M's neighbours' yaws only. The controller
+    reads IR strengths only."""
+
+    def __init__(self, run: Run, e: Event):
+        self.world, self.event = run, e
+        self.chain = _chain(run.known, e.passive, e.module) if run.known is not None else []
+
+    def _read(self):
+        r = self.world
+        return docking.ir_reader(r.ir, r.sim, self.event.module, self.event.passive,
+                                 self.event.port)()
+
+    def heard(self) -> float:
+        """What M's active-face receiver hears of the target's emitter now (recording)."""
+        r, e = self.world, self.event
+        return r.ir.strength(r.sim.data, (e.module, mod.ACTIVE_PORT), (e.passive, e.port))
+
+    def _latched(self) -> bool:
+        r, e = self.world, self.event
+        return latches.latch_tolerance(r.sim, e.module, e.passive, e.port, r.ir)[0]
+
+    def _ramp(self, seconds: float, goal: dict[int, dict[str, float]]) -> None:
+        sim, clocked = self.world.sim, _Clocked(self.world)
+        now = sim.targets()
+        start = {m: {j: float(now[sim.robot.modules[m].actuator[j]]) for j in js}
+                 for m, js in goal.items()}
+        t0 = sim.time
+        while sim.time - t0 < seconds + 0.5 - 1e-9 and (
+                self.world.time < self.world.scenario.seconds - 1e-9):
+            f = min(1.0, (sim.time - t0) / seconds) if seconds > 0 else 1.0
+            self.world.sim.set_targets({m: {j: start[m][j] + f * (v - start[m][j])
+                                          for j, v in js.items()} for m, js in goal.items()})
+            clocked.step(self.world._steps)
+
+    def run(self) -> tuple[bool, str]:
+        """Curl, then climb the IR strength until the latch tolerance holds or time runs
+        out: (ok, reason if not)."""
+        e, chain = self.event, self.chain
+        end = self.world.scenario.seconds
+        limit = self.world.scenario.dock_timeout_s
+        params = docking.DockParams(timeout_s=limit)
+        if len(chain) == 6:
+            for seconds, pitch in docking.standing_curl_stages(chain):
+                self._ramp(seconds, {m: {"yaw": 0.0, "pitch": v} for m, v in pitch.items()}
+                           | {m: {"yaw": 0.0} for m in chain if m not in pitch})
+            joints = [(m, "pitch") for m in chain[::-1][:3]]
+            params = docking.DockParams(timeout_s=limit, scan_deg=1.0, step_deg=1.0)
+        elif len(chain) > 2:
+            self._ramp(mod.CURL_SECONDS, docking.curl_targets(chain))
+            joints = [(m, "yaw") for m in chain[::-1][:3]]
+        else:
+            near = [e.module] + sorted(_neighbours(self.world.known, e.module))[:2]
+            joints = [(m, "yaw") for m in near if m in self.world.sim.robot.modules]
+        if self.world.time >= end - 1e-9:
+            return False, "the run ended during the curl"
+        # no longer than the run has left
+        params = dataclasses.replace(params, timeout_s=min(params.timeout_s,
+                                                           end - self.world.time))
+        result = docking.dock(_Clocked(self.world), joints, self._read, self._latched, params)
+        return result.ok, result.reason
+
+
+def _neighbours(config, module: int) -> set[int]:
+    if config is None or module not in config.modules:
+        return set()
+    return set(graphs.connectivity_graph(config).neighbors(module))
+
+
+def _chain(config, start: int, end: int) -> list[int]:
+    """The modules on a shortest path from `start` to `end` through the configuration's
+    docks, both ends included; [] if there is none."""
+    try:
+        return nx.shortest_path(graphs.connectivity_graph(config), start, end)
+    except (nx.NetworkXNoPath, nx.NodeNotFound):
+        return []
+
+
+def _same(a, b) -> bool:
+    """Two configurations with the same modules and the same docks."""
+    def docks(c):
+        return {tuple(sorted(((x.a, x.port_a), (x.b, x.port_b)))) for x in c.connections}
+    return set(a.modules) == set(b.modules) and docks(a) == docks(b)
+
+
+def run_scenario(scenario: Scenario, catalog: ident.Catalog | None = None,
+                 on_control=None) -> Outcome:
+    """Run a scenario to its end (see Run)."""
+    return Run(scenario, catalog, on_control).run()
+
+
+def summary_lines(outcome: Outcome) -> list[str]:
+    """The lines `conro-mj reconfigure` prints."""
+    lines = []
+    for e in outcome.events:
+        what = f"{e.kind} module {e.module} at {e.at:g} s"
+        if not e.ok:
+            lines.append(f"{what}: failed ({e.reason})")
+            continue
+        if e.detected_s is None:
+            lines.append(f"{what}: done at {e.done_s:.2f} s; no report reached the host")
+            continue
+        found = "unknown shape" if e.identified is None else e.identified
+        det = f"at {e.detected_s:.2f} s"
+        red = "" if e.rediscovered_s is None else f", re-discovered at {e.rediscovered_s:.2f} s"
+        lines.append(f"{what}: detected {det}{red}; now {found} ({e.gait_source or '-'} gait)")
+    for s in outcome.segments:
+        name = s.identified or "unknown shape"
+        lines.append(f"{s.from_s:6.2f}-{s.to_s:6.2f} s  {name} ({s.gait_source}): "
+                     f"{s.distance_m:.3f} m along its heading, {s.displacement_m:.3f} m in all"
+                     f"{'  TIPPED' if s.tipped else ''}")
+    if not outcome.segments:
+        lines.append("no gait ran: the host finished no discovery of a robot it could walk")
+    if outcome.gone:
+        lines.append(f"gone (left the host's robot): {outcome.gone}")
+    if outcome.missing:
+        lines.append(f"missing (silent, or cut off behind a silent module): {outcome.missing}")
+    if outcome.recording:
+        lines.append(f"recording: {outcome.recording}  (open with: rerun {outcome.recording})")
+    return lines

@@ -1,0 +1,1 @@
+"""Stage 3, what the modules learn over the IR links: firmware, discovery, the watch."""

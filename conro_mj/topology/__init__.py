@@ -1,0 +1,1 @@
+"""Stage 4, the configuration as graphs: canonical keys, identification, enumeration."""

@@ -1,0 +1,311 @@
+"""Every non-isomorphic Conro tree of 1..N modules (cf. Chen & Burdick, the paper's ref. [10]).
+
+Level n+1 is built from level n by docking a new module's port 1 into every free passive port
+(2, 3, 4) of every module of every configuration, in both orientations when `orientations`,
+and keeping one configuration per canonical key. Nothing is counted by formula; the tests
+compare the counts with the Fuss-Catalan numbers C(3n, n) / (2n + 1) that they must equal.
+
+Straight-buildable: with all joints straight (and belly-up docks honoured), no two modules'
+boxes overlap, as `conro_mj.robot.geometry.find_overlap` decides. A configuration one of whose
+one-module-smaller sub-configurations already overlaps overlaps too, so the check is skipped
+for those. Also here: small generators (random trees, rings, relabelling) for tests and benches.
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from conro_mj.robot.configuration import BELLY_DOWN, BELLY_UP, Configuration, Connection
+from conro_mj.topology.graphs import ACTIVE_PORT, DEFAULT_TYPE, PASSIVE_PORTS
+from conro_mj.topology.identification import canonical_key
+
+Progress = Callable[[str, int, int], None]  # (stage, done, total)
+OverlapFn = Callable[[Configuration], "tuple[int, int] | None"]
+
+
+@dataclass
+class Enumeration:
+    """Non-isomorphic configurations per size, and for each the indices of its parents."""
+
+    max_modules: int
+    orientations: bool
+    configurations: dict[int, list[Configuration]] = field(default_factory=dict)
+    parents: dict[int, list[list[int]]] = field(default_factory=dict)
+    seconds: float = 0.0
+
+    @property
+    def counts(self) -> dict[int, int]:
+        """Number of non-isomorphic configurations of each size."""
+        return {n: len(c) for n, c in self.configurations.items()}
+
+
+def _reporter(progress: bool | Progress | None) -> Progress | None:
+    """A (stage, done, total) callback: from None/False (none), True (a tqdm bar, drawn only
+    when stderr is a terminal) or a callable."""
+    from conro_mj import progress as pg
+
+    if not progress:
+        return None
+    if callable(progress):
+        return progress
+    if not pg.on_terminal():
+        return None
+    bars: dict = {}
+
+    def bar(stage: str, done: int, total: int) -> None:
+        if stage not in bars:
+            bars[stage] = pg.bar(total, stage, leave=True)
+        b = bars[stage]
+        b.update(done - b.n)
+        if done >= total:
+            b.close()
+    return bar
+
+
+def _free_passive_ports(config: Configuration) -> list[tuple[int, int]]:
+    """(module, port) of each free passive port, in module then port order."""
+    used = {(c.a, c.port_a) for c in config.connections}
+    used |= {(c.b, c.port_b) for c in config.connections}
+    return [(m, p) for m in config.modules for p in PASSIVE_PORTS if (m, p) not in used]
+
+
+def extensions(
+    config: Configuration, orientations: bool = False, module_type: str = DEFAULT_TYPE
+) -> list[Configuration]:
+    """Every configuration made by docking one new module's port 1 into a free passive port."""
+    new = max(config.modules, default=-1) + 1
+    kinds = (BELLY_DOWN, BELLY_UP) if orientations else (BELLY_DOWN,)
+    modules = {**config.modules, new: module_type}
+    out = []
+    for m, p in _free_passive_ports(config):
+        for o in kinds:
+            conn = config.connections + (Connection(new, ACTIVE_PORT, m, p, o),)
+            out.append(Configuration(modules, conn, config.order + (new,)))
+    return out
+
+
+def enumerate_configurations(
+    max_modules: int,
+    orientations: bool = False,
+    progress: bool | Progress | None = None,
+    module_type: str = DEFAULT_TYPE,
+) -> Enumeration:
+    """All non-isomorphic Conro trees of 1..max_modules modules, deduplicated by canonical key.
+
+    `orientations` counts belly-up and belly-down docks as different. `progress`: True for a
+    tqdm bar on stderr, or a callable (stage, done, total).
+    """
+    if max_modules < 1:
+        raise ValueError(f"max_modules must be at least 1, got {max_modules}")
+    report = _reporter(progress)
+    start = time.perf_counter()
+    result = Enumeration(max_modules, orientations)
+    result.configurations[1] = [Configuration({0: module_type}, (), (0,))]
+    result.parents[1] = [[]]
+    for n in range(2, max_modules + 1):
+        index: dict[str, int] = {}
+        level: list[Configuration] = []
+        parents: list[list[int]] = []
+        previous = result.configurations[n - 1]
+        for i, config in enumerate(previous):
+            for child in extensions(config, orientations, module_type):
+                key = canonical_key(child, orientations)
+                j = index.get(key)
+                if j is None:
+                    index[key] = len(level)
+                    level.append(child)
+                    parents.append([i])
+                elif parents[j][-1] != i:
+                    parents[j].append(i)
+            if report:
+                report(f"enumerate {n} modules", i + 1, len(previous))
+        result.configurations[n] = level
+        result.parents[n] = parents
+    result.seconds = time.perf_counter() - start
+    return result
+
+
+class _StraightGeometry:
+    """Poses and collision boxes, all joints straight, of the non-overlapping configurations of
+    the previous level, so that a child costs one pose and the new module's pairs only.
+
+    The test is `geometry.find_overlap`'s, built from its parts (module_poses' child_pose,
+    module_boxes, box_penetration, OVERLAP_TOLERANCE, the 1.2-length reach); calling
+    find_overlap on every configuration of N = 7 took about 13 ms each, 113 s in all.
+    """
+
+    def __init__(self):
+        from conro_mj.robot import geometry
+        from conro_mj.robot.module import LENGTH
+
+        self.g = geometry
+        self.reach = LENGTH * 1.2
+        self.previous: dict[int, dict[int, tuple]] = {}
+        self.current: dict[int, dict[int, tuple]] = {}
+
+    def next_level(self) -> None:
+        self.previous, self.current = self.current, {}
+
+    def overlaps(self, config: Configuration, index: int, parent: int | None) -> bool:
+        """Whether `config` (extending `parent` of the previous level by its newest module)
+        overlaps; remembers its geometry when it does not."""
+        g = self.g
+        if parent is None:  # a single module
+            pose = np.eye(4)
+            self.current[index] = {m: (pose, list(g.module_boxes(pose).values()))
+                                   for m in config.modules}
+            return False
+        last = config.connections[-1]
+        new, (m, port, o) = last.a, (last.b, last.port_b, last.orientation)
+        known = self.previous[parent]
+        pose = g.child_pose(known[m][0], g.Edge(m, port, new, last.port_a, o), {})
+        boxes = list(g.module_boxes(pose).values())
+        here = pose[:3, 3]
+        for other_pose, other_boxes in known.values():
+            if float(np.linalg.norm(other_pose[:3, 3] - here)) >= self.reach:
+                continue
+            for a in other_boxes:
+                for b in boxes:
+                    if _spheres_apart(a, b):
+                        continue  # disjoint bounding spheres: box_penetration would be <= 0
+                    if g.box_penetration(a, b) > g.OVERLAP_TOLERANCE:
+                        return True
+        self.current[index] = {**known, new: (pose, boxes)}
+        return False
+
+
+def _spheres_apart(a, b) -> bool:
+    """Whether the boxes' circumscribed spheres are disjoint (then the boxes are too)."""
+    gap = float(np.linalg.norm(a.center - b.center))
+    return gap > float(np.linalg.norm(a.half)) + float(np.linalg.norm(b.half))
+
+
+def straight_buildable(
+    enumeration: Enumeration,
+    overlap: OverlapFn | None = None,
+    progress: bool | Progress | None = None,
+) -> dict[int, int]:
+    """How many configurations of each size have no overlapping modules with joints straight.
+
+    A configuration with an overlapping parent overlaps without being checked. `overlap(config)`
+    returns an overlapping pair or None (e.g. geometry.find_overlap) and is called on the others;
+    by default only the newest module's pairs are tested, with geometry's own functions.
+    """
+    return {n: flags.count(False)
+            for n, flags in overlap_flags(enumeration, overlap, progress).items()}
+
+
+def buildable_configurations(enumeration: Enumeration, n: int) -> list[Configuration]:
+    """The configurations of n modules that build with straight joints, in enumeration order."""
+    flags = overlap_flags(enumeration)[n]
+    return [c for c, bad in zip(enumeration.configurations[n], flags, strict=True) if not bad]
+
+
+def overlap_flags(
+    enumeration: Enumeration,
+    overlap: OverlapFn | None = None,
+    progress: bool | Progress | None = None,
+) -> dict[int, list[bool]]:
+    """Per size, per configuration (in enumeration order): whether straight joints make two
+    of its modules overlap (see straight_buildable)."""
+    report = _reporter(progress)
+    geometry = _StraightGeometry() if overlap is None else None
+    overlapping: dict[int, list[bool]] = {}
+    for n, level in enumeration.configurations.items():
+        flags = []
+        if geometry is not None:
+            geometry.next_level()
+        for i, config in enumerate(level):
+            parents = enumeration.parents[n][i]
+            if any(overlapping[n - 1][j] for j in parents):
+                flags.append(True)
+            elif overlap is not None:
+                flags.append(overlap(config) is not None)
+            else:
+                flags.append(geometry.overlaps(config, i, parents[0] if parents else None))
+            if report:
+                report(f"straight-buildable {n} modules", i + 1, len(level))
+        overlapping[n] = flags
+    return overlapping
+
+
+def count_configurations(
+    max_modules: int,
+    orientations: bool = False,
+    progress: bool | Progress | None = None,
+    buildable: bool = True,
+    overlap: OverlapFn | None = None,
+) -> dict:
+    """Plain data for `conro-mj enumerate --json`:
+    {"counts": {"1": c1, ...}, "straight_buildable": {"1": b1, ...} or None}."""
+    result = enumerate_configurations(max_modules, orientations, progress)
+    counts = {str(n): c for n, c in result.counts.items()}
+    built = None
+    if buildable:
+        built = {str(n): b for n, b in straight_buildable(result, overlap, progress).items()}
+    return {"counts": counts, "straight_buildable": built}
+
+
+# --- generators for tests and benches -------------------------------------------------------
+
+
+def random_tree(
+    n: int, rng: random.Random | int | None = None, orientations: bool = False,
+    types: tuple[str, ...] = (DEFAULT_TYPE,),
+) -> Configuration:
+    """A random Conro tree of n modules (IDs 0..n-1): each new module docks its port 1 into a
+    uniformly chosen free passive port."""
+    rng = rng if isinstance(rng, random.Random) else random.Random(rng)
+    modules = {0: rng.choice(types)}
+    free = [(0, p) for p in PASSIVE_PORTS]
+    connections = []
+    for new in range(1, n):
+        m, p = free.pop(rng.randrange(len(free)))
+        o = rng.choice((BELLY_DOWN, BELLY_UP)) if orientations else BELLY_DOWN
+        modules[new] = rng.choice(types)
+        connections.append(Connection(new, ACTIVE_PORT, m, p, o))
+        free += [(new, q) for q in PASSIVE_PORTS]
+    return Configuration(modules, tuple(connections))
+
+
+def ring(n: int, module_type: str = DEFAULT_TYPE) -> Configuration:
+    """A loop of n modules: module i's port 1 into module i+1's port 3, the last into the first."""
+    if n < 2:
+        raise ValueError(f"a ring needs at least 2 modules, got {n}")
+    return Configuration({i: module_type for i in range(n)},
+                         tuple(Connection(i, ACTIVE_PORT, (i + 1) % n, 3) for i in range(n)))
+
+
+def relabelled(
+    config: Configuration, rng: random.Random | int | None = None, id_offset: int = 100
+) -> Configuration:
+    """The same configuration with shuffled module IDs, order, connection order and sides
+    (the anchor, if any, renamed with its module)."""
+    rng = rng if isinstance(rng, random.Random) else random.Random(rng)
+    old = list(config.modules)
+    new = rng.sample(range(id_offset, id_offset + 10 * len(old) + 1), len(old))
+    ren = dict(zip(old, new, strict=True))
+    modules = {ren[m]: config.modules[m] for m in rng.sample(old, len(old))}
+    conns = []
+    for c in config.connections:
+        if rng.random() < 0.5:
+            conns.append(Connection(ren[c.a], c.port_a, ren[c.b], c.port_b, c.orientation))
+        else:
+            conns.append(Connection(ren[c.b], c.port_b, ren[c.a], c.port_a, c.orientation))
+    rng.shuffle(conns)
+    order = list(modules)
+    rng.shuffle(order)
+    anchor = None if config.anchor is None else (ren[config.anchor[0]], config.anchor[1])
+    return Configuration(modules, tuple(conns), tuple(order), anchor)
+
+
+__all__ = [
+    "Enumeration", "buildable_configurations", "count_configurations",
+    "enumerate_configurations", "extensions", "overlap_flags", "random_tree", "relabelled",
+    "ring", "straight_buildable",
+]
