@@ -27,7 +27,7 @@ Robots: catalog snake6 with its gait; 30- and 100-module snakes with the caterpi
 - `discovery_messages`: messages and hops of pipeline discovery over the paper's count for
   the same robot (see `paper_count`).
 
-Usage: python scripts/bench.py [--json] [--seconds S] [--repeat N]. Runs in about four minutes:
+Usage: python scripts/bench.py [--json] [--seconds S] [--repeat N] [--clock wall|cpu]. Runs in about four minutes:
 short passes (5 s of gait) and many rounds (30, 12 and 6), since a ratio between neighbouring
 passes is steadier the shorter they are.
 """
@@ -65,6 +65,7 @@ from conro_mj.topology.enumerate import random_tree, relabelled, ring  # noqa: E
 SETTLE_S = 0.5
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # incl. ctrl and the solver's warm start
 PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS  # what mujoco.rollout starts from
+CLOCK = [time.perf_counter]  # the passes' clock: wall time, or --clock cpu (process time)
 
 
 # A caterpillar for long snakes: with a wave of 3 modules a joint bending 30 degrees keeps
@@ -150,10 +151,10 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
     def pipeline_pass():
         ir = IRSensor(robot, period=pipeline.IR_PERIOD_S)
         restore()
-        t0 = time.perf_counter()
+        t0 = CLOCK[0]()
         walk = run_gait(sim, gait, mapping, seconds,
                         on_control=lambda s, t, targets: ir.update(s.data))
-        return time.perf_counter() - t0, walk
+        return CLOCK[0]() - t0, walk
 
     def watch_pass():
         """The pipeline with the firmware's topology watch on the physics clock: its events
@@ -165,7 +166,7 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
         while not w.history:
             w.advance(w.now + 0.1)
         offset = w.now
-        t0 = time.perf_counter()
+        t0 = CLOCK[0]()
         start = sim.time
         last = [None]
 
@@ -180,7 +181,7 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
                       ahead=offset + links.time + ir.period - start - 1e-6)
 
         run_gait(sim, gait, mapping, seconds, on_control=hook)
-        return time.perf_counter() - t0, w
+        return CLOCK[0]() - t0, w
 
     # an untimed pass records the control of every physics step (and checks for NaN: Sim
     # raises PhysicsDiverged); bare MuJoCo then replays exactly these controls
@@ -201,10 +202,10 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
     bare_data = mujoco.MjData(model)
 
     def bare_pass():
-        t0 = time.perf_counter()
+        t0 = CLOCK[0]()
         rollout.rollout([model], [bare_data], physics[None], control, nstep=steps,
                         initial_warmstart=warmstart[None], skip_checks=True)
-        return time.perf_counter() - t0
+        return CLOCK[0]() - t0
 
     # rounds of bare, pipeline, bare, watch passes: each ratio is taken between neighbouring
     # passes (the machine's speed drifts over seconds), its median over the rounds reported
@@ -248,7 +249,11 @@ def main(argv=None) -> int:
     p.add_argument("--json", action="store_true")
     p.add_argument("--seconds", type=float, default=5.0, help="simulated s of gait per pass")
     p.add_argument("--repeat", type=int, default=6, help="rounds of timed passes")
+    p.add_argument("--clock", choices=["wall", "cpu"], default="wall",
+                   help="time passes by wall clock or by the process's CPU time (which a "
+                        "shared machine's preemption does not inflate)")
     args = p.parse_args(argv)
+    CLOCK[0] = time.process_time if args.clock == "cpu" else time.perf_counter
     start = time.perf_counter()
     catalog = cat.load_catalog()
     snake6 = cat.find(catalog, "snake6")
