@@ -1,6 +1,9 @@
 """Rerun recordings read back with rerun.chunk.RrdReader; the mp4 clip read back with imageio."""
 
 import dataclasses
+import hashlib
+import json
+from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
@@ -231,6 +234,64 @@ def content(path):
                 for n in b.schema.names if n != "rerun.controls.RowId"}
         out.append((c.entity_path, repr(cols)))
     return sorted(out)
+
+
+DIGEST = Path(__file__).with_name("recording_digest.json")
+
+
+def digest(path) -> dict[str, dict[str, list]]:
+    """Per entity and column (with the timelines it is on): [rows, sha256 of every
+    non-float leaf (times, texts, ids, colors...), sum of the float leaves, sum of their
+    absolute values]. Rows are sorted first, so chunking does not matter."""
+    merged: dict[str, dict[str, list]] = {}
+    for c in RrdReader(path).stream().to_chunks():
+        b = c.to_record_batch()
+        times = [n for n in ("sim_time", "link_time") if n in b.schema.names]
+        tv = [b.column(n).cast(pa.int64()).to_pylist() for n in times]
+        for n in b.schema.names:
+            if n != "rerun.controls.RowId" and n not in times:
+                key = f"{n}@{','.join(times) or 'static'}"
+                merged.setdefault(c.entity_path, {}).setdefault(key, []).extend(
+                    zip(zip(*tv, strict=True) if tv else [()] * b.num_rows,
+                        b.column(n).to_pylist(), strict=True))
+    out: dict[str, dict[str, list]] = {}
+    for entity, cols in merged.items():
+        for key, pairs in cols.items():
+            floats: list[float] = []
+
+            def exact(v, floats=floats):
+                if isinstance(v, float):
+                    floats.append(v)
+                    return "f"
+                if isinstance(v, dict):
+                    return {k: exact(x) for k, x in sorted(v.items())}
+                if isinstance(v, list | tuple):
+                    return [exact(x) for x in v]
+                return v
+
+            shape = sorted(repr(exact(p)) for p in sorted(pairs, key=repr))
+            out.setdefault(entity, {})[key] = [
+                len(pairs), hashlib.sha256("\n".join(shape).encode()).hexdigest()[:16],
+                float(np.sum(floats)), float(np.sum(np.abs(floats)))]
+    return out
+
+
+def assert_same_digest(got: dict, want: dict) -> None:
+    """Equal entities, columns, rows and exact leaves; float sums within 1e-9 relative."""
+    assert sorted(got) == sorted(want)
+    for entity, cols in want.items():
+        assert sorted(got[entity]) == sorted(cols), entity
+        for key, (n, sha, total, size) in cols.items():
+            g = got[entity][key]
+            assert g[:2] == [n, sha], (entity, key, g, (n, sha))
+            assert g[2] == pytest.approx(total, rel=1e-9, abs=1e-9), (entity, key)
+            assert g[3] == pytest.approx(size, rel=1e-9, abs=1e-9), (entity, key)
+
+
+def test_the_walk_reads_back_as_before_the_split(run):
+    """The recording of the `run` fixture, digested, equals what the one-class Recorder
+    (before issue 14 split it) wrote: tests/recording_digest.json."""
+    assert_same_digest(digest(run[1]), json.loads(DIGEST.read_text())["quadruped_walk"])
 
 
 def test_same_run_same_recorded_content(tmp_path, catalog):

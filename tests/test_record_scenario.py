@@ -1,11 +1,13 @@
 """The recording of a scenario run, read back: events, latches, gaits, frames, discoveries."""
 
+import json
+
 import pytest
 
 from conro_mj.runs import scenario
 from conro_mj.runs.record_scenario import record_scenario
 
-from .test_record import rows
+from .test_record import DIGEST, assert_same_digest, digest, rows
 
 
 @pytest.fixture(scope="module")
@@ -51,6 +53,13 @@ def test_the_motion_follows_the_rebuilt_scene(recorded):
     pos = rows(path, "/world/robot/m9/body", "Transform3D:translation", "sim_time")
     assert pos[-1][0] == pytest.approx(6.0, abs=0.05)  # logged past the event
     assert pos[0][0] < 3.0
+
+
+def test_the_scenario_reads_back_as_before_the_split(recorded):
+    """The `recorded` fixture, digested, equals what the recorder wrote before issue 14
+    split it (tests/recording_digest.json)."""
+    want = json.loads(DIGEST.read_text())["quadruped_drops_leg"]
+    assert_same_digest(digest(recorded[1]), want)
 
 
 def test_a_guided_approach_records_its_ir_strength(tmp_path):
