@@ -1,12 +1,10 @@
 """Rerun recordings read back with rerun.chunk.RrdReader; the mp4 clip read back with imageio."""
 
 import dataclasses
-import hashlib
 import json
-from pathlib import Path
+from contextlib import nullcontext
 
 import numpy as np
-import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
@@ -14,7 +12,9 @@ from conro_mj.control import catalog as cat
 from conro_mj.physics.ir import HOST_ID, IRLinks
 from conro_mj.robot import module as mod
 from conro_mj.robot import shapes
-from conro_mj.runs import pipeline, record
+from conro_mj.runs import pipeline, record, record_scene
+
+from .readback import DIGEST, assert_same_digest, content, digest, entities, rows
 
 SECONDS = 1.5
 RATE = 25.0
@@ -30,41 +30,8 @@ def run(tmp_path_factory, catalog):
     """The paper's quadruped (branching discovery), recorded for SECONDS of gait."""
     path = tmp_path_factory.mktemp("rec") / "quadruped.rrd"
     walked, out = record.record_walk(cat.find(catalog, "quadruped").assembly, path, SECONDS,
-                                     catalog, rate_hz=RATE)
+                                     catalog=catalog, rate_hz=RATE)
     return walked, out
-
-
-def chunks(path, entity):
-    """The chunks of exactly `entity` (the filter also matches its children)."""
-    return [c for c in RrdReader(path).stream().filter(content=entity).to_chunks()
-            if c.entity_path == entity]
-
-
-def rows(path, entity, column, timeline=None, mono=False):
-    """(time in s or None, value) of every row with `column`, sorted by time on `timeline`;
-    `mono`: the component holds one value per row (text), unwrapped."""
-    out = []
-    for c in chunks(path, entity):
-        b = c.to_record_batch()
-        if column not in b.schema.names:
-            continue
-        if timeline is None:
-            times = [None] * b.num_rows
-        elif timeline in b.schema.names:
-            times = [None if v is None else v / 1e9
-                     for v in b.column(timeline).cast(pa.int64()).to_pylist()]
-        else:
-            continue
-        values = b.column(column).to_pylist()
-        if mono:
-            values = [v[0] if v else None for v in values]
-        out += [(t, v) for t, v in zip(times, values, strict=True)
-                if timeline is None or t is not None]
-    return sorted(out, key=lambda r: r[0] if r[0] is not None else -1.0)
-
-
-def entities(path):
-    return {c.entity_path for c in RrdReader(path).stream().to_chunks()}
 
 
 def test_expected_entities_exist(run):
@@ -79,12 +46,12 @@ def test_expected_entities_exist(run):
         want |= {f"/world/robot/m{m}/{seg}" for seg in mod.SEGMENTS}
         want.add(f"/world/robot/m{m}/body/label")
         want |= {f"/gait/{j}/m{m}/{w}" for j in mod.JOINTS for w in ("target", "measured")}
-    want |= {f"/world/ir/{record.link_name(a, b)}" for a, b in record.ir_pairs(
+    want |= {f"/world/ir/{record_scene.link_name(a, b)}" for a, b in record_scene.ir_pairs(
         walked.sensed.links)}
     assert want <= got, sorted(want - got)
-    assert len(record.ir_pairs(walked.sensed.links)) == 5  # the quadruped's five docks
+    assert len(record_scene.ir_pairs(walked.sensed.links)) == 5  # the quadruped's five docks
     mesh = rows(path, f"/world/robot/m{robot.assembly.ids[0]}/passive", "Mesh3D:vertex_positions")
-    assert len(mesh) == 1 and len(mesh[0][1]) == len(record.segment_meshes()["passive"][0])
+    assert len(mesh) == 1 and len(mesh[0][1]) == len(record_scene.segment_meshes()["passive"][0])
     store = RrdReader(path).recordings()[0]
     assert store.recording_id == record.recording_id(robot.assembly, SECONDS,
                                                     extra=f"rate={RATE}|settle=None|friction=0.3")
@@ -177,7 +144,7 @@ def test_ir_links_appear_and_vanish(tmp_path):
     """A link missing from one IR snapshot gets an empty row, then its strip again."""
     sensed = pipeline.sense(shapes.snake(3), settle_s=0.2)
     links = sensed.links
-    (a, b) = record.ir_pairs(links)[0]
+    (a, b) = record_scene.ir_pairs(links)[0]
     cut = IRLinks({k: v for k, v in links.peer.items() if k not in (a, b)}, 0.1)
     rec = record.Recorder(tmp_path / "ir.rrd", rate_hz=10.0)
     targets = {m: dict.fromkeys(mod.JOINTS, 0.0) for m in sensed.robot.modules}
@@ -185,16 +152,57 @@ def test_ir_links_appear_and_vanish(tmp_path):
                     (0.2, dataclasses.replace(links, time=0.2))):
         rec.on_control(sensed.sim, t, targets, snap)
     path = rec.close()
-    got = rows(path, f"/world/ir/{record.link_name(a, b)}", "LineStrips3D:strips", "sim_time")
+    got = rows(path, f"/world/ir/{record_scene.link_name(a, b)}", "LineStrips3D:strips", "sim_time")
     assert [(t, len(s)) for t, s in got] == [(0.0, 1), (0.1, 0), (0.2, 1)]
-    other = record.ir_pairs(links)[1]
-    kept = rows(path, f"/world/ir/{record.link_name(*other)}", "LineStrips3D:strips", "sim_time")
+    other = record_scene.ir_pairs(links)[1]
+    kept = rows(path, f"/world/ir/{record_scene.link_name(*other)}", "LineStrips3D:strips",
+                "sim_time")
     assert all(len(s) == 1 for _, s in kept)
-    assert HOST_ID not in {p[0] for pair in record.ir_pairs(links) for p in pair}
+    assert HOST_ID not in {p[0] for pair in record_scene.ir_pairs(links) for p in pair}
+
+
+@pytest.fixture(scope="module")
+def snake3():
+    return pipeline.sense(shapes.snake(3), settle_s=0.2)
+
+
+@pytest.mark.parametrize("interrupted", [False, True], ids=["block ends", "Ctrl-C in it"])
+def test_a_with_block_closes_the_recording(tmp_path, snake3, interrupted):
+    """What on_control buffered (sent only by a flush) is in the file once the block ends,
+    by its last line or by an exception; a second close does nothing."""
+    targets = {m: dict.fromkeys(mod.JOINTS, 0.0) for m in snake3.robot.modules}
+    with (pytest.raises(KeyboardInterrupt) if interrupted else nullcontext(),
+          record.Recorder(tmp_path / "w.rrd", rate_hz=10.0) as rec):
+        for t in (0.0, 0.1):
+            rec.on_control(snake3.sim, t, targets, snake3.links)
+        if interrupted:
+            raise KeyboardInterrupt
+    assert len(RrdReader(rec.path).recordings()) == 1
+    moved = rows(rec.path, "/world/robot/m1/body", "Transform3D:translation", "sim_time")
+    assert [t for t, _ in moved] == [0.0, 0.1]
+    assert len(rows(rec.path, "/gait/power", "Scalars:scalars", "sim_time")) == 2
+    assert rec.close() == rec.path
+
+
+@pytest.mark.parametrize("interrupted", [False, True], ids=["block ends", "Ctrl-C in it"])
+def test_a_with_block_finishes_the_clip(tmp_path, snake3, interrupted):
+    """An mp4 is readable only once its writer is closed: the block's end closes it."""
+    imageio = pytest.importorskip("imageio.v2")
+    with (pytest.raises(KeyboardInterrupt) if interrupted else nullcontext(),
+          record.Filmer(tmp_path / "f.mp4", width=32, height=24) as film):
+        for t in (0.0, 0.05):  # 30 fps: a frame at 0 and one at 1/30 s
+            film.on_control(snake3.sim, t)
+        if interrupted:
+            raise KeyboardInterrupt
+    reader = imageio.get_reader(film.path)
+    assert sum(1 for _ in reader) == 2  # (list() would ask len(), which is inf)
+    reader.close()
+    assert film.close() == film.path
 
 
 def test_unknown_robot_is_recorded_with_its_synthesized_gait(tmp_path, catalog):
-    walked, path = record.record_walk(shapes.snake(3), tmp_path / "u.rrd", 1.0, catalog)
+    walked, path = record.record_walk(shapes.snake(3), tmp_path / "u.rrd", 1.0,
+                                      catalog=catalog)
     assert walked.walk is not None and walked.gait_source == "synthesized"
     got = entities(path)
     assert "/world/robot/m1/body" in got and "/discovery/graph" in got
@@ -208,8 +216,8 @@ def test_unknown_robot_is_recorded_with_its_synthesized_gait(tmp_path, catalog):
 
 
 def test_unknown_robot_catalog_only_is_recorded_without_a_gait(tmp_path, catalog):
-    walked, path = record.record_walk(shapes.snake(3), tmp_path / "u.rrd", 1.0, catalog,
-                                      gait_source="catalog")
+    walked, path = record.record_walk(shapes.snake(3), tmp_path / "u.rrd", 1.0,
+                                      catalog=catalog, gait_source="catalog")
     assert walked.walk is None
     got = entities(path)
     assert "/world/robot/m1/body" in got
@@ -224,70 +232,6 @@ def test_recording_id_is_a_function_of_the_run():
     assert record.recording_id(a, 2.0) != record.recording_id(a, 3.0)
 
 
-def content(path):
-    """Every chunk's entity and data, without rerun's time-based row ids."""
-    out = []
-    for c in RrdReader(path).stream().to_chunks():
-        b = c.to_record_batch()
-        cols = {n: (b.column(n).cast(pa.int64()) if pa.types.is_duration(b.column(n).type)
-                    else b.column(n)).to_pylist()
-                for n in b.schema.names if n != "rerun.controls.RowId"}
-        out.append((c.entity_path, repr(cols)))
-    return sorted(out)
-
-
-DIGEST = Path(__file__).with_name("recording_digest.json")
-
-
-def digest(path) -> dict[str, dict[str, list]]:
-    """Per entity and column (with the timelines it is on): [rows, sha256 of every
-    non-float leaf (times, texts, ids, colors...), sum of the float leaves, sum of their
-    absolute values]. Rows are sorted first, so chunking does not matter."""
-    merged: dict[str, dict[str, list]] = {}
-    for c in RrdReader(path).stream().to_chunks():
-        b = c.to_record_batch()
-        times = [n for n in ("sim_time", "link_time") if n in b.schema.names]
-        tv = [b.column(n).cast(pa.int64()).to_pylist() for n in times]
-        for n in b.schema.names:
-            if n != "rerun.controls.RowId" and n not in times:
-                key = f"{n}@{','.join(times) or 'static'}"
-                merged.setdefault(c.entity_path, {}).setdefault(key, []).extend(
-                    zip(zip(*tv, strict=True) if tv else [()] * b.num_rows,
-                        b.column(n).to_pylist(), strict=True))
-    out: dict[str, dict[str, list]] = {}
-    for entity, cols in merged.items():
-        for key, pairs in cols.items():
-            floats: list[float] = []
-
-            def exact(v, floats=floats):
-                if isinstance(v, float):
-                    floats.append(v)
-                    return "f"
-                if isinstance(v, dict):
-                    return {k: exact(x) for k, x in sorted(v.items())}
-                if isinstance(v, list | tuple):
-                    return [exact(x) for x in v]
-                return v
-
-            shape = sorted(repr(exact(p)) for p in sorted(pairs, key=repr))
-            out.setdefault(entity, {})[key] = [
-                len(pairs), hashlib.sha256("\n".join(shape).encode()).hexdigest()[:16],
-                float(np.sum(floats)), float(np.sum(np.abs(floats)))]
-    return out
-
-
-def assert_same_digest(got: dict, want: dict) -> None:
-    """Equal entities, columns, rows and exact leaves; float sums within 1e-9 relative."""
-    assert sorted(got) == sorted(want)
-    for entity, cols in want.items():
-        assert sorted(got[entity]) == sorted(cols), entity
-        for key, (n, sha, total, size) in cols.items():
-            g = got[entity][key]
-            assert g[:2] == [n, sha], (entity, key, g, (n, sha))
-            assert g[2] == pytest.approx(total, rel=1e-9, abs=1e-9), (entity, key)
-            assert g[3] == pytest.approx(size, rel=1e-9, abs=1e-9), (entity, key)
-
-
 def test_the_walk_reads_back_as_before_the_split(run):
     """The recording of the `run` fixture, digested, equals what the one-class Recorder
     (before issue 14 split it) wrote: tests/recording_digest.json."""
@@ -296,8 +240,8 @@ def test_the_walk_reads_back_as_before_the_split(run):
 
 def test_same_run_same_recorded_content(tmp_path, catalog):
     a = cat.find(catalog, "snake6").assembly
-    _, p1 = record.record_walk(a, tmp_path / "a.rrd", 0.5, catalog)
-    _, p2 = record.record_walk(a, tmp_path / "b.rrd", 0.5, catalog)
+    _, p1 = record.record_walk(a, tmp_path / "a.rrd", 0.5, catalog=catalog)
+    _, p2 = record.record_walk(a, tmp_path / "b.rrd", 0.5, catalog=catalog)
     assert content(p1) == content(p2)
 
 
@@ -322,7 +266,7 @@ def test_stl_reader_agrees_with_trimesh():
 
     for seg in mod.SEGMENTS:
         ref = trimesh.load(ASSETS_DIR / f"{seg}.stl", force="mesh")
-        v, f, n = record.read_binary_stl(ASSETS_DIR / f"{seg}.stl")
+        v, f, n = record_scene.read_binary_stl(ASSETS_DIR / f"{seg}.stl")
         assert len(v) == len(ref.vertices) and len(f) == len(ref.faces)
         order = np.lexsort(v.T[::-1])
         ref_order = np.lexsort(np.asarray(ref.vertices).T[::-1])

@@ -7,7 +7,7 @@ import pytest
 from conro_mj.runs import scenario
 from conro_mj.runs.record_scenario import record_scenario
 
-from .test_record import DIGEST, assert_same_digest, digest, rows
+from .readback import DIGEST, assert_same_digest, digest, rows
 
 
 @pytest.fixture(scope="module")

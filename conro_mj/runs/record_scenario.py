@@ -12,27 +12,34 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import rerun as rr
 
 from conro_mj.robot import module as mod
 from conro_mj.runs.reconfigure import Outcome, Run
-from conro_mj.runs.record import (
-    Recorder,
+from conro_mj.runs.record import Recorder, recording_id
+from conro_mj.runs.record_discovery import (
     adjacency_edges,
     discovery_text,
     frame_level,
     matrix_image,
-    recording_id,
+    payload_of,
 )
 from conro_mj.runs.scenario import Scenario
 
+__all__ = ["ScenarioRecorder", "record_scenario"]
+
 
 class ScenarioRecorder:
-    """Use `on_control` as the Run's hook, then `log_outcome(run, outcome)` and `close()`."""
+    """A scenario run's rerun recording. Use `on_control` as the Run's hook, then
+    `log_outcome(run, outcome)`; close it (or use it with `with`, which closes it also when
+    an exception ends the block).
+
+    Args:
+        path: the .rrd to write.
+        scenario: the scenario run (its name, and the inputs its recording id comes from).
+    """
 
     def __init__(self, path: str | Path, scenario: Scenario):
-        import rerun as rr
-
-        self.rr = rr
         extra = "|".join(repr(e) for e in scenario.events) + f"|loss={scenario.loss}"
         self.base = Recorder(path, name=scenario.name, recording_id=recording_id(
             scenario.assembly, scenario.seconds, scenario.seed, extra))
@@ -40,7 +47,15 @@ class ScenarioRecorder:
         self._robot = None
         self.strength: list[tuple[float, float]] = []
 
+    def __enter__(self) -> ScenarioRecorder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
     def on_control(self, run: Run, t: float) -> None:
+        """The Run's hook (every control period): the motion through `Recorder.on_control`
+        (following a rebuilt scene), the IR strength during a guided approach."""
         sim = run.sim
         if self.base.started and sim.robot is not self._robot:
             self.base.rebind(sim)
@@ -54,7 +69,7 @@ class ScenarioRecorder:
 
     def log_outcome(self, run: Run, outcome: Outcome) -> None:
         """Everything known after the run: events, latch states, gaits, frames, discoveries."""
-        rr, rec = self.rr, self.rec
+        rec = self.rec
         self._events(outcome)
         self._latches(run, outcome)
         for seg in outcome.segments:
@@ -104,8 +119,8 @@ class ScenarioRecorder:
         if rows:
             rows.sort(key=lambda r: r[0])
             t, text, level = zip(*rows, strict=True)
-            self.rec.send_columns("/events", indexes=[self.rr.TimeColumn(
-                "sim_time", duration=np.array(t))], columns=self.rr.TextLog.columns(
+            self.rec.send_columns("/events", indexes=[rr.TimeColumn(
+                "sim_time", duration=np.array(t))], columns=rr.TextLog.columns(
                 text=list(text), level=list(level)))
 
     def _latches(self, run: Run, outcome: Outcome) -> None:
@@ -119,29 +134,36 @@ class ScenarioRecorder:
                 changes.append((e.done_s, dict(closed)))
         times = np.array([t for t, _ in changes])
         for m in run.sim.robot.modules:
-            self.rec.send_columns(f"/latches/m{m}", indexes=[self.rr.TimeColumn(
-                "sim_time", duration=times)], columns=self.rr.Scalars.columns(
+            self.rec.send_columns(f"/latches/m{m}", indexes=[rr.TimeColumn(
+                "sim_time", duration=times)], columns=rr.Scalars.columns(
                 scalars=np.array([float(c[m]) for _, c in changes])))
 
     def close(self) -> Path:
+        """Send what is buffered and finish the file; returns its path."""
         return self.base.close()
 
 
 def _frame(e) -> str:
-    kind = type(getattr(e.frame, "payload", None)).__name__
+    kind = type(payload_of(e)).__name__
     far = "nowhere" if e.receiver is None else f"m{e.receiver[0]}.p{e.receiver[1]}"
     lost = " (lost)" if e.lost else ""
     return f"{kind} m{e.sender[0]}.p{e.sender[1]} -> {far}{lost}"
 
 
 def record_scenario(scenario: Scenario, path: str | Path, catalog=None) -> Outcome:
-    """Run a scenario with its recording; the outcome names the recording's path."""
-    recorder = ScenarioRecorder(path, scenario)
-    try:
+    """Run a scenario with its recording.
+
+    Args:
+        scenario: what to run.
+        path: the .rrd to write.
+        catalog: the catalog to identify against (None: the built-in one).
+
+    Returns:
+        The run's Outcome, its `recording` the path of the .rrd.
+    """
+    with ScenarioRecorder(path, scenario) as recorder:
         run = Run(scenario, catalog, on_control=recorder.on_control, trace=True)
         outcome = run.run()
         recorder.log_outcome(run, outcome)
-    finally:
-        out = recorder.close()
-    outcome.recording = str(out)
+    outcome.recording = str(recorder.base.path)
     return outcome
