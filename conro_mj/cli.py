@@ -170,7 +170,7 @@ def cmd_walk(args) -> int:
 
         recording = Path(args.record) if args.record else record.default_path(name)
         check_output(recording, "--record" if args.record else "the recording")
-        run, recording = record.record_walk(assembly, recording, args.seconds, catalog,
+        run, recording = record.record_walk(assembly, recording, args.seconds, catalog=catalog,
                                             spawn_viewer=args.viewer, name=name,
                                             video=args.video, progress=progress, **options)
     elif args.video:

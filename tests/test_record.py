@@ -200,6 +200,12 @@ def test_a_with_block_finishes_the_clip(tmp_path, snake3, interrupted):
     assert film.close() == film.path
 
 
+def test_record_walk_takes_all_but_the_first_three_by_keyword(tmp_path, catalog):
+    with pytest.raises(TypeError, match="positional"):
+        record.record_walk(shapes.snake(3), tmp_path / "k.rrd", 1.0, catalog)
+    assert not (tmp_path / "k.rrd").exists()
+
+
 def test_unknown_robot_is_recorded_with_its_synthesized_gait(tmp_path, catalog):
     walked, path = record.record_walk(shapes.snake(3), tmp_path / "u.rrd", 1.0,
                                       catalog=catalog)

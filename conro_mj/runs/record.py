@@ -270,8 +270,8 @@ def chain(*hooks: Hook | None) -> Hook:
     return hook
 
 
-def record_walk(assembly: Assembly, path: str | Path, seconds: float, catalog=None,
-                rate_hz: float = RATE_HZ, *, spawn_viewer: bool = False, name: str | None = None,
+def record_walk(assembly: Assembly, path: str | Path, seconds: float, *, catalog=None,
+                rate_hz: float = RATE_HZ, spawn_viewer: bool = False, name: str | None = None,
                 video: str | Path | None = None, fps: int = 30, width: int = 640,
                 height: int = 480, shadows: bool = False, settle_s: float | None = None,
                 progress: bool = False, **walk_options) -> tuple[pipeline.Walked, Path]:

@@ -132,7 +132,7 @@ class Filmer:
         return self.path
 
 
-def render_video(source: Assembly, path: str | Path, seconds: float, fps: int = 30,
+def render_video(source: Assembly, path: str | Path, seconds: float, *, fps: int = 30,
                  width: int = 640, height: int = 480, catalog=None, shadows: bool = False,
                  progress: bool = False, **walk_options) -> tuple[pipeline.Walked, Path]:
     """Walk an Assembly and film it. A finished `Walked` cannot be filmed (its states are
