@@ -27,9 +27,9 @@ Robots: catalog snake6 with its gait; 30- and 100-module snakes with the caterpi
 - `discovery_messages`: messages and hops of pipeline discovery over the paper's count for
   the same robot (see `paper_count`).
 
-Usage: python scripts/bench.py [--json] [--seconds S] [--repeat N] [--clock wall|cpu]. Runs in about four minutes:
-short passes (5 s of gait) and many rounds (30, 12 and 6), since a ratio between neighbouring
-passes is steadier the shorter they are.
+Usage: python scripts/bench.py [--json] [--seconds S] [--repeat N] [--clock wall|cpu].
+Runs in about four minutes: short passes (5 s of gait) and many rounds (30, 12 and 6), since
+a ratio between neighbouring passes is steadier the shorter they are.
 """
 
 from __future__ import annotations
