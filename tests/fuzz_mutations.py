@@ -10,9 +10,9 @@ from hypothesis import strategies as st
 from conro_mj.robot import shapes
 
 BASES = {
-    "quadruped": shapes.quadruped().to_dict(),
-    "loop6": shapes.loop(6).to_dict(),
-    "snake3": {**shapes.snake(3).to_dict(),
+    "quadruped": shapes.quadruped().to_json(),
+    "loop6": shapes.loop(6).to_json(),
+    "snake3": {**shapes.snake(3).to_json(),
                "spare": [{"id": 12, "position": [0.3, 0.0, 0.02], "euler_deg": [0, 0, 90]}],
                "joints": {"2": {"yaw": 10, "pitch": -20}}, "euler_deg": [180, 0, 0]},
 }

@@ -111,7 +111,7 @@ def test_overlap_names_both_modules():
 
 
 def test_loop_that_does_not_close_is_refused():
-    a = shapes.loop(6).to_dict()
+    a = shapes.loop(6).to_json()
     a["joints"] = {k: {"yaw": 0, "pitch": -50} for k in a["joints"]}
     with pytest.raises(AssemblyError) as e:
         from_dict(a)
@@ -125,3 +125,31 @@ def test_bad_json_file_and_missing_file(tmp_path):
         load_assembly(bad)
     with pytest.raises(AssemblyError, match="cannot read"):
         load_assembly(tmp_path / "missing.json")
+
+
+# What the old Assembly.to_dict gave for BASE turned by 45 degrees (captured before the rename):
+# every key filled in, numbers as floats, the default orientation written out.
+BASE_JSON = {
+    "modules": [{"id": 2}, {"id": 7}, {"id": 1}],
+    "docks": [{"active": 2, "passive": 7, "port": 3, "orientation": "belly-down"},
+              {"active": 1, "passive": 2, "port": 2, "orientation": "belly-down"}],
+    "host": {"module": 2, "port": 3},
+    "joints": {"7": {"yaw": 0.0, "pitch": 30.0}},
+    "spare": [{"id": 12, "position": [0.3, 0.0, 0.02], "euler_deg": [0.0, 0.0, 90.0]}],
+    "euler_deg": [0.0, 0.0, 45.0],
+}
+
+
+def test_to_json_is_the_old_to_dict_and_reads_back():
+    a = from_dict(variant(euler_deg=[0, 0, 45]))
+    assert a.to_json() == BASE_JSON
+    assert a.to_dict() == a.to_json()  # the old name still answers
+    assert from_dict(a.to_json()) == a
+
+
+@pytest.mark.parametrize("name", sorted(shapes.BUILDERS))
+def test_every_builder_shape_round_trips_through_to_json(name, tmp_path):
+    a = shapes.BUILDERS[name]()
+    assert from_dict(a.to_json()) == a
+    a.save(tmp_path / "a.json")
+    assert json.loads((tmp_path / "a.json").read_text()) == a.to_json()

@@ -38,7 +38,7 @@ def test_every_belly_down_dock_links_and_host_cable():
 
 
 def test_belly_up_module_on_belly_down_robot_does_not_link():
-    d = shapes.quadruped().to_dict()
+    d = shapes.quadruped().to_json()
     d["docks"][1]["orientation"] = "belly-up"  # leg 3 on module 7 turned over
     a = from_dict(d)
     _, _, links = robot_links(a)
@@ -47,7 +47,7 @@ def test_belly_up_module_on_belly_down_robot_does_not_link():
 
 
 def test_whole_robot_upside_down_links_normally():
-    d = shapes.quadruped().to_dict()
+    d = shapes.quadruped().to_json()
     d["euler_deg"] = [180, 0, 0]
     a = from_dict(d)
     _, sim, links = robot_links(a, settle=0.5)

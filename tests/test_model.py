@@ -109,7 +109,7 @@ def relabelled_quadruped(seed):
     rng = random.Random(seed)
     new = rng.sample(range(20, 90), 6)
     ren = dict(zip((2, 7, 3, 9, 1, 5), new, strict=True))
-    d = shapes.quadruped().to_dict()
+    d = shapes.quadruped().to_json()
     d["modules"] = [{"id": ren[m["id"]]} for m in d["modules"]]
     d["docks"] = [dict(k, active=ren[k["active"]], passive=ren[k["passive"]]) for k in d["docks"]]
     d["host"]["module"] = ren[d["host"]["module"]]
@@ -180,7 +180,7 @@ def relabelled_plan(assembly, seed, host):
     """The same plan with other IDs, shuffled modules and docks, the host where asked."""
     rng = random.Random(seed)
     new = dict(zip(assembly.ids, rng.sample(range(20, 90), len(assembly.ids)), strict=True))
-    d = assembly.to_dict()
+    d = assembly.to_json()
     d["modules"] = [{"id": new[m["id"]]} for m in d["modules"]]
     d["docks"] = [dict(k, active=new[k["active"]], passive=new[k["passive"]]) for k in d["docks"]]
     d["joints"] = {str(new[int(m)]): a for m, a in d.get("joints", {}).items()}

@@ -97,7 +97,7 @@ def test_random_robots_discovered_through_ir_equal_the_plan(assembly, roll, data
 
 
 def test_flipped_module_is_reported_against_the_plan():
-    d = shapes.quadruped().to_dict()
+    d = shapes.quadruped().to_json()
     d["docks"][1]["orientation"] = "belly-up"  # module 3 on port 2 of module 7
     result = pipeline.discover(from_dict(d))
     assert 3 not in result.order

@@ -31,7 +31,7 @@ def test_events_come_in_time_order_and_keep_their_fields():
 def test_an_inline_assembly_is_a_robot():
     from conro_mj.robot import shapes
 
-    sc = from_dict({"robot": shapes.snake(3).to_dict(), "seconds": 5})
+    sc = from_dict({"robot": shapes.snake(3).to_json(), "seconds": 5})
     assert sorted(sc.assembly.ids) == [1, 2, 3] and sc.events == ()
 
 

@@ -70,7 +70,7 @@ def relabel(assembly, seed, host):
     """Same robot, other IDs, shuffled entries, host cable on another free port."""
     rng = random.Random(seed)
     new = dict(zip(assembly.ids, rng.sample(range(100, 999), len(assembly.ids)), strict=True))
-    d = assembly.to_dict()
+    d = assembly.to_json()
     d["modules"] = [{"id": new[m["id"]]} for m in d["modules"]]
     d["docks"] = [dict(k, active=new[k["active"]], passive=new[k["passive"]]) for k in d["docks"]]
     d["host"] = {"module": new[host[0]], "port": host[1]}
@@ -191,7 +191,7 @@ def pinwheel(host=(1, 3)):
     closes with straight joints): |Aut| = 4, a quarter turn. Built by hand, validated."""
     modules = tuple(ModuleSpec(i) for i in range(1, 5))
     docks = tuple(Dock(i, i % 4 + 1, 2) for i in range(1, 5))
-    d = Assembly(modules, docks, Host(*host)).to_dict()
+    d = Assembly(modules, docks, Host(*host)).to_json()
     return from_dict(d)
 
 

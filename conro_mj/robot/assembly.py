@@ -99,8 +99,8 @@ class Assembly:
             for m, a in self.joints.items()
         }
 
-    def to_dict(self) -> dict:
-        """The JSON form (see README)."""
+    def to_json(self) -> dict:
+        """The JSON form (see README); `from_dict` reads it back."""
         d: dict = {
             "modules": [
                 {"id": m.id} if m.type == DEFAULT_TYPE else {"id": m.id, "type": m.type}
@@ -126,8 +126,12 @@ class Assembly:
             d["euler_deg"] = list(self.euler_deg)
         return d
 
+    def to_dict(self) -> dict:
+        """Deprecated: the old name of `to_json`, kept for code outside the package."""
+        return self.to_json()
+
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+        Path(path).write_text(json.dumps(self.to_json(), indent=1) + "\n")
 
 
 # --- Parsing ----------------------------------------------------------------------------

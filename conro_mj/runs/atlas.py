@@ -85,7 +85,7 @@ def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 
         raise InputError(f"atlas seconds must be a positive finite number, got {seconds}")
     t0 = time.perf_counter()
     configs = shapes_of(n)[:limit]
-    tasks = [ShapeTask(i, canonical_key(c), shapes.from_configuration(c).to_dict(),
+    tasks = [ShapeTask(i, canonical_key(c), shapes.from_configuration(c).to_json(),
                        float(seconds), float(settle_s), int(tune_evals), int(seed))
              for i, c in enumerate(configs)]
     results = engine.map_tasks(run_shape, tasks, workers=workers, address=address,

@@ -183,7 +183,7 @@ def sweep(configs, gait_params_grid: dict, seconds: float, workers: int | None =
     grid = checked["grid"]
     catalog_dir = str(cat.CATALOG_DIR if catalog_dir is None else catalog_dir)
     catalog = cat.load_catalog(catalog_dir)
-    assemblies = {name: cat.robot_assembly(name, catalog, "sweep robot").to_dict()
+    assemblies = {name: cat.robot_assembly(name, catalog, "sweep robot").to_json()
                   for name in configs}  # fail before runs
     combos = itertools.product(configs, checked["friction"], grid["period_scale"],
                                grid["amplitude_scale"])

@@ -99,7 +99,7 @@ def target_for(assembly, catalog, name: str, synthesize: bool = False,
     if source == "catalog" and start == "synthesized":
         made, made_map, _ = pipeline.choose_gait(found, who, "synthesized")
         gait = rekeyed(made, made_map, mapping)
-    return Target(who.match or name, source, assembly.to_dict(), mapping,
+    return Target(who.match or name, source, assembly.to_json(), mapping,
                   cat.gait_to_json(gait), found.configuration() if source == "synthesized"
                   else None)
 
