@@ -43,12 +43,6 @@ def robot_from_arg(name_or_file: str) -> Assembly:
     )
 
 
-def _finite(x: float, digits: int):
-    """A rounded number, or None (JSON null) when it is infinite (e.g. cost of transport of
-    a robot that did not move forward)."""
-    return round(x, digits) if math.isfinite(x) else None
-
-
 def cmd_assemble(args) -> int:
     from conro_mj.robot.model import build_model
 
@@ -153,12 +147,12 @@ def cmd_walk(args) -> int:
         raise UsageError("walk needs a robot name or --assembly FILE.json (one of them)")
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
-    args.robot = args.robot or args.assembly
-    assembly = robot_from_arg(args.robot)
+    robot = args.robot or args.assembly
+    assembly = robot_from_arg(robot)
     catalog = cat.load_catalog(args.catalog)
     if args.viewer and args.no_record:
         raise UsageError("--viewer shows the recording; it cannot go with --no-record")
-    name = Path(args.robot).stem
+    name = Path(robot).stem
     if args.video:
         check_output(args.video, "--video", VIDEO_SUFFIXES)
     progress = not args.json  # drawn only when stderr is a terminal (conro_mj/progress.py)
@@ -181,76 +175,14 @@ def cmd_walk(args) -> int:
     else:
         run = pipeline.walk(assembly, seconds=args.seconds, catalog=catalog, progress=progress,
                             **options)
-    summary = walk_summary(run, recording, args.video, friction)
+    run.recording = None if recording is None else str(recording)
+    run.video = None if args.video is None else str(args.video)
     if args.json:
-        print(json.dumps(summary))
-        return EXIT_UNKNOWN if run.walk is None else 0
-    for line in walk_lines(run, summary):
-        print(line)
-    return EXIT_UNKNOWN if run.walk is None else 0
-
-
-def walk_summary(run, recording=None, video=None, friction=None) -> dict:
-    """The main command's result as one JSON-ready object (see README, "The main command")."""
-    who, w, d = run.identification, run.walk, run.discovery
-    out = {
-        "identified": who.match,
-        "friction": friction,
-        "gait_source": run.gait_source,
-        "mapping": {str(m): r for m, r in sorted(run.mapping.items())},
-        "nearest": [[n, s] for n, s in who.nearest],
-        "discovery": {"order": d.order, "messages": d.messages, "retries": d.retries,
-                      "probes": d.probes, "link_time_s": round(d.link_time_s, 4),
-                      "complete": d.complete, "not_reached": d.not_reached},
-        "recording": None if recording is None else str(recording),
-        "video": None if video is None else str(video),
-    }
-    if w is None:
-        return out
-    return out | {
-        "distance_m": round(w.distance_m, 4),
-        "displacement_m": round(w.displacement_m, 4),
-        "speed_mps": round(w.speed_mps, 4),
-        "seconds": round(w.seconds, 3),
-        "tipped": w.tipped,
-        "cost_of_transport": _finite(w.cost_of_transport, 3),
-        "heading_error_deg": round(w.heading_error_deg, 2),
-        "mean_power_w": round(w.mean_power_w, 4),
-        "robot_length_m": round(run.robot_length_m, 4),
-    }
-
-
-def walk_lines(run, summary: dict) -> list[str]:
-    """The main command's result as the lines it prints."""
-    who, w, d = run.identification, run.walk, run.discovery
-    near = ", ".join(f"{n} ({s:.2f})" for n, s in who.nearest) or "none"
-    lines = [f"discovered {len(d.order) - 1} modules in DFS order {' '.join(map(str, d.order))} "
-             f"({d.messages} messages, {d.link_time_s:.2f} s of link time)"]
-    roles = ", ".join(f"{m}={r}" for m, r in sorted(run.mapping.items()))
-    if who.match is not None:
-        lines.append(f"identified: {who.match} ({roles})")
-    elif w is None:
-        lines.append(f"unknown configuration: the catalog has no gait for it; nearest "
-                     f"entries: {near}")
+        print(json.dumps(run.to_json()))
     else:
-        lines.append(f"unknown configuration (nearest: {near}); synthesized a gait from its "
-                     f"structure ({roles})")
-    if w is not None:
-        length = run.robot_length_m
-        lengths = w.distance_m / length if length else 0.0
-        lines.append(f"walked {w.distance_m:.3f} m in {w.seconds:.1f} s: {w.speed_mps:.3f} "
-                     f"m/s ({w.speed_mps / length if length else 0.0:.3f} robot lengths/s, "
-                     f"{lengths:.1f} lengths), heading error {w.heading_error_deg:.1f} deg, "
-                     f"tipped: {w.tipped}")
-        lines.append(f"mean mechanical power {w.mean_power_w:.3f} W, "
-                     f"cost of transport {w.cost_of_transport:.2f}")
-    rec = summary["recording"]
-    if rec is not None:
-        what = "" if w is not None else " (discovery only)"
-        lines.append(f"recording{what}: {rec}  (open with: rerun {rec})")
-    if summary["video"]:
-        lines.append(f"video: {summary['video']}")
-    return lines
+        for line in pipeline.summary_lines(run):
+            print(line)
+    return EXIT_UNKNOWN if run.walk is None else 0
 
 
 def _positive_int(value: int, flag: str) -> int:
@@ -466,9 +398,17 @@ def cmd_reconfigure(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from conro_mj.runs.sweep import main_sweep
+    from conro_mj.runs import sweep
 
-    return main_sweep(args)
+    check_output(args.out, "--out")
+    rows = sweep.run_spec(args.spec, seed=args.seed, workers=args.workers,
+                          address=args.address)
+    sweep.write_csv(rows, args.out)
+    if args.json:
+        print(json.dumps(rows))
+    else:
+        print(f"{len(rows)} runs -> {args.out}")
+    return 0
 
 
 def _friction(value: float | None) -> float:

@@ -137,3 +137,14 @@ def test_walk_json_is_strict_json_when_the_robot_does_not_advance(capsys):
     assert cli.main(["walk", "snake6", "--seconds", "0.02", "--no-record", "--json"]) == 0
     out = json.loads(capsys.readouterr().out, parse_constant=lambda c: 1 / 0)
     assert out["cost_of_transport"] is None or out["cost_of_transport"] >= 0
+
+
+def test_walk_prints_the_runs_json_or_its_summary_lines(monkeypatch, capsys):
+    from conro_mj.runs import pipeline
+
+    run = pipeline.walk(shapes.snake(6), seconds=0.3, settle_s=0.2)
+    monkeypatch.setattr(pipeline, "walk", lambda *a, **k: run)
+    assert cli.main(["walk", "snake6", "--no-record", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == run.to_json()
+    assert cli.main(["walk", "snake6", "--no-record"]) == 0
+    assert capsys.readouterr().out.splitlines() == pipeline.summary_lines(run)

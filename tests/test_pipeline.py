@@ -194,3 +194,86 @@ def test_tilt_readings_are_gravity_in_each_module_frame():
     assert set(sensed.down) == set(range(1, 7))
     np.testing.assert_allclose(sensed.down[1], (0, 0, -1), atol=0.02)
     np.testing.assert_allclose(sensed.down[4], (0, 0, 1), atol=0.02)
+
+
+# --- the run's result as the main command prints it -------------------------------------------
+
+# The walk's figures, left out when nothing walked (unknown shape, catalog only).
+WALK_KEYS = {"distance_m", "displacement_m", "speed_mps", "seconds", "tipped",
+             "cost_of_transport", "heading_error_deg", "mean_power_w", "robot_length_m"}
+
+
+def readme_walk_json_keys() -> set[str]:
+    """The keys the README's `--json` bullet ("The main command") documents: the names it
+    writes in backticks, and those its prose calls heading error, power, the discovery
+    summary and the recording path. `video` (the --video clip, null without) is printed too,
+    though the bullet does not name it."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    bullet = text[text.index("- `--json` prints one JSON object"):].split("\n- ")[0]
+    named = set(re.findall(r"`(\w+)`", bullet))
+    return named | {"heading_error_deg", "mean_power_w", "discovery", "recording", "video"}
+
+
+def walked_snake6():
+    return pipeline.walk(shapes.snake(6), seconds=0.5, settle_s=0.3)
+
+
+def test_walk_json_has_exactly_the_keys_the_readme_documents():
+    data = walked_snake6().to_json()
+    assert set(data) == readme_walk_json_keys()
+    assert WALK_KEYS <= set(data) and data["friction"] == 0.3
+    assert data["recording"] is None and data["video"] is None
+    unknown = pipeline.walk(shapes.snake(5), seconds=0.5, settle_s=0.3, gait_source="catalog")
+    assert unknown.walk is None
+    assert set(unknown.to_json()) == readme_walk_json_keys() - WALK_KEYS
+
+
+def test_walk_json_carries_part_of_the_discovery_json_and_is_strict_json():
+    import json
+
+    run = walked_snake6()
+    data = run.to_json()
+    found = run.discovery.to_json()
+    assert list(data["discovery"]) == list(pipeline.WALK_DISCOVERY_KEYS)
+    assert {k: v for k, v in data["discovery"].items() if k != "link_time_s"} == {
+        k: found[k] for k in pipeline.WALK_DISCOVERY_KEYS if k != "link_time_s"}
+    assert data["discovery"]["link_time_s"] == round(found["link_time_s"], 4)
+    assert json.loads(json.dumps(data, allow_nan=False)) == data
+    assert data["mapping"] == {str(m): r for m, r in sorted(run.mapping.items())}
+
+
+def test_the_walk_text_says_what_its_json_says():
+    import re
+
+    run = walked_snake6()
+    run.recording, run.video = "runs/x.rrd", "clip.mp4"
+    data, lines = run.to_json(), pipeline.summary_lines(run)
+    d = data["discovery"]
+    assert lines[0].startswith(f"discovered {len(d['order']) - 1} modules in DFS order "
+                               f"{' '.join(map(str, d['order']))} ({d['messages']} messages")
+    assert lines[1] == f"identified: {data['identified']} (" + ", ".join(
+        f"{m}={r}" for m, r in data["mapping"].items()) + ")"
+    walked = re.match(r"walked (\S+) m in (\S+) s: (\S+) m/s .* heading error (\S+) deg, "
+                      r"tipped: (\w+)$", lines[2])
+    for got, key, tol in zip(walked.groups()[:4], ("distance_m", "seconds", "speed_mps",
+                                                   "heading_error_deg"), (1e-3, 0.1, 1e-3, 0.1),
+                             strict=True):
+        assert abs(float(got) - data[key]) <= tol
+    assert walked.group(5) == str(data["tipped"])
+    assert lines[3].startswith(f"mean mechanical power {data['mean_power_w']:.3f} W")
+    assert lines[4:] == [f"recording: {data['recording']}  (open with: rerun "
+                         f"{data['recording']})", f"video: {data['video']}"]
+
+
+def test_the_text_of_an_unknown_shape_names_the_nearest_entries():
+    run = pipeline.walk(shapes.snake(5), seconds=0.5, settle_s=0.3, gait_source="catalog")
+    data, lines = run.to_json(), pipeline.summary_lines(run)
+    assert data["identified"] is None and data["gait_source"] is None and data["mapping"] == {}
+    near = ", ".join(f"{n} ({s:.2f})" for n, s in data["nearest"])
+    assert lines[1:] == [f"unknown configuration: the catalog has no gait for it; nearest "
+                         f"entries: {near}"]
+    run.recording = "runs/x.rrd"
+    assert pipeline.summary_lines(run)[-1].startswith("recording (discovery only): runs/x.rrd")

@@ -1,11 +1,11 @@
 """A tiny sweep on Ray: 2 robots x 2 period scales, 1 s each; same table with 1 and 2 workers."""
 
-import argparse
 import csv
 import json
 
 import pytest
 
+from conro_mj import cli
 from conro_mj.runs import sweep as sw
 
 ROBOTS = ["snake6", "hexapod"]
@@ -18,9 +18,8 @@ def test_tiny_sweep_table_and_determinism(tmp_path):
     tables = []
     for k, workers in enumerate((2, 1)):  # same table whatever the number of workers
         out = tmp_path / f"r{k}.csv"
-        args = argparse.Namespace(spec=str(tmp_path / "spec.json"), out=str(out),
-                                  workers=workers, seed=None, json=False)
-        assert sw.main_sweep(args) == 0
+        assert cli.main(["sweep", str(tmp_path / "spec.json"), "--out", str(out),
+                         "--workers", str(workers)]) == 0
         with out.open() as f:
             reader = csv.DictReader(f)
             assert tuple(reader.fieldnames) == sw.COLUMNS
@@ -36,6 +35,15 @@ def test_tiny_sweep_table_and_determinism(tmp_path):
         assert float(r["mean_power_w"]) > 0
         assert float(r["distance_m"]) == pytest.approx(float(r["speed_mps"]) * 1.0, rel=1e-6)
     assert tables[0] == tables[1]
+
+
+def test_run_spec_gives_the_rows_and_the_seed_option_overrides_the_spec(tmp_path):
+    spec = tmp_path / "spec.json"
+    spec.write_text(json.dumps({"robots": ["snake6"], "seconds": 0.2, "settle_s": 0.1,
+                                "seed": 1}))
+    rows = sw.run_spec(spec, workers=1)
+    assert [r["seed"] for r in rows] == [1]
+    assert sw.run_spec(spec, seed=2, workers=1)[0]["seed"] == 2
 
 
 def test_seed_changes_start_and_grid_is_checked():

@@ -111,7 +111,9 @@ class Walked:
 
     `gait_source` is "catalog" (the identified entry's gait), "synthesized" (made from the
     discovered structure) or None (unknown and catalog-only: nothing walked); `mapping`
-    sends each physical module to its role in `gait`."""
+    sends each physical module to its role in `gait`. `recording` and `video` are the paths
+    the caller wrote the run to (None: none). `to_json` is the run as the main command's
+    --json prints it, `summary_lines` the lines it prints without."""
 
     discovery: DiscoveryResult
     identification: ident.Identification
@@ -122,6 +124,89 @@ class Walked:
     mapping: dict[int, str] = field(default_factory=dict)
     gait_source: str | None = None
     footprint_m: float = 0.0  # the longer of the start extents along and across the heading
+    recording: str | None = None
+    video: str | None = None
+
+    @property
+    def friction(self) -> float | None:
+        """The floor's sliding friction the robot walked on (None without `sensed`)."""
+        return None if self.sensed is None else self.sensed.robot.friction
+
+    def to_json(self) -> dict:
+        """The run as one JSON-ready object (README, "The main command"): identification,
+        gait source and mapping (module ids as strings), the discovery's summary (a part of
+        DiscoveryResult.to_json), the output paths, and, when a gait ran, the walk's figures
+        (rounded; a cost of transport that is not finite is null)."""
+        who, w, d = self.identification, self.walk, self.discovery
+        found = d.to_json()
+        out = {
+            "identified": who.match,
+            "friction": self.friction,
+            "gait_source": self.gait_source,
+            "mapping": {str(m): r for m, r in sorted(self.mapping.items())},
+            "nearest": [[n, s] for n, s in who.nearest],
+            "discovery": {k: found[k] for k in WALK_DISCOVERY_KEYS}
+            | {"link_time_s": round(d.link_time_s, 4)},
+            "recording": self.recording,
+            "video": self.video,
+        }
+        if w is None:
+            return out
+        return out | {
+            "distance_m": round(w.distance_m, 4),
+            "displacement_m": round(w.displacement_m, 4),
+            "speed_mps": round(w.speed_mps, 4),
+            "seconds": round(w.seconds, 3),
+            "tipped": w.tipped,
+            "cost_of_transport": _finite(w.cost_of_transport, 3),
+            "heading_error_deg": round(w.heading_error_deg, 2),
+            "mean_power_w": round(w.mean_power_w, 4),
+            "robot_length_m": round(self.robot_length_m, 4),
+        }
+
+
+# the part of DiscoveryResult.to_json a run's JSON carries (link_time_s rounded)
+WALK_DISCOVERY_KEYS = ("order", "messages", "retries", "probes", "link_time_s", "complete",
+                       "not_reached")
+
+
+def _finite(x: float, digits: int):
+    """A rounded number, or None (JSON null) when it is infinite (e.g. the cost of transport
+    of a robot that did not move forward)."""
+    return round(x, digits) if math.isfinite(x) else None
+
+
+def summary_lines(run: Walked) -> list[str]:
+    """The lines the main command prints: the text of `run.to_json()`, from the same fields
+    unrounded (discovery, identification or the nearest entries, the walk, the outputs)."""
+    who, w, d = run.identification, run.walk, run.discovery
+    near = ", ".join(f"{n} ({s:.2f})" for n, s in who.nearest) or "none"
+    lines = [f"discovered {len(d.order) - 1} modules in DFS order {' '.join(map(str, d.order))} "
+             f"({d.messages} messages, {d.link_time_s:.2f} s of link time)"]
+    roles = ", ".join(f"{m}={r}" for m, r in sorted(run.mapping.items()))
+    if who.match is not None:
+        lines.append(f"identified: {who.match} ({roles})")
+    elif w is None:
+        lines.append(f"unknown configuration: the catalog has no gait for it; nearest "
+                     f"entries: {near}")
+    else:
+        lines.append(f"unknown configuration (nearest: {near}); synthesized a gait from its "
+                     f"structure ({roles})")
+    if w is not None:
+        length = run.robot_length_m
+        lengths = w.distance_m / length if length else 0.0
+        lines.append(f"walked {w.distance_m:.3f} m in {w.seconds:.1f} s: {w.speed_mps:.3f} "
+                     f"m/s ({w.speed_mps / length if length else 0.0:.3f} robot lengths/s, "
+                     f"{lengths:.1f} lengths), heading error {w.heading_error_deg:.1f} deg, "
+                     f"tipped: {w.tipped}")
+        lines.append(f"mean mechanical power {w.mean_power_w:.3f} W, "
+                     f"cost of transport {w.cost_of_transport:.2f}")
+    if run.recording is not None:
+        what = "" if w is not None else " (discovery only)"
+        lines.append(f"recording{what}: {run.recording}  (open with: rerun {run.recording})")
+    if run.video:
+        lines.append(f"video: {run.video}")
+    return lines
 
 
 def choose_gait(found: DiscoveryResult, who: ident.Identification, source: str = "auto",

@@ -28,7 +28,6 @@ import csv
 import dataclasses
 import functools
 import itertools
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -214,20 +213,11 @@ def write_csv(rows: list[dict], path: str | Path, columns: tuple[str, ...] = COL
     return path
 
 
-def main_sweep(args) -> int:
-    """`conro-mj sweep SPEC.json --out results.csv [--workers N] [--seed S] [--json]`:
-    args has .spec, .out, .workers (None = all cores), .seed (None = the spec's), .json."""
-    from conro_mj.paths import check_output
-
-    check_output(args.out, "--out")
-    spec = load_spec(args.spec)
-    seed = spec["seed"] if getattr(args, "seed", None) is None else args.seed
-    rows = sweep(spec["robots"], spec["grid"], spec["seconds"], workers=args.workers,
-                 seed=seed, settle_s=spec["settle_s"], address=getattr(args, "address", None),
-                 friction=spec["friction"])
-    write_csv(rows, args.out)
-    if getattr(args, "json", False):
-        print(json.dumps(rows))
-    else:
-        print(f"{len(rows)} runs -> {args.out}")
-    return 0
+def run_spec(path: str | Path, *, seed: int | None = None, workers: int | None = None,
+             address: str | None = None) -> list[dict]:
+    """The rows of the sweep a spec file describes (`conro-mj sweep`): `seed` None keeps the
+    spec's; `workers` None uses every CPU of the Ray instance (see sweep)."""
+    spec = load_spec(path)
+    return sweep(spec["robots"], spec["grid"], spec["seconds"], workers=workers,
+                 seed=spec["seed"] if seed is None else seed, settle_s=spec["settle_s"],
+                 address=address, friction=spec["friction"])
