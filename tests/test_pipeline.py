@@ -6,8 +6,9 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conro_mj.physics.ir import HOST_ID
+from conro_mj.physics.ir import HOST_ID, HOST_PORT
 from conro_mj.physics.sim import Sim
+from conro_mj.robot import module as mod
 from conro_mj.robot import shapes
 from conro_mj.robot.assembly import Host, Spare, from_dict
 from conro_mj.robot.model import build_model
@@ -82,14 +83,15 @@ def test_random_robots_discovered_through_ir_equal_the_plan(assembly, roll, data
         if d.orientation == "belly-up" and d.passive in reached:
             assert (f"module {d.active} docked to module {d.passive} port {d.port} is not seen "
                     "(flipped module: IR emitters meet)") in result.differences
-    used = {(d.active, 1) for d in assembly.docks} | {(d.passive, d.port) for d in assembly.docks}
-    free = [(m, p) for m in sorted(reached) for p in (1, 2, 3, 4) if (m, p) not in used]
+    used = ({(d.active, mod.ACTIVE_PORT) for d in assembly.docks}
+            | {(d.passive, d.port) for d in assembly.docks})
+    free = [(m, p) for m in sorted(reached) for p in mod.PORTS if (m, p) not in used]
     other = data.draw(st.sampled_from(free))
     moved = dataclasses.replace(assembly, host=Host(*other))
     sensed2 = pipeline.Sensed(sensed.robot, sensed.sim, dataclasses.replace(
         sensed.links, peer={k: v for k, v in sensed.links.peer.items()
-                            if HOST_ID not in (k[0], v[0])} | {other: (HOST_ID, 1),
-                                                               (HOST_ID, 1): other}))
+                            if HOST_ID not in (k[0], v[0])} | {other: (HOST_ID, HOST_PORT),
+                                                               (HOST_ID, HOST_PORT): other}))
     sensed2.robot = dataclasses.replace(sensed.robot, assembly=moved)
     result2 = pipeline.discover_links(sensed2)
     q = permutation_between(result.order[1:], result2.order[1:])

@@ -18,6 +18,9 @@ import numpy as np
 LENGTH = 0.108  # m, passive end face to active face. Source: the paper, Sec. 2.
 MASS = 0.115  # kg. Source: the paper, Sec. 2.
 HALF_LENGTH = LENGTH / 2
+# The type tag of the paper's Sec. 3 (what tells heterogeneous modules apart); every module
+# of this testbed is a Conro module unless an assembly says otherwise.
+DEFAULT_TYPE = "conro"
 
 # --- Segments ---------------------------------------------------------------------------
 # Passive connector: a 1 in delrin cube. Source: ISI Conro page "Second CONRO prototype".
@@ -121,6 +124,7 @@ DROP_HEIGHT = 0.003  # m, gap between the lowest point and the floor at the star
 PORTS = (1, 2, 3, 4)
 ACTIVE_PORT = 1
 PASSIVE_PORTS = (2, 3, 4)
+PortRef = tuple[int, int]  # (module id, port number): one end of a dock or of an IR link
 
 
 @dataclass(frozen=True)
