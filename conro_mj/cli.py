@@ -420,7 +420,7 @@ def _friction(value: float | None) -> float:
         return mod.FLOOR_FRICTION
     try:
         return check_friction(value)
-    except ValueError as e:
+    except InputError as e:
         raise UsageError(f"--{e}") from None
 
 

@@ -1,5 +1,10 @@
 """The one exception root for bad input: the command line turns it (and only it) into
-`error: ...` and exit 2; anything else escaping is a bug and shows its traceback."""
+`error: ...` and exit 2; anything else escaping is a bug and shows its traceback.
+
+Its kinds, each beside what it checks: AssemblyError (robot/assembly.py), CatalogError
+(control/catalog.py), LatchError (physics/latches.py), ScenarioError (runs/scenario.py),
+SpecError (runs/sweep.py) and UsageError (cli.py).
+"""
 
 from __future__ import annotations
 

@@ -11,15 +11,62 @@ from rerun.chunk import RrdReader
 from conro_mj import cli
 from conro_mj.control.catalog import CatalogError
 from conro_mj.errors import InputError
+from conro_mj.physics.latches import LatchError
+from conro_mj.physics.sim import PhysicsDiverged
 from conro_mj.robot import shapes
 from conro_mj.robot.assembly import AssemblyError, load_assembly
 from conro_mj.runs import pipeline, record
+from conro_mj.runs.scenario import ScenarioError
 from conro_mj.runs.sweep import SpecError, load_spec
+
+# The package's exceptions that are not bad input: a diverged simulation exits 4.
+NOT_INPUT = {PhysicsDiverged}
+
+
+def package_exceptions() -> set[type]:
+    """Every exception class defined in a module of conro_mj."""
+    import importlib
+    import pkgutil
+
+    import conro_mj
+
+    found = set()
+    for info in pkgutil.walk_packages(conro_mj.__path__, "conro_mj."):
+        module = importlib.import_module(info.name)
+        found |= {obj for obj in vars(module).values() if isinstance(obj, type)
+                  and issubclass(obj, BaseException) and obj.__module__ == module.__name__}
+    return found
 
 
 def test_every_input_error_type_derives_from_the_one_root():
-    for cls in (AssemblyError, CatalogError, SpecError, cli.UsageError):
+    for cls in (AssemblyError, CatalogError, SpecError, ScenarioError, LatchError,
+                cli.UsageError):
         assert issubclass(cls, InputError) and issubclass(cls, ValueError)
+
+
+def test_every_exception_of_the_package_is_an_input_error_or_named_apart():
+    found = package_exceptions()
+    assert {AssemblyError, CatalogError, SpecError, ScenarioError, LatchError,
+            cli.UsageError, InputError} <= found
+    assert {cls for cls in found - NOT_INPUT if not issubclass(cls, InputError)} == set()
+
+
+def test_the_roots_docstring_names_every_kind_of_input_error():
+    from conro_mj import errors
+
+    kinds = {cls for cls in package_exceptions() if issubclass(cls, InputError)} - {InputError}
+    assert {cls.__name__ for cls in kinds if cls.__name__ not in errors.__doc__} == set()
+
+
+@pytest.mark.parametrize("error", [AssemblyError, CatalogError, SpecError, ScenarioError,
+                                   LatchError, cli.UsageError])
+def test_main_turns_each_input_error_into_one_line_and_exit_2(error, monkeypatch, capsys):
+    def refuse(*a, **k):
+        raise error("a refused input")
+
+    monkeypatch.setattr(pipeline, "discover", refuse)
+    assert cli.main(["discover", "snake6"]) == cli.EXIT_BAD_INPUT
+    assert capsys.readouterr().err == "error: a refused input\n"
 
 
 def test_a_bug_inside_the_package_is_not_reported_as_bad_input(monkeypatch, capsys):

@@ -59,7 +59,7 @@ def _positive(value, what: str) -> float:
 
 
 def check_spec(spec: dict) -> dict:
-    """The spec with defaults filled in; ValueError naming the first bad entry."""
+    """The spec with defaults filled in; SpecError naming the first bad entry."""
     if not isinstance(spec, dict) or not isinstance(spec.get("robots"), list) or not spec["robots"]:
         raise SpecError("sweep spec needs a non-empty list 'robots'")
     unknown = set(spec) - {"robots", "seconds", "settle_s", "seed", "grid", "friction"}
@@ -100,7 +100,7 @@ def _frictions(value) -> list[float]:
         raise SpecError("sweep 'friction' must be a number or a non-empty list of numbers")
     try:
         return [check_friction(v) for v in values]
-    except ValueError as e:
+    except InputError as e:
         raise SpecError(f"sweep 'friction': {e}") from None
 
 
