@@ -21,6 +21,11 @@ from conro_mj.physics.sim import PhysicsDiverged
 from conro_mj.robot import shapes
 from conro_mj.robot.assembly import Assembly, load_assembly
 
+__all__ = [
+    "EXIT_BAD_INPUT", "EXIT_DIVERGED", "EXIT_INTERRUPTED", "EXIT_UNKNOWN", "UsageError",
+    "build_parser", "main", "robot_from_arg",
+]
+
 EXIT_BAD_INPUT = 2
 EXIT_UNKNOWN = 3
 EXIT_DIVERGED = 4

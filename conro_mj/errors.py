@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import json
 
+__all__ = ["InputError", "read_json", "show"]
+
 
 class InputError(ValueError):
     """Input (a file, an option, a spec, a parameter) that the package refuses; the

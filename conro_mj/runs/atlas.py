@@ -17,6 +17,11 @@ from pathlib import Path
 
 from conro_mj.errors import InputError
 
+__all__ = [
+    "COLUMNS", "ShapeTask", "TUNE_SECONDS", "TUNE_SEEDS", "atlas", "run_shape", "shapes_of",
+    "summary", "write_csv",
+]
+
 COLUMNS = ("index", "key", "modules", "robot_length_m", "displacement_m", "distance_m",
            "tipped", "moved", "cost_of_transport", "tuned_evals", "error")
 TUNE_SECONDS = 10.0  # gait seconds per tuning run (the budget: 100 x 10 s)
@@ -114,6 +119,3 @@ def write_csv(rows: list[dict], path: str | Path) -> Path:
     from conro_mj.runs import sweep
 
     return sweep.write_csv(rows, path, COLUMNS)
-
-
-__all__ = ["COLUMNS", "ShapeTask", "atlas", "run_shape", "shapes_of", "summary", "write_csv"]

@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+__all__ = ["EngineInfo", "TaskError", "map_tasks", "start", "stop"]
+
 
 @dataclass(frozen=True)
 class TaskError:
@@ -155,6 +157,3 @@ def _bar(total: int, desc: str, enabled: bool):
     from conro_mj import progress
 
     return progress.bar(total, desc, enabled, unit="run")
-
-
-__all__ = ["EngineInfo", "TaskError", "map_tasks", "start", "stop"]

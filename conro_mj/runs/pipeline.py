@@ -24,6 +24,12 @@ from conro_mj.robot.model import Robot, build_model
 from conro_mj.sense.discovery import NO_HOST, DiscoveryResult, differences, run_discovery
 from conro_mj.topology import identification as ident
 
+__all__ = [
+    "GAIT_SOURCES", "IR_PERIOD_S", "SETTLE_S", "START_JITTER_DEG", "Sensed",
+    "WALK_DISCOVERY_KEYS", "Walked", "choose_gait", "discover", "discover_links", "identify",
+    "perturb_start", "require_host", "robot_extent", "sense", "summary_lines", "walk",
+]
+
 SETTLE_S = 1.0  # simulated seconds the robot lies still before sensing
 START_JITTER_DEG = 0.5  # a seeded start pose moves each joint by up to this much
 GAIT_SOURCES = ("auto", "catalog", "synthesized")

@@ -30,6 +30,11 @@ from conro_mj.runs.scenario import Event, Scenario
 from conro_mj.topology import graphs
 from conro_mj.topology import identification as ident
 
+__all__ = [
+    "EventOutcome", "GuidedDock", "IR_PERIOD_S", "Outcome", "Run", "SWITCH_RAMP_S", "Segment",
+    "run_scenario", "summary_lines",
+]
+
 SWITCH_RAMP_S = 1.0  # s over which the targets blend from the old gait into the new one
 IR_PERIOD_S = mod.IR_UPDATE_PERIOD
 # the firmware runs ahead to this much before the next IR snapshot or event (the control

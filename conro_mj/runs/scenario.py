@@ -22,6 +22,11 @@ from conro_mj.errors import InputError, read_json, show
 from conro_mj.robot import assembly as asm
 from conro_mj.robot import module as mod
 
+__all__ = [
+    "DOCK_TIMEOUT_S", "EVENT_KINDS", "Event", "MAX_SECONDS", "SCENARIO_DIR", "Scenario",
+    "ScenarioError", "TOP_KEYS", "check_events", "from_dict", "load_scenario", "named",
+]
+
 SCENARIO_DIR = cat.CATALOG_DIR / "scenarios"
 EVENT_KINDS = ("undock", "dock", "kill")
 DOCK_TIMEOUT_S = 20.0  # simulated seconds a guided approach may take before the dock fails

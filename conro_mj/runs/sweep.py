@@ -36,6 +36,11 @@ import numpy as np
 
 from conro_mj.errors import InputError, read_json, show
 
+__all__ = [
+    "COLUMNS", "GRID_KEYS", "SpecError", "SweepTask", "check_spec", "load_spec", "run_spec",
+    "run_task", "scaled_gait", "sweep", "write_csv",
+]
+
 GRID_KEYS = ("period_scale", "amplitude_scale")
 COLUMNS = ("robot", "friction", "identified", "gait_source", "period_scale", "amplitude_scale",
            "seed", "seconds", "distance_m", "displacement_m", "speed_mps", "cost_of_transport",

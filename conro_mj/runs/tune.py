@@ -27,6 +27,13 @@ from conro_mj.control import catalog as cat
 from conro_mj.errors import InputError
 from conro_mj.robot import module as mod
 
+__all__ = [
+    "DIVERGED_SCORE", "HEADING_MARGIN_DEG", "PERIOD_BOUNDS_S", "SETTLE_S", "SIGMA0",
+    "SPREAD_WEIGHT", "TILT_MARGIN_DEG", "TIP_PENALTY_M", "Target", "Trial", "TuneResult",
+    "rekeyed", "robust_score", "run_score", "run_trial", "start_seeds", "target_for", "tune",
+    "wave_vector", "waves_from_vector",
+]
+
 TILT_MARGIN_DEG = 45.0  # tilting past this costs score (tipping is at gait.TIPPED_DEG)
 HEADING_MARGIN_DEG = 10.0  # straying further than this from the heading costs score
 SPREAD_WEIGHT = 1.0  # score = mean - SPREAD_WEIGHT * std over the seeded starts
@@ -305,9 +312,3 @@ def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3
                 best_score, best_runs, best_gait, best_x = score, runs, g, x
         history.append(best_score)
     return TuneResult(best_gait, best_score, best_runs, start_score, history, used, best_x)
-
-
-__all__ = [
-    "Target", "Trial", "TuneResult", "robust_score", "run_score", "run_trial", "start_seeds",
-    "rekeyed", "target_for", "tune", "wave_vector", "waves_from_vector",
-]
