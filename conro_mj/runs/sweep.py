@@ -28,7 +28,6 @@ import csv
 import dataclasses
 import functools
 import itertools
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +35,11 @@ from pathlib import Path
 import numpy as np
 
 from conro_mj.errors import InputError, read_json, show
+
+__all__ = [
+    "COLUMNS", "GRID_KEYS", "SpecError", "SweepTask", "check_spec", "load_spec", "run_spec",
+    "run_task", "scaled_gait", "sweep", "write_csv",
+]
 
 GRID_KEYS = ("period_scale", "amplitude_scale")
 COLUMNS = ("robot", "friction", "identified", "gait_source", "period_scale", "amplitude_scale",
@@ -60,7 +64,7 @@ def _positive(value, what: str) -> float:
 
 
 def check_spec(spec: dict) -> dict:
-    """The spec with defaults filled in; ValueError naming the first bad entry."""
+    """The spec with defaults filled in; SpecError naming the first bad entry."""
     if not isinstance(spec, dict) or not isinstance(spec.get("robots"), list) or not spec["robots"]:
         raise SpecError("sweep spec needs a non-empty list 'robots'")
     unknown = set(spec) - {"robots", "seconds", "settle_s", "seed", "grid", "friction"}
@@ -101,7 +105,7 @@ def _frictions(value) -> list[float]:
         raise SpecError("sweep 'friction' must be a number or a non-empty list of numbers")
     try:
         return [check_friction(v) for v in values]
-    except ValueError as e:
+    except InputError as e:
         raise SpecError(f"sweep 'friction': {e}") from None
 
 
@@ -183,7 +187,7 @@ def sweep(configs, gait_params_grid: dict, seconds: float, workers: int | None =
     grid = checked["grid"]
     catalog_dir = str(cat.CATALOG_DIR if catalog_dir is None else catalog_dir)
     catalog = cat.load_catalog(catalog_dir)
-    assemblies = {name: cat.robot_assembly(name, catalog, "sweep robot").to_dict()
+    assemblies = {name: cat.robot_assembly(name, catalog, "sweep robot").to_json()
                   for name in configs}  # fail before runs
     combos = itertools.product(configs, checked["friction"], grid["period_scale"],
                                grid["amplitude_scale"])
@@ -214,20 +218,11 @@ def write_csv(rows: list[dict], path: str | Path, columns: tuple[str, ...] = COL
     return path
 
 
-def main_sweep(args) -> int:
-    """`conro-mj sweep SPEC.json --out results.csv [--workers N] [--seed S] [--json]`:
-    args has .spec, .out, .workers (None = all cores), .seed (None = the spec's), .json."""
-    from conro_mj.paths import check_output
-
-    check_output(args.out, "--out")
-    spec = load_spec(args.spec)
-    seed = spec["seed"] if getattr(args, "seed", None) is None else args.seed
-    rows = sweep(spec["robots"], spec["grid"], spec["seconds"], workers=args.workers,
-                 seed=seed, settle_s=spec["settle_s"], address=getattr(args, "address", None),
-                 friction=spec["friction"])
-    write_csv(rows, args.out)
-    if getattr(args, "json", False):
-        print(json.dumps(rows))
-    else:
-        print(f"{len(rows)} runs -> {args.out}")
-    return 0
+def run_spec(path: str | Path, *, seed: int | None = None, workers: int | None = None,
+             address: str | None = None) -> list[dict]:
+    """The rows of the sweep a spec file describes (`conro-mj sweep`): `seed` None keeps the
+    spec's; `workers` None uses every CPU of the Ray instance (see sweep)."""
+    spec = load_spec(path)
+    return sweep(spec["robots"], spec["grid"], spec["seconds"], workers=workers,
+                 seed=spec["seed"] if seed is None else seed, settle_s=spec["settle_s"],
+                 address=address, friction=spec["friction"])
