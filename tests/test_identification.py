@@ -1,6 +1,9 @@
 """Canonical keys, catalog lookup, module mapping and the Sec. 6 feature vector."""
 
+import doctest
+import importlib
 import itertools
+import pkgutil
 import random
 from collections import defaultdict
 
@@ -10,7 +13,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import conro_mj.topology
 from conro_mj.robot.configuration import BELLY_DOWN, BELLY_UP, Configuration, Connection
+from conro_mj.topology import canonical, features, identification
 from conro_mj.topology.enumerate import enumerate_configurations, random_tree, relabelled, ring
 from conro_mj.topology.graphs import (
     PASSIVE_PORTS,
@@ -303,6 +308,25 @@ def test_catalog_views_and_errors():
     plain = {e_key: e for e_key, e in catalog().by_key.items()}
     assert identify(QUADRUPED, plain).match == "quadruped"
     assert identify(QUADRUPED).match is None
+
+
+def test_moved_names_are_the_same_objects_through_identification():
+    for module in (canonical, features):
+        for name in module.__all__:
+            assert getattr(identification, name) is getattr(module, name)
+            assert name in identification.__all__
+
+
+TOPOLOGY_MODULES = sorted(m.name for m in pkgutil.iter_modules(conro_mj.topology.__path__))
+
+
+@pytest.mark.parametrize("name", TOPOLOGY_MODULES)
+def test_docstring_examples_hold(name):
+    module = importlib.import_module(f"conro_mj.topology.{name}")
+    result = doctest.testmod(module)
+    assert result.failed == 0
+    if name == "canonical":  # canonical_key shows what a key looks like
+        assert result.attempted > 0
 
 
 # --- the feature vector of Sec. 6 ----------------------------------------------------------

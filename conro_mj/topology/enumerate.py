@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from conro_mj.robot.configuration import BELLY_DOWN, BELLY_UP, Configuration, Connection
+from conro_mj.topology.canonical import canonical_key
 from conro_mj.topology.graphs import ACTIVE_PORT, DEFAULT_TYPE, PASSIVE_PORTS
-from conro_mj.topology.identification import canonical_key
 
 Progress = Callable[[str, int, int], None]  # (stage, done, total)
 OverlapFn = Callable[[Configuration], "tuple[int, int] | None"]
