@@ -1,5 +1,6 @@
 """Canonical keys, catalog lookup, module mapping and the Sec. 6 feature vector."""
 
+import dataclasses
 import doctest
 import importlib
 import itertools
@@ -308,6 +309,20 @@ def test_catalog_views_and_errors():
     plain = {e_key: e for e_key, e in catalog().by_key.items()}
     assert identify(QUADRUPED, plain).match == "quadruped"
     assert identify(QUADRUPED).match is None
+
+
+def test_catalog_index_and_results_are_read_only():
+    cat = catalog()
+    with pytest.raises(TypeError):
+        cat.by_key["x"] = CatalogEntry("x", snake(2))  # entries go in through add()
+    assert "x" not in cat and len(cat.by_key) == len(cat) == 4
+    cat.add(CatalogEntry("snake2", snake(2)))
+    assert len(cat.by_key) == 5  # the view follows the index
+    who = identify(QUADRUPED, cat)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        who.match = "snake6"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        who.entry.name = "other"
 
 
 def test_moved_names_are_the_same_objects_through_identification():

@@ -18,6 +18,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -45,7 +46,7 @@ __all__ = [
 # --- catalog ---------------------------------------------------------------------------------
 
 
-@dataclass
+@dataclass(frozen=True)
 class CatalogEntry:
     """A known configuration: its name, reference configuration, roles and free-form data.
 
@@ -67,14 +68,20 @@ class Catalog:
 
     All keys are computed in one view (`orientations`); a physical configuration is keyed in the
     same view before lookup. Adding a second entry with the key of an existing one is an error.
+    Entries go in through `add` only; `by_key` is a read-only view of the index.
     """
 
     def __init__(self, entries: Iterable[CatalogEntry] = (), orientations: bool = False):
         self.orientations = orientations
-        self.by_key: dict[str, CatalogEntry] = {}
+        self._by_key: dict[str, CatalogEntry] = {}
         self._forms: dict[str, CanonicalForm] = {}
         for entry in entries:
             self.add(entry)
+
+    @property
+    def by_key(self) -> Mapping[str, CatalogEntry]:
+        """The index, canonical key -> entry (read-only: add entries with `add`)."""
+        return MappingProxyType(self._by_key)
 
     def add(self, entry: CatalogEntry) -> str:
         """Index an entry; returns its key. Raises InputError on bad roles or a duplicate."""
@@ -83,38 +90,38 @@ class Catalog:
             raise InputError(f"catalog entry {entry.name!r}: roles name modules "
                              f"{sorted(unknown)} that are not in its configuration")
         form = canonical_form(entry.configuration, self.orientations)
-        other = self.by_key.get(form.key)
+        other = self._by_key.get(form.key)
         if other is not None:
             raise InputError(f"catalog entries {other.name!r} and {entry.name!r} are the same "
                              f"configuration (key {form.key[:60]}...)")
-        self.by_key[form.key] = entry
+        self._by_key[form.key] = entry
         self._forms[form.key] = form
         return form.key
 
     def lookup(self, key: str) -> CatalogEntry | None:
         """The entry with this canonical key, or None."""
-        return self.by_key.get(key)
+        return self._by_key.get(key)
 
     def form(self, key: str) -> CanonicalForm:
         """The canonical form of the entry with this key (for the module mapping)."""
         return self._forms[key]
 
     def __len__(self) -> int:
-        return len(self.by_key)
+        return len(self._by_key)
 
     def __iter__(self):
-        return iter(self.by_key.values())
+        return iter(self._by_key.values())
 
     def __contains__(self, key: object) -> bool:
-        return key in self.by_key
+        return key in self._by_key
 
 
 # --- identification --------------------------------------------------------------------------
 
 
-@dataclass
+@dataclass(frozen=True)
 class Identification:
-    """What `identify` found.
+    """What `identify` found (frozen: a result, built once by `identify`).
 
     Attributes (also the constructor's arguments, in this order):
         match: the catalog entry's name; None when unknown (or no catalog was given).
