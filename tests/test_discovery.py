@@ -6,6 +6,7 @@ MuJoCo-IR version of the Fig. 9 test can reuse them.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 
@@ -18,7 +19,7 @@ from conro_mj.physics.ir import HOST_ID, HOST_PORT, IRLinks
 from conro_mj.robot import module as mod
 from conro_mj.robot.configuration import BELLY_UP, Configuration, Connection
 from conro_mj.sense.discovery import differences, pair_ports, run_discovery
-from conro_mj.sense.firmware import MAX_ID, Fault, Network
+from conro_mj.sense.firmware import MAX_ID, Changed, Fault, GetAdjList, GetId, Network
 
 # --- The paper's Fig. 9, typed from the paper ---------------------------------------------------
 P_EQ1 = np.array([[0, 1, 1, 1],
@@ -440,3 +441,35 @@ def test_lossy_retries_are_counted_apart_from_probes():
     assert lossy.retries == s.link_retries + s.probe_retries - s.idle_probe_retries \
         + s.e2e_retries
     assert lossy.probes == s.idle_probe_retries
+
+
+def repeats_on_the_air(result) -> tuple[int, int, int]:
+    """Counted from the trace, apart from the counters: the GETID repeats into linked ports,
+    the ARQ retransmissions (a data frame its sender puts on the air again) and the host's
+    GETADJLIST repeats (its requests less the modules it asked)."""
+    probes = link = requests = 0
+    asked, last = set(), {}
+    for e in result.trace:
+        f = e.frame
+        if isinstance(f.payload, GetId) and not f.payload.watch and not e.message:
+            probes += e.receiver is not None
+        if f.seq is not None and not isinstance(f.payload, Changed):
+            link += last.get(e.sender) == f
+            last[e.sender] = f
+        if isinstance(f.payload, GetAdjList) and e.sender[0] == HOST_ID and e.message:
+            requests += 1
+            asked.add(f.payload.s_id)
+    return probes, link, requests - len(asked)
+
+
+@pytest.mark.parametrize("loss, seed, max_retries", [
+    (0.3, 1, mod.MAX_RETRIES), (0.5, 2, mod.MAX_RETRIES), (0.4, 0, 1), (0.4, 4, 1)])
+def test_retries_are_the_repeats_seen_on_the_air(loss, seed, max_retries):
+    r = fig9(loss=loss, seed=seed, max_retries=max_retries, trace=True)
+    s = r.stats
+    probes, link, e2e = repeats_on_the_air(r)
+    assert (s.probe_retries - s.idle_probe_retries, s.link_retries, s.e2e_retries) == \
+        (probes, link, e2e)
+    assert r.retries == s.retries == probes + link + e2e
+    assert probes > 0 and link > 0 and (e2e > 0 or max_retries == mod.MAX_RETRIES)
+    assert "retries" not in {f.name for f in dataclasses.fields(s)}  # derived, not stored

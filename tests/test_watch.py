@@ -246,6 +246,22 @@ def test_watch_phases_are_spread():
     assert min(b - a for a, b in zip(phases, phases[1:], strict=False)) > 0.02
 
 
+def test_each_rediscovery_counts_its_own_retries():
+    w = Watch(assembly_links(QUAD), QUAD_IDS, set(QUAD_IDS), loss=0.3, seed=4)
+    start = w.advance(5.0)
+    w.set_links(assembly_links(QUAD, drop={LEG}))
+    done = start + w.advance(12.0)
+    assert len(done) > 1 and sum(d.result.retries for d in done) > 0
+    for d in done:  # each counts from a copy of the network's counters at its start
+        s = d.result.stats
+        assert d.result.retries == s.retries == (s.link_retries + s.probe_retries
+                                                 - s.idle_probe_retries + s.e2e_retries)
+    total = w.net.stats
+    assert sum(d.result.retries for d in done) <= total.retries
+    assert total.retries == (total.link_retries + total.probe_retries
+                             - total.idle_probe_retries + total.e2e_retries)
+
+
 # --- Incremental re-discovery -------------------------------------------------------------------
 def _final(incremental, change, loss=0.0, seed=0):
     w = Watch(assembly_links(QUAD), QUAD_IDS, set(QUAD_IDS), loss=loss, seed=seed,

@@ -10,7 +10,7 @@ recursive call; its printed order 0, 2, 7, 3, 9, 1, 5 is the append order).
 from __future__ import annotations
 
 from collections.abc import Generator, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -297,8 +297,9 @@ def run_discovery(links: IRLinks, module_ids: Iterable[int], loss: float = 0.0, 
 
 
 def _since(now: LinkStats, before: LinkStats) -> LinkStats:
-    """The counters' growth from `before` to `now`."""
-    return LinkStats(**{k: v - getattr(before, k) for k, v in vars(now).items()})
+    """The counters' growth from `before` to `now` (the derived `retries` follows)."""
+    return LinkStats(**{f.name: getattr(now, f.name) - getattr(before, f.name)
+                        for f in fields(LinkStats)})
 
 
 def _result(modules: list[ListedModule], net: Network, since: LinkStats | None = None,

@@ -153,7 +153,6 @@ class LinkStats:
 
     messages: int = 0  # messages originated: GETID, ID, GETADJLIST (incl. repeats), ADJLIST
     hops: int = 0  # first transmissions of a message over one link (relaying adds hops)
-    retries: int = 0  # link_retries + (probe_retries - idle_probe_retries) + e2e_retries
     link_retries: int = 0  # ARQ retransmissions of a relayed frame
     probe_retries: int = 0  # GETID repeats
     idle_probe_retries: int = 0  # the GETID repeats into ports with no IR link (free ports)
@@ -169,6 +168,13 @@ class LinkStats:
     report_hops: int = 0  # first transmissions of a Changed over one link (relaying adds)
     report_retries: int = 0  # ARQ retransmissions of a Changed
     reports_unroutable: int = 0  # Changed a module could not send on: no up port learnt yet
+
+    @property
+    def retries(self) -> int:
+        """The repeats after a lost frame or a silent neighbour: link_retries + the GETID
+        repeats into linked ports (probe_retries - idle_probe_retries) + e2e_retries.
+        Derived, so it is not a field (not in `vars()` or `dataclasses.fields`)."""
+        return self.link_retries + self.probe_retries - self.idle_probe_retries + self.e2e_retries
 
 
 @dataclass(frozen=True)
@@ -262,7 +268,6 @@ class _ArqSender:
         elif self.attempts == 0:
             net.stats.hops += 1
         else:
-            net.stats.retries += 1
             net.stats.link_retries += 1
         self.attempts += 1
         self.token += 1
@@ -342,9 +347,7 @@ class _Node:
         net = self.net
         attempt = self._probe_attempts[port]
         if attempt:
-            net.stats.probe_retries += 1
-            if net.links.across(self.id, port) is not None:  # else a probe of a free port
-                net.stats.retries += 1
+            net.stats.probe_retries += 1  # into a free port also idle_probe_retries (transmit)
         self._probe_attempts[port] = attempt + 1
         token = self._probe_token.get(port, 0) + 1
         self._probe_token[port] = token
@@ -505,7 +508,6 @@ class HostFirmware(_Node):
         call = self._call
         net = self.net
         if self._e2e_attempts:
-            net.stats.retries += 1
             net.stats.e2e_retries += 1
         self._e2e_attempts += 1
         net.stats.messages += 1

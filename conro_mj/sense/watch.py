@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping, Set
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from conro_mj.physics.ir import HOST_ID, IRLinks
 from conro_mj.robot import module as mod
@@ -460,7 +460,7 @@ class Watch:
     def _start(self, reason: str, reports: list[Report]) -> None:
         modules: list[ListedModule] = []
         # the start counts the power-up probes too (its figures are run_discovery's)
-        snapshot = LinkStats() if reason == "start" else LinkStats(**vars(self.net.stats))
+        snapshot = LinkStats() if reason == "start" else replace(self.net.stats)  # a copy
         self._running = (self.net.now, reason, reports, modules, snapshot)
         program = build_adjlist(modules)
         if self.incremental and self.known is not None and reason == "change":
