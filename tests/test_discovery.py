@@ -373,9 +373,9 @@ def test_bad_input():
     links = make_links(FIG9_PLAN, FIG9_HOST)
     with pytest.raises(ValueError, match="unique"):
         run_discovery(links, [2, 2])
-    with pytest.raises(ValueError, match="Fault"):
+    with pytest.raises(TypeError, match="Fault"):  # a wrong type is a TypeError
         run_discovery(links, FIG9_IDS, dead=[7])
-    with pytest.raises(ValueError, match="Configuration"):
+    with pytest.raises(TypeError, match="Configuration"):
         differences(FIG9_PLAN, {})
 
 

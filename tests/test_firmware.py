@@ -135,7 +135,6 @@ def test_dead_module_stops_answering():
         (dict(loss=-0.1), "loss rate"),
         (dict(module_ids=[5, 5]), "unique"),
         (dict(module_ids=[0]), "out of range"),
-        (dict(module_ids=["a"]), "not an integer"),
         (dict(faults=[Fault(9, after_s=1.0)]), "not powered"),
         (dict(max_retries=-1), "max_retries"),
         (dict(links=IRLinks({(5, 1): (6, 3)})), "not symmetric"),
@@ -148,6 +147,33 @@ def test_bad_input_raises_value_error(kwargs, message):
     links_, ids = args.pop("links"), args.pop("module_ids")
     with pytest.raises(ValueError, match=message):
         Network(links_, ids, **args)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(module_ids=["a"]), "not an integer"),
+        (dict(module_ids=[True]), "not an integer"),
+        (dict(links={(5, 1): (6, 3), (6, 3): (5, 1)}), "must be IRLinks, got dict"),
+    ],
+)
+def test_wrong_type_raises_type_error(kwargs, message):
+    args = dict(links=CHAIN, module_ids=[5, 6, 7]) | kwargs
+    links_, ids = args.pop("links"), args.pop("module_ids")
+    with pytest.raises(TypeError, match=message):
+        Network(links_, ids, **args)
+
+
+def test_set_links_and_host_program_check_types():
+    net = Network(CHAIN, [5, 6, 7])
+    with pytest.raises(TypeError, match="must be IRLinks"):
+        net.set_links({})
+
+    def bad_program():
+        yield "GETID"
+
+    with pytest.raises(TypeError, match="expected AskId or AskAdjList"):
+        net.run(bad_program())
 
 
 def test_fault_needs_a_trigger():

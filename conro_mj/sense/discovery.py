@@ -272,7 +272,7 @@ def _faults(dead: Iterable[Fault] | Mapping[int, float] | None) -> list[Fault]:
     faults = list(dead)
     for f in faults:
         if not isinstance(f, Fault):
-            raise ValueError(f"dead must hold Fault records or map id -> time, got {f!r}")
+            raise TypeError(f"dead must hold Fault records or map id -> time, got {f!r}")
     return faults
 
 
@@ -426,7 +426,7 @@ def differences(plan: Configuration, found: Configuration, host=_HOST_UNKNOWN,
     `silent`: discovered modules that never sent their list (DiscoveryResult.missing)."""
     for name, conf in (("plan", plan), ("found", found)):
         if not isinstance(conf, Configuration):
-            raise ValueError(f"{name} must be a Configuration, got {type(conf).__name__}")
+            raise TypeError(f"{name} must be a Configuration, got {type(conf).__name__}")
     reach = _Reach(frozenset(found.modules), frozenset(silent), host)
     planned = {_key(c): c for c in plan.connections}
     seen = {_key(c): c for c in found.connections}

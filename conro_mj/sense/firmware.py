@@ -497,7 +497,7 @@ class HostFirmware(_Node):
             self._e2e_attempts = 0
             self._request()
         else:
-            raise ValueError(f"host program yielded {call!r}: expected AskId or AskAdjList")
+            raise TypeError(f"host program yielded {call!r}: expected AskId or AskAdjList")
 
     def _probe_done(self, port: int, node_id: int | None) -> None:
         super()._probe_done(port, node_id)
@@ -570,11 +570,12 @@ def _check_links(links: IRLinks) -> None:
 
 
 def check_module_ids(module_ids: Iterable[int]) -> list[int]:
-    """The powered modules' IDs as a list; ValueError if one is not a unique ID in 1..MAX_ID."""
+    """The powered modules' IDs as a list; TypeError if one is not an integer, ValueError if
+    one is not a unique ID in 1..MAX_ID."""
     ids = list(module_ids)
     for i in ids:
         if isinstance(i, bool) or not isinstance(i, int | np.integer):
-            raise ValueError(f"module id {i!r} is not an integer")
+            raise TypeError(f"module id {i!r} is not an integer")
         if not 1 <= i <= MAX_ID:
             raise ValueError(f"module id {i} out of range 1..{MAX_ID} (0 is the host)")
     if len(set(ids)) != len(ids):
@@ -604,7 +605,7 @@ class Network:
                  max_retries: int = mod.MAX_RETRIES, timeout: float = mod.MESSAGE_TIMEOUT,
                  trace: bool = False):
         if not isinstance(links, IRLinks):
-            raise ValueError(f"links must be IRLinks, got {type(links).__name__}")
+            raise TypeError(f"links must be IRLinks, got {type(links).__name__}")
         _check_links(links)
         if not 0.0 <= loss < 1.0:
             raise ValueError(f"loss rate {loss} must be in [0, 1)")
@@ -715,7 +716,7 @@ class Network:
     def set_links(self, links: IRLinks) -> None:
         """Replace the IR snapshot from `now` on; frames already on their way still arrive."""
         if not isinstance(links, IRLinks):
-            raise ValueError(f"links must be IRLinks, got {type(links).__name__}")
+            raise TypeError(f"links must be IRLinks, got {type(links).__name__}")
         _check_links(links)
         self.links = links
 
