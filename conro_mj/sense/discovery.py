@@ -188,10 +188,32 @@ def build_configuration_matrix(modules: list[ListedModule],
 class DiscoveryResult:
     """What the host found: the list order, adjacency lists, C1 (with host), C2 (without).
 
-    `complete`: every powered module was discovered and answered. `missing`: modules seen
-    as a neighbour that never sent their list; `not_reached`: powered modules the search
-    never saw. `retries` are repeats after a lost frame (or a silent neighbour); `probes`
-    the GETID repeats into free ports, which no loss causes."""
+    Made by `run_discovery` (and the watch's re-discoveries). N below is the number of
+    modules listed, the host not counted.
+
+    Attributes (also the constructor's arguments, in this order):
+        order: module IDs in the order the search listed them, the host (0) first: N + 1.
+        adjacency: ID -> the IDs on its ports 1..4 as it reported them (None on a free
+            port), or None for a module that never sent its list.
+        C1: the configuration matrix with the host, a (4(N+1), 4(N+1)) int array of 0/1:
+            4 rows and columns per module of `order` (ports 1..4), P (Eq. 1) on the
+            diagonal blocks, 1 both ways per link.
+        C2: C1 without the host's rows and columns, (4N, 4N): the paper's C2.
+        messages: messages originated (`LinkStats.messages`).
+        hops: first transmissions of a message over one link.
+        retries: repeats after a lost frame or a silent neighbour (`LinkStats.retries`).
+        link_time_s: the link time the search took, in seconds.
+        complete: every powered module was discovered and answered.
+        missing: modules seen as a neighbour that never sent their list.
+        not_reached: powered modules the search never saw.
+        probes: the GETID repeats into free ports, which no loss causes.
+        notes: one line per oddity found on the way (views that disagree, two modules
+            meeting twice, no answer on the host cable).
+        stats: every network counter of this search (`LinkStats`).
+        routes: ID -> the ports the host's request takes to reach it.
+        trace: every frame on the air (`LinkEvent`), when the run was asked to keep them.
+        differences: against a plan, one line each (`differences`), filled by the testbed.
+    """
 
     order: list[int]
     adjacency: dict[int, list[int | None] | None]

@@ -16,6 +16,9 @@ Protocol (see module.py for the numbers):
   at p = 0.3 and h = 30 is 1e-9, while per hop it is (1-p)**2 = 0.49.
 - The host repeats an unanswered GETADJLIST E2E_RETRIES times after a timeout bounded by the
   worst case of all hop retries, then gives up on that module: discovery never hangs.
+
+Longer than 500 lines on purpose: the messages, their sizes, the counters, the node state
+machines and the network are one protocol, each part read with the others, in that order.
 """
 
 from __future__ import annotations
@@ -286,6 +289,8 @@ class _ArqSender:
             self._next()
 
     def on_ack(self, seq: int) -> None:
+        """The far end acknowledged frame `seq`: if it is the one in flight, stop its timer
+        and send the next queued message (a stale or duplicate ack changes nothing)."""
         if self.in_flight is not None and self.in_flight.seq == seq:
             self.token += 1
             self._next()
@@ -320,6 +325,9 @@ class _Node:
         self.handle(port, frame.payload)
 
     def handle(self, port: int, message: Message) -> None:
+        """Act on a message that came in on `port` (acked and de-duplicated already): answer
+        a GETID with ID on the same port, take an ID as the answer to this node's probe (or
+        to a watch probe). Subclasses handle their own messages and pass the rest here."""
         if isinstance(message, GetId):
             self.net.send_raw(self.id, port, IdReply(self.id, self.answers_docked(port),
                                                      message.watch), watch=message.watch)
@@ -388,6 +396,8 @@ class ModuleFirmware(_Node):
         return len(self.local) == len(self.ports)
 
     def power_up(self) -> None:
+        """The module gets power: probe every port with GETID (`probe`); GETADJLIST requests
+        that arrive before the last probe is done wait for it."""
         for port in self.ports:
             self.probe(port)
 
@@ -419,6 +429,9 @@ class ModuleFirmware(_Node):
         return self.docked_view()
 
     def handle(self, port: int, message: Message) -> None:
+        """A GETADJLIST is relayed along its route (recording `port` as the way back) or,
+        at its end, answered with this module's list; an ADJLIST is relayed along the ports
+        it came by, back to the host. Anything else as every node does (GETID, ID)."""
         if isinstance(message, GetAdjList):
             self._on_request(GetAdjList(message.m_id, message.s_id, message.route,
                                         message.back + (port,)))
@@ -479,7 +492,15 @@ class HostFirmware(_Node):
         self._e2e_attempts = 0
 
     def start(self, program: HostProgram) -> None:
-        """Run `program` from now (again, once the previous one has ended)."""
+        """Run `program` from now (again, once the previous one has ended).
+
+        The program is a generator that yields `AskId` / `AskAdjList` calls and gets each
+        call's result sent back (an ID or None; four IDs/None or None); its return value
+        becomes `result`, and `done` turns True.
+
+        Raises:
+            TypeError: the program yields something else (raised when it does).
+        """
         self.program, self.result, self.done = program, None, False
         self._resume(None)
 
@@ -527,6 +548,8 @@ class HostFirmware(_Node):
             self._resume(None)
 
     def handle(self, port: int, message: Message) -> None:
+        """The ADJLIST the current `AskAdjList` waits for resumes the program; a GETADJLIST
+        reaching the host is misrouted. Anything else as every node does."""
         call = self._call
         if isinstance(message, AdjList):
             if (isinstance(call, AskAdjList) and message.s_id == call.s_id
@@ -650,6 +673,7 @@ class Network:
         return f.after_messages is None or self.handled[node_id] < f.after_messages
 
     def count_handled(self, node_id: int) -> None:
+        """One more message handled by module `node_id` (for `Fault.after_messages`)."""
         if node_id in self.handled:
             self.handled[node_id] += 1
 
