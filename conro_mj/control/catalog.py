@@ -18,6 +18,11 @@ from conro_mj.robot import geometry
 from conro_mj.robot import module as mod
 from conro_mj.topology.identification import Catalog, CatalogEntry
 
+__all__ = [
+    "CATALOG_DIR", "CatalogError", "RobotSpec", "find", "gait_to_json", "load_catalog",
+    "parse_gait", "reference_entry", "robot_assembly",
+]
+
 CATALOG_DIR = Path(__file__).resolve().parents[2] / "catalog"
 WAVE_KEYS = {"amplitude_deg", "offset_deg", "phase"}
 

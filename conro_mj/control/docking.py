@@ -24,6 +24,11 @@ import numpy as np
 from conro_mj.physics.ir import IRSensor
 from conro_mj.robot import module as mod
 
+__all__ = [
+    "DockParams", "DockResult", "Joint", "Reading", "curl_targets", "dock", "ir_reader",
+    "standing_curl_stages",
+]
+
 Reading = tuple[float, float | None]  # (M hears T, T hears M or None before a link)
 Joint = tuple[int, str]  # (module id, "yaw" | "pitch")
 

@@ -18,6 +18,11 @@ from conro_mj.errors import InputError
 from conro_mj.physics.sim import Sim
 from conro_mj.robot import module as mod
 
+__all__ = [
+    "CONTROL_PERIOD", "MONITOR_PERIOD", "TIPPED_DEG", "Gait", "JointWave", "WalkResult",
+    "heading_vector", "run_gait",
+]
+
 TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
 # (for a rolling ring: its plane further than this from vertical has fallen over)
 CONTROL_PERIOD = mod.SERVO_COMMAND_PERIOD  # s between target updates (50 Hz)

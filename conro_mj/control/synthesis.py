@@ -36,6 +36,8 @@ from conro_mj.robot import module as mod
 from conro_mj.robot.configuration import Configuration
 from conro_mj.topology.identification import canonical_form
 
+__all__ = ["Limb", "Structure", "SynthParams", "Synthesized", "analyse", "synthesize"]
+
 # --- parameters ---------------------------------------------------------------------------
 
 
@@ -569,6 +571,3 @@ def _ring_gait(st: Structure, p: SynthParams) -> Synthesized:
                            "yaw": _wave(0.0, 0.0, 0.0)} for k in range(n)}
     gait = Gait(p.period_s, waves, "link_0", 0.0, rolls=True)
     return Synthesized(roles, gait, st)
-
-
-__all__ = ["Limb", "Structure", "SynthParams", "Synthesized", "analyse", "synthesize"]

@@ -8,6 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = [
+    "HOST_ID", "HOST_PORT", "SMALL_ROBOT_FACES", "IRLinks", "IRSensor", "PortRef", "strength_model",
+]
+
 HOST_ID = 0
 HOST_PORT = 1  # the host looks like a module whose cable leaves its port 1 (paper, Fig. 9)
 

@@ -27,6 +27,8 @@ from conro_mj.robot.assembly import Assembly, Dock, ModuleSpec
 from conro_mj.robot.configuration import BELLY_DOWN, BELLY_UP
 from conro_mj.robot.model import Layout, Robot, Tree, compile_layout
 
+__all__ = ["LatchError", "close_latch", "face_error", "latch_tolerance", "latched", "open_latch"]
+
 
 class LatchError(InputError):
     """A latch event that cannot happen: the latch is already open, or there is no dock."""

@@ -11,6 +11,8 @@ from conro_mj.robot import module as mod
 from conro_mj.robot.geometry import box_corners, rotation_to_quat
 from conro_mj.robot.model import Robot
 
+__all__ = ["PhysicsDiverged", "Sim"]
+
 REST_LINEAR_SPEED = 0.005  # m/s: a body slower than this is at rest
 REST_ANGULAR_SPEED = 0.1  # rad/s: a joint or body turning slower than this is at rest
 

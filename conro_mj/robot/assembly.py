@@ -18,6 +18,12 @@ from conro_mj.robot import geometry
 from conro_mj.robot import module as mod
 from conro_mj.robot.configuration import BELLY_DOWN, ORIENTATIONS, Configuration, Connection
 
+__all__ = [
+    "DEFAULT_TYPE", "LOOP_ANGLE_TOLERANCE_DEG", "LOOP_POSITION_TOLERANCE", "MODULE_TYPES",
+    "SPARE_RANGE", "Assembly", "AssemblyError", "Dock", "Host", "ModuleSpec", "Spare", "from_dict",
+    "load_assembly", "robot_of", "robots", "validate",
+]
+
 DEFAULT_TYPE = "conro"
 MODULE_TYPES = (DEFAULT_TYPE,)  # module types the model generator can build
 LOOP_POSITION_TOLERANCE = 0.001  # m: a loop-closing dock must meet within 1 mm ...

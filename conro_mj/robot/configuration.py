@@ -11,6 +11,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+__all__ = [
+    "BELLY_DOWN", "BELLY_UP", "MODULE_DIGRAPH", "ORIENTATIONS", "Anchor", "Configuration",
+    "Connection",
+]
+
 BELLY_DOWN = "belly-down"
 BELLY_UP = "belly-up"
 ORIENTATIONS = (BELLY_DOWN, BELLY_UP)

@@ -17,6 +17,14 @@ import numpy as np
 from conro_mj.robot import module as mod
 from conro_mj.robot.configuration import BELLY_UP, Configuration
 
+__all__ = [
+    "OVERLAP_TOLERANCE", "SEGMENT_CENTER_X", "SEGMENT_OF_PORT", "SEGMENT_SIZE", "Box", "Edge",
+    "box_corners", "box_penetration", "child_pose", "coincident_free_faces", "dock_pose",
+    "euler_xyz_deg", "face_pose", "find_overlap", "module_boxes", "module_poses", "planned_down",
+    "port_adjacency", "port_order_bfs", "resting_root", "rot_x", "rot_y", "rot_z",
+    "rotation_to_quat", "transform",
+]
+
 SEGMENT_OF_PORT = {p: g.segment for p, g in mod.PORT_GEOMETRY.items()}
 SEGMENT_SIZE = {"passive": mod.PASSIVE_SIZE, "body": mod.BODY_SIZE, "active": mod.ACTIVE_SIZE}
 SEGMENT_CENTER_X = {

@@ -24,6 +24,12 @@ from conro_mj.robot import geometry
 from conro_mj.robot import module as mod
 from conro_mj.robot.assembly import Assembly, robot_of, robots, validate
 
+__all__ = [
+    "ASSETS_DIR", "COLLISION_GROUP", "IR_GROUP", "PORT_GROUP", "SCENE_GAP", "VISUAL_GROUP",
+    "Layout", "ModuleHandle", "Robot", "Tree", "build_mjcf", "build_model", "check_friction",
+    "compile_layout", "compile_mjcf", "compose", "layout", "module_mjcf",
+]
+
 ASSETS_DIR = Path(__file__).resolve().parents[2] / "assets"
 ROOT_JOINT = "root"
 ENTRY_CHAIN = {

@@ -7,6 +7,8 @@ from collections.abc import Sequence
 from conro_mj.robot.assembly import Assembly, Dock, Host, ModuleSpec, validate
 from conro_mj.robot.configuration import BELLY_DOWN, Configuration
 
+__all__ = ["BUILDERS", "HostSpec", "from_configuration", "hexapod", "loop", "quadruped", "snake"]
+
 HostSpec = tuple[int, int] | None  # (module id, port) or no host
 
 

@@ -33,6 +33,12 @@ from conro_mj.sense.firmware import (
     Network,
 )
 
+__all__ = [
+    "FLIPPED", "NO_ANSWER_ON_CABLE", "NO_HOST", "NO_LINK", "UNREACHABLE", "DiscoveryResult",
+    "ListedModule", "aux_adjlist", "build_adjlist", "build_configuration_matrix", "differences",
+    "pair_ports", "run_discovery",
+]
+
 MODULE_TYPE = "conro"
 
 # Eq. 1: the multiport digraph of a module, an edge from port f_i to f_j for i < j.

@@ -35,6 +35,12 @@ import numpy as np
 from conro_mj.physics.ir import HOST_ID, HOST_PORT, IRLinks
 from conro_mj.robot import module as mod
 
+__all__ = [
+    "MAX_ID", "Ack", "AdjList", "AskAdjList", "AskId", "Changed", "Fault", "Frame", "GetAdjList",
+    "GetId", "HostCall", "HostFirmware", "HostProgram", "IdReply", "LinkEvent", "LinkStats",
+    "Message", "ModuleFirmware", "Network", "PortList", "frame_bytes", "transmit_time",
+]
+
 MAX_ID = mod.MAX_MODULE_ID
 
 PortList = tuple[int | None, ...]

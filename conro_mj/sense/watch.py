@@ -54,6 +54,10 @@ from conro_mj.sense.firmware import (
     PortList,
 )
 
+__all__ = [
+    "Rediscovered", "Report", "Watch", "WatchHost", "WatchModule", "WatchNetwork", "watch_phase",
+]
+
 
 def watch_phase(module_id: int) -> float:
     """Seconds into each WATCH_PERIOD at which module `module_id` starts its round."""

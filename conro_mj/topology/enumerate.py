@@ -24,6 +24,12 @@ from conro_mj.robot.configuration import BELLY_DOWN, BELLY_UP, Configuration, Co
 from conro_mj.topology.canonical import canonical_key
 from conro_mj.topology.graphs import ACTIVE_PORT, DEFAULT_TYPE, PASSIVE_PORTS
 
+__all__ = [
+    "Enumeration", "OverlapFn", "Progress", "buildable_configurations", "count_configurations",
+    "enumerate_configurations", "extensions", "overlap_flags", "random_tree", "relabelled", "ring",
+    "straight_buildable",
+]
+
 Progress = Callable[[str, int, int], None]  # (stage, done, total)
 OverlapFn = Callable[[Configuration], "tuple[int, int] | None"]
 
@@ -302,10 +308,3 @@ def relabelled(
     rng.shuffle(order)
     anchor = None if config.anchor is None else (ren[config.anchor[0]], config.anchor[1])
     return Configuration(modules, tuple(conns), tuple(order), anchor)
-
-
-__all__ = [
-    "Enumeration", "buildable_configurations", "count_configurations",
-    "enumerate_configurations", "extensions", "overlap_flags", "random_tree", "relabelled",
-    "ring", "straight_buildable",
-]

@@ -33,6 +33,13 @@ from conro_mj.robot.configuration import (
     Connection,
 )
 
+__all__ = [
+    "ACTIVE_PORT", "BELLY_DOWN", "BELLY_UP", "DEFAULT_TYPE", "P", "PASSIVE_PORTS", "PORTS",
+    "PortEnd", "PortRef", "configuration_from_matrix", "configuration_matrix", "connection_slot",
+    "connectivity_graph", "is_dock", "matching_graph", "module_digraph", "multiconnection_digraph",
+    "multiport_digraph", "port_graph", "port_table", "vf2pp_isomorphic",
+]
+
 DEFAULT_TYPE = "conro"
 PORTS = (1, 2, 3, 4)
 ACTIVE_PORT = 1
@@ -258,11 +265,3 @@ def configuration_from_matrix(
             a, pa, b, pb = b, pb, a, pa  # a dock is written active side first
         connections.append(Connection(a, pa, b, pb, BELLY_DOWN))
     return Configuration({m: module_type for m in ids}, tuple(connections), tuple(ids))
-
-
-__all__ = [
-    "ACTIVE_PORT", "BELLY_DOWN", "BELLY_UP", "DEFAULT_TYPE", "P", "PASSIVE_PORTS", "PORTS",
-    "configuration_from_matrix", "configuration_matrix", "connection_slot", "connectivity_graph",
-    "is_dock", "matching_graph", "module_digraph", "multiconnection_digraph", "multiport_digraph",
-    "port_graph", "port_table", "vf2pp_isomorphic",
-]
