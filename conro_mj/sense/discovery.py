@@ -10,7 +10,7 @@ recursive call; its printed order 0, 2, 7, 3, 9, 1, 5 is the append order).
 from __future__ import annotations
 
 from collections.abc import Generator, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -32,6 +32,12 @@ from conro_mj.sense.firmware import (
     LinkStats,
     Network,
 )
+
+__all__ = [
+    "FLIPPED", "NO_ANSWER_ON_CABLE", "NO_HOST", "NO_LINK", "UNREACHABLE", "DiscoveryResult",
+    "ListedModule", "aux_adjlist", "build_adjlist", "build_configuration_matrix", "differences",
+    "pair_ports", "run_discovery",
+]
 
 MODULE_TYPE = "conro"
 
@@ -188,10 +194,32 @@ def build_configuration_matrix(modules: list[ListedModule],
 class DiscoveryResult:
     """What the host found: the list order, adjacency lists, C1 (with host), C2 (without).
 
-    `complete`: every powered module was discovered and answered. `missing`: modules seen
-    as a neighbour that never sent their list; `not_reached`: powered modules the search
-    never saw. `retries` are repeats after a lost frame (or a silent neighbour); `probes`
-    the GETID repeats into free ports, which no loss causes."""
+    Made by `run_discovery` (and the watch's re-discoveries). N below is the number of
+    modules listed, the host not counted.
+
+    Attributes (also the constructor's arguments, in this order):
+        order: module IDs in the order the search listed them, the host (0) first: N + 1.
+        adjacency: ID -> the IDs on its ports 1..4 as it reported them (None on a free
+            port), or None for a module that never sent its list.
+        C1: the configuration matrix with the host, a (4(N+1), 4(N+1)) int array of 0/1:
+            4 rows and columns per module of `order` (ports 1..4), P (Eq. 1) on the
+            diagonal blocks, 1 both ways per link.
+        C2: C1 without the host's rows and columns, (4N, 4N): the paper's C2.
+        messages: messages originated (`LinkStats.messages`).
+        hops: first transmissions of a message over one link.
+        retries: repeats after a lost frame or a silent neighbour (`LinkStats.retries`).
+        link_time_s: the link time the search took, in seconds.
+        complete: every powered module was discovered and answered.
+        missing: modules seen as a neighbour that never sent their list.
+        not_reached: powered modules the search never saw.
+        probes: the GETID repeats into free ports, which no loss causes.
+        notes: one line per oddity found on the way (views that disagree, two modules
+            meeting twice, no answer on the host cable).
+        stats: every network counter of this search (`LinkStats`).
+        routes: ID -> the ports the host's request takes to reach it.
+        trace: every frame on the air (`LinkEvent`), when the run was asked to keep them.
+        differences: against a plan, one line each (`differences`), filled by the testbed.
+    """
 
     order: list[int]
     adjacency: dict[int, list[int | None] | None]
@@ -272,7 +300,7 @@ def _faults(dead: Iterable[Fault] | Mapping[int, float] | None) -> list[Fault]:
     faults = list(dead)
     for f in faults:
         if not isinstance(f, Fault):
-            raise ValueError(f"dead must hold Fault records or map id -> time, got {f!r}")
+            raise TypeError(f"dead must hold Fault records or map id -> time, got {f!r}")
     return faults
 
 
@@ -297,8 +325,9 @@ def run_discovery(links: IRLinks, module_ids: Iterable[int], loss: float = 0.0, 
 
 
 def _since(now: LinkStats, before: LinkStats) -> LinkStats:
-    """The counters' growth from `before` to `now`."""
-    return LinkStats(**{k: v - getattr(before, k) for k, v in vars(now).items()})
+    """The counters' growth from `before` to `now` (the derived `retries` follows)."""
+    return LinkStats(**{f.name: getattr(now, f.name) - getattr(before, f.name)
+                        for f in fields(LinkStats)})
 
 
 def _result(modules: list[ListedModule], net: Network, since: LinkStats | None = None,
@@ -425,7 +454,7 @@ def differences(plan: Configuration, found: Configuration, host=_HOST_UNKNOWN,
     `silent`: discovered modules that never sent their list (DiscoveryResult.missing)."""
     for name, conf in (("plan", plan), ("found", found)):
         if not isinstance(conf, Configuration):
-            raise ValueError(f"{name} must be a Configuration, got {type(conf).__name__}")
+            raise TypeError(f"{name} must be a Configuration, got {type(conf).__name__}")
     reach = _Reach(frozenset(found.modules), frozenset(silent), host)
     planned = {_key(c): c for c in plan.connections}
     seen = {_key(c): c for c in found.connections}

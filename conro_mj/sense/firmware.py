@@ -16,6 +16,9 @@ Protocol (see module.py for the numbers):
   at p = 0.3 and h = 30 is 1e-9, while per hop it is (1-p)**2 = 0.49.
 - The host repeats an unanswered GETADJLIST E2E_RETRIES times after a timeout bounded by the
   worst case of all hop retries, then gives up on that module: discovery never hangs.
+
+Longer than 500 lines on purpose: the messages, their sizes, the counters, the node state
+machines and the network are one protocol, each part read with the others, in that order.
 """
 
 from __future__ import annotations
@@ -31,6 +34,12 @@ import numpy as np
 
 from conro_mj.physics.ir import HOST_ID, HOST_PORT, IRLinks
 from conro_mj.robot import module as mod
+
+__all__ = [
+    "MAX_ID", "Ack", "AdjList", "AskAdjList", "AskId", "Changed", "Fault", "Frame", "GetAdjList",
+    "GetId", "HostCall", "HostFirmware", "HostProgram", "IdReply", "LinkEvent", "LinkStats",
+    "Message", "ModuleFirmware", "Network", "PortList", "frame_bytes", "transmit_time",
+]
 
 MAX_ID = mod.MAX_MODULE_ID
 
@@ -153,7 +162,6 @@ class LinkStats:
 
     messages: int = 0  # messages originated: GETID, ID, GETADJLIST (incl. repeats), ADJLIST
     hops: int = 0  # first transmissions of a message over one link (relaying adds hops)
-    retries: int = 0  # link_retries + (probe_retries - idle_probe_retries) + e2e_retries
     link_retries: int = 0  # ARQ retransmissions of a relayed frame
     probe_retries: int = 0  # GETID repeats
     idle_probe_retries: int = 0  # the GETID repeats into ports with no IR link (free ports)
@@ -169,6 +177,13 @@ class LinkStats:
     report_hops: int = 0  # first transmissions of a Changed over one link (relaying adds)
     report_retries: int = 0  # ARQ retransmissions of a Changed
     reports_unroutable: int = 0  # Changed a module could not send on: no up port learnt yet
+
+    @property
+    def retries(self) -> int:
+        """The repeats after a lost frame or a silent neighbour: link_retries + the GETID
+        repeats into linked ports (probe_retries - idle_probe_retries) + e2e_retries.
+        Derived, so it is not a field (not in `vars()` or `dataclasses.fields`)."""
+        return self.link_retries + self.probe_retries - self.idle_probe_retries + self.e2e_retries
 
 
 @dataclass(frozen=True)
@@ -262,7 +277,6 @@ class _ArqSender:
         elif self.attempts == 0:
             net.stats.hops += 1
         else:
-            net.stats.retries += 1
             net.stats.link_retries += 1
         self.attempts += 1
         self.token += 1
@@ -281,6 +295,8 @@ class _ArqSender:
             self._next()
 
     def on_ack(self, seq: int) -> None:
+        """The far end acknowledged frame `seq`: if it is the one in flight, stop its timer
+        and send the next queued message (a stale or duplicate ack changes nothing)."""
         if self.in_flight is not None and self.in_flight.seq == seq:
             self.token += 1
             self._next()
@@ -315,6 +331,9 @@ class _Node:
         self.handle(port, frame.payload)
 
     def handle(self, port: int, message: Message) -> None:
+        """Act on a message that came in on `port` (acked and de-duplicated already): answer
+        a GETID with ID on the same port, take an ID as the answer to this node's probe (or
+        to a watch probe). Subclasses handle their own messages and pass the rest here."""
         if isinstance(message, GetId):
             self.net.send_raw(self.id, port, IdReply(self.id, self.answers_docked(port),
                                                      message.watch), watch=message.watch)
@@ -342,9 +361,7 @@ class _Node:
         net = self.net
         attempt = self._probe_attempts[port]
         if attempt:
-            net.stats.probe_retries += 1
-            if net.links.across(self.id, port) is not None:  # else a probe of a free port
-                net.stats.retries += 1
+            net.stats.probe_retries += 1  # into a free port also idle_probe_retries (transmit)
         self._probe_attempts[port] = attempt + 1
         token = self._probe_token.get(port, 0) + 1
         self._probe_token[port] = token
@@ -385,6 +402,8 @@ class ModuleFirmware(_Node):
         return len(self.local) == len(self.ports)
 
     def power_up(self) -> None:
+        """The module gets power: probe every port with GETID (`probe`); GETADJLIST requests
+        that arrive before the last probe is done wait for it."""
         for port in self.ports:
             self.probe(port)
 
@@ -416,6 +435,9 @@ class ModuleFirmware(_Node):
         return self.docked_view()
 
     def handle(self, port: int, message: Message) -> None:
+        """A GETADJLIST is relayed along its route (recording `port` as the way back) or,
+        at its end, answered with this module's list; an ADJLIST is relayed along the ports
+        it came by, back to the host. Anything else as every node does (GETID, ID)."""
         if isinstance(message, GetAdjList):
             self._on_request(GetAdjList(message.m_id, message.s_id, message.route,
                                         message.back + (port,)))
@@ -476,7 +498,15 @@ class HostFirmware(_Node):
         self._e2e_attempts = 0
 
     def start(self, program: HostProgram) -> None:
-        """Run `program` from now (again, once the previous one has ended)."""
+        """Run `program` from now (again, once the previous one has ended).
+
+        The program is a generator that yields `AskId` / `AskAdjList` calls and gets each
+        call's result sent back (an ID or None; four IDs/None or None); its return value
+        becomes `result`, and `done` turns True.
+
+        Raises:
+            TypeError: the program yields something else (raised when it does).
+        """
         self.program, self.result, self.done = program, None, False
         self._resume(None)
 
@@ -494,7 +524,7 @@ class HostFirmware(_Node):
             self._e2e_attempts = 0
             self._request()
         else:
-            raise ValueError(f"host program yielded {call!r}: expected AskId or AskAdjList")
+            raise TypeError(f"host program yielded {call!r}: expected AskId or AskAdjList")
 
     def _probe_done(self, port: int, node_id: int | None) -> None:
         super()._probe_done(port, node_id)
@@ -505,7 +535,6 @@ class HostFirmware(_Node):
         call = self._call
         net = self.net
         if self._e2e_attempts:
-            net.stats.retries += 1
             net.stats.e2e_retries += 1
         self._e2e_attempts += 1
         net.stats.messages += 1
@@ -525,6 +554,8 @@ class HostFirmware(_Node):
             self._resume(None)
 
     def handle(self, port: int, message: Message) -> None:
+        """The ADJLIST the current `AskAdjList` waits for resumes the program; a GETADJLIST
+        reaching the host is misrouted. Anything else as every node does."""
         call = self._call
         if isinstance(message, AdjList):
             if (isinstance(call, AskAdjList) and message.s_id == call.s_id
@@ -568,11 +599,12 @@ def _check_links(links: IRLinks) -> None:
 
 
 def check_module_ids(module_ids: Iterable[int]) -> list[int]:
-    """The powered modules' IDs as a list; ValueError if one is not a unique ID in 1..MAX_ID."""
+    """The powered modules' IDs as a list; TypeError if one is not an integer, ValueError if
+    one is not a unique ID in 1..MAX_ID."""
     ids = list(module_ids)
     for i in ids:
         if isinstance(i, bool) or not isinstance(i, int | np.integer):
-            raise ValueError(f"module id {i!r} is not an integer")
+            raise TypeError(f"module id {i!r} is not an integer")
         if not 1 <= i <= MAX_ID:
             raise ValueError(f"module id {i} out of range 1..{MAX_ID} (0 is the host)")
     if len(set(ids)) != len(ids):
@@ -602,7 +634,7 @@ class Network:
                  max_retries: int = mod.MAX_RETRIES, timeout: float = mod.MESSAGE_TIMEOUT,
                  trace: bool = False):
         if not isinstance(links, IRLinks):
-            raise ValueError(f"links must be IRLinks, got {type(links).__name__}")
+            raise TypeError(f"links must be IRLinks, got {type(links).__name__}")
         _check_links(links)
         if not 0.0 <= loss < 1.0:
             raise ValueError(f"loss rate {loss} must be in [0, 1)")
@@ -647,6 +679,7 @@ class Network:
         return f.after_messages is None or self.handled[node_id] < f.after_messages
 
     def count_handled(self, node_id: int) -> None:
+        """One more message handled by module `node_id` (for `Fault.after_messages`)."""
         if node_id in self.handled:
             self.handled[node_id] += 1
 
@@ -713,7 +746,7 @@ class Network:
     def set_links(self, links: IRLinks) -> None:
         """Replace the IR snapshot from `now` on; frames already on their way still arrive."""
         if not isinstance(links, IRLinks):
-            raise ValueError(f"links must be IRLinks, got {type(links).__name__}")
+            raise TypeError(f"links must be IRLinks, got {type(links).__name__}")
         _check_links(links)
         self.links = links
 
