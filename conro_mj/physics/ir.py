@@ -8,6 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from conro_mj.robot import module as mod
+
 __all__ = [
     "HOST_ID", "HOST_PORT", "SMALL_ROBOT_FACES", "IRLinks", "IRSensor", "PortRef", "strength_model",
 ]
@@ -15,7 +17,7 @@ __all__ = [
 HOST_ID = 0
 HOST_PORT = 1  # the host looks like a module whose cable leaves its port 1 (paper, Fig. 9)
 
-PortRef = tuple[int, int]  # (module id, port number)
+PortRef = mod.PortRef
 
 
 @dataclass(frozen=True)
@@ -61,7 +63,6 @@ class IRSensor:
     def __init__(self, robot, period: float = 0.0):
         import mujoco  # local: the link types above stay importable without MuJoCo
 
-        from conro_mj.robot import module as mod
         from conro_mj.robot.model import COLLISION_GROUP
 
         self._mujoco = mujoco
@@ -269,7 +270,6 @@ def strength_model(dist, cos_emitter, cos_receiver):
     LED and photodiode, IR_RECESS behind their faces); 0 below IR_SENSE_FLOOR (so beyond
     IR_SENSE_RANGE) or outside the IR_SENSE_HALF_ANGLE_DEG cones. Arrays or floats in, an
     array out."""
-    from conro_mj.robot import module as mod
 
     dist, ce, cr = (np.asarray(x, dtype=float) for x in (dist, cos_emitter, cos_receiver))
     cut = math.cos(math.radians(mod.IR_SENSE_HALF_ANGLE_DEG))

@@ -24,7 +24,7 @@ __all__ = [
     "load_assembly", "robot_of", "robots", "validate",
 ]
 
-DEFAULT_TYPE = "conro"
+DEFAULT_TYPE = mod.DEFAULT_TYPE
 MODULE_TYPES = (DEFAULT_TYPE,)  # module types the model generator can build
 LOOP_POSITION_TOLERANCE = 0.001  # m: a loop-closing dock must meet within 1 mm ...
 LOOP_ANGLE_TOLERANCE_DEG = 1.0  # ... and 1 degree

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "DEFAULT_TYPE", "PortRef",
     "ACTIVE_CENTER_X", "ACTIVE_MASS", "ACTIVE_PORT", "ACTIVE_SIZE", "BODY_CENTER_X", "BODY_MASS",
     "BODY_SIZE", "CURL_SECONDS", "CURL_STANDOFF_DEG", "DOCK_DWELL_S", "DOCK_MIN_STEP_DEG",
     "DOCK_SCAN_POINTS", "DOCK_SCAN_STEP_DEG", "DOCK_STEP_DEG", "DOCK_TIMEOUT_S", "DOCK_WIGGLE_DEG",

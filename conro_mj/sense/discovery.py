@@ -39,7 +39,7 @@ __all__ = [
     "pair_ports", "run_discovery",
 ]
 
-MODULE_TYPE = "conro"
+MODULE_TYPE = mod.DEFAULT_TYPE
 
 # Eq. 1: the multiport digraph of a module, an edge from port f_i to f_j for i < j.
 P = MODULE_DIGRAPH

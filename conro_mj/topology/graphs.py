@@ -24,6 +24,7 @@ from collections.abc import Sequence
 import networkx as nx
 import numpy as np
 
+from conro_mj.robot import module as mod
 from conro_mj.robot.configuration import (
     BELLY_DOWN,
     BELLY_UP,
@@ -40,15 +41,14 @@ __all__ = [
     "multiport_digraph", "port_graph", "port_table", "vf2pp_isomorphic",
 ]
 
-DEFAULT_TYPE = "conro"
-PORTS = (1, 2, 3, 4)
-ACTIVE_PORT = 1
-PASSIVE_PORTS = (2, 3, 4)
+# defined once in module.py; named here too because the topology modules take them from graphs
+DEFAULT_TYPE, PORTS = mod.DEFAULT_TYPE, mod.PORTS
+ACTIVE_PORT, PASSIVE_PORTS = mod.ACTIVE_PORT, mod.PASSIVE_PORTS
 
 # The multiport digraph of one module as an adjacency matrix (the paper, Eq. 1).
 P = MODULE_DIGRAPH
 
-PortRef = tuple[int, int]  # (module id, port)
+PortRef = mod.PortRef
 PortEnd = tuple[int, int, str]  # (other module, other port, orientation)
 
 
