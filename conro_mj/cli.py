@@ -3,6 +3,9 @@
 Exit codes: 0 success, 2 bad input (an InputError: bad file, unknown name, invalid assembly,
 bad option or output path), 3 unknown configuration, 4 physics diverged, 130 interrupted
 (Ctrl-C). Any other exception is a bug: it shows its traceback (exit 1).
+
+Longer than 500 lines on purpose: one thin function per subcommand and the parser that
+lists them, so `conro-mj --help` and its handlers are read in one place.
 """
 
 from __future__ import annotations
@@ -123,7 +126,7 @@ def cmd_identify(args) -> int:
                 print(f"error: {f}: {e}" if f not in str(e) else f"error: {e}", file=sys.stderr)
             continue
         if args.json:
-            d = who.as_dict()
+            d = who.to_json()
             print(json.dumps({"file": f, "match": d["match"], "mapping": d["mapping"],
                               "key": d["key"], "nearest": d["nearest"],
                               "automorphisms": d["automorphisms"], "anchored": d["anchored"],

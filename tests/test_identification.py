@@ -291,7 +291,8 @@ def test_unknown_lists_nearest():
     assert 0 < result.nearest[0][1] < 1
     assert [s for _, s in result.nearest] == sorted((s for _, s in result.nearest), reverse=True)
     assert similarity(QUADRUPED, relabelled(QUADRUPED, 2)) == 1.0
-    assert result.as_dict()["match"] is None
+    assert result.to_json()["match"] is None
+    assert result.as_dict() == result.to_json()  # the old name
 
 
 def test_catalog_views_and_errors():

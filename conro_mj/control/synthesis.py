@@ -21,6 +21,9 @@ in the vertical plane of travel with its pitch (the caterpillar wave); one lying
 lifts what is beyond it with its pitch (measured: positive pitch plants a side-docked limb
 and raises the body) and, with its foot planted, pushes the spine along its +y with positive
 yaw (measured), which sets each limb's swing sign.
+
+Longer than 500 lines on purpose: the structure analysis and the templates it feeds are
+read together (each template depends on how `analyse` lays the modules out).
 """
 
 from __future__ import annotations

@@ -1,5 +1,8 @@
 """The virtual infrared layer: which port pairs can talk, and what each receiver hears
-(received strength, for guided docking), from simulated geometry only."""
+(received strength, for guided docking), from simulated geometry only.
+
+IRSensor is a little over 200 lines: links and strengths share the per-face lookups and
+the ray test, so they stay one class."""
 
 from __future__ import annotations
 

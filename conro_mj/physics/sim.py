@@ -1,4 +1,7 @@
-"""The one owner of MjModel/MjData: reset, servo targets, stepping, divergence checks."""
+"""The one owner of MjModel/MjData: reset, servo targets, stepping, divergence checks.
+
+Sim is longer than 200 lines on purpose: it is the only object that touches MjData (the
+brief's rule), so every read and write of the physics state is one of its methods."""
 
 from __future__ import annotations
 

@@ -6,6 +6,10 @@ module's latch sensor go to the firmware (every IR_PERIOD_S), the firmware runs 
 simulated time (watch.Watch), and each completed re-discovery is identified. When the robot
 on the host's cable is another shape than the one walking, the host switches to that shape's
 gait (catalog or synthesized) through a ramp. The host knows only what discovery tells it.
+
+Longer than 500 lines, and Run longer than 200, on purpose: the run's loop, its events and
+the host's reactions share one clock and one state (the gait in effect, the open changes,
+a dock in progress); the guided dock and the outcome types are apart in this file.
 """
 
 from __future__ import annotations

@@ -27,6 +27,10 @@ caller promises no change (the next IR snapshot): the same events, in fewer batc
     for t in physics_times:
         for done in watch.advance(t): ...   # Rediscovered records
         watch.set_links(links_now); watch.set_latched(latched_now); watch.kill(m, at=t)
+
+Longer than 500 lines, and WatchModule longer than 200, on purpose: the module's rounds,
+probes, heard answers and reports are one state machine (split, its state would be shared
+across files), and the host side (Watch) is what drives it.
 """
 
 from __future__ import annotations

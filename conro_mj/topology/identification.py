@@ -151,6 +151,10 @@ class Identification:
     chosen_by: str = "structure"
 
     def as_dict(self) -> dict:
+        """The old name of `to_json`."""
+        return self.to_json()
+
+    def to_json(self) -> dict:
         """Plain JSON-ready data (module IDs as string keys)."""
         return {
             "match": self.match,
