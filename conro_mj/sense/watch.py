@@ -265,8 +265,9 @@ class WatchModule(ModuleFirmware):
         old = self.reported
         silent = tuple(p for p in self._round_ports
                        if old[p - 1] is not None and self._round[p] is None)
+        if mod.ACTIVE_PORT in self._round_ports:  # else the news waits for the next round
+            self._latch_news = False
         self._round = None
-        self._latch_news = False
         self._timer_at = math.inf
         self._timer_token += 1  # the round's timer, if still armed, finds nothing to do
         if view != old:
