@@ -9,6 +9,8 @@ from pathlib import Path
 
 from conro_mj.errors import InputError
 
+__all__ = ["VIDEO_SUFFIXES", "check_output"]
+
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".avi")  # containers libx264 output can go in
 
 

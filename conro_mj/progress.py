@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import sys
 
+__all__ = ["bar", "on_terminal"]
+
 
 def on_terminal() -> bool:
     """True when stderr is an interactive terminal (the only place a bar is drawn)."""
