@@ -11,7 +11,6 @@ position and relative velocity change of any segment at the event (as the tests 
 import statistics
 import time
 
-import mujoco
 import numpy as np
 
 from conro_mj.control.gait import CONTROL_PERIOD
@@ -23,15 +22,8 @@ from conro_mj.robot.model import build_model
 REPEATS = 3
 
 
-def _state(sim):
-    mujoco.mj_forward(sim.model, sim.data)
-    v = np.zeros(6)
-    out = {}
-    for m, h in sim.robot.modules.items():
-        for seg, b in h.body.items():
-            mujoco.mj_objectVelocity(sim.model, sim.data, mujoco.mjtObj.mjOBJ_BODY, b, v, 0)
-            out[m, seg] = (sim.data.xpos[b].copy(), v.copy())
-    return out
+def _state(sim) -> dict:
+    return sim.segment_states()
 
 
 def _jump(a, b):

@@ -1,6 +1,5 @@
 """Latches opening and closing mid-run: state continuity, welds, refusals, several robots."""
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -22,16 +21,8 @@ def _moving_quadruped(ids=(2, 7, 3, 9, 1, 5)) -> Sim:
     return sim
 
 
-def _state(sim: Sim) -> dict:
-    """World position and 6-D velocity of every segment of every module, freshly computed."""
-    mujoco.mj_forward(sim.model, sim.data)
-    v = np.zeros(6)
-    out = {}
-    for m, h in sim.robot.modules.items():
-        for seg, b in h.body.items():
-            mujoco.mj_objectVelocity(sim.model, sim.data, mujoco.mjtObj.mjOBJ_BODY, b, v, 0)
-            out[m, seg] = (sim.data.xpos[b].copy(), v.copy())
-    return out
+def _state(sim) -> dict:
+    return sim.segment_states()
 
 
 def _assert_continuous(before: dict, after: dict) -> None:

@@ -257,6 +257,19 @@ class Sim:
         """World pose (4x4) of a module's frame (its body segment)."""
         return self.segment_pose(module, "body")
 
+    def segment_states(self) -> dict[tuple[int, str], tuple[np.ndarray, np.ndarray]]:
+        """Every segment's world position (3,) and 6-D velocity (6,: angular then linear, at
+        its centre of mass, world frame), keyed (module, segment), freshly computed: what a
+        rebuild must carry across (tests and scripts/bench_events.py compare them)."""
+        mujoco.mj_forward(self.model, self.data)
+        v = np.zeros(6)
+        out = {}
+        for m, h in self.robot.modules.items():
+            for seg, b in h.body.items():
+                mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, b, v, 0)
+                out[m, seg] = (self.data.xpos[b].copy(), v.copy())
+        return out
+
     def segment_pose(self, module: int, segment: str) -> np.ndarray:
         """World pose (4x4) of one segment body of a module ("passive", "body", "active")."""
         b = self.robot.modules[module].body[segment]
