@@ -1,7 +1,7 @@
 """Discovery (the paper's Sec. 4) on hand-made IR links: Fig. 9, random trees, loops, faults.
 
-FIG9_* are typed from the paper block by block (not computed by the code under test), so the
-MuJoCo-IR version of the Fig. 9 test can reuse them.
+FIG9_* are typed from the paper block by block in tests/paper.py (not computed by the code
+under test), so the MuJoCo-IR version of the Fig. 9 test can reuse them.
 """
 
 from __future__ import annotations
@@ -20,54 +20,7 @@ from conro_mj.robot import module as mod
 from conro_mj.robot.configuration import BELLY_UP, Configuration, Connection
 from conro_mj.sense.discovery import differences, pair_ports, run_discovery
 from conro_mj.sense.firmware import MAX_ID, Changed, Fault, GetAdjList, GetId, Network
-
-# --- The paper's Fig. 9, typed from the paper ---------------------------------------------------
-P_EQ1 = np.array([[0, 1, 1, 1],
-                  [0, 0, 1, 1],
-                  [0, 0, 0, 1],
-                  [0, 0, 0, 0]])
-
-
-def S(u: int, v: int) -> np.ndarray:
-    """The paper's S_{u,v}: a 4x4 block with a single 1 at row u, column v (1-based)."""
-    s = np.zeros((4, 4), dtype=int)
-    s[u - 1, v - 1] = 1
-    return s
-
-
-def blocks(rows) -> np.ndarray:
-    """A configuration matrix from rows of blocks: "P", 0, or (u, v) for S_{u,v}."""
-    def one(b):
-        if isinstance(b, str):
-            return P_EQ1
-        return np.zeros((4, 4), dtype=int) if b == 0 else S(*b)
-    return np.block([[one(b) for b in row] for row in rows])
-
-
-FIG9_IDS = [2, 7, 3, 9, 1, 5]
-FIG9_ORDER = [0, 2, 7, 3, 9, 1, 5]
-FIG9_HOST = (2, 3)  # the host cable is on port 3 of module 2
-# (active module, port 1) docked into (passive module, port)
-FIG9_DOCKS = [(2, 7, 3), (3, 7, 2), (9, 7, 4), (1, 2, 2), (5, 2, 4)]
-#                  0       2       7       3       9       1       5
-FIG9_C1 = blocks([
-    ["P",    (1, 3), 0,      0,      0,      0,      0],       # 0
-    [(3, 1), "P",    (1, 3), 0,      0,      (2, 1), (4, 1)],  # 2
-    [0,      (3, 1), "P",    (2, 1), (4, 1), 0,      0],       # 7
-    [0,      0,      (1, 2), "P",    0,      0,      0],       # 3
-    [0,      0,      (1, 4), 0,      "P",    0,      0],       # 9
-    [0,      (1, 2), 0,      0,      0,      "P",    0],       # 1
-    [0,      (1, 4), 0,      0,      0,      0,      "P"],     # 5
-])
-#                  2       7       3       9       1       5
-FIG9_C2 = blocks([
-    ["P",    (1, 3), 0,      0,      (2, 1), (4, 1)],  # 2
-    [(3, 1), "P",    (2, 1), (4, 1), 0,      0],       # 7
-    [0,      (1, 2), "P",    0,      0,      0],       # 3
-    [0,      (1, 4), 0,      "P",    0,      0],       # 9
-    [(1, 2), 0,      0,      0,      "P",    0],       # 1
-    [(1, 4), 0,      0,      0,      0,      "P"],     # 5
-])
+from tests.paper import FIG9_C1, FIG9_C2, FIG9_DOCKS, FIG9_HOST, FIG9_IDS, FIG9_ORDER, P_EQ1, S
 
 
 def make_links(conf: Configuration, host: tuple[int, int] | None,

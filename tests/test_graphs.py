@@ -20,8 +20,8 @@ from conro_mj.topology.graphs import (
     vf2pp_isomorphic,
 )
 from conro_mj.topology.identification import canonical_key
-from tests.test_discovery import FIG9_C2
-from tests.test_discovery import S as s_block
+from tests.paper import EQ2_C, FIG9_C2
+from tests.paper import S as s_block
 
 
 def three(port_first: int, port_second: int, types=("conro", "conro", "conro")) -> Configuration:
@@ -107,18 +107,6 @@ def test_matching_graph_labels():
 
 
 # --- the configuration matrix (Sec. 4) ---------------------------------------------------------
-
-EQ2_C = np.array([
-    [0, 1, 1, 1, 0, 0, 0, 0],
-    [0, 0, 1, 1, 0, 0, 0, 0],
-    [0, 0, 0, 1, 1, 0, 0, 0],
-    [0, 0, 0, 0, 0, 0, 0, 0],
-    [0, 0, 1, 0, 0, 1, 1, 1],
-    [0, 0, 0, 0, 0, 0, 1, 1],
-    [0, 0, 0, 0, 0, 0, 0, 1],
-    [0, 0, 0, 0, 0, 0, 0, 0],
-])
-
 
 def test_eq2_matrix():
     c = configuration_from_matrix(EQ2_C, ids=["A", "B"])

@@ -39,18 +39,10 @@ from conro_mj.topology.identification import (
     module_correspondence,
     similarity,
 )
-from tests.test_discovery import FIG9_C2
+from tests.paper import FIG9_C2, QUADRUPED
 
 SETTINGS = settings(max_examples=150, deadline=None)
 
-# The paper's Fig. 9 quadruped: module 2's port 1 into module 7's port 3; legs 3 and 9 in
-# module 7's ports 2 and 4; legs 1 and 5 in module 2's ports 2 and 4.
-QUADRUPED = Configuration(
-    {2: "conro", 7: "conro", 3: "conro", 9: "conro", 1: "conro", 5: "conro"},
-    (Connection(2, 1, 7, 3), Connection(3, 1, 7, 2), Connection(9, 1, 7, 4),
-     Connection(1, 1, 2, 2), Connection(5, 1, 2, 4)),
-    (2, 7, 3, 9, 1, 5),
-)
 QUADRUPED_ROLES = {7: "front_spine", 2: "rear_spine", 3: "front_left", 9: "front_right",
                    1: "rear_left", 5: "rear_right"}
 

@@ -13,8 +13,8 @@ from conro_mj.robot import shapes
 from conro_mj.robot.assembly import Host, Spare, from_dict
 from conro_mj.robot.model import build_model
 from conro_mj.runs import pipeline
+from tests.paper import FIG9_C1, FIG9_C2, FIG9_ORDER
 from tests.strategies import random_trees
-from tests.test_discovery import FIG9_C1, FIG9_C2, FIG9_ORDER
 
 
 def test_fig9_through_mujoco_equals_the_paper():
