@@ -64,55 +64,54 @@ def s_entries(c: np.ndarray) -> int:
     return int(c.sum()) - (c.shape[0] // 4) * int(P_EQ1.sum())
 
 
-# --- Fig. 9 ------------------------------------------------------------------------------------
-def test_fig9_order_and_matrices_equal_the_paper():
-    r = fig9()
-    assert r.complete and not r.missing and not r.notes
-    assert r.order == FIG9_ORDER
-    np.testing.assert_array_equal(r.C1, FIG9_C1)
-    np.testing.assert_array_equal(r.C2, FIG9_C2)
-    np.testing.assert_array_equal(r.C2, FIG9_C1[4:, 4:])  # the paper: C2 is C1 less the host
-    assert r.adjacency == with_host(FIG9_PLAN, FIG9_HOST)
-    assert r.adjacency[2] == [7, 1, 0, 5]  # Fig. 9.b
+class TestFig9:
+    """run_discovery on the paper's Fig. 9: order, C1, C2, counts, trace, JSON."""
 
+    def test_fig9_order_and_matrices_equal_the_paper(self):
+        r = fig9()
+        assert r.complete and not r.missing and not r.notes
+        assert r.order == FIG9_ORDER
+        np.testing.assert_array_equal(r.C1, FIG9_C1)
+        np.testing.assert_array_equal(r.C2, FIG9_C2)
+        np.testing.assert_array_equal(r.C2, FIG9_C1[4:, 4:])  # the paper: C2 is C1 less the host
+        assert r.adjacency == with_host(FIG9_PLAN, FIG9_HOST)
+        assert r.adjacency[2] == [7, 1, 0, 5]  # Fig. 9.b
 
-def test_fig9_counts_and_link_time():
-    r = fig9()
-    # 25 GETIDs (24 module ports + host), 12 IDs (each linked port end), 6 GETADJLIST, 6 ADJLIST
-    assert r.messages == 25 + 12 + 6 + 6
-    # GETADJLIST / ADJLIST travel 1 hop to 2, 2 hops to 7, 3 and 9, 2 hops to 1 and 5
-    assert r.hops == 25 + 12 + 2 * (1 + 2 + 3 + 3 + 2 + 2)
-    free_ports = 24 - 11
-    # nothing is lost: no retries; the repeated GETIDs into free ports are probes, apart
-    assert r.retries == 0
-    assert r.probes == r.stats.idle_probe_retries == free_ports * mod.MAX_RETRIES
-    # a free port is known free after 1 + MAX_RETRIES timeouts; the rest is the search
-    assert (1 + mod.MAX_RETRIES) * mod.MESSAGE_TIMEOUT < r.link_time_s < 3.0
-    # source routes learnt by the search: the ports each request takes from the host
-    assert r.routes == {0: (), 2: (1,), 7: (1, 1), 3: (1, 1, 2), 9: (1, 1, 4), 1: (1, 2),
-                        5: (1, 4)}
+    def test_fig9_counts_and_link_time(self):
+        r = fig9()
+        # 25 GETIDs (24 module ports + host), 12 IDs (each linked port end), 6 GETADJLIST, 6 ADJLIST
+        assert r.messages == 25 + 12 + 6 + 6
+        # GETADJLIST / ADJLIST travel 1 hop to 2, 2 hops to 7, 3 and 9, 2 hops to 1 and 5
+        assert r.hops == 25 + 12 + 2 * (1 + 2 + 3 + 3 + 2 + 2)
+        free_ports = 24 - 11
+        # nothing is lost: no retries; the repeated GETIDs into free ports are probes, apart
+        assert r.retries == 0
+        assert r.probes == r.stats.idle_probe_retries == free_ports * mod.MAX_RETRIES
+        # a free port is known free after 1 + MAX_RETRIES timeouts; the rest is the search
+        assert (1 + mod.MAX_RETRIES) * mod.MESSAGE_TIMEOUT < r.link_time_s < 3.0
+        # source routes learnt by the search: the ports each request takes from the host
+        assert r.routes == {0: (), 2: (1,), 7: (1, 1), 3: (1, 1, 2), 9: (1, 1, 4), 1: (1, 2),
+                            5: (1, 4)}
 
+    def test_trace_records_every_frame(self):
+        r = fig9(loss=0.3, seed=1, trace=True)
+        assert len(r.trace) == r.stats.frames
+        assert sum(e.lost for e in r.trace) == r.stats.lost
+        assert {e.kind for e in r.trace} == {"GetId", "IdReply", "GetAdjList", "AdjList", "Ack"}
+        assert all(e.receiver is None for e in r.trace if e.sender == (7, 1))  # 7's free port
+        assert fig9().trace == []
 
-def test_trace_records_every_frame():
-    r = fig9(loss=0.3, seed=1, trace=True)
-    assert len(r.trace) == r.stats.frames
-    assert sum(e.lost for e in r.trace) == r.stats.lost
-    assert {e.kind for e in r.trace} == {"GetId", "IdReply", "GetAdjList", "AdjList", "Ack"}
-    assert all(e.receiver is None for e in r.trace if e.sender == (7, 1))  # 7's free port
-    assert fig9().trace == []
-
-
-def test_result_json_and_configuration():
-    r = fig9()
-    d = r.to_json()
-    assert {"order", "adjacency", "C1", "C2", "messages", "hops", "retries", "link_time_s",
-            "complete"} <= d.keys()
-    assert json.loads(json.dumps(d))["adjacency"]["7"] == [None, 3, 2, 9]
-    assert d["C1"] == FIG9_C1.tolist()
-    conf = r.configuration()
-    assert conf.order == tuple(FIG9_ORDER[1:])
-    assert conf.ports() == FIG9_PLAN.ports()
-    assert differences(FIG9_PLAN, conf) == []
+    def test_result_json_and_configuration(self):
+        r = fig9()
+        d = r.to_json()
+        assert {"order", "adjacency", "C1", "C2", "messages", "hops", "retries", "link_time_s",
+                "complete"} <= d.keys()
+        assert json.loads(json.dumps(d))["adjacency"]["7"] == [None, 3, 2, 9]
+        assert d["C1"] == FIG9_C1.tolist()
+        conf = r.configuration()
+        assert conf.order == tuple(FIG9_ORDER[1:])
+        assert conf.ports() == FIG9_PLAN.ports()
+        assert differences(FIG9_PLAN, conf) == []
 
 
 # --- Random trees --------------------------------------------------------------------------------
@@ -148,90 +147,69 @@ def permutation(order_a, order_b) -> np.ndarray:
 FAST = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
-@FAST
-@given(trees(), st.data())
-def test_random_tree_adjacency_equals_plan(tree, data):
-    conf, open_ports = tree
-    host = data.draw(st.sampled_from(open_ports))
-    r = run_discovery(make_links(conf, host), conf.modules)
-    assert r.complete
-    assert sorted(r.order[1:]) == sorted(conf.modules) and len(set(r.order)) == len(r.order)
-    assert r.adjacency == with_host(conf, host)
-    assert r.configuration().ports() == conf.ports()
-    assert differences(conf, r.configuration()) == []
-    assert s_entries(r.C2) == 2 * len(conf.connections)
+class TestRandomTrees:
+    """run_discovery on random trees: the plan's adjacency, C2 permuted by the host port."""
+
+    @FAST
+    @given(trees(), st.data())
+    def test_random_tree_adjacency_equals_plan(self, tree, data):
+        conf, open_ports = tree
+        host = data.draw(st.sampled_from(open_ports))
+        r = run_discovery(make_links(conf, host), conf.modules)
+        assert r.complete
+        assert sorted(r.order[1:]) == sorted(conf.modules) and len(set(r.order)) == len(r.order)
+        assert r.adjacency == with_host(conf, host)
+        assert r.configuration().ports() == conf.ports()
+        assert differences(conf, r.configuration()) == []
+        assert s_entries(r.C2) == 2 * len(conf.connections)
+
+    @FAST
+    @given(trees(), st.data())
+    def test_two_host_ports_give_permuted_c2(self, tree, data):
+        conf, open_ports = tree
+        h1, h2 = data.draw(st.lists(st.sampled_from(open_ports), min_size=2, max_size=2,
+                                    unique=True))
+        a = run_discovery(make_links(conf, h1), conf.modules)
+        b = run_discovery(make_links(conf, h2), conf.modules)
+        q = permutation(a.order[1:], b.order[1:])
+        np.testing.assert_array_equal(q @ a.C2 @ q.T, b.C2)
 
 
-@FAST
-@given(trees(), st.data())
-def test_two_host_ports_give_permuted_c2(tree, data):
-    conf, open_ports = tree
-    h1, h2 = data.draw(st.lists(st.sampled_from(open_ports), min_size=2, max_size=2,
-                                unique=True))
-    a = run_discovery(make_links(conf, h1), conf.modules)
-    b = run_discovery(make_links(conf, h2), conf.modules)
-    q = permutation(a.order[1:], b.order[1:])
-    np.testing.assert_array_equal(q @ a.C2 @ q.T, b.C2)
+class TestLoopsAndDoubleDocks:
+    """run_discovery on rings and on two docks between the same two modules."""
+
+    def test_ring_of_six_is_discovered_once_each(self):
+        ids = [11, 12, 13, 14, 15, 16]
+        ring = plan(ids, [(ids[k], ids[(k + 1) % 6], 3) for k in range(6)])
+        r = run_discovery(make_links(ring, (11, 2)), ids)
+        assert r.complete and r.order[0] == 0 and sorted(r.order[1:]) == ids
+        assert r.order == [0, 11, 12, 13, 14, 15, 16]
+        assert r.adjacency == with_host(ring, (11, 2))
+        assert s_entries(r.C2) == 12
+        assert r.configuration().ports() == ring.ports()
+
+    def test_two_docks_between_two_modules_give_exactly_two_s_entries(self):
+        # 4.1 into 8.2 and 8.1 into 4.3: the pair closes a loop of two
+        twin = plan([4, 8], [(4, 8, 2), (8, 4, 3)])
+        r = run_discovery(make_links(twin, (4, 2)), [4, 8])
+        assert r.order == [0, 4, 8]
+        block = r.C2[0:4, 4:8]
+        np.testing.assert_array_equal(block, S(1, 2) + S(3, 1))
+        np.testing.assert_array_equal(r.C2[4:8, 0:4], block.T)
+        assert s_entries(r.C2) == 4  # two entries each way
+        assert r.configuration().ports() == twin.ports()
 
 
-# --- Loops and double docks ----------------------------------------------------------------------
-def test_ring_of_six_is_discovered_once_each():
-    ids = [11, 12, 13, 14, 15, 16]
-    ring = plan(ids, [(ids[k], ids[(k + 1) % 6], 3) for k in range(6)])
-    r = run_discovery(make_links(ring, (11, 2)), ids)
-    assert r.complete and r.order[0] == 0 and sorted(r.order[1:]) == ids
-    assert r.order == [0, 11, 12, 13, 14, 15, 16]
-    assert r.adjacency == with_host(ring, (11, 2))
-    assert s_entries(r.C2) == 12
-    assert r.configuration().ports() == ring.ports()
+class TestPairPorts:
+    """pair_ports: which faces of two modules see each other."""
 
-
-def test_two_docks_between_two_modules_give_exactly_two_s_entries():
-    # 4.1 into 8.2 and 8.1 into 4.3: the pair closes a loop of two
-    twin = plan([4, 8], [(4, 8, 2), (8, 4, 3)])
-    r = run_discovery(make_links(twin, (4, 2)), [4, 8])
-    assert r.order == [0, 4, 8]
-    block = r.C2[0:4, 4:8]
-    np.testing.assert_array_equal(block, S(1, 2) + S(3, 1))
-    np.testing.assert_array_equal(r.C2[4:8, 0:4], block.T)
-    assert s_entries(r.C2) == 4  # two entries each way
-    assert r.configuration().ports() == twin.ports()
-
-
-def test_pair_ports_is_deterministic():
-    assert pair_ports([1, 3], [1, 2]) == [(1, 2), (3, 1)]
-    assert pair_ports([3], [1]) == [(3, 1)]
-    assert pair_ports([1], [1]) == [(1, 1)]  # active faces aligned (not a dock)
-    assert pair_ports([2], [4]) == [(2, 4)]  # passive faces aligned
-    assert pair_ports([4, 2], [3, 2]) == [(2, 2), (4, 3)]
-    assert pair_ports([2, 3], [4]) == [(2, 4)]
-
-
-# --- Loss, faults, determinism -------------------------------------------------------------------
-def test_thirty_percent_loss_gives_the_same_result():
-    base = fig9()
-    for seed in range(4):
-        r = fig9(loss=0.3, seed=seed)
-        assert r.complete and r.order == base.order
-        np.testing.assert_array_equal(r.C1, base.C1)
-        assert r.stats.lost > 0 and r.retries > base.retries
-        assert r.stats.dropped == 0
-        assert r.stats.frames == (r.hops + r.stats.link_retries + r.stats.probe_retries
-                                  + r.stats.acks)
-        # each first transmission is repeated at most MAX_RETRIES times
-        assert r.stats.link_retries + r.stats.probe_retries <= mod.MAX_RETRIES * r.hops
-
-
-@settings(max_examples=25, deadline=None)
-@given(trees(), st.data(), st.integers(0, 2**32 - 1))
-def test_thirty_percent_loss_on_random_trees(tree, data, seed):
-    conf, open_ports = tree
-    links = make_links(conf, data.draw(st.sampled_from(open_ports)))
-    base = run_discovery(links, conf.modules)
-    r = run_discovery(links, conf.modules, loss=0.3, seed=seed)
-    assert r.complete and r.order == base.order and r.adjacency == base.adjacency
-    np.testing.assert_array_equal(r.C1, base.C1)
-    assert r.stats.e2e_retries <= mod.E2E_RETRIES * len(conf.modules)
+    def test_pair_ports_is_deterministic(self):
+        assert pair_ports([1, 3], [1, 2]) == [(1, 2), (3, 1)]
+        assert pair_ports([3], [1]) == [(3, 1)]
+        assert pair_ports([1], [1]) == [(1, 1)]  # active faces aligned (not a dock)
+        assert pair_ports([2], [4]) == [(2, 4)]  # passive faces aligned
+        assert pair_ports([4, 2], [3, 2]) == [(2, 2), (4, 3)]
+        assert pair_ports([2, 3], [4]) == [(2, 4)]
 
 
 def random_tree(rng: np.random.Generator, n: int) -> Configuration:
@@ -247,79 +225,104 @@ def random_tree(rng: np.random.Generator, n: int) -> Configuration:
     return plan(ids, docks)
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_thirty_module_tree_at_thirty_percent_loss(seed):
-    conf = random_tree(np.random.default_rng(seed), 30)
-    links = make_links(conf, (conf.order[0], 1))
-    base = run_discovery(links, conf.modules)
-    r = run_discovery(links, conf.modules, loss=0.3, seed=seed)
-    assert base.complete and r.complete and r.order == base.order
-    assert r.adjacency == base.adjacency == with_host(conf, (conf.order[0], 1))
-    np.testing.assert_array_equal(r.C1, base.C1)
-    assert 0 < r.stats.link_retries <= mod.MAX_RETRIES * r.hops
-    assert r.stats.dropped == 0
+class TestLossAndFaults:
+    """run_discovery under message loss and dead modules: same result or partial, never hangs."""
+
+    def test_thirty_percent_loss_gives_the_same_result(self):
+        base = fig9()
+        for seed in range(4):
+            r = fig9(loss=0.3, seed=seed)
+            assert r.complete and r.order == base.order
+            np.testing.assert_array_equal(r.C1, base.C1)
+            assert r.stats.lost > 0 and r.retries > base.retries
+            assert r.stats.dropped == 0
+            assert r.stats.frames == (r.hops + r.stats.link_retries + r.stats.probe_retries
+                                      + r.stats.acks)
+            # each first transmission is repeated at most MAX_RETRIES times
+            assert r.stats.link_retries + r.stats.probe_retries <= mod.MAX_RETRIES * r.hops
+
+    @settings(max_examples=25, deadline=None)
+    @given(trees(), st.data(), st.integers(0, 2**32 - 1))
+    def test_thirty_percent_loss_on_random_trees(self, tree, data, seed):
+        conf, open_ports = tree
+        links = make_links(conf, data.draw(st.sampled_from(open_ports)))
+        base = run_discovery(links, conf.modules)
+        r = run_discovery(links, conf.modules, loss=0.3, seed=seed)
+        assert r.complete and r.order == base.order and r.adjacency == base.adjacency
+        np.testing.assert_array_equal(r.C1, base.C1)
+        assert r.stats.e2e_retries <= mod.E2E_RETRIES * len(conf.modules)
+
+    @pytest.mark.parametrize("seed", range(3))
+    def test_thirty_module_tree_at_thirty_percent_loss(self, seed):
+        conf = random_tree(np.random.default_rng(seed), 30)
+        links = make_links(conf, (conf.order[0], 1))
+        base = run_discovery(links, conf.modules)
+        r = run_discovery(links, conf.modules, loss=0.3, seed=seed)
+        assert base.complete and r.complete and r.order == base.order
+        assert r.adjacency == base.adjacency == with_host(conf, (conf.order[0], 1))
+        np.testing.assert_array_equal(r.C1, base.C1)
+        assert 0 < r.stats.link_retries <= mod.MAX_RETRIES * r.hops
+        assert r.stats.dropped == 0
+
+    def test_same_seed_same_counts(self):
+        a, b, c = fig9(loss=0.3, seed=7), fig9(loss=0.3, seed=7), fig9(loss=0.3, seed=8)
+        assert a.to_json() == b.to_json() and a.stats == b.stats
+        assert a.stats != c.stats
+
+    def test_module_dead_mid_discovery_gives_partial_result(self):
+        base = fig9()
+        # 7 answers its neighbours' GETIDs at power-up, then dies before the host asks for its list
+        r = fig9(dead={7: 0.5})
+        assert not r.complete and r.missing == [7]
+        assert r.order == [0, 2, 7, 1, 5]
+        assert r.adjacency[7] is None and r.adjacency[2] == [7, 1, 0, 5]
+        assert any("module 7" in n for n in r.notes)
+        net = Network(make_links(FIG9_PLAN, FIG9_HOST), FIG9_IDS)
+        bound = base.link_time_s + (mod.E2E_RETRIES + 1) * net.e2e_timeout(2)
+        assert r.link_time_s <= bound
+        assert s_entries(r.C2) == 2 * 2  # only 2-1 and 2-5 are known from both sides
+
+    def test_dead_relay_after_k_messages_never_hangs(self):
+        seen_relay_death = False
+        for k in range(0, 9):
+            r = fig9(dead=[Fault(7, after_messages=k)])
+            assert len(set(r.order)) == len(r.order)
+            assert set(r.order) <= {0, *FIG9_IDS}
+            assert r.complete == (not r.missing and not r.not_reached)  # 7 may die unseen
+            assert r.link_time_s < 60.0
+            if r.missing and 7 not in r.missing:
+                seen_relay_death = True  # 7 sent its list, then stopped relaying for 3 and 9
+                assert r.missing == [3, 9] and r.order == FIG9_ORDER
+        assert seen_relay_death
+        assert fig9(dead=[Fault(7, after_messages=100)]).complete
 
 
-def test_same_seed_same_counts():
-    a, b, c = fig9(loss=0.3, seed=7), fig9(loss=0.3, seed=7), fig9(loss=0.3, seed=8)
-    assert a.to_json() == b.to_json() and a.stats == b.stats
-    assert a.stats != c.stats
+class TestDifferences:
+    """differences: the plan against what discovery found."""
 
+    def test_differences_flipped_module(self):
+        # module 9 docked belly-up: IR emitters meet, so the dock has no link
+        flipped = plan(FIG9_IDS, FIG9_DOCKS, orientation={9: BELLY_UP})
+        r = run_discovery(make_links(flipped, FIG9_HOST), FIG9_IDS)
+        assert not r.complete and 9 not in r.order and r.not_reached == [9]
+        assert differences(flipped, r.configuration(), host=2) == [
+            "module 9 docked to module 7 port 4 is not seen (flipped module: IR emitters meet)",
+            "module 9 of the plan is not discovered (flipped module: IR emitters meet)",
+        ]
+        # the same link missing while the plan says belly-down
+        assert differences(FIG9_PLAN, r.configuration(), host=2)[0] == (
+            "module 9 docked to module 7 port 4 is not seen "
+            "(no IR link: flipped or misaligned module?)")
 
-def test_module_dead_mid_discovery_gives_partial_result():
-    base = fig9()
-    # 7 answers its neighbours' GETIDs at power-up, then dies before the host asks for its list
-    r = fig9(dead={7: 0.5})
-    assert not r.complete and r.missing == [7]
-    assert r.order == [0, 2, 7, 1, 5]
-    assert r.adjacency[7] is None and r.adjacency[2] == [7, 1, 0, 5]
-    assert any("module 7" in n for n in r.notes)
-    net = Network(make_links(FIG9_PLAN, FIG9_HOST), FIG9_IDS)
-    bound = base.link_time_s + (mod.E2E_RETRIES + 1) * net.e2e_timeout(2)
-    assert r.link_time_s <= bound
-    assert s_entries(r.C2) == 2 * 2  # only 2-1 and 2-5 are known from both sides
-
-
-def test_dead_relay_after_k_messages_never_hangs():
-    seen_relay_death = False
-    for k in range(0, 9):
-        r = fig9(dead=[Fault(7, after_messages=k)])
-        assert len(set(r.order)) == len(r.order)
-        assert set(r.order) <= {0, *FIG9_IDS}
-        assert r.complete == (not r.missing and not r.not_reached)  # 7 may die unseen
-        assert r.link_time_s < 60.0
-        if r.missing and 7 not in r.missing:
-            seen_relay_death = True  # 7 sent its list, then stopped relaying for 3 and 9
-            assert r.missing == [3, 9] and r.order == FIG9_ORDER
-    assert seen_relay_death
-    assert fig9(dead=[Fault(7, after_messages=100)]).complete
-
-
-# --- Plan against discovery --------------------------------------------------------------------
-def test_differences_flipped_module():
-    # module 9 docked belly-up: IR emitters meet, so the dock has no link
-    flipped = plan(FIG9_IDS, FIG9_DOCKS, orientation={9: BELLY_UP})
-    r = run_discovery(make_links(flipped, FIG9_HOST), FIG9_IDS)
-    assert not r.complete and 9 not in r.order and r.not_reached == [9]
-    assert differences(flipped, r.configuration(), host=2) == [
-        "module 9 docked to module 7 port 4 is not seen (flipped module: IR emitters meet)",
-        "module 9 of the plan is not discovered (flipped module: IR emitters meet)",
-    ]
-    # the same link missing while the plan says belly-down
-    assert differences(FIG9_PLAN, r.configuration(), host=2)[0] == (
-        "module 9 docked to module 7 port 4 is not seen "
-        "(no IR link: flipped or misaligned module?)")
-
-
-def test_differences_spare_module():
-    # spare module 12 held with its end face (port 3) aligned to module 3's free side port 2
-    links = make_links(FIG9_PLAN, FIG9_HOST, extra=[((12, 3), (3, 2))])
-    r = run_discovery(links, [*FIG9_IDS, 12])
-    assert r.complete and r.order == [0, 2, 7, 3, 12, 9, 1, 5]
-    assert differences(FIG9_PLAN, r.configuration()) == [
-        "module 12 seen on module 3 port 2 but not docked in the plan (spare module?)",
-        "module 12 is discovered but not in the plan",
-    ]
+    def test_differences_spare_module(self):
+        # spare module 12 held with its end face (port 3) aligned to module 3's free side port 2
+        links = make_links(FIG9_PLAN, FIG9_HOST, extra=[((12, 3), (3, 2))])
+        r = run_discovery(links, [*FIG9_IDS, 12])
+        assert r.complete and r.order == [0, 2, 7, 3, 12, 9, 1, 5]
+        assert differences(FIG9_PLAN, r.configuration()) == [
+            "module 12 seen on module 3 port 2 but not docked in the plan (spare module?)",
+            "module 12 is discovered but not in the plan",
+        ]
 
 
 def test_bad_input():
@@ -346,56 +349,6 @@ def test_long_snake_needs_no_deep_recursion():
     assert r.complete and r.order == [0, *ids]
 
 
-# --- Honest reporting: complete, not reached, the cause of each difference ---------------------
-def test_no_host_cable_discovers_nothing_and_says_why():
-    r = run_discovery(make_links(FIG9_PLAN, None), FIG9_IDS)
-    assert not r.complete and r.order == [0] and r.not_reached == sorted(FIG9_IDS)
-    lines = differences(FIG9_PLAN, r.configuration(), host=None)
-    assert len(lines) == len(FIG9_DOCKS) + len(FIG9_IDS)
-    assert all(line.endswith("(no host cable: nothing can be discovered)") for line in lines)
-
-
-def test_heavy_loss_on_the_host_cable_is_incomplete_not_flipped():
-    for seed in range(3):
-        r = fig9(loss=0.9, seed=seed)
-        assert not r.complete and r.not_reached
-        lines = differences(FIG9_PLAN, r.configuration(), host=2, silent=r.missing)
-        assert lines and not any("flipped" in line for line in lines)
-
-
-def test_a_dock_beyond_a_flipped_module_is_unreachable_not_flipped():
-    ids = [1, 2, 3, 4, 5]
-    snake = plan(ids, [(2, 1, 3), (3, 2, 3), (4, 3, 3), (5, 4, 3)], orientation={3: BELLY_UP})
-    r = run_discovery(make_links(snake, (1, 2)), ids)
-    assert not r.complete and r.order == [0, 1, 2] and r.not_reached == [3, 4, 5]
-    assert differences(snake, r.configuration(), host=1) == [
-        "module 3 docked to module 2 port 3 is not seen (flipped module: IR emitters meet)",
-        "module 4 docked to module 3 port 3 is not seen (unreachable: behind an unlinked dock)",
-        "module 5 docked to module 4 port 3 is not seen (unreachable: behind an unlinked dock)",
-        "module 3 of the plan is not discovered (flipped module: IR emitters meet)",
-        "module 4 of the plan is not discovered (unreachable: behind an unlinked dock)",
-        "module 5 of the plan is not discovered (unreachable: behind an unlinked dock)",
-    ]
-
-
-def test_a_silent_module_is_named_as_the_cause():
-    r = fig9(dead={7: 0.5})
-    lines = differences(FIG9_PLAN, r.configuration(), host=2, silent=r.missing)
-    assert "module 3 of the plan is not discovered (behind module 7, which did not answer)" \
-        in lines
-    assert all("flipped" not in line for line in lines)
-
-
-def test_lossy_retries_are_counted_apart_from_probes():
-    clean, lossy = fig9(), fig9(loss=0.3, seed=1)
-    assert clean.retries == 0 and clean.probes > 0
-    assert lossy.retries > 0
-    s = lossy.stats
-    assert lossy.retries == s.link_retries + s.probe_retries - s.idle_probe_retries \
-        + s.e2e_retries
-    assert lossy.probes == s.idle_probe_retries
-
-
 def repeats_on_the_air(result) -> tuple[int, int, int]:
     """Counted from the trace, apart from the counters: the GETID repeats into linked ports,
     the ARQ retransmissions (a data frame its sender puts on the air again) and the host's
@@ -415,14 +368,61 @@ def repeats_on_the_air(result) -> tuple[int, int, int]:
     return probes, link, requests - len(asked)
 
 
-@pytest.mark.parametrize("loss, seed, max_retries", [
-    (0.3, 1, mod.MAX_RETRIES), (0.5, 2, mod.MAX_RETRIES), (0.4, 0, 1), (0.4, 4, 1)])
-def test_retries_are_the_repeats_seen_on_the_air(loss, seed, max_retries):
-    r = fig9(loss=loss, seed=seed, max_retries=max_retries, trace=True)
-    s = r.stats
-    probes, link, e2e = repeats_on_the_air(r)
-    assert (s.probe_retries - s.idle_probe_retries, s.link_retries, s.e2e_retries) == \
-        (probes, link, e2e)
-    assert r.retries == s.retries == probes + link + e2e
-    assert probes > 0 and link > 0 and (e2e > 0 or max_retries == mod.MAX_RETRIES)
-    assert "retries" not in {f.name for f in dataclasses.fields(s)}  # derived, not stored
+class TestHonestReporting:
+    """DiscoveryResult's reporting: complete, not reached, the cause of each difference, retries."""
+
+    def test_no_host_cable_discovers_nothing_and_says_why(self):
+        r = run_discovery(make_links(FIG9_PLAN, None), FIG9_IDS)
+        assert not r.complete and r.order == [0] and r.not_reached == sorted(FIG9_IDS)
+        lines = differences(FIG9_PLAN, r.configuration(), host=None)
+        assert len(lines) == len(FIG9_DOCKS) + len(FIG9_IDS)
+        assert all(line.endswith("(no host cable: nothing can be discovered)") for line in lines)
+
+    def test_heavy_loss_on_the_host_cable_is_incomplete_not_flipped(self):
+        for seed in range(3):
+            r = fig9(loss=0.9, seed=seed)
+            assert not r.complete and r.not_reached
+            lines = differences(FIG9_PLAN, r.configuration(), host=2, silent=r.missing)
+            assert lines and not any("flipped" in line for line in lines)
+
+    def test_a_dock_beyond_a_flipped_module_is_unreachable_not_flipped(self):
+        ids = [1, 2, 3, 4, 5]
+        snake = plan(ids, [(2, 1, 3), (3, 2, 3), (4, 3, 3), (5, 4, 3)], orientation={3: BELLY_UP})
+        r = run_discovery(make_links(snake, (1, 2)), ids)
+        assert not r.complete and r.order == [0, 1, 2] and r.not_reached == [3, 4, 5]
+        assert differences(snake, r.configuration(), host=1) == [
+            "module 3 docked to module 2 port 3 is not seen (flipped module: IR emitters meet)",
+            "module 4 docked to module 3 port 3 is not seen (unreachable: behind an unlinked dock)",
+            "module 5 docked to module 4 port 3 is not seen (unreachable: behind an unlinked dock)",
+            "module 3 of the plan is not discovered (flipped module: IR emitters meet)",
+            "module 4 of the plan is not discovered (unreachable: behind an unlinked dock)",
+            "module 5 of the plan is not discovered (unreachable: behind an unlinked dock)",
+        ]
+
+    def test_a_silent_module_is_named_as_the_cause(self):
+        r = fig9(dead={7: 0.5})
+        lines = differences(FIG9_PLAN, r.configuration(), host=2, silent=r.missing)
+        assert "module 3 of the plan is not discovered (behind module 7, which did not answer)" \
+            in lines
+        assert all("flipped" not in line for line in lines)
+
+    def test_lossy_retries_are_counted_apart_from_probes(self):
+        clean, lossy = fig9(), fig9(loss=0.3, seed=1)
+        assert clean.retries == 0 and clean.probes > 0
+        assert lossy.retries > 0
+        s = lossy.stats
+        assert lossy.retries == s.link_retries + s.probe_retries - s.idle_probe_retries \
+            + s.e2e_retries
+        assert lossy.probes == s.idle_probe_retries
+
+    @pytest.mark.parametrize("loss, seed, max_retries", [
+        (0.3, 1, mod.MAX_RETRIES), (0.5, 2, mod.MAX_RETRIES), (0.4, 0, 1), (0.4, 4, 1)])
+    def test_retries_are_the_repeats_seen_on_the_air(self, loss, seed, max_retries):
+        r = fig9(loss=loss, seed=seed, max_retries=max_retries, trace=True)
+        s = r.stats
+        probes, link, e2e = repeats_on_the_air(r)
+        assert (s.probe_retries - s.idle_probe_retries, s.link_retries, s.e2e_retries) == \
+            (probes, link, e2e)
+        assert r.retries == s.retries == probes + link + e2e
+        assert probes > 0 and link > 0 and (e2e > 0 or max_retries == mod.MAX_RETRIES)
+        assert "retries" not in {f.name for f in dataclasses.fields(s)}  # derived, not stored
