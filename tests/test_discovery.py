@@ -228,18 +228,18 @@ def random_tree(rng: np.random.Generator, n: int) -> Configuration:
 class TestLossAndFaults:
     """run_discovery under message loss and dead modules: same result or partial, never hangs."""
 
-    def test_thirty_percent_loss_gives_the_same_result(self):
+    @pytest.mark.parametrize("seed", range(4))
+    def test_thirty_percent_loss_gives_the_same_result(self, seed):
         base = fig9()
-        for seed in range(4):
-            r = fig9(loss=0.3, seed=seed)
-            assert r.complete and r.order == base.order
-            np.testing.assert_array_equal(r.C1, base.C1)
-            assert r.stats.lost > 0 and r.retries > base.retries
-            assert r.stats.dropped == 0
-            assert r.stats.frames == (r.hops + r.stats.link_retries + r.stats.probe_retries
-                                      + r.stats.acks)
-            # each first transmission is repeated at most MAX_RETRIES times
-            assert r.stats.link_retries + r.stats.probe_retries <= mod.MAX_RETRIES * r.hops
+        r = fig9(loss=0.3, seed=seed)
+        assert r.complete and r.order == base.order
+        np.testing.assert_array_equal(r.C1, base.C1)
+        assert r.stats.lost > 0 and r.retries > base.retries
+        assert r.stats.dropped == 0
+        assert r.stats.frames == (r.hops + r.stats.link_retries + r.stats.probe_retries
+                                  + r.stats.acks)
+        # each first transmission is repeated at most MAX_RETRIES times
+        assert r.stats.link_retries + r.stats.probe_retries <= mod.MAX_RETRIES * r.hops
 
     @settings(max_examples=25, deadline=None)
     @given(trees(), st.data(), st.integers(0, 2**32 - 1))
@@ -378,12 +378,12 @@ class TestHonestReporting:
         assert len(lines) == len(FIG9_DOCKS) + len(FIG9_IDS)
         assert all(line.endswith("(no host cable: nothing can be discovered)") for line in lines)
 
-    def test_heavy_loss_on_the_host_cable_is_incomplete_not_flipped(self):
-        for seed in range(3):
-            r = fig9(loss=0.9, seed=seed)
-            assert not r.complete and r.not_reached
-            lines = differences(FIG9_PLAN, r.configuration(), host=2, silent=r.missing)
-            assert lines and not any("flipped" in line for line in lines)
+    @pytest.mark.parametrize("seed", range(3))
+    def test_heavy_loss_on_the_host_cable_is_incomplete_not_flipped(self, seed):
+        r = fig9(loss=0.9, seed=seed)
+        assert not r.complete and r.not_reached
+        lines = differences(FIG9_PLAN, r.configuration(), host=2, silent=r.missing)
+        assert lines and not any("flipped" in line for line in lines)
 
     def test_a_dock_beyond_a_flipped_module_is_unreachable_not_flipped(self):
         ids = [1, 2, 3, 4, 5]

@@ -311,11 +311,13 @@ class TestCatalog:
             who.entry.name = "other"
 
 
-def test_moved_names_are_the_same_objects_through_identification():
-    for module in (canonical, features):
-        for name in module.__all__:
-            assert getattr(identification, name) is getattr(module, name)
-            assert name in identification.__all__
+MOVED = [(m, n) for m in (canonical, features) for n in m.__all__]
+
+
+@pytest.mark.parametrize("module, name", MOVED, ids=[f"{m.__name__}.{n}" for m, n in MOVED])
+def test_moved_names_are_the_same_objects_through_identification(module, name):
+    assert getattr(identification, name) is getattr(module, name)
+    assert name in identification.__all__
 
 
 TOPOLOGY_MODULES = sorted(m.name for m in pkgutil.iter_modules(conro_mj.topology.__path__))
@@ -482,8 +484,10 @@ class TestIdentifyAnchored:
         assert result.anchored is False
         assert result.mapping[3] == "link0" and result.mapping[4] == "link1"
 
+    @pytest.mark.parametrize("seed", range(3))
     @pytest.mark.parametrize("host, other_host", [((8, 3), (9, 3)), ((2, 2), (6, 2))])
-    def test_two_legged_ring_rehosted_on_the_equivalent_port_maps_the_same(self, host, other_host):
+    def test_two_legged_ring_rehosted_on_the_equivalent_port_maps_the_same(self, host, other_host,
+                                                                           seed):
         """Reference anchored on leg 8's end. Host on leg 9 (equivalent) maps onto it; host on a
         ring module (an orbit that cannot reach a leg) falls back to the anchor rule, and the
         equivalent host gives the same mapping relative to the physical modules."""
@@ -494,12 +498,11 @@ class TestIdentifyAnchored:
         assert canonical_form(base).automorphisms == 2
         ref = identify(anchored(base, host), cat)
         assert ref.anchored is (host == (8, 3))
-        for seed in range(3):
-            physical = anchored(base, other_host)
-            other = relabelled(physical, seed)
-            ren = dict(zip(physical.modules, _renaming(physical, other), strict=True))
-            got = identify(other, cat)
-            assert got.mapping == {ren[swap[m]]: r for m, r in ref.mapping.items()}
+        physical = anchored(base, other_host)
+        other = relabelled(physical, seed)
+        ren = dict(zip(physical.modules, _renaming(physical, other), strict=True))
+        got = identify(other, cat)
+        assert got.mapping == {ren[swap[m]]: r for m, r in ref.mapping.items()}
 
     @pytest.mark.parametrize("k", range(8))
     def test_pose_picks_the_automorphism_when_the_ring_rests_on_another_module(self, k):

@@ -268,20 +268,20 @@ def _final(incremental, change, loss=0.0, seed=0):
 class TestIncremental:
     """Watch's incremental re-discovery against a full one."""
 
+    @pytest.mark.parametrize("loss, seed", [(0.0, 0), (0.3, 4)])
     @pytest.mark.parametrize("name, change", [
         ("undock", lambda w: w.set_links(assembly_links(QUAD, drop={LEG}))),
         ("kill", lambda w: w.kill(3, at=5.0)),
         ("latch", lambda w: w.set_latched(set(QUAD_IDS) - {LEG})),
     ])
-    def test_incremental_finds_what_full_finds_with_fewer_messages(self, name, change):
-        for loss, seed in ((0.0, 0), (0.3, 4)):
-            full, inc = _final(False, change, loss, seed), _final(True, change, loss, seed)
-            assert full and inc
-            a, b = full[-1].result, inc[-1].result
-            assert (a.order, a.adjacency) == (b.order, b.adjacency)
-            assert (a.C1 == b.C1).all()
-            assert (full[-1].missing, full[-1].left) == (inc[-1].missing, inc[-1].left)
-            assert sum(d.messages for d in inc) < sum(d.messages for d in full)
+    def test_incremental_finds_what_full_finds_with_fewer_messages(self, name, change, loss, seed):
+        full, inc = _final(False, change, loss, seed), _final(True, change, loss, seed)
+        assert full and inc
+        a, b = full[-1].result, inc[-1].result
+        assert (a.order, a.adjacency) == (b.order, b.adjacency)
+        assert (a.C1 == b.C1).all()
+        assert (full[-1].missing, full[-1].left) == (inc[-1].missing, inc[-1].left)
+        assert sum(d.messages for d in inc) < sum(d.messages for d in full)
         # one report (the latch: 9's; 7's agrees later), then only 7 is asked: GETADJLIST,
         # ADJLIST (for the latch 9 is fresh too, but 7 no longer leads to it)
         assert [d.messages for d in inc] == [1 + 2]
