@@ -163,7 +163,17 @@ def reference_entry(spec: RobotSpec) -> CatalogEntry:
 
 
 def load_catalog(directory: str | Path = CATALOG_DIR) -> Catalog:
-    """All `*.json` robots of a directory, indexed by canonical key (sorted by file name)."""
+    """All `*.json` robots of a directory, indexed by canonical key (sorted by file name).
+
+    Args:
+        directory: the catalog folder; default the repository's `catalog/`.
+
+    Returns:
+        A Catalog of CatalogEntry (name, configuration, roles, gait), one per file.
+
+    Raises:
+        CatalogError: no files, a bad file, two entries of the same shape or name.
+    """
     directory = Path(directory)
     files = sorted(directory.glob("*.json"))
     if not files:

@@ -251,7 +251,18 @@ def from_dict(data) -> Assembly:
 
 
 def load_assembly(path: str | Path) -> Assembly:
-    """Read and validate an assembly JSON file."""
+    """Read and validate an assembly JSON file.
+
+    Args:
+        path: the JSON file (README, "Assembly files").
+
+    Returns:
+        The validated Assembly.
+
+    Raises:
+        AssemblyError: the file is missing, not JSON, or not a valid assembly (the message
+            names the entry).
+    """
     return from_dict(read_json(Path(path), AssemblyError))
 
 

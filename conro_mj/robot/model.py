@@ -393,8 +393,20 @@ def compile_mjcf(scene: mjcf.RootElement) -> mujoco.MjModel:
 def build_model(assembly: Assembly, timestep: float | None = None,
                 friction: float | None = None) -> Robot:
     """Validate, compose and compile an assembly; the result has the initial state ready.
-    `timestep` None picks default_timestep(assembly); `friction` is the floor's sliding
-    friction (None: module.FLOOR_FRICTION, 0.3)."""
+
+    Args:
+        assembly: the robot to build (validated again here).
+        timestep: the physics step in seconds; None picks default_timestep(assembly).
+        friction: the floor's sliding friction; None is module.FLOOR_FRICTION (0.3).
+
+    Returns:
+        A Robot: the compiled MjModel, its PyMJCF model, per-module handles (body, joint,
+        actuator and site indices) and the initial qpos (nq,) and act (nu,).
+
+    Raises:
+        AssemblyError: the assembly is invalid (overlap, loop that does not close, ...).
+        InputError: `friction` is not a positive finite number.
+    """
     friction = mod.FLOOR_FRICTION if friction is None else check_friction(friction)
     lay = layout(assembly)
     timestep = default_timestep(assembly) if timestep is None else timestep

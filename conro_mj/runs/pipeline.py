@@ -61,9 +61,22 @@ def perturb_start(sim: Sim, seed, jitter_deg: float = START_JITTER_DEG) -> None:
 
 def sense(assembly: Assembly, settle_s: float = SETTLE_S, seed=None,
           friction: float | None = None) -> Sensed:
-    """Build the model (floor `friction`, None: module.FLOOR_FRICTION), let it settle, and
-    read the IR links and the tilt sensors. A `seed` perturbs the start pose first (see
-    perturb_start); None keeps it exact."""
+    """Build the model, let it settle, and read the IR links and the tilt sensors.
+
+    Args:
+        assembly: the robot.
+        settle_s: simulated seconds to settle at most (it stops once at rest).
+        seed: perturbs the start pose first (perturb_start); None keeps it exact.
+        friction: the floor's sliding friction; None is module.FLOOR_FRICTION.
+
+    Returns:
+        Sensed: the robot, its Sim (state after settling), the IR links and each module's
+        tilt-sensor reading (gravity's unit direction in the module frame, a 3-tuple).
+
+    Raises:
+        AssemblyError, InputError: a bad assembly or friction (from build_model).
+        PhysicsDiverged: the settle went NaN or unstable.
+    """
     robot = build_model(assembly, friction=friction)
     sim = Sim(robot)
     if seed is not None:
@@ -94,15 +107,44 @@ def require_host(assembly: Assembly) -> None:
 def discover(assembly: Assembly, loss: float = 0.0, seed: int = 0, dead=None,
              settle_s: float = SETTLE_S, trace: bool = False,
              friction: float | None = None) -> DiscoveryResult:
-    """Build, settle, sense and discover an assembly (conro_mj.discover)."""
+    """Build, settle, sense and discover an assembly (conro_mj.discover).
+
+    Args:
+        assembly: the robot; the host cable names where discovery starts.
+        loss: message loss rate on every IR link, in [0, 1).
+        seed: the loss's random seed.
+        dead: Faults (modules that stop answering) for the discovery.
+        settle_s, friction: as for `sense`.
+        trace: keep every frame in the result (for recordings).
+
+    Returns:
+        DiscoveryResult: order, adjacency lists, C1 (4(N+1), 4(N+1)), C2 (4N, 4N), counts.
+
+    Raises:
+        AssemblyError, InputError: a bad assembly or friction; PhysicsDiverged as for sense.
+    """
     return discover_links(sense(assembly, settle_s, friction=friction), loss, seed, dead,
                           trace)
 
 
 def identify(config, catalog: ident.Catalog | None = None, **kwargs) -> ident.Identification:
     """Identify a discovery result, a configuration matrix, a Configuration, or an Assembly
-    (which then goes through the IR layer, discovery and the tilt sensors; InputError if it
-    has no host cable). Default catalog: `catalog/`."""
+    (which then goes through the IR layer, discovery and the tilt sensors).
+
+    Args:
+        config: a DiscoveryResult, a C1/C2 matrix ((4N, 4N) or (4(N+1), 4(N+1)) of 0/1),
+            a Configuration or an Assembly.
+        catalog: the Catalog to match against; None loads `catalog/`.
+        **kwargs: passed to identification.identify (e.g. `down`, the tilt readings).
+
+    Returns:
+        Identification: the matching entry's name (None if unknown), the mapping of
+        physical module IDs to its roles, the canonical key, nearest entries.
+
+    Raises:
+        InputError: an Assembly without a host cable; CatalogError: a bad catalog.
+        TypeError: `config` is none of the above.
+    """
     if isinstance(config, Assembly):
         require_host(config)
         sensed = sense(config)
@@ -260,6 +302,23 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     `seed` perturbs the start pose (perturb_start); `transform` rewrites the chosen gait
     (e.g. a sweep's scaling) before it runs; `friction` is the floor's sliding friction
     (None: module.FLOOR_FRICTION).
+
+    Args:
+        assembly: the robot (it needs a host cable).
+        seconds: simulated seconds of gait.
+        catalog: None loads `catalog/`.
+        gait_source: "auto" (catalog, else synthesized), "catalog" or "synthesized".
+        synth_params: SynthParams for a synthesized gait (None: the defaults).
+        settle_s, seed, friction: as for `sense`; the rest as above.
+
+    Returns:
+        Walked: the discovery, the identification, the gait's source and mapping, and the
+        WalkResult (None when gait_source="catalog" and the robot is unknown); `to_json()`
+        is what `conro-mj walk --json` prints.
+
+    Raises:
+        InputError: no host cable, a bad assembly, friction or gait_source.
+        PhysicsDiverged: the simulation went NaN or unstable.
     """
     require_host(assembly)
     catalog = cat.load_catalog() if catalog is None else catalog
