@@ -50,6 +50,13 @@ class Sim:
     (`meter_power`): |force * joint velocity| summed over the metered actuators, sampled
     at the end of each `step` call and held over its n steps (a Riemann sum at the
     command rate; see README for its measured agreement with per-step sampling).
+
+    Args:
+        robot: what build_model returned; Sim makes its own MjData.
+
+    Raises:
+        ValueError: an actuator without exactly one activation (not a servo model).
+        PhysicsDiverged: from `step` and `run` once the state goes NaN or unstable.
     """
 
     def __init__(self, robot: Robot):

@@ -71,9 +71,18 @@ class Spare:
 
 @dataclass(frozen=True)
 class Assembly:
-    """A robot plan. `joints`: module id -> {"yaw": deg, "pitch": deg} initial angles.
+    """A robot plan: which module's active port is docked into which passive port.
 
-    `euler_deg` turns the whole robot (e.g. [180, 0, 0] lays it on its back).
+    Attributes:
+        modules: the modules (id, type), docked or not.
+        docks: active module, passive module, its port (2, 3 or 4), orientation.
+        host: the port holding the host computer's cable, or None.
+        joints: module id -> {"yaw": deg, "pitch": deg} initial angles.
+        spare: free modules lying in the scene (id, position).
+        euler_deg: turns the whole robot (e.g. [180, 0, 0] lays it on its back).
+
+    Made by `load_assembly`, `from_dict` or the builders in `shapes`, which validate it;
+    AssemblyError names the entry when they cannot.
     """
 
     modules: tuple[ModuleSpec, ...]

@@ -121,7 +121,18 @@ class ModuleHandle:
 
 @dataclass
 class Robot:
-    """A compiled robot: the MJCF, the MjModel, lookups and the initial state."""
+    """A compiled robot: the MJCF, the MjModel, lookups and the initial state (build_model).
+
+    Attributes:
+        assembly: the plan it was built from.
+        mjcf_model: the PyMJCF root; model: the compiled MjModel.
+        root: the module carrying the free joint.
+        modules: module id -> ModuleHandle (body, joint, actuator and site indices).
+        init_qpos: (nq,) the initial joint state; init_act: (nu,) the servo commands.
+        welds: (active, passive) module ids of the docks closed by weld equalities (a
+            loop's closing dock, docks latched mid-run).
+        layout: what was composed (trees and welds); friction: the floor's.
+    """
 
     assembly: Assembly
     mjcf_model: mjcf.RootElement
