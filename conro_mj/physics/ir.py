@@ -14,7 +14,8 @@ import numpy as np
 from conro_mj.robot import module as mod
 
 __all__ = [
-    "HOST_ID", "HOST_PORT", "SMALL_ROBOT_FACES", "IRLinks", "IRSensor", "PortRef", "strength_model",
+    "HOST_ID", "HOST_PORT", "NEIGHBOUR_SKIN", "SMALL_ROBOT_FACES", "IRLinks", "IRSensor", "PortRef",
+    "strength_model",
 ]
 
 HOST_ID = 0
@@ -179,9 +180,7 @@ class IRSensor:
         emitters, receivers = data.site_xpos[self._emit], data.site_xpos[self._recv]
         v = receivers[r] - emitters[e]
         dist = np.sqrt((v**2).sum(axis=1))
-        along = np.einsum("ij,ij->i", normals[e], v)
-        lateral = np.sqrt(np.maximum(dist**2 - along**2, 0.0))
-        touching = (np.abs(along) < _CONTACT_DISTANCE) & (lateral < self._contact_lateral)
+        touching = self._touching(normals[e], v, dist)
         # the angles are those of the line between the recessed LED and photodiode, each
         # IR_RECESS behind its face: well defined even when the faces touch
         w = v + self._recess * (normals[e] - normals[r])
@@ -244,16 +243,20 @@ class IRSensor:
         whether a ray cast must still confirm nothing stands in between."""
         v = receivers[j] - emitters[i]
         dist = np.sqrt((v**2).sum(axis=1))
-        # touching: no gap along the emitter's normal, and the photodiode within the LED's
-        # lens (a face pressed on another slid sideways by a millimetre still links)
-        along = np.einsum("ij,ij->i", normals[i], v)
-        lateral = np.sqrt(np.maximum(dist**2 - along**2, 0.0))
-        touching = (np.abs(along) < _CONTACT_DISTANCE) & (lateral < self._contact_lateral)
+        touching = self._touching(normals[i], v, dist)
         u = v / np.where(dist < _CONTACT_DISTANCE, 1.0, dist)[:, None]
         aimed = (np.einsum("ij,ij->i", normals[i], u) >= self._cos_beam) & (
             -np.einsum("ij,ij->i", normals[j], u) >= self._cos_accept)
         ok = (dist <= self._range) & (touching | aimed)
         return np.where(ok, dist, np.inf), ok & ~touching
+
+    def _touching(self, normals: np.ndarray, v: np.ndarray, dist: np.ndarray) -> np.ndarray:
+        """Emitter faces (normals, (k, 3)) pressed on their receivers (v: emitter to receiver,
+        (k, 3); dist its length): no gap along the emitter's normal and the photodiode within
+        the LED's lens (a face pressed on another slid sideways by a millimetre still links)."""
+        along = np.einsum("ij,ij->i", normals, v)
+        lateral = np.sqrt(np.maximum(dist**2 - along**2, 0.0))
+        return (np.abs(along) < _CONTACT_DISTANCE) & (lateral < self._contact_lateral)
 
     def _clear(self, data, i, j, emitters, receivers, dist) -> bool:
         """No collision geom between emitter i and receiver j (a ray cast)."""
@@ -265,7 +268,6 @@ class IRSensor:
                     and self.model.geom_bodyid[geom[0]] != self._body[j])
 
 
-
 def strength_model(dist, cos_emitter, cos_receiver):
     """The received strength (module.py, "Received strength"): 1 at contact and aligned,
     falling as inverse-square with distance (saturating below IR_STRENGTH_NEAR) and as
@@ -273,7 +275,6 @@ def strength_model(dist, cos_emitter, cos_receiver):
     LED and photodiode, IR_RECESS behind their faces); 0 below IR_SENSE_FLOOR (so beyond
     IR_SENSE_RANGE) or outside the IR_SENSE_HALF_ANGLE_DEG cones. Arrays or floats in, an
     array out."""
-
     dist, ce, cr = (np.asarray(x, dtype=float) for x in (dist, cos_emitter, cos_receiver))
     cut = math.cos(math.radians(mod.IR_SENSE_HALF_ANGLE_DEG))
     ok = (dist <= mod.IR_SENSE_RANGE) & (ce >= cut) & (cr >= cut)
