@@ -65,7 +65,6 @@ from conro_mj.topology.enumerate import random_tree, relabelled, ring  # noqa: E
 SETTLE_S = 0.5
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # incl. ctrl and the solver's warm start
 PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS  # what mujoco.rollout starts from
-CLOCK = [time.perf_counter]  # the passes' clock: wall time, or --clock cpu (process time)
 
 
 # A caterpillar for long snakes: with a wave of 3 modules a joint bending 30 degrees keeps
@@ -130,8 +129,10 @@ def paper_count(config, host_module: int) -> tuple[int, int]:
     return 6 * n, 4 * n + 2 * sum(depth.values())
 
 
-def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int) -> dict:
-    """Pipeline vs bare rollout of the same controls, realtime factor, IR cost, discovery."""
+def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int,
+                clock=time.perf_counter) -> dict:
+    """Pipeline vs bare rollout of the same controls, realtime factor, IR cost, discovery;
+    `clock` times the passes (wall time, or time.process_time for CPU time)."""
     robot = build_model(assembly)
     model = robot.model
     sim = Sim(robot)
@@ -151,10 +152,10 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
     def pipeline_pass():
         ir = IRSensor(robot, period=pipeline.IR_PERIOD_S)
         restore()
-        t0 = CLOCK[0]()
+        t0 = clock()
         walk = run_gait(sim, gait, mapping, seconds,
                         on_control=lambda s, t, targets: ir.update(s.data))
-        return CLOCK[0]() - t0, walk
+        return clock() - t0, walk
 
     def watch_pass():
         """The pipeline with the firmware's topology watch on the physics clock: its events
@@ -166,7 +167,7 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
         while not w.history:
             w.advance(w.now + 0.1)
         offset = w.now
-        t0 = CLOCK[0]()
+        t0 = clock()
         start = sim.time
         last = [None]
 
@@ -181,7 +182,7 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
                       ahead=offset + links.time + ir.period - start - 1e-6)
 
         run_gait(sim, gait, mapping, seconds, on_control=hook)
-        return CLOCK[0]() - t0, w
+        return clock() - t0, w
 
     # an untimed pass records the control of every physics step (and checks for NaN: Sim
     # raises PhysicsDiverged); bare MuJoCo then replays exactly these controls
@@ -202,10 +203,10 @@ def bench_robot(name: str, assembly, mapping, gait, seconds: float, repeat: int)
     bare_data = mujoco.MjData(model)
 
     def bare_pass():
-        t0 = CLOCK[0]()
+        t0 = clock()
         rollout.rollout([model], [bare_data], physics[None], control, nstep=steps,
                         initial_warmstart=warmstart[None], skip_checks=True)
-        return CLOCK[0]() - t0
+        return clock() - t0
 
     # rounds of bare, pipeline, bare, watch passes: each ratio is taken between neighbouring
     # passes (the machine's speed drifts over seconds), its median over the rounds reported
@@ -253,7 +254,6 @@ def main(argv=None) -> int:
                    help="time passes by wall clock or by the process's CPU time (which a "
                         "shared machine's preemption does not inflate)")
     args = p.parse_args(argv)
-    CLOCK[0] = time.process_time if args.clock == "cpu" else time.perf_counter
     start = time.perf_counter()
     catalog = cat.load_catalog()
     snake6 = cat.find(catalog, "snake6")
@@ -263,7 +263,9 @@ def main(argv=None) -> int:
         robots.append((f"snake{n}", shapes.snake(n), mapping, gait))
     # small robots' passes are short and the most exposed to machine noise: more of them
     extra = {"snake6": 5, "snake30": 2, "snake100": 1}  # x --repeat rounds
-    rows = [bench_robot(*r, seconds=args.seconds, repeat=args.repeat * extra[r[0]])
+    clock = time.process_time if args.clock == "cpu" else time.perf_counter
+    rows = [bench_robot(*r, seconds=args.seconds, repeat=args.repeat * extra[r[0]],
+                        clock=clock)
             for r in robots]
     keys = []
     for n in (10, 100, 1000):
