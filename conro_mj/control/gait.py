@@ -185,11 +185,13 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     ramps = np.minimum(1.0, ts / gait.ramp_s) if gait.ramp_s > 0 else np.ones(n_controls)
     commands = ramps[:, None] * (off + amp * np.sin(omega * ts[:, None] + phase_rad))
     commands = sim.clip_targets(acts, commands)
+    acts = sim.index(acts)  # a slice when the actuators are contiguous (a cheaper write)
+    times_s = ts.tolist()
     for k in range(1, n_controls + 1):
-        sim.set_target_array(acts, commands[k - 1], clipped=True)
+        row = commands[k - 1]
+        sim.set_target_array(acts, row, clipped=True)
         if on_control is not None:
-            t = float(ts[k - 1])
-            on_control(sim, t, _LazyTargets(mapping, commands[k - 1]))
+            on_control(sim, times_s[k - 1], _LazyTargets(mapping, row))
         sim.step(steps_per_control)
         if k % monitor_every == 0 or k == n_controls:
             r = xmat[bodies, tilt_entry]

@@ -53,6 +53,11 @@ SMALL_ROBOT_FACES = 64  # up to 16 modules: test all face pairs at once instead 
 NEIGHBOUR_SKIN = 0.1
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot products of two (k, 3) arrays (no Python-level dispatch: hot path)."""
+    return np.add.reduce(a * b, 1)
+
+
 class IRSensor:
     """Derives IRLinks from the current MjData: emitter beams reaching receivers.
 
@@ -83,6 +88,10 @@ class IRSensor:
                 body.append(int(self.model.site_bodyid[h.port_site[p]]))
         self._emit, self._recv = np.array(emit), np.array(recv)
         self._face, self._body = np.array(face), np.array(body)
+        # one gather each per call: face centres, emitters and receivers from site_xpos;
+        # each face frame's x column (its outward normal) from the flat site_xmat
+        self._sites = np.concatenate((self._face, self._emit, self._recv))
+        self._normal_at = self._face[:, None] * 9 + np.array([0, 3, 6])
         self._range = mod.IR_RANGE
         self._contact_lateral = mod.IR_CONTACT_LATERAL
         self._cos_beam = math.cos(math.radians(mod.IR_BEAM_HALF_ANGLE_DEG))
@@ -105,6 +114,7 @@ class IRSensor:
         self._cache: IRLinks | None = None
         self._list: tuple[np.ndarray, np.ndarray] | None = None  # Verlet list (_nearby)
         self._list_at: np.ndarray | None = None  # the face centres it was built at
+        self._half_skin_sq = (NEIGHBOUR_SKIN / 2) ** 2
         self.calls = 0
 
     def update(self, data) -> IRLinks:
@@ -116,26 +126,26 @@ class IRSensor:
     def links(self, data) -> IRLinks:
         """Recompute all links from the geometry in `data`."""
         self.calls += 1
-        centres = data.site_xpos[self._face]
-        normals = data.site_xmat[self._face][:, [0, 3, 6]]  # column x of each face frame
-        emitters, receivers = data.site_xpos[self._emit], data.site_xpos[self._recv]
+        n = len(self.ports)
+        at = data.site_xpos[self._sites]
+        centres, emitters, receivers = at[:n], at[n:2 * n], at[2 * n:]
+        normals = np.take(data.site_xmat, self._normal_at)  # column x of each face frame
         i, j = self._nearby(centres)
-        keep = (self._module[i] != self._module[j]) & ~self._cabled[i] & ~self._cabled[j]
-        # faces turned towards each other
-        keep &= np.einsum("ij,ij->i", normals[i], normals[j]) <= -self._cos_accept
+        keep = _dot(normals[i], normals[j]) <= -self._cos_accept  # faces turned to each other
         i, j = i[keep], j[keep]
-        both, ray = self._beams(np.concatenate((i, j)), np.concatenate((j, i)), emitters,
-                                receivers, normals)  # both directions in one pass
-        d_ij, d_ji = both[: len(i)], both[len(i):]
-        ray_ij, ray_ji = ray[: len(i)], ray[len(i):]
-        ok = np.isfinite(d_ij) & np.isfinite(d_ji)
-        for k in np.flatnonzero(ok & (ray_ij | ray_ji)):  # faces apart: nothing in between?
-            a, b = int(i[k]), int(j[k])
-            ok[k] = not (
-                (ray_ij[k] and not self._clear(data, a, b, emitters, receivers, d_ij[k]))
-                or (ray_ji[k] and not self._clear(data, b, a, emitters, receivers, d_ji[k])))
-        keep = np.flatnonzero(ok)
-        i, j, d = i[keep], j[keep], np.maximum(d_ij[keep], d_ji[keep])
+        k = len(i)
+        # both directions in one pass: [i -> j, j -> i]
+        ok, dist, ray = self._beams(np.concatenate((i, j)), np.concatenate((j, i)), emitters,
+                                    receivers, normals)
+        linked = ok[:k] & ok[k:]
+        for q in (linked & (ray[:k] | ray[k:])).nonzero()[0]:  # faces apart: nothing between?
+            a, b = int(i[q]), int(j[q])
+            linked[q] = not (
+                (ray[q] and not self._clear(data, a, b, emitters, receivers, dist[q]))
+                or (ray[k + q] and not self._clear(data, b, a, emitters, receivers,
+                                                   dist[k + q])))
+        keep = linked.nonzero()[0]
+        i, j, d = i[keep], j[keep], np.maximum(dist[keep], dist[k + keep])
         order = np.lexsort((j, i, d))  # nearest first (ties by index)
         peer: dict[PortRef, PortRef] = {}
         ports = self.ports
@@ -158,7 +168,8 @@ class IRSensor:
         keep = (self._module[e] != self._module[r]) & ~self._cabled[e] & ~self._cabled[r]
         e, r = e[keep], r[keep]
         pe, pr = data.site_xpos[self._emit[e]], data.site_xpos[self._recv[r]]
-        near = ((pr - pe) ** 2).sum(axis=1) <= self._sense_range**2
+        pv = pr - pe
+        near = _dot(pv, pv) <= self._sense_range**2
         e, r = e[near], r[near]
         s = self._strength_pairs(data, e, r)
         out: dict[PortRef, dict[PortRef, float]] = {}
@@ -179,18 +190,18 @@ class IRSensor:
         normals = data.site_xmat[self._face][:, [0, 3, 6]]
         emitters, receivers = data.site_xpos[self._emit], data.site_xpos[self._recv]
         v = receivers[r] - emitters[e]
-        dist = np.sqrt((v**2).sum(axis=1))
+        dist = np.sqrt(_dot(v, v))
         touching = self._touching(normals[e], v, dist)
         # the angles are those of the line between the recessed LED and photodiode, each
         # IR_RECESS behind its face: well defined even when the faces touch
         w = v + self._recess * (normals[e] - normals[r])
-        wn = np.sqrt((w**2).sum(axis=1))
+        wn = np.sqrt(_dot(w, w))
         # no direction between them, or faces pressed together: the faces' opposition
         close = (wn < _CONTACT_DISTANCE) | touching
         u = w / np.where(close, 1.0, wn)[:, None]
-        opposed = -np.einsum("ij,ij->i", normals[e], normals[r])
-        ce = np.where(close, opposed, np.einsum("ij,ij->i", normals[e], u))
-        cr = np.where(close, opposed, -np.einsum("ij,ij->i", normals[r], u))
+        opposed = -_dot(normals[e], normals[r])
+        ce = np.where(close, opposed, _dot(normals[e], u))
+        cr = np.where(close, opposed, -_dot(normals[r], u))
         s = strength_model(dist, ce, cr)
         for k in np.flatnonzero((s > 0) & ~touching):
             if not self._clear(data, int(e[k]), int(r[k]), emitters, receivers, dist[k]):
@@ -198,16 +209,20 @@ class IRSensor:
         return s
 
     def _nearby(self, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Index pairs (i < j) of faces within one cell size of each other, read off a
-        Verlet list: the pairs within cell + NEIGHBOUR_SKIN when it was built, rebuilt once
-        some face has moved more than half the skin since (until then no pair can have come
-        within the cell without being on the list, so the result is exact)."""
-        if self._list is None or float(((centres - self._list_at) ** 2).sum(axis=1).max()) \
-                > (NEIGHBOUR_SKIN / 2) ** 2:
-            self._list = self._pairs_within(centres, self._cell + NEIGHBOUR_SKIN)
+        """Index pairs (i < j) of faces of two modules, neither holding the host cable,
+        within one cell size of each other, read off a Verlet list: the pairs within cell +
+        NEIGHBOUR_SKIN when it was built, rebuilt once some face has moved more than half
+        the skin since (until then no pair can have come within the cell without being on
+        the list, so the result is exact)."""
+        moved = None if self._list is None else centres - self._list_at
+        if moved is None or float(np.maximum.reduce(_dot(moved, moved))) > self._half_skin_sq:
+            i, j = self._pairs_within(centres, self._cell + NEIGHBOUR_SKIN)
+            keep = (self._module[i] != self._module[j]) & ~self._cabled[i] & ~self._cabled[j]
+            self._list = i[keep], j[keep]
             self._list_at = centres.copy()
         i, j = self._list
-        close = ((centres[i] - centres[j]) ** 2).sum(axis=1) <= self._cell**2
+        gap = centres[i] - centres[j]
+        close = _dot(gap, gap) <= self._cell**2
         return i[close], j[close]
 
     def _pairs_within(self, centres: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
@@ -216,7 +231,8 @@ class IRSensor:
         is cheaper than the hash's fixed cost."""
         if self._all_pairs is not None:
             i, j = self._all_pairs
-            close = ((centres[i] - centres[j]) ** 2).sum(axis=1) <= reach**2
+            gap = centres[i] - centres[j]
+            close = _dot(gap, gap) <= reach**2
             return i[close], j[close]
         keys = np.floor(centres / reach).astype(np.int64)
         keys -= keys.min(axis=0) - 1  # all >= 1, so key + offset >= 0
@@ -235,26 +251,27 @@ class IRSensor:
         other = order[np.arange(total) + starts]
         keep = owner < other
         i, j = owner[keep], other[keep]
-        close = ((centres[i] - centres[j]) ** 2).sum(axis=1) <= reach**2
+        gap = centres[i] - centres[j]
+        close = _dot(gap, gap) <= reach**2
         return i[close], j[close]
 
     def _beams(self, i, j, emitters, receivers, normals):
-        """Distances emitter i -> receiver j where the beam geometry works (else inf), and
-        whether a ray cast must still confirm nothing stands in between."""
+        """Whether the beam geometry works from emitter i to receiver j, their distance, and
+        whether a ray cast must still confirm that nothing stands in between."""
         v = receivers[j] - emitters[i]
-        dist = np.sqrt((v**2).sum(axis=1))
+        dist = np.sqrt(_dot(v, v))
         touching = self._touching(normals[i], v, dist)
         u = v / np.where(dist < _CONTACT_DISTANCE, 1.0, dist)[:, None]
-        aimed = (np.einsum("ij,ij->i", normals[i], u) >= self._cos_beam) & (
-            -np.einsum("ij,ij->i", normals[j], u) >= self._cos_accept)
+        aimed = (_dot(normals[i], u) >= self._cos_beam) & (
+            -_dot(normals[j], u) >= self._cos_accept)
         ok = (dist <= self._range) & (touching | aimed)
-        return np.where(ok, dist, np.inf), ok & ~touching
+        return ok, dist, ok & ~touching
 
     def _touching(self, normals: np.ndarray, v: np.ndarray, dist: np.ndarray) -> np.ndarray:
         """Emitter faces (normals, (k, 3)) pressed on their receivers (v: emitter to receiver,
         (k, 3); dist its length): no gap along the emitter's normal and the photodiode within
         the LED's lens (a face pressed on another slid sideways by a millimetre still links)."""
-        along = np.einsum("ij,ij->i", normals, v)
+        along = _dot(normals, v)
         lateral = np.sqrt(np.maximum(dist**2 - along**2, 0.0))
         return (np.abs(along) < _CONTACT_DISTANCE) & (lateral < self._contact_lateral)
 

@@ -6,6 +6,7 @@ brief's rule), so every read and write of the physics state is one of its method
 from __future__ import annotations
 
 import copy
+import math
 
 import mujoco
 import numpy as np
@@ -26,6 +27,10 @@ _INSTABILITY_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADCTRL,
 )
+
+
+_SUM = np.add.reduce  # without ndarray.sum's Python wrapper: the checks run every step
+_METER_ROWS = 256  # metered samples kept before they are folded into the work sum
 
 
 def _as_index(idx) -> slice | np.ndarray:
@@ -71,11 +76,19 @@ class Sim:
         self.model = robot.model
         self.data = mujoco.MjData(self.model)
         self._owner = robot.module_of_body()
-        self._geom_owner = self._owner[self.model.geom_bodyid]
+        owner = self._owner[self.model.geom_bodyid]
+        self._geom_module = np.where(owner >= 0, owner, np.nan)  # NaN: the floor's geom
         self._targets = np.zeros(self.model.nu)
         self._lo, self._hi = self.model.actuator_actrange.T.copy()  # the joint ranges
-        self._meter: tuple | None = None
-        self._ctrl = self.data.ctrl  # views of MjData's buffers
+        self._meter: slice | np.ndarray | None = None
+        self._dt = float(self.model.opt.timestep)
+        # views of MjData's buffers (the hot paths read them after every step)
+        self._ctrl, self._qpos, self._xipos = self.data.ctrl, self.data.qpos, self.data.xipos
+        self._force, self._velocity = self.data.actuator_force, self.data.actuator_velocity
+        # metered samples not yet summed: |force| and |velocity| rows, each held `scale` s
+        self._forces = np.empty((_METER_ROWS, self.model.nu))
+        self._velocities = np.empty((_METER_ROWS, self.model.nu))
+        self._scales: list[float] = []
         if not np.array_equal(self.model.actuator_actadr, np.arange(self.model.nu)):
             raise ValueError("every actuator must have exactly one activation, in order")
         self._act = self.data.act
@@ -86,6 +99,7 @@ class Sim:
         # order, so relabelled copies sum the COM in the same order: identical distances
         self._com_bodies = np.array(sorted(docked), dtype=int)
         self._com_mass = self.model.body_mass[self._com_bodies]
+        self._com_total = self._com_mass.sum()
 
     def rebuild(self, robot: Robot) -> None:
         """Go on with another compiled scene of the same modules (a latch opened or closed),
@@ -193,6 +207,12 @@ class Sim:
         """Angles (rad, any leading shape) clipped to these actuators' joint ranges."""
         return np.minimum(np.maximum(angles, self._lo[actuators]), self._hi[actuators])
 
+    @staticmethod
+    def index(actuators) -> slice | np.ndarray:
+        """Actuator indices in the cheapest form for set_target_array: a slice when they are
+        contiguous and increasing, else an array."""
+        return _as_index(actuators)
+
     def set_target_array(self, actuators, angles: np.ndarray, clipped: bool = False) -> None:
         """Joint targets (rad) by actuator index, vectorised; `clipped` says the angles
         already went through clip_targets (the hot path of a precomputed gait)."""
@@ -203,10 +223,33 @@ class Sim:
         actuator_force and actuator_velocity, which for a hinge is the joint's velocity);
         without arguments, stop metering (work keeps its value)."""
         if actuators is None:
+            self._fold()
             self._meter = None
             return
         self._meter = _as_index(np.sort(np.asarray(actuators, dtype=int)))
         self.work = 0.0
+
+    @property
+    def work(self) -> float:
+        """J, the mechanical work metered since meter_power() (see the class docstring)."""
+        self._fold()
+        return self._work
+
+    @work.setter
+    def work(self, value: float) -> None:
+        self._scales.clear()
+        self._work = float(value)
+
+    def _fold(self) -> None:
+        """Add the samples kept since the last fold to the work: step keeps each one's
+        force and velocity rows (two copies), the products are summed here, in one pass."""
+        k = len(self._scales)
+        if k:
+            acts = self._meter
+            power = np.einsum("ki,ki->k", np.abs(self._forces[:k, acts]),
+                              np.abs(self._velocities[:k, acts]))
+            self._work += float(power @ np.array(self._scales))
+            self._scales.clear()
 
     def step(self, n: int = 1) -> None:
         """Advance n physics steps, each servo command slewing toward its target.
@@ -216,16 +259,18 @@ class Sim:
         """
         if n <= 0:
             return
-        m, d = self.model, self.data
-        dt = m.opt.timestep
         # MuJoCo clamps the control to its ctrlrange, +-SERVO_SPEED (ctrllimited actuators)
-        np.multiply(np.subtract(self._targets, self._act, out=self._slew), 1.0 / (n * dt),
+        np.multiply(np.subtract(self._targets, self._act, out=self._slew), 1.0 / (n * self._dt),
                     out=self._ctrl)
-        mujoco.mj_step(m, d, n)
+        mujoco.mj_step(self.model, self.data, n)
         if self._meter is not None:
-            acts = self._meter
-            self.work += float(np.abs(d.actuator_force[acts]) @ np.abs(d.actuator_velocity[acts])
-                               ) * n * dt
+            k = len(self._scales)
+            if k == _METER_ROWS:
+                self._fold()
+                k = 0
+            self._forces[k] = self._force
+            self._velocities[k] = self._velocity
+            self._scales.append(n * self._dt)
         self.check()
 
     def run(self, seconds: float) -> None:
@@ -235,9 +280,10 @@ class Sim:
         """Raise PhysicsDiverged on NaN/Inf state or a MuJoCo instability warning."""
         # MuJoCo checks qpos, qvel and qacc every step and, on NaN/Inf or huge values,
         # resets the state itself, leaving only a warning count: those counts are the test.
-        bad = not np.isfinite(self.data.qpos).all()
-        if not bad and not self._warnings.any():
+        # fast path: one sum each (a NaN or Inf anywhere makes the sum non-finite)
+        if math.isfinite(_SUM(self._qpos)) and not _SUM(self._warnings):
             return
+        bad = not np.isfinite(self._qpos).all()
         warned = [w.name for w in _INSTABILITY_WARNINGS if self.data.warning[w].number]
         if bad or warned:
             what = "NaN/Inf in state" if bad else "MuJoCo warning " + ", ".join(warned)
@@ -322,9 +368,9 @@ class Sim:
         if self.data.ncon == 0:
             return 0.0
         c = self.data.contact
-        owners = self._geom_owner[c.geom]
-        mine = (owners.min(axis=1) >= 0) & (owners[:, 0] != owners[:, 1])
-        return float((-c.dist[mine]).max()) if mine.any() else 0.0
+        owners = self._geom_module[c.geom]
+        mine = np.abs(owners[:, 0] - owners[:, 1]) > 0  # NaN (not a module's geom): False
+        return -float(c.dist[mine].min()) if mine.any() else 0.0
 
     def box_corners(self, modules: list[int] | None = None) -> np.ndarray:
         """World corners of the collision boxes of these modules (default all), (k, 8, 3)."""
@@ -341,8 +387,7 @@ class Sim:
     def com(self, modules: list[int] | None = None) -> np.ndarray:
         """Centre of mass of the given modules (default: the docked robot), world frame."""
         if modules is None:
-            bodies, mass = self._com_bodies, self._com_mass
-        else:
-            bodies = [b for m in modules for b in self.robot.modules[m].body.values()]
-            mass = self.model.body_mass[bodies]
-        return mass @ self.data.xipos[bodies] / mass.sum()
+            return self._com_mass @ self._xipos[self._com_bodies] / self._com_total
+        bodies = [b for m in modules for b in self.robot.modules[m].body.values()]
+        mass = self.model.body_mass[bodies]
+        return mass @ self._xipos[bodies] / mass.sum()

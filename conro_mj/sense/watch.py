@@ -416,9 +416,9 @@ class Watch:
         self._running: tuple[float, str, list[Report], list[ListedModule], LinkStats] | None
         self._running = None
         self._now = 0.0  # the last time advanced to
-        self._changed = False  # a change was told since
         self.net.power_up()
         self.net.at(0.0, 0, lambda: self._start("start", []))
+        self._changed = True  # a change was told since (here: the start events)
 
     @property
     def now(self) -> float:
@@ -445,8 +445,12 @@ class Watch:
         if self._changed and self.net.now > t:
             raise ValueError(f"a change came for {t} s, but the firmware had run ahead to "
                              f"{self.net.now} s (advance's `ahead` promised no change)")
-        self._now, self._changed = float(t), False
-        self.net.advance(max(self.net.now, t if ahead is None else max(t, ahead)))
+        changed, self._now, self._changed = self._changed, float(t), False
+        until = t if ahead is None or ahead < t else ahead
+        if changed or until > self.net.now:  # else the firmware already ran past `until`
+            self.net.advance(max(self.net.now, until))
+        if not self._done or self._done[0].finished_s > t:
+            return []  # the common case between two IR snapshots: nothing to do
         k = 0
         while k < len(self._done) and self._done[k].finished_s <= t:
             k += 1
