@@ -19,7 +19,17 @@ from conro_mj.physics.ir import HOST_ID, HOST_PORT, IRLinks
 from conro_mj.robot import module as mod
 from conro_mj.robot.configuration import BELLY_UP, Configuration, Connection
 from conro_mj.sense.discovery import differences, pair_ports, run_discovery
-from conro_mj.sense.firmware import MAX_ID, Changed, Fault, GetAdjList, GetId, Network
+from conro_mj.sense.firmware import (
+    MAX_ID,
+    Changed,
+    Fault,
+    Frame,
+    GetAdjList,
+    GetId,
+    Network,
+    frame_bytes,
+    transmit_time,
+)
 from tests.paper import FIG9_C1, FIG9_C2, FIG9_DOCKS, FIG9_HOST, FIG9_IDS, FIG9_ORDER, P_EQ1, S
 
 
@@ -295,6 +305,20 @@ class TestLossAndFaults:
                 assert r.missing == [3, 9] and r.order == FIG9_ORDER
         assert seen_relay_death
         assert fig9(dead=[Fault(7, after_messages=100)]).complete
+
+    @pytest.mark.parametrize("loss", [0.0, 0.3])
+    def test_a_dead_module_on_the_way_is_given_up_at_link_speed(self, loss):
+        """Module 7 dies having relayed nothing: module 2's requests to it go unacked, and 2
+        answers UNREACHABLE, so the host gives 7 up after its link-level repeats (twice, with
+        the end-to-end repeat), not after waiting out its end-to-end time-outs."""
+        r = fig9(dead=[Fault(7, after_messages=1)], loss=loss)
+        assert r.missing == [7] and r.stats.unreachable == 1 + mod.E2E_RETRIES
+        net = Network(make_links(FIG9_PLAN, FIG9_HOST), FIG9_IDS)
+        hop = transmit_time(frame_bytes(Frame(GetAdjList(0, 7, (), (3, 1))))) + net.timeout
+        base = fig9(dead=[Fault(7, after_s=0.0)], loss=loss)  # 7 never answered a probe
+        assert r.link_time_s <= base.link_time_s + (1 + mod.E2E_RETRIES) * (
+            (1 + mod.MAX_RETRIES) * hop + 0.5)
+        assert r.link_time_s < net.e2e_timeout(2)  # one time-out alone would take longer
 
 
 class TestDifferences:

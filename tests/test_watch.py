@@ -183,6 +183,27 @@ class TestDetection:
         assert d.result.order == [0, 2, 7, 9, 1, 5] and d.result.not_reached == []
         assert d.reports[0].time_s - 5.2 <= 2 * P
 
+    @pytest.mark.parametrize("after", [0.15, 0.05])
+    def test_a_module_dying_during_a_rediscovery_does_not_stall_it(self, after):
+        """7 dies while the host re-discovers after the leg's undock: the request for 3 (or
+        7) through it ends when module 2's watch reports 7's port silent, or when 2 answers
+        UNREACHABLE, not after the host's end-to-end time-outs (10 s each, twice); the next
+        re-discovery finds 7 missing and 3 cut off."""
+        w = quad_watch()
+        w.set_links(assembly_links(QUAD, drop={LEG}))
+        t = 5.0
+        while not w.busy:
+            t = round(t + 0.01, 2)
+            w.advance(t)
+        kill = t + after
+        w.advance(kill)
+        w.kill(7, at=kill)
+        done = changes(w.advance(kill + 4.0))
+        assert done[0].finished_s - kill < 2 * P + 0.5  # a report's latency, not a time-out
+        assert done[-1].result.order == [0, 2, 1, 5]
+        assert 7 in done[-1].missing
+        assert {3, 7} <= {m for d in done for m in d.missing + d.left}
+
     def test_opened_latch_is_left_not_missing(self):
         # the leg's latch opens, its face still touches: the IR link stays, the dock goes
         w = quad_watch()

@@ -28,7 +28,7 @@ import itertools
 import math
 from collections import deque
 from collections.abc import Callable, Generator, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -38,7 +38,8 @@ from conro_mj.robot import module as mod
 __all__ = [
     "MAX_ID", "Ack", "AdjList", "AskAdjList", "AskId", "Changed", "Fault", "Frame", "GetAdjList",
     "GetId", "HostCall", "HostFirmware", "HostProgram", "IdReply", "LinkEvent", "LinkStats",
-    "Message", "ModuleFirmware", "Network", "PortList", "frame_bytes", "transmit_time",
+    "Message", "ModuleFirmware", "Network", "PortList", "Unreachable", "frame_bytes",
+    "transmit_time",
 ]
 
 MAX_ID = mod.MAX_MODULE_ID
@@ -93,6 +94,19 @@ class AdjList:
 
 
 @dataclass(frozen=True)
+class Unreachable:
+    """UNREACHABLE(m_id, s_id): a relay could not pass a GETADJLIST for s_id on (its next
+    link stayed silent through every repeat), sent back along the request's way in, so the
+    host gives up on s_id at once instead of after its end-to-end time-out. Not in the paper
+    (its modules do not fail); the paper's successors' adaptive protocol reports such
+    failures."""
+
+    m_id: int
+    s_id: int
+    route: tuple[int, ...]
+
+
+@dataclass(frozen=True)
 class Changed:
     """A topology watch's change report, relayed hop by hop through each module's up port
     to the host: module `origin`'s new docked view (IDs on ports 1..4) and the ports that
@@ -110,7 +124,7 @@ class Ack:
     seq: int
 
 
-Message = GetId | IdReply | GetAdjList | AdjList | Changed | Ack
+Message = GetId | IdReply | GetAdjList | AdjList | Unreachable | Changed | Ack
 
 
 @dataclass(frozen=True)
@@ -135,6 +149,8 @@ def frame_bytes(frame: Frame) -> int:
         size += 2 * mod.ID_BYTES + _route_bytes(p.route) + _route_bytes(p.back)
     elif isinstance(p, AdjList):
         size += 2 * mod.ID_BYTES + len(mod.PORTS) * mod.ID_BYTES + _route_bytes(p.route)
+    elif isinstance(p, Unreachable):
+        size += 2 * mod.ID_BYTES + _route_bytes(p.route)
     elif isinstance(p, Changed):
         size += mod.ID_BYTES + len(mod.PORTS) * mod.ID_BYTES + mod.SILENT_MASK_BYTES
     return size
@@ -170,6 +186,7 @@ class LinkStats:
     frames: int = 0  # every frame put on the air: hops + link/probe retries + acks
     lost: int = 0  # frames the loss model dropped
     dropped: int = 0  # messages a sender gave up on after MAX_RETRIES
+    unreachable: int = 0  # UNREACHABLE replies sent by relays (a request's next link is dead)
     misrouted: int = 0  # requests that reached the end of their route at the wrong module
     # topology watch (watch.py), apart from the counters above; frames/acks/lost include it
     watch_messages: int = 0  # watch GETIDs (incl. repeats) and their ID answers
@@ -292,7 +309,9 @@ class _ArqSender:
             self._transmit()
         else:
             self.node.net.stats.dropped += 1
+            message = self.in_flight.payload
             self._next()
+            self.node.dropped(self.port, message)
 
     def on_ack(self, seq: int) -> None:
         """The far end acknowledged frame `seq`: if it is the one in flight, stop its timer
@@ -329,6 +348,9 @@ class _Node:
             self.last_seq[port] = frame.seq
         self.net.count_handled(self.id)
         self.handle(port, frame.payload)
+
+    def dropped(self, port: int, message: Message) -> None:
+        """The sender of `port` gave `message` up (no ack through every repeat)."""
 
     def handle(self, port: int, message: Message) -> None:
         """Act on a message that came in on `port` (acked and de-duplicated already): answer
@@ -441,7 +463,7 @@ class ModuleFirmware(_Node):
         if isinstance(message, GetAdjList):
             self._on_request(GetAdjList(message.m_id, message.s_id, message.route,
                                         message.back + (port,)))
-        elif isinstance(message, AdjList):
+        elif isinstance(message, AdjList | Unreachable):
             self._relay_reply(message)
         else:
             super().handle(port, message)
@@ -462,10 +484,19 @@ class ModuleFirmware(_Node):
         self.senders[back[0]].send(AdjList(req.m_id, self.id, self.local_list(), back[1:]),
                                    counted=True)
 
-    def _relay_reply(self, reply: AdjList) -> None:
+    def dropped(self, port: int, message: Message) -> None:
+        """A GETADJLIST this module relayed found its next link dead: say so to the host,
+        back the way the request came (a reply that cannot go on just ends here)."""
+        if isinstance(message, GetAdjList) and message.back:
+            back = tuple(reversed(message.back))
+            self.net.stats.messages += 1
+            self.net.stats.unreachable += 1
+            self.senders[back[0]].send(Unreachable(message.m_id, message.s_id, back[1:]),
+                                       counted=True)
+
+    def _relay_reply(self, reply: AdjList | Unreachable) -> None:
         if reply.route:
-            self._send(reply.route[0], AdjList(reply.m_id, reply.s_id, reply.ports,
-                                               reply.route[1:]))
+            self._send(reply.route[0], replace(reply, route=reply.route[1:]))
         else:
             self.net.stats.misrouted += 1
 
@@ -544,6 +575,22 @@ class HostFirmware(_Node):
         net.at(net.now + net.e2e_timeout(len(call.route)), self.id,
                lambda: self._request_timeout(token))
 
+    def dropped(self, port: int, message: Message) -> None:
+        """The cable's far end did not take the current GETADJLIST: as an UNREACHABLE."""
+        call = self._call
+        if (isinstance(message, GetAdjList) and isinstance(call, AskAdjList)
+                and message.s_id == call.s_id):
+            self._unreachable()
+
+    def _unreachable(self, retry: bool = True) -> None:
+        """The way to the current call's module is dead: repeat the request now (a relay may
+        have lost every repeat by chance), or give that module up."""
+        self._e2e_token += 1
+        if retry and self._e2e_attempts <= mod.E2E_RETRIES:
+            self._request()
+        else:
+            self._resume(None)
+
     def _request_timeout(self, token: int) -> None:
         if token != self._e2e_token or not isinstance(self._call, AskAdjList):
             return
@@ -557,11 +604,16 @@ class HostFirmware(_Node):
         """The ADJLIST the current `AskAdjList` waits for resumes the program; a GETADJLIST
         reaching the host is misrouted. Anything else as every node does."""
         call = self._call
+        mine = (isinstance(call, AskAdjList) and isinstance(message, AdjList | Unreachable)
+                and message.s_id == call.s_id and message.m_id == self.id
+                and not message.route)
         if isinstance(message, AdjList):
-            if (isinstance(call, AskAdjList) and message.s_id == call.s_id
-                    and message.m_id == self.id and not message.route):
+            if mine:
                 self._e2e_token += 1
                 self._resume(tuple(message.ports))
+        elif isinstance(message, Unreachable):
+            if mine:
+                self._unreachable()
         elif isinstance(message, GetAdjList):
             self.net.stats.misrouted += 1
         else:

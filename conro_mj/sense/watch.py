@@ -330,8 +330,21 @@ class WatchHost(HostFirmware):
         if isinstance(message, Changed):
             if self.watch is not None:
                 self.watch._on_report(message)
+                if self._cut_off(message):  # the request (or its answer) cannot come
+                    self._unreachable(retry=False)
         else:
             super().handle(port, message)
+
+    def _cut_off(self, report: Changed) -> bool:
+        """The current GETADJLIST's route leaves the reporting module by a port that went
+        silent while docked (the watch's 15 silent attempts: the module there is dead or
+        gone)."""
+        call = self._call
+        if not report.silent or not isinstance(call, AskAdjList):
+            return False
+        route = self.watch.route_to(report.origin)
+        return route is not None and any(call.route[:len(route) + 1] == (*route, p)
+                                         for p in report.silent)
 
     def _resume(self, value: object) -> None:
         super()._resume(value)
@@ -485,6 +498,12 @@ class Watch:
                           if b != now} - {None, HOST_ID}
             program = cached(program, known, self.known.routes, fresh)
         self.net.host.start(program)
+
+    def route_to(self, module_id: int) -> tuple[int, ...] | None:
+        """The host's route to a module the running discovery has listed (else None)."""
+        if self._running is None:
+            return None
+        return next((m.route for m in self._running[3] if m.id == module_id), None)
 
     def _on_report(self, report: Changed) -> None:
         rep = Report(self.net.now, report)
