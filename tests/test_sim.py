@@ -46,6 +46,17 @@ def test_nan_is_detected_and_reported():
         sim.step(1)
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_position_fails_the_check_between_steps(bad):
+    """What the last of n steps integrated is checked too (MuJoCo would see it only at the
+    next step): a NaN or an infinity anywhere in qpos."""
+    sim = Sim(build_model(shapes.snake(2)))
+    sim.check()
+    sim.data.qpos[-1] = bad
+    with pytest.raises(PhysicsDiverged, match="NaN/Inf in state"):
+        sim.check()
+
+
 def test_reset_restores_initial_pose():
     robot = build_model(shapes.loop(6))
     sim = Sim(robot)
