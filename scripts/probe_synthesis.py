@@ -1,6 +1,6 @@
 """Zero-shot probe of the synthesized gaits (issue 10, section 1), in one process.
 
-Every straight-buildable tree of the given sizes is built (shapes.from_configuration), settled
+Every straight-buildable tree of the given sizes is built (enumerate.from_configuration), settled
 and discovered (pipeline.sense + discovery: synthesis sees only what discovery found), then
 walked with the synthesized gait. "Moved" = centre-of-mass displacement of at least the robot's
 own length (pipeline.robot_extent along the heading, or the larger horizontal box extent if
@@ -35,7 +35,7 @@ from conro_mj.control.synthesis import SynthParams, synthesize
 from conro_mj.robot import shapes
 from conro_mj.runs.pipeline import discover_links, robot_extent, sense
 from conro_mj.topology import identification as ident
-from conro_mj.topology.enumerate import enumerate_configurations
+from conro_mj.topology.enumerate import enumerate_configurations, from_configuration
 
 
 def buildable(n: int) -> list:
@@ -69,7 +69,7 @@ def probe_trees(n: int, seconds: float, every: int, params: SynthParams, verbose
     rows, t0 = [], time.perf_counter()
     for k, c in enumerate(configs):
         try:
-            row = walk_assembly(shapes.from_configuration(c), seconds, params)
+            row = walk_assembly(from_configuration(c), seconds, params)
         except Exception as e:  # a failed run is a row, not the end of the probe
             row = {"error": repr(e), "moved": False, "disp": 0.0, "length": 1.0, "tipped": True,
                    "spine": 0, "limbs": 0}

@@ -1,4 +1,5 @@
-"""Enumeration of non-isomorphic Conro trees, checked against the Fuss-Catalan numbers."""
+"""Enumeration of non-isomorphic Conro trees, checked against the Fuss-Catalan numbers, and
+enumerated trees built as assemblies."""
 
 import json
 from math import comb
@@ -6,12 +7,13 @@ from math import comb
 import numpy as np
 import pytest
 
-from conro_mj.robot.configuration import BELLY_UP
+from conro_mj.robot.configuration import BELLY_UP, Configuration, Connection
 from conro_mj.robot.geometry import find_overlap, module_boxes, module_poses
 from conro_mj.topology.enumerate import (
     count_configurations,
     enumerate_configurations,
     extensions,
+    from_configuration,
     random_tree,
     relabelled,
     ring,
@@ -151,3 +153,17 @@ def test_generators():
         ring(1)
     with pytest.raises(ValueError, match="at least 1"):
         enumerate_configurations(0)
+
+
+def test_from_configuration_builds_every_four_module_tree_with_a_host():
+    trees = enumerate_configurations(4).configurations[4]
+    for config in trees:
+        a = from_configuration(config)
+        assert a.host is not None and 0 not in a.ids
+        assert canonical_key(a.configuration()) == canonical_key(config)
+
+
+def test_from_configuration_refuses_a_non_dock_link():
+    config = Configuration({1: "conro", 2: "conro"}, (Connection(1, 2, 2, 4),))
+    with pytest.raises(ValueError, match="not a dock"):
+        from_configuration(config)

@@ -38,21 +38,3 @@ def test_builders_refuse_bad_arguments():
     with pytest.raises(AssemblyError, match="host: port 3 of module 2 is already used"):
         shapes.snake(3, host=(2, 3))  # module 1's dock is in port 3 of module 2
 
-
-def test_from_configuration_builds_every_four_module_tree_with_a_host():
-    from conro_mj.topology.enumerate import enumerate_configurations
-    from conro_mj.topology.identification import canonical_key
-
-    trees = enumerate_configurations(4).configurations[4]
-    for config in trees:
-        a = shapes.from_configuration(config)
-        assert a.host is not None and 0 not in a.ids
-        assert canonical_key(a.configuration()) == canonical_key(config)
-
-
-def test_from_configuration_refuses_a_non_dock_link():
-    from conro_mj.robot.configuration import Configuration, Connection
-
-    config = Configuration({1: "conro", 2: "conro"}, (Connection(1, 2, 2, 4),))
-    with pytest.raises(ValueError, match="not a dock"):
-        shapes.from_configuration(config)

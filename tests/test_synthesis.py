@@ -11,7 +11,7 @@ from conro_mj.control.synthesis import SynthParams, analyse, synthesize
 from conro_mj.robot import shapes
 from conro_mj.robot.configuration import Configuration, Connection
 from conro_mj.runs.pipeline import discover_links, sense
-from conro_mj.topology.enumerate import random_tree, relabelled, ring
+from conro_mj.topology.enumerate import from_configuration, random_tree, relabelled, ring
 
 
 def role_graph(config: Configuration, roles: dict[int, str]) -> set:
@@ -63,12 +63,12 @@ def test_relabelled_and_shuffled_trees_get_the_same_roles_and_gait(seed):
 
 def test_rehosted_copies_get_the_same_roles_and_gait():
     config = random_tree(6, 3)
-    assembly = shapes.from_configuration(config)
+    assembly = from_configuration(config)
     used = {(d.active, 1) for d in assembly.docks} | {(d.passive, d.port) for d in assembly.docks}
     free = [(m, p) for m in assembly.ids for p in (1, 2, 3, 4) if (m, p) not in used]
     results = []
     for host in free[:3]:
-        _, found = discovered(shapes.from_configuration(config, host=host))
+        _, found = discovered(from_configuration(config, host=host))
         syn = synthesize(found)
         results.append((syn.gait, role_graph(found, syn.roles)))
     assert all(r == results[0] for r in results)
@@ -78,7 +78,7 @@ def test_a_relabelled_copy_walks_the_identical_distance():
     config = random_tree(5, 11)
     distances = []
     for c in (config, relabelled(config, 4)):
-        sensed, found = discovered(shapes.from_configuration(c))
+        sensed, found = discovered(from_configuration(c))
         syn = synthesize(found)
         distances.append(run_gait(sensed.sim, syn.gait, syn.roles, 1.0).distance_m)
     assert distances[0] == distances[1]
@@ -190,7 +190,7 @@ def test_the_walked_synthesized_gait_does_not_depend_on_the_plan():
     from conro_mj.runs import pipeline
     from conro_mj.topology.identification import Catalog, identify
 
-    assembly = shapes.from_configuration(random_tree(6, 3))
+    assembly = from_configuration(random_tree(6, 3))
     sensed = sense(assembly, settle_s=0.2)
     seen = discover_links(sensed)
     truth = pipeline.choose_gait(seen, identify(seen, Catalog()), "auto")

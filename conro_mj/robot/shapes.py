@@ -1,13 +1,17 @@
-"""Builders for the standard Conro robots, each taking custom module IDs."""
+"""Builders for the standard Conro robots, each taking custom module IDs.
+
+An enumerated tree becomes an assembly with `conro_mj.topology.enumerate.from_configuration`
+(it needs the canonical order, which is topology's).
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
 from conro_mj.robot.assembly import Assembly, Dock, Host, ModuleSpec, validate
-from conro_mj.robot.configuration import BELLY_DOWN, Configuration
+from conro_mj.robot.configuration import BELLY_DOWN
 
-__all__ = ["BUILDERS", "HostSpec", "from_configuration", "hexapod", "loop", "quadruped", "snake"]
+__all__ = ["BUILDERS", "HostSpec", "hexapod", "loop", "quadruped", "snake"]
 
 HostSpec = tuple[int, int] | None  # (module id, port) or no host
 
@@ -98,37 +102,6 @@ def loop(
     if host == "side":
         host = (ids[0], 2)
     return _make(ids, docks, host, joints)
-
-
-def from_configuration(config: Configuration, host: HostSpec | str = "free") -> Assembly:
-    """A tree configuration (e.g. from `conro_mj.topology.enumerate`) as a buildable assembly.
-
-    Every connection must be a dock (a port 1 into a passive port). `host` "free" plugs the
-    host cable into the first free port in the configuration's canonical order (structure
-    alone decides it), None leaves it out, or (module id, port). Module IDs are kept, except
-    that a configuration using ID 0 (the host's) has every ID shifted up by one.
-    """
-    from conro_mj.robot.configuration import Connection
-    from conro_mj.topology.identification import canonical_form
-
-    if 0 in config.modules:
-        config = Configuration(
-            {m + 1: t for m, t in config.modules.items()},
-            tuple(Connection(c.a + 1, c.port_a, c.b + 1, c.port_b, c.orientation)
-                  for c in config.connections))
-    docks = []
-    for c in config.connections:
-        if c.port_a == 1 and c.port_b != 1:
-            docks.append(Dock(c.a, c.b, c.port_b, c.orientation))
-        elif c.port_b == 1 and c.port_a != 1:
-            docks.append(Dock(c.b, c.a, c.port_a, c.orientation))
-        else:
-            raise ValueError(f"connection {c} is not a dock (port 1 into a passive port)")
-    if host == "free":
-        used = {(d.active, 1) for d in docks} | {(d.passive, d.port) for d in docks}
-        order = canonical_form(config).order
-        host = next(((m, p) for m in order for p in (3, 2, 4, 1) if (m, p) not in used), None)
-    return _make(list(config.modules), docks, host)
 
 
 BUILDERS = {

@@ -2,7 +2,7 @@
 
 It is the honest measure of how general the controller is. Each shape from
 `conro_mj.topology.enumerate` is built with the host cable on its first free port in canonical order
-(`shapes.from_configuration`), goes through the whole pipeline (IR links, discovery,
+(`enumerate.from_configuration`), goes through the whole pipeline (IR links, discovery,
 identification) and walks the gait synthesized from what discovery found, optionally tuned
 first by CMA-ES. A shape "moved" when its centre of mass travelled at least its own length
 (the longer side of its footprint, along or across its heading) without tipping.
@@ -82,15 +82,15 @@ def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 
     """Rows (one per shape, in enumeration order) and the summary of an atlas of n modules.
 
     `limit` keeps only the first shapes (for quick looks and tests)."""
-    from conro_mj.robot import shapes
     from conro_mj.runs import engine
+    from conro_mj.topology.enumerate import from_configuration
     from conro_mj.topology.identification import canonical_key
 
     if not (math.isfinite(seconds) and seconds > 0):
         raise InputError(f"atlas seconds must be a positive finite number, got {seconds}")
     t0 = time.perf_counter()
     configs = shapes_of(n)[:limit]
-    tasks = [ShapeTask(i, canonical_key(c), shapes.from_configuration(c).to_json(),
+    tasks = [ShapeTask(i, canonical_key(c), from_configuration(c).to_json(),
                        float(seconds), float(settle_s), int(tune_evals), int(seed))
              for i, c in enumerate(configs)]
     results = engine.map_tasks(run_shape, tasks, workers=workers, address=address,

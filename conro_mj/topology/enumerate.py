@@ -8,7 +8,8 @@ compare the counts with the Fuss-Catalan numbers C(3n, n) / (2n + 1) that they m
 Straight-buildable: with all joints straight (and belly-up docks honoured), no two modules'
 boxes overlap, as `conro_mj.robot.geometry.find_overlap` decides. A configuration one of whose
 one-module-smaller sub-configurations already overlaps overlaps too, so the check is skipped
-for those. Also here: small generators (random trees, rings, relabelling) for tests and benches.
+for those. Also here: small generators (random trees, rings, relabelling) for tests and benches,
+and `from_configuration`, which makes an enumerated tree a buildable assembly.
 """
 
 from __future__ import annotations
@@ -20,14 +21,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from conro_mj.robot.assembly import Assembly, Dock, Host, ModuleSpec, validate
 from conro_mj.robot.configuration import BELLY_DOWN, BELLY_UP, Configuration, Connection
-from conro_mj.topology.canonical import canonical_key
+from conro_mj.robot.shapes import HostSpec
+from conro_mj.topology.canonical import canonical_form, canonical_key
 from conro_mj.topology.graphs import ACTIVE_PORT, DEFAULT_TYPE, PASSIVE_PORTS
 
 __all__ = [
     "Enumeration", "OverlapFn", "Progress", "buildable_configurations", "count_configurations",
-    "enumerate_configurations", "extensions", "overlap_flags", "random_tree", "relabelled", "ring",
-    "straight_buildable",
+    "enumerate_configurations", "extensions", "from_configuration", "overlap_flags", "random_tree",
+    "relabelled", "ring", "straight_buildable",
 ]
 
 Progress = Callable[[str, int, int], None]  # (stage, done, total)
@@ -308,3 +311,46 @@ def relabelled(
     rng.shuffle(order)
     anchor = None if config.anchor is None else (ren[config.anchor[0]], config.anchor[1])
     return Configuration(modules, tuple(conns), tuple(order), anchor)
+
+
+def from_configuration(config: Configuration, host: HostSpec | str = "free") -> Assembly:
+    """A tree configuration (e.g. one this module enumerates) as a buildable assembly.
+
+    Every connection must be a dock (a port 1 into a passive port). `host` "free" plugs the
+    host cable into the first free port in the configuration's canonical order (structure
+    alone decides it), None leaves it out, or (module id, port). Module IDs are kept, except
+    that a configuration using ID 0 (the host's) has every ID shifted up by one.
+
+    It lives here, not beside the builders in `conro_mj.robot.shapes` (where it was until
+    issue 14's leftovers): picking the host's port needs `canonical_form`, and the robot
+    group must not import topology. Its inputs are what this module produces.
+
+    Raises:
+        ValueError: a connection is not a dock.
+        AssemblyError: the assembly cannot be built (e.g. two modules overlap).
+    """
+    if 0 in config.modules:
+        config = Configuration(
+            {m + 1: t for m, t in config.modules.items()},
+            tuple(Connection(c.a + 1, c.port_a, c.b + 1, c.port_b, c.orientation)
+                  for c in config.connections))
+    docks = []
+    for c in config.connections:
+        if c.port_a == ACTIVE_PORT and c.port_b != ACTIVE_PORT:
+            docks.append(Dock(c.a, c.b, c.port_b, c.orientation))
+        elif c.port_b == ACTIVE_PORT and c.port_a != ACTIVE_PORT:
+            docks.append(Dock(c.b, c.a, c.port_a, c.orientation))
+        else:
+            raise ValueError(f"connection {c} is not a dock (port 1 into a passive port)")
+    if host == "free":
+        used = {(d.active, ACTIVE_PORT) for d in docks} | {(d.passive, d.port) for d in docks}
+        order = canonical_form(config).order
+        host = next(((m, p) for m in order for p in (3, 2, 4, 1) if (m, p) not in used), None)
+    assembly = Assembly(
+        modules=tuple(ModuleSpec(i) for i in config.modules),
+        docks=tuple(docks),
+        host=None if host is None else Host(*host),
+        joints={},
+    )
+    validate(assembly)
+    return assembly
