@@ -6,7 +6,7 @@ import pytest
 
 from conro_mj import cli, progress
 from conro_mj.runs import pipeline, record
-from tests.test_walk import README
+from tests.runs.test_walk import README
 
 
 @pytest.fixture

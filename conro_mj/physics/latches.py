@@ -1,7 +1,7 @@
 """Latches that open and close during a run: the scene is rebuilt and the state carried over.
 
 MuJoCo cannot change a compiled body tree, so a latch event recompiles the scene. The design
-(measured in scripts/bench_events.py, tested in tests/test_latches.py):
+(measured in scripts/bench_events.py, tested in tests/physics/test_latches.py):
 - between events every dock of a body tree stays nested (rigid, exact);
 - opening a nested dock cuts the tree there: the part beyond it becomes a tree of its own
   with a free joint at the segment it was entered by, so no module changes its body chain;

@@ -213,7 +213,7 @@ def readme_walk_json_keys() -> set[str]:
     import re
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     bullet = text[text.index("- `--json` prints one JSON object"):].split("\n- ")[0]
     named = set(re.findall(r"`(\w+)`", bullet))
     return named | {"heading_error_deg", "mean_power_w", "discovery", "recording", "video"}

@@ -12,7 +12,7 @@ import pytest
 from conro_mj.robot import module as mod
 from conro_mj.runs import reconfigure, scenario
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _scenario(robot, seconds, events, **kw):

@@ -161,7 +161,7 @@ def test_random_trees_build_weigh_coincide_and_settle(assembly: Assembly):
 
 def test_meshes_are_reproducible(tmp_path):
     """scripts/make_meshes.py rebuilds assets/*.stl byte for byte."""
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     subprocess.run([sys.executable, str(root / "scripts" / "make_meshes.py"), "--out",
                     str(tmp_path)], check=True, capture_output=True)
     for name in ("passive", "body", "active"):

@@ -6,8 +6,7 @@ import pytest
 
 from conro_mj.runs import scenario
 from conro_mj.runs.record_scenario import record_scenario
-
-from .readback import DIGEST, assert_same_digest, digest, rows
+from tests.readback import DIGEST, assert_same_digest, digest, rows
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import pytest
 from conro_mj.runs import scenario
 from conro_mj.runs.scenario import ScenarioError, from_dict
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _quad(events, **extra):

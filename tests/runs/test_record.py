@@ -13,8 +13,7 @@ from conro_mj.physics.ir import HOST_ID, IRLinks
 from conro_mj.robot import module as mod
 from conro_mj.robot import shapes
 from conro_mj.runs import pipeline, record, record_scene
-
-from .readback import DIGEST, assert_same_digest, content, digest, entities, rows
+from tests.readback import DIGEST, assert_same_digest, content, digest, entities, rows
 
 SECONDS = 1.5
 RATE = 25.0

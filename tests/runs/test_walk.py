@@ -18,7 +18,7 @@ from conro_mj.robot.assembly import Assembly, Dock, Host, ModuleSpec, from_dict
 from conro_mj.runs import pipeline
 from conro_mj.topology.identification import Catalog, identify
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SECONDS = 5.0  # the relabelling check: equality needs no long run
 FULL = 20.0  # the README table's run length (scripts/bench_gaits.py)
 GUARD = 0.8  # each gait must keep at least this share of its README distance
