@@ -9,8 +9,9 @@ SpecError (runs/sweep.py) and UsageError (cli.py).
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 
-__all__ = ["InputError", "read_json", "show"]
+__all__ = ["InputError", "check_object", "read_json", "show"]
 
 
 class InputError(ValueError):
@@ -44,6 +45,24 @@ def read_json(path, error: type[InputError] = InputError, name: str | None = Non
         raise error(f"{name}: JSON nested too deeply") from None
     except ValueError as e:  # e.g. an integer of more than 4300 digits
         raise error(f"{name}: unreadable JSON value ({str(e).splitlines()[0]})") from None
+
+
+def check_object(value, where: str, required: Iterable[str], optional: Iterable[str] = (),
+                 error: type[InputError] = InputError) -> dict:
+    """`value` itself if it is a JSON object holding every `required` key and no key outside
+    `required` and `optional`; else `error` (an InputError type) naming `where` and the first
+    offending key in sorted order: "... must be an object, got ...", "... is missing key 'k'"
+    (checked first), "... has unknown key 'k'". Shared by the assembly and scenario parsers."""
+    if not isinstance(value, dict):
+        raise error(f"{where} must be an object, got {show(value)}")
+    required, optional = set(required), set(optional)
+    missing = sorted(required - value.keys())
+    if missing:
+        raise error(f"{where} is missing key {show(missing[0])}")
+    unknown = sorted(value.keys() - required - optional)
+    if unknown:
+        raise error(f"{where} has unknown key {show(unknown[0])}")
+    return value
 
 
 def show(value) -> str:

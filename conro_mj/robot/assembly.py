@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from conro_mj.errors import InputError, read_json, show
+from conro_mj.errors import InputError, check_object, read_json, show
 from conro_mj.robot import geometry
 from conro_mj.robot import module as mod
 from conro_mj.robot.configuration import BELLY_DOWN, ORIENTATIONS, Configuration, Connection
@@ -177,18 +177,6 @@ def _vec3(value, where: str) -> tuple[float, float, float]:
     return tuple(_num(v, f"{where}[{i}]") for i, v in enumerate(value))
 
 
-def _obj(value, where: str, required: set[str], optional: set[str]) -> dict:
-    if not isinstance(value, dict):
-        raise AssemblyError(f"{where} must be an object, got {show(value)}")
-    missing = sorted(required - value.keys())
-    if missing:
-        raise AssemblyError(f"{where} is missing key {show(missing[0])}")
-    unknown = sorted(value.keys() - required - optional)
-    if unknown:
-        raise AssemblyError(f"{where} has unknown key {show(unknown[0])}")
-    return value
-
-
 def _type(value, where: str) -> str:
     if not isinstance(value, str):
         raise AssemblyError(f"{where} must be a string, got {show(value)}")
@@ -199,12 +187,12 @@ def _type(value, where: str) -> str:
 
 def from_dict(data) -> Assembly:
     """Parse and validate the JSON form; raises AssemblyError naming the bad entry."""
-    data = _obj(data, "assembly", {"modules"}, TOP_KEYS - {"modules"})
+    data = check_object(data, "assembly", {"modules"}, TOP_KEYS - {"modules"}, error=AssemblyError)
     if not isinstance(data["modules"], list):
         raise AssemblyError("modules must be a list")
     modules = []
     for i, m in enumerate(data["modules"]):
-        m = _obj(m, f"modules[{i}]", {"id"}, {"type"})
+        m = check_object(m, f"modules[{i}]", {"id"}, {"type"}, error=AssemblyError)
         modules.append(
             ModuleSpec(_int(m["id"], f"modules[{i}].id"),
                        _type(m.get("type", DEFAULT_TYPE), f"modules[{i}].type"))
@@ -215,7 +203,8 @@ def from_dict(data) -> Assembly:
     docks = []
     for i, k in enumerate(docks_raw):
         where = f"docks[{i}]"
-        k = _obj(k, where, {"active", "passive", "port"}, {"orientation", "active_port"})
+        k = check_object(k, where, {"active", "passive", "port"}, {"orientation", "active_port"},
+                         error=AssemblyError)
         orientation = k.get("orientation", BELLY_DOWN)
         if orientation not in ORIENTATIONS:
             raise AssemblyError(
@@ -231,7 +220,7 @@ def from_dict(data) -> Assembly:
                           _int(k["port"], f"{where}.port"), orientation))
     host = None
     if data.get("host") is not None:
-        h = _obj(data["host"], "host", {"module", "port"}, set())
+        h = check_object(data["host"], "host", {"module", "port"}, (), error=AssemblyError)
         host = Host(_int(h["module"], "host.module"), _int(h["port"], "host.port"))
     joints = {}
     raw_joints = data.get("joints", {})
@@ -241,14 +230,15 @@ def from_dict(data) -> Assembly:
         if not (key.isascii() and key.isdigit() and str(int(key)) == key):
             raise AssemblyError(f"joints key {show(key)} is not a module id")
         mid = int(key)
-        angles = _obj(angles, f"joints[{key}]", set(), set(mod.JOINTS))
+        angles = check_object(angles, f"joints[{key}]", (), mod.JOINTS, error=AssemblyError)
         joints[mid] = {j: _num(v, f"joints[{key}].{j}") for j, v in angles.items()}
     spare_raw = data.get("spare", [])
     if not isinstance(spare_raw, list):
         raise AssemblyError("spare must be a list")
     spares = []
     for i, s in enumerate(spare_raw):
-        s = _obj(s, f"spare[{i}]", {"id", "position"}, {"euler_deg", "type"})
+        s = check_object(s, f"spare[{i}]", {"id", "position"}, {"euler_deg", "type"},
+                         error=AssemblyError)
         spares.append(Spare(_int(s["id"], f"spare[{i}].id"),
                             _vec3(s["position"], f"spare[{i}].position"),
                             _vec3(s.get("euler_deg", [0, 0, 0]), f"spare[{i}].euler_deg"),

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from conro_mj.control import catalog as cat
-from conro_mj.errors import InputError, read_json, show
+from conro_mj.errors import InputError, check_object, read_json, show
 from conro_mj.robot import assembly as asm
 from conro_mj.robot import module as mod
 
@@ -86,17 +86,6 @@ def _int(value, where: str) -> int:
     return value
 
 
-def _obj(value, where: str, keys: set[str]) -> dict:
-    if not isinstance(value, dict):
-        raise ScenarioError(f"{where} must be an object, got {show(value)}")
-    missing, extra = keys - set(value), set(value) - keys
-    if missing:
-        raise ScenarioError(f"{where} needs {', '.join(sorted(missing))}")
-    if extra:
-        raise ScenarioError(f"{where} has unknown key {show(sorted(extra)[0])}")
-    return value
-
-
 def _event(raw, where: str) -> Event:
     if not isinstance(raw, dict):
         raise ScenarioError(f"{where} must be an object, got {show(raw)}")
@@ -111,11 +100,12 @@ def _event(raw, where: str) -> Event:
     at = _number(raw["at"], f"{where}.at")
     kind = kinds[0]
     if kind == "dock":
-        body = _obj(raw[kind], f"{where}.dock", {"active", "passive", "port"})
+        body = check_object(raw[kind], f"{where}.dock", {"active", "passive", "port"},
+                            error=ScenarioError)
         return Event(at, kind, _int(body["active"], f"{where}.dock.active"),
                      _int(body["passive"], f"{where}.dock.passive"),
                      _int(body["port"], f"{where}.dock.port"))
-    body = _obj(raw[kind], f"{where}.{kind}", {"module"})
+    body = check_object(raw[kind], f"{where}.{kind}", {"module"}, error=ScenarioError)
     return Event(at, kind, _int(body["module"], f"{where}.{kind}.module"))
 
 

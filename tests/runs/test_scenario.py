@@ -60,7 +60,10 @@ def test_an_inline_assembly_is_a_robot():
     ([{"at": 1, "kill": {"module": 3}, "undock": {"module": 3}}], "exactly one of"),
     ([{"at": 1, "explode": {"module": 3}}], "unknown key 'explode'"),
     ([{"kill": {"module": 3}}], "needs at"),
-    ([{"at": 1, "kill": {"id": 3}}], "events[0].kill needs module"),
+    ([{"at": 1, "kill": {"id": 3}}], "events[0].kill is missing key 'module'"),
+    ([{"at": 1, "dock": {"active": 3, "port": 2}}], "events[0].dock is missing key 'passive'"),
+    ([{"at": 1, "dock": {"active": 3, "passive": 9, "port": 2, "latch": 1}}],
+     "events[0].dock has unknown key 'latch'"),
     ([{"at": 1, "kill": {"module": "3"}}], "events[0].kill.module must be an integer"),
     ("soon", "events must be a list"),
 ])
