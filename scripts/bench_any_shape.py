@@ -30,6 +30,7 @@ import mujoco
 from conro_mj.control import catalog as cat
 from conro_mj.robot import shapes
 from conro_mj.runs import atlas, engine, pipeline, tune
+from conro_mj.topology.enumerate import from_configuration
 from conro_mj.topology.identification import Catalog
 
 SECONDS = 20.0
@@ -53,7 +54,7 @@ def tuned_sample(k, evals, workers):
     from conro_mj.topology.identification import canonical_key
 
     tasks = [atlas.ShapeTask(i, canonical_key(configs[i]),
-                             shapes.from_configuration(configs[i]).to_json(), SECONDS, 1.0,
+                             from_configuration(configs[i]).to_json(), SECONDS, 1.0,
                              evals, 0) for i in sample]
     t0 = time.perf_counter()
     rows = engine.map_tasks(atlas.run_shape, tasks, workers=workers, progress=True,
@@ -146,7 +147,7 @@ def throughput(workers, limit):
     t0 = time.perf_counter()
     info = engine.start(workers)
     configs = atlas.shapes_of(5)[:limit]
-    plans = [shapes.from_configuration(c).to_json() for c in configs]
+    plans = [from_configuration(c).to_json() for c in configs]
     bare = engine.map_tasks(_bare_steps_per_s, plans, workers=1)  # one at a time: one core
     rows, summary = atlas.atlas(5, SECONDS, workers=workers, limit=limit, progress=True)
     wall = summary["wall_s"]

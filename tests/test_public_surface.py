@@ -46,3 +46,41 @@ def test_all_follows_the_imports_and_names_what_the_module_binds(path):
     names = ast.literal_eval(first.value)
     assert len(names) == len(set(names))
     assert set(names) <= bound_names(tree) - {"__all__"}
+
+
+STAGES = ("robot", "physics", "sense", "topology", "control", "runs")  # the order data flows
+BASE = ("errors", "paths", "progress")  # shared by every stage, importing none of them
+
+
+def imported_groups(tree: ast.Module) -> set[str]:
+    """The conro_mj groups or top-level modules a module imports, at any depth (an import
+    inside a function counts too)."""
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        else:
+            continue
+        for name in names:
+            parts = name.split(".")
+            if parts[0] == "conro_mj" and len(parts) > 1:
+                out.add(parts[1])
+    return out
+
+
+LAYERED = sorted(p for g in (*STAGES, None) for p in
+                 ((PACKAGE / g).glob("*.py") if g else [PACKAGE / f"{b}.py" for b in BASE]))
+
+
+@pytest.mark.parametrize("path", LAYERED, ids=lambda p: f"{p.parent.name}/{p.stem}")
+def test_no_stage_imports_a_later_one(path):
+    """Data flows one way, robot -> physics -> sense -> topology -> control -> runs: a module
+    imports its own stage, earlier ones and the shared base, never a later stage (nor the
+    command line); the base modules import no stage."""
+    stage = path.parent.name if path.parent != PACKAGE else None
+    allowed = set(BASE) | (set(STAGES[:STAGES.index(stage) + 1]) if stage else set())
+    tree = ast.parse(path.read_text())
+    found = {g for g in imported_groups(tree) if g in STAGES or g == "cli"}
+    assert found <= allowed, f"{path.relative_to(PACKAGE)} imports {sorted(found - allowed)}"
