@@ -9,9 +9,10 @@ SpecError (runs/sweep.py) and UsageError (cli.py).
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterable
 
-__all__ = ["InputError", "check_object", "read_json", "show"]
+__all__ = ["InputError", "check_int", "check_number", "check_object", "read_json", "show"]
 
 
 class InputError(ValueError):
@@ -62,6 +63,36 @@ def check_object(value, where: str, required: Iterable[str], optional: Iterable[
     unknown = sorted(value.keys() - required - optional)
     if unknown:
         raise error(f"{where} has unknown key {show(unknown[0])}")
+    return value
+
+
+def check_number(value, where: str, error: type[InputError] = InputError, *,
+                 low: float | None = None, strict: bool = False) -> float:
+    """`value` as a float if it is a finite number (not a bool; an integer too large for a
+    float is not finite), at least `low` (above it if `strict`); else `error` naming `where`:
+    "... must be a finite number[ >= low]", or "a positive finite number" for > 0."""
+    ok = isinstance(value, int | float) and not isinstance(value, bool)
+    try:
+        ok = ok and math.isfinite(value)
+    except OverflowError:
+        ok = False
+    if ok and low is not None:
+        ok = value > low if strict else value >= low
+    if not ok:
+        if low is None:
+            kind = "a finite number"
+        elif low == 0 and strict:
+            kind = "a positive finite number"
+        else:
+            kind = f"a finite number {'>' if strict else '>='} {low:g}"
+        raise error(f"{where} must be {kind}, got {show(value)}")
+    return float(value)
+
+
+def check_int(value, where: str, error: type[InputError] = InputError) -> int:
+    """`value` if it is an integer (not a bool); else `error` naming `where`."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise error(f"{where} must be an integer, got {show(value)}")
     return value
 
 

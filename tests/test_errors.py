@@ -178,3 +178,29 @@ def test_a_real_ctrl_c_from_the_shell(tmp_path):
     assert p.returncode == 130, (out, err)
     assert err.strip().splitlines() == ["interrupted"]  # no traceback, no rerun warning
     assert len(RrdReader(rrd).recordings()) == 1
+
+
+@pytest.mark.parametrize("value, kw, ok", [
+    (1, {}, True), (2.5, {}, True), (0, {"low": 0}, True), (0, {"low": 0, "strict": True}, False),
+    (-1e-9, {"low": 0}, False), (True, {}, False), ("1", {}, False), (None, {}, False),
+    (float("nan"), {}, False), (float("inf"), {}, False), (10 ** 400, {}, False),
+])
+def test_check_number_takes_finite_numbers_only(value, kw, ok):
+    """Shared by every parser: a bool is not a number, a 400-digit integer is not finite (it
+    used to escape as OverflowError from the scenario, catalog and sweep parsers)."""
+    from conro_mj.errors import check_number
+
+    if ok:
+        assert check_number(value, "x", **kw) == float(value)
+    else:
+        with pytest.raises(InputError, match=r"^x must be a (positive )?finite number"):
+            check_number(value, "x", **kw)
+
+
+@pytest.mark.parametrize("value", [True, 1.0, "3", None, [1]])
+def test_check_int_refuses_what_is_not_an_integer(value):
+    from conro_mj.errors import check_int
+
+    with pytest.raises(SpecError, match="^n must be an integer, got "):
+        check_int(value, "n", SpecError)
+    assert check_int(7, "n") == 7

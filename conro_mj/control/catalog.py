@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from conro_mj.control.gait import Gait, JointWave
-from conro_mj.errors import InputError, read_json, show
+from conro_mj.errors import InputError, check_number, check_object, read_json, show
 from conro_mj.robot import assembly as asm
 from conro_mj.robot import geometry
 from conro_mj.robot import module as mod
@@ -54,14 +54,8 @@ def _wave(data, where: str) -> JointWave:
 
 def parse_gait(data, role_names: set[str], where: str) -> Gait:
     """A Gait from its JSON form; every role must be a role of the entry."""
-    if not isinstance(data, dict):
-        raise CatalogError(f"{where} must be an object")
-    for key in ("period_s", "heading", "roles"):
-        if key not in data:
-            raise CatalogError(f"{where} is missing key {key!r}")
-    unknown = set(data) - {"period_s", "heading", "roles", "ramp_s", "rolls"}
-    if unknown:
-        raise CatalogError(f"{where} has unknown key {sorted(unknown)[0]!r}")
+    check_object(data, where, {"period_s", "heading", "roles"}, {"ramp_s", "rolls"},
+                 CatalogError)
     period = _number(data["period_s"], f"{where}.period_s", positive=True)
     heading = data["heading"]
     if not isinstance(heading, dict) or heading.get("role") not in role_names:
@@ -116,11 +110,7 @@ def gait_to_json(gait: Gait, digits: int = 3) -> dict:
 
 def _number(value, where: str, positive: bool = False) -> float:
     """A finite number (positive if asked), or CatalogError naming `where`."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
-            value) or (positive and value <= 0):
-        kind = "a positive number" if positive else "a finite number"
-        raise CatalogError(f"{where} must be {kind}, got {show(value)}")
-    return float(value)
+    return check_number(value, where, CatalogError, low=0 if positive else None, strict=True)
 
 
 def load_robot(path: str | Path) -> RobotSpec:

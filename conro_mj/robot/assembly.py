@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from conro_mj.errors import InputError, check_object, read_json, show
+from conro_mj.errors import InputError, check_int, check_number, check_object, read_json, show
 from conro_mj.robot import geometry
 from conro_mj.robot import module as mod
 from conro_mj.robot.configuration import BELLY_DOWN, ORIENTATIONS, Configuration, Connection
@@ -155,20 +155,11 @@ TOP_KEYS = {"modules", "docks", "host", "joints", "spare", "euler_deg"}
 
 
 def _int(value, where: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise AssemblyError(f"{where} must be an integer, got {show(value)}")
-    return value
+    return check_int(value, where, AssemblyError)
 
 
 def _num(value, where: str) -> float:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-    try:
-        ok = ok and math.isfinite(value)
-    except OverflowError:  # an integer too large for a float
-        ok = False
-    if not ok:
-        raise AssemblyError(f"{where} must be a finite number, got {show(value)}")
-    return float(value)
+    return check_number(value, where, AssemblyError)
 
 
 def _vec3(value, where: str) -> tuple[float, float, float]:

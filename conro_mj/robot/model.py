@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from conro_mj.errors import InputError, show
+from conro_mj.errors import check_number
 from conro_mj.robot import geometry
 from conro_mj.robot import module as mod
 from conro_mj.robot.assembly import Assembly, robot_of, robots, validate
@@ -172,10 +172,7 @@ class Robot:
 
 def check_friction(friction) -> float:
     """The floor's sliding friction as a float; InputError unless a positive finite number."""
-    ok = isinstance(friction, (int, float)) and not isinstance(friction, bool)
-    if not ok or not (np.isfinite(friction) and friction > 0):
-        raise InputError(f"friction must be a positive finite number, got {show(friction)}")
-    return float(friction)
+    return check_number(friction, "friction", low=0, strict=True)
 
 
 PATH_ATTRIBUTES = {"file", "meshdir", "texturedir", "assetdir"}  # values that are file paths

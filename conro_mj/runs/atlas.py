@@ -10,12 +10,11 @@ first by CMA-ES. A shape "moved" when its centre of mass travelled at least its 
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from conro_mj.errors import InputError
+from conro_mj.errors import InputError, check_number
 
 __all__ = [
     "COLUMNS", "ShapeTask", "TUNE_SECONDS", "TUNE_SEEDS", "atlas", "run_shape", "shapes_of",
@@ -86,8 +85,7 @@ def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 
     from conro_mj.topology.enumerate import from_configuration
     from conro_mj.topology.identification import canonical_key
 
-    if not (math.isfinite(seconds) and seconds > 0):
-        raise InputError(f"atlas seconds must be a positive finite number, got {seconds}")
+    seconds = check_number(seconds, "atlas seconds", low=0, strict=True)
     t0 = time.perf_counter()
     configs = shapes_of(n)[:limit]
     tasks = [ShapeTask(i, canonical_key(c), from_configuration(c).to_json(),

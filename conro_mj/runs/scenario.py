@@ -13,12 +13,11 @@ module whose power was cut.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from conro_mj.control import catalog as cat
-from conro_mj.errors import InputError, check_object, read_json, show
+from conro_mj.errors import InputError, check_int, check_number, check_object, read_json, show
 from conro_mj.robot import assembly as asm
 from conro_mj.robot import module as mod
 
@@ -73,30 +72,18 @@ class Scenario:
 
 
 def _number(value, where: str, low: float = 0.0, strict: bool = False) -> float:
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or value < low or (strict and value == low):
-        rel = ">" if strict else ">="
-        raise ScenarioError(f"{where} must be a finite number {rel} {low:g}, got {show(value)}")
-    return float(value)
+    return check_number(value, where, ScenarioError, low=low, strict=strict)
 
 
 def _int(value, where: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ScenarioError(f"{where} must be an integer, got {show(value)}")
-    return value
+    return check_int(value, where, ScenarioError)
 
 
 def _event(raw, where: str) -> Event:
-    if not isinstance(raw, dict):
-        raise ScenarioError(f"{where} must be an object, got {show(raw)}")
+    check_object(raw, where, {"at"}, EVENT_KINDS, ScenarioError)
     kinds = [k for k in raw if k in EVENT_KINDS]
-    extra = set(raw) - {"at", *EVENT_KINDS}
-    if extra:
-        raise ScenarioError(f"{where} has unknown key {show(sorted(extra)[0])}")
     if len(kinds) != 1:
         raise ScenarioError(f"{where} needs exactly one of {', '.join(EVENT_KINDS)}")
-    if "at" not in raw:
-        raise ScenarioError(f"{where} needs at (s)")
     at = _number(raw["at"], f"{where}.at")
     kind = kinds[0]
     if kind == "dock":
@@ -112,14 +99,7 @@ def _event(raw, where: str) -> Event:
 def from_dict(data, name: str = "scenario", catalog: cat.Catalog | None = None) -> Scenario:
     """Parse and check a scenario; ScenarioError (or AssemblyError for an inline robot)
     naming the first bad entry."""
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{name}: a scenario is a JSON object, got {show(data)}")
-    extra = set(data) - TOP_KEYS
-    if extra:
-        raise ScenarioError(f"{name}: unknown key {show(sorted(extra)[0])}")
-    for key in ("robot", "seconds"):
-        if key not in data:
-            raise ScenarioError(f"{name}: needs {key}")
+    check_object(data, name, {"robot", "seconds"}, TOP_KEYS, ScenarioError)
     robot = data["robot"]
     if isinstance(robot, str):
         catalog = cat.load_catalog() if catalog is None else catalog

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from conro_mj.errors import InputError, read_json, show
+from conro_mj.errors import InputError, check_number, check_object, read_json, show
 
 __all__ = [
     "COLUMNS", "GRID_KEYS", "SpecError", "SweepTask", "check_spec", "load_spec", "run_spec",
@@ -57,19 +57,15 @@ def load_spec(path: str | Path) -> dict:
 
 
 def _positive(value, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-            math.isfinite(value) and value > 0):
-        raise SpecError(f"sweep {what} must be a positive finite number, got {show(value)}")
-    return float(value)
+    return check_number(value, f"sweep {what}", SpecError, low=0, strict=True)
 
 
 def check_spec(spec: dict) -> dict:
     """The spec with defaults filled in; SpecError naming the first bad entry."""
     if not isinstance(spec, dict) or not isinstance(spec.get("robots"), list) or not spec["robots"]:
         raise SpecError("sweep spec needs a non-empty list 'robots'")
-    unknown = set(spec) - {"robots", "seconds", "settle_s", "seed", "grid", "friction"}
-    if unknown:
-        raise SpecError(f"sweep spec has unknown key {sorted(unknown)[0]!r}")
+    check_object(spec, "sweep spec", {"robots"},
+                 {"seconds", "settle_s", "seed", "grid", "friction"}, SpecError)
     if not isinstance(spec.get("grid", {}), dict):
         raise SpecError("sweep 'grid' must be an object of lists")
     grid = dict(spec.get("grid", {}))

@@ -45,7 +45,7 @@ def copy_catalog(tmp_path, edit=None, name="quadruped.json"):
     (lambda d: d["roles"].pop("9"), "quadruped.json: roles: module 9 has no role"),
     (lambda d: d["roles"].update({"44": "x"}), "roles: '44' is not a module of the assembly"),
     (lambda d: d["gait"]["roles"].update({"tail": {}}), "'tail' is not a role of this entry"),
-    (lambda d: d["gait"].update({"period_s": 0}), "gait.period_s must be a positive number"),
+    (lambda d: d["gait"].update({"period_s": 0}), "gait.period_s must be a positive finite number"),
     (lambda d: d["gait"]["roles"]["leg_front_left"].update(
         {"pitch": {"amplitude_deg": 80, "offset_deg": 30}}), "exceeds the joint range"),
     (lambda d: d["gait"]["heading"].update({"role": "nobody"}), "heading.role must name"),

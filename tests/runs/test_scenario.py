@@ -59,7 +59,8 @@ def test_an_inline_assembly_is_a_robot():
     ([{"at": -1, "kill": {"module": 3}}], "events[0].at must be a finite number >= 0"),
     ([{"at": 1, "kill": {"module": 3}, "undock": {"module": 3}}], "exactly one of"),
     ([{"at": 1, "explode": {"module": 3}}], "unknown key 'explode'"),
-    ([{"kill": {"module": 3}}], "needs at"),
+    ([{"kill": {"module": 3}}], "events[0] is missing key 'at'"),
+    ([{"at": 10 ** 400, "kill": {"module": 3}}], "events[0].at must be a finite number"),
     ([{"at": 1, "kill": {"id": 3}}], "events[0].kill is missing key 'module'"),
     ([{"at": 1, "dock": {"active": 3, "port": 2}}], "events[0].dock is missing key 'passive'"),
     ([{"at": 1, "dock": {"active": 3, "passive": 9, "port": 2, "latch": 1}}],
@@ -75,9 +76,9 @@ def test_bad_events_are_refused_naming_the_entry(events, fragment):
 
 
 @pytest.mark.parametrize("data, fragment", [
-    ({"seconds": 5}, "needs robot"),
-    ({"robot": "quadruped"}, "needs seconds"),
-    ({"robot": "quadruped", "seconds": 0}, "seconds must be a finite number > 0"),
+    ({"seconds": 5}, "scenario is missing key 'robot'"),
+    ({"robot": "quadruped"}, "scenario is missing key 'seconds'"),
+    ({"robot": "quadruped", "seconds": 0}, "seconds must be a positive finite number"),
     ({"robot": "quadruped", "seconds": 5, "loss": 1.0}, "loss must be below 1"),
     ({"robot": "quadruped", "seconds": 5, "seed": -5}, "seed must be a non-negative integer"),
     ({"robot": "quadruped", "seconds": 1e300}, "seconds must be at most 3600"),
@@ -86,7 +87,7 @@ def test_bad_events_are_refused_naming_the_entry(events, fragment):
     ({"robot": "quadruped", "seconds": 5, "colour": 1}, "unknown key 'colour'"),
     ({"robot": 5, "seconds": 5}, "robot must be a name or an assembly"),
     ({"robot": "tricycle", "seconds": 5}, "robot 'tricycle' is neither"),
-    ([], "a scenario is a JSON object"),
+    ([], "scenario must be an object"),
 ])
 def test_bad_scenarios_are_refused(data, fragment):
     with pytest.raises(Exception) as e:
