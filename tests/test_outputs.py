@@ -6,7 +6,7 @@ import pytest
 
 from conro_mj import cli, progress
 from conro_mj.runs import pipeline, record
-from tests.runs.test_walk import README
+from tests.readme import README
 
 
 @pytest.fixture

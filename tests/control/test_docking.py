@@ -15,7 +15,7 @@ from conro_mj.robot import shapes
 from conro_mj.robot.assembly import Spare
 from conro_mj.robot.model import build_model
 from conro_mj.runs.pipeline import perturb_start
-from tests.physics.test_ir import hold_spare, spare_snake, with_plate
+from tests.scenes import hold_spare, spare_snake, with_plate
 
 
 def heard(ir, sim):

@@ -17,6 +17,7 @@ from conro_mj.robot import shapes
 from conro_mj.robot.assembly import Assembly, Dock, Host, ModuleSpec, from_dict
 from conro_mj.runs import pipeline
 from conro_mj.topology.identification import Catalog, identify
+from tests.readme import README
 
 ROOT = Path(__file__).resolve().parents[2]
 SECONDS = 5.0  # the relabelling check: equality needs no long run
@@ -25,15 +26,6 @@ GUARD = 0.8  # each gait must keep at least this share of its README distance
 CATALOG = cat.load_catalog()
 
 
-def readme_table(marker: str = "at the default floor\nfriction 0.3:") -> dict[str, dict]:
-    """The README's catalog table at the default friction: robot -> {column: text}."""
-    text = (ROOT / "README.md").read_text()
-    block = text[text.index(marker):].split("```")[1].strip().splitlines()
-    head = block[0].split()
-    return {row.split()[0]: dict(zip(head, row.split(), strict=True)) for row in block[1:]}
-
-
-README = readme_table()
 
 
 def test_readme_table_lists_every_catalog_robot():
