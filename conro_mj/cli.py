@@ -153,8 +153,6 @@ def cmd_walk(args) -> int:
     friction = _friction(args.friction)
     if (args.robot is None) == (args.assembly is None):
         raise UsageError("walk needs a robot name or --assembly FILE.json (one of them)")
-    if args.seed is not None and args.seed < 0:
-        raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
     robot = args.robot or args.assembly
     assembly = robot_from_arg(robot)
     catalog = cat.load_catalog(args.catalog)
@@ -197,6 +195,39 @@ def _positive_int(value: int, flag: str) -> int:
     if value < 1:
         raise UsageError(f"{flag} must be a positive integer, got {value}")
     return value
+
+
+def _seconds(text: str) -> float:
+    """argparse type of every --seconds: simulated seconds, finite, > 0, at most MAX_SECONDS."""
+    from conro_mj.control.gait import MAX_SECONDS
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and 0 < value <= MAX_SECONDS):
+        raise argparse.ArgumentTypeError(
+            f"must be simulated seconds in (0, {MAX_SECONDS:g}], got {text}")
+    return value
+
+
+def _seed(text: str) -> int:
+    """argparse type of every --seed: a non-negative integer."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text}")
+    return value
+
+
+class _Parser(argparse.ArgumentParser):
+    """Bad options are bad input like any other: one line `error: ...`, exit 2 (argparse
+    would print its usage first); --help still shows the usage."""
+
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
 
 
 def _positive_seconds(value: float, flag: str) -> float:
@@ -384,7 +415,9 @@ def cmd_reconfigure(args) -> int:
     if args.record and args.no_record:
         raise UsageError("--record PATH and --no-record exclude each other")
     catalog = cat.load_catalog(args.catalog)
-    sc = scenario.load_scenario(args.scenario, catalog)
+    overrides = {k: v for k, v in (("seconds", args.seconds), ("seed", args.seed))
+                 if v is not None}
+    sc = scenario.load_scenario(args.scenario, catalog, overrides)
     recording = None
     if not args.no_record:
         from conro_mj.runs import record
@@ -449,11 +482,11 @@ def _batch_args(p, evals: int, seconds: float, seeds: int) -> None:
     """The options every tuning command shares."""
     p.add_argument("--evals", type=int, default=evals,
                    help=f"CMA-ES candidates, the start included (default {evals})")
-    p.add_argument("--seconds", type=float, default=seconds,
+    p.add_argument("--seconds", type=_seconds, default=seconds,
                    help=f"gait seconds per run (default {seconds:g})")
     p.add_argument("--seeds", type=int, default=seeds,
                    help=f"perturbed starts per candidate (default {seeds})")
-    p.add_argument("--seed", type=int, default=0, help="seed of the search and the starts")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of the search and the starts")
     p.add_argument("--workers", type=int, default=None,
                    help="runs at once (default: all CPUs of the Ray instance)")
     p.add_argument("--address", default=None, help="join the Ray cluster at this address")
@@ -468,7 +501,7 @@ def _batch_args(p, evals: int, seconds: float, seeds: int) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="conro-mj",
         description="Conro modular robots in MuJoCo: assemble a robot, let it discover its "
         "configuration over infrared links, identify it against the catalog, and walk it.",
@@ -491,7 +524,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "and each difference from the plan with its cause.")
     _robot_arg(d)
     d.add_argument("--loss", type=float, default=0.0, help="message loss rate in [0, 1)")
-    d.add_argument("--seed", type=int, default=0, help="seed of the loss draws")
+    d.add_argument("--seed", type=_seed, default=0, help="seed of the loss draws")
     _friction_arg(d)
     d.add_argument("--json", action="store_true", help="print one JSON object")
     d.set_defaults(func=cmd_discover)
@@ -516,7 +549,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("robot", nargs="?", help="robot name "
                    f"({', '.join(shapes.BUILDERS)}) or assembly JSON file")
     w.add_argument("--assembly", metavar="FILE.json", help="assembly file to walk")
-    w.add_argument("--seconds", type=float, default=20.0, help="gait duration (default 20)")
+    w.add_argument("--seconds", type=_seconds, default=20.0, help="gait duration (default 20)")
     _friction_arg(w)
     w.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
     w.add_argument("--json", action="store_true", help="print one JSON object")
@@ -528,7 +561,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--video", metavar="OUT.mp4",
                    help="render a tracking-camera clip with MuJoCo's renderer (.mp4, .mkv, "
                    ".mov or .avi)")
-    w.add_argument("--seed", type=int, default=None,
+    w.add_argument("--seed", type=_seed, default=None,
                    help="perturb the start pose (each joint up to 0.5 deg) with this seed")
     w.add_argument("--catalog-only", action="store_true",
                    help="walk only catalog shapes: an unknown one exits 3 instead of walking "
@@ -562,12 +595,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "straight-buildable tree of N modules, on Ray; count the shapes that "
                         "move their own length without tipping.")
     at.add_argument("--modules", type=int, required=True, metavar="N")
-    at.add_argument("--seconds", type=float, default=20.0, help="gait seconds (default 20)")
+    at.add_argument("--seconds", type=_seconds, default=20.0, help="gait seconds (default 20)")
     at.add_argument("--tune", type=int, default=0, metavar="EVALS",
                     help="tune each shape first with this many CMA-ES candidates of 10 s")
     at.add_argument("--out", metavar="atlas.csv", help="write one row per shape")
     at.add_argument("--limit", type=int, default=None, help="only the first N shapes")
-    at.add_argument("--seed", type=int, default=0, help="seed of the tuning")
+    at.add_argument("--seed", type=_seed, default=0, help="seed of the tuning")
     at.add_argument("--workers", type=int, default=None,
                     help="runs at once (default: all CPUs of the Ray instance)")
     at.add_argument("--address", default=None, help="join the Ray cluster at this address")
@@ -597,7 +630,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "catalog/scenarios) drives a run: latches open and close, modules lose "
                         "power; the firmware's topology watch notices, the host re-discovers, "
                         "re-identifies and switches gaits, all on the physics clock.")
-    rc.add_argument("scenario", help="SCENARIO.json or a shipped scenario's name")
+    from conro_mj.runs.scenario import named
+
+    rc.add_argument("scenario", help="SCENARIO.json or a shipped scenario's name ("
+                    + ", ".join(named()) + ")")
+    rc.add_argument("--seconds", type=_seconds, default=None,
+                    help="run this long instead of the scenario's seconds")
+    rc.add_argument("--seed", type=_seed, default=None, help="instead of the scenario's seed")
     rc.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
     rc.add_argument("--json", action="store_true", help="print one JSON object")
     rc.add_argument("--record", metavar="PATH", help="rerun recording path "
@@ -616,7 +655,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=int, default=None,
                     help="runs at once (default: all CPUs of the Ray instance)")
     sw.add_argument("--address", default=None, help="join the Ray cluster at this address")
-    sw.add_argument("--seed", type=int, default=None, help="overrides the spec's seed")
+    sw.add_argument("--seed", type=_seed, default=None, help="overrides the spec's seed")
     sw.add_argument("--json", action="store_true", help="also print the rows as JSON")
     sw.set_defaults(func=cmd_sweep)
     return p

@@ -19,14 +19,16 @@ from conro_mj.physics.sim import Sim
 from conro_mj.robot import module as mod
 
 __all__ = [
-    "CONTROL_PERIOD", "MONITOR_PERIOD", "TIPPED_DEG", "Gait", "JointWave", "WalkResult",
-    "heading_vector", "run_gait",
+    "CONTROL_PERIOD", "MAX_SECONDS", "MONITOR_PERIOD", "TIPPED_DEG", "Gait", "JointWave",
+    "WalkResult", "heading_vector", "run_gait",
 ]
 
 TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
 # (for a rolling ring: its plane further than this from vertical has fallen over)
 CONTROL_PERIOD = mod.SERVO_COMMAND_PERIOD  # s between target updates (50 Hz)
 MONITOR_PERIOD = 0.1  # s between samples of tilt, COM path and interpenetration (10 Hz)
+MAX_SECONDS = 3600.0  # the longest run (simulated s) a command or scenario accepts: an hour
+# of gait is 180000 control periods, whose commands run_gait computes at once
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from conro_mj.control import catalog as cat
+from conro_mj.control.gait import MAX_SECONDS
 from conro_mj.errors import InputError, check_int, check_number, check_object, read_json, show
 from conro_mj.robot import assembly as asm
 from conro_mj.robot import module as mod
@@ -29,7 +30,6 @@ __all__ = [
 SCENARIO_DIR = cat.CATALOG_DIR / "scenarios"
 EVENT_KINDS = ("undock", "dock", "kill")
 DOCK_TIMEOUT_S = 20.0  # simulated seconds a guided approach may take before the dock fails
-MAX_SECONDS = 3600.0  # the longest run a scenario may ask for (simulated s)
 TOP_KEYS = {"robot", "seconds", "seed", "events", "loss", "friction", "dock_timeout_s",
             "description"}
 
@@ -182,8 +182,10 @@ def named() -> list[str]:
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.json"))
 
 
-def load_scenario(what: str, catalog: cat.Catalog | None = None) -> Scenario:
-    """A scenario file, or the name of a shipped one."""
+def load_scenario(what: str, catalog: cat.Catalog | None = None,
+                  overrides: dict | None = None) -> Scenario:
+    """A scenario file, or the name of a shipped one; `overrides` replace its top-level
+    keys (e.g. a shorter `seconds` or another `seed`) before it is checked."""
     path = Path(what)
     if path.suffix.lower() != ".json" and not path.exists():
         if what not in named():
@@ -191,4 +193,6 @@ def load_scenario(what: str, catalog: cat.Catalog | None = None) -> Scenario:
                                 f"({', '.join(named())})")
         path = SCENARIO_DIR / f"{what}.json"
     data = read_json(path, ScenarioError)
+    if overrides and isinstance(data, dict):
+        data = {**data, **overrides}
     return from_dict(data, path.stem, catalog)
