@@ -662,6 +662,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import mujoco
+
+    # MuJoCo's own warning line would come before ours: a divergence is reported once, by
+    # Sim.check, from the warning counters MuJoCo keeps whatever prints them
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: None)
+    try:
+        return _main(argv)
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "catalog", None) is None and hasattr(args, "catalog"):

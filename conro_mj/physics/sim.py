@@ -262,6 +262,7 @@ class Sim:
         # MuJoCo clamps the control to its ctrlrange, +-SERVO_SPEED (ctrllimited actuators)
         np.multiply(np.subtract(self._targets, self._act, out=self._slew), 1.0 / (n * self._dt),
                     out=self._ctrl)
+        start = self.data.time
         mujoco.mj_step(self.model, self.data, n)
         if self._meter is not None:
             k = len(self._scales)
@@ -271,13 +272,14 @@ class Sim:
             self._forces[k] = self._force
             self._velocities[k] = self._velocity
             self._scales.append(n * self._dt)
-        self.check()
+        self.check(start)
 
     def run(self, seconds: float) -> None:
         self.step(int(round(seconds / self.model.opt.timestep)))
 
-    def check(self) -> None:
-        """Raise PhysicsDiverged on NaN/Inf state or a MuJoCo instability warning."""
+    def check(self, since: float | None = None) -> None:
+        """Raise PhysicsDiverged on NaN/Inf state or a MuJoCo instability warning; `since`:
+        the time the steps just taken started at (MuJoCo resets the clock with the state)."""
         # MuJoCo checks qpos, qvel and qacc every step and, on NaN/Inf or huge values,
         # resets the state itself, leaving only a warning count: those counts are the test.
         # fast path: one sum each (a NaN or Inf anywhere makes the sum non-finite)
@@ -287,7 +289,9 @@ class Sim:
         warned = [w.name for w in _INSTABILITY_WARNINGS if self.data.warning[w].number]
         if bad or warned:
             what = "NaN/Inf in state" if bad else "MuJoCo warning " + ", ".join(warned)
-            raise PhysicsDiverged(f"simulation diverged at t={self.time:.3f} s ({what})")
+            when = (f"at t={self.time:.3f} s" if since is None
+                    else f"in the steps from t={since:.3f} s")
+            raise PhysicsDiverged(f"simulation diverged {when} ({what})")
 
     def place_free_module(self, module: int, pose: np.ndarray) -> None:
         """Hold a spare (free) module at a world pose (4x4), e.g. aligned with a port."""

@@ -39,11 +39,14 @@ def test_servo_slew_rate_and_torque_limit():
     assert sim.commands()[a] == pytest.approx(np.radians(mod.PITCH_RANGE_DEG[1]))
 
 
-def test_nan_is_detected_and_reported():
+def test_nan_is_detected_and_reported_with_the_time_it_happened():
+    """MuJoCo resets the state (and the clock) when it meets a NaN: the message gives the
+    time the steps started at, not the reset clock."""
     sim = Sim(build_model(shapes.snake(2)))
+    sim.run(0.1)
     sim.data.qvel[0] = np.nan
-    with pytest.raises(PhysicsDiverged, match="diverged at t="):
-        sim.step(1)
+    with pytest.raises(PhysicsDiverged, match=r"diverged in the steps from t=0\.100 s"):
+        sim.step(5)
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
