@@ -321,8 +321,11 @@ class Run:
         if self.known is not None and _same(config, self.known):
             for out in answered:  # nothing changed yet for the host: wait for the next one
                 out.rediscovered_s = found.finished_s
-            if self.running is None and self.docking is None and self._paused is not None:
-                spec, self._paused = self._paused, None  # e.g. undocked and docked again
+            # e.g. undocked and docked again; not within the wait after a latch closed (a
+            # discovery that began before the latch cannot show the new dock)
+            if (self.running is None and self.docking is None and self._paused is not None
+                    and t >= self._resume_at):
+                spec, self._paused = self._paused, None
                 self.running = self._begin(*spec, t)
             return
         for out in answered:

@@ -162,6 +162,9 @@ def test_the_snake_closes_its_loop_guided_by_ir_without_the_plan():
     ring = out.segments[-1]
     assert ring.identified == "loop6" and sorted(ring.modules) == [1, 2, 3, 4, 5, 6]
     assert ring.displacement_m > 0.2 and not ring.tipped  # it rolls, standing
+    # the snake's gait does not come back on the closed ring while the host catches up
+    assert [s.identified for s in out.segments if s.to_s > e.done_s] == ["loop6"]
+    assert not out.tipped
 
 
 def test_a_dock_out_of_reach_fails_with_a_reason_and_the_robot_walks_on():
