@@ -60,7 +60,7 @@ class SynthParams:
     # limb: a pitch wave breaks a trot's mirror symmetry (half a cycle apart) and turns it
     spine_yaw_deg: float = 15.0  # spine yaw amplitude (girdle swing / lateral wave)
     girdle_phase: float = -0.25  # spine yaw phase relative to its left limbs' step cycle
-    lift_deg: float = 35.0  # limb pitch amplitude: lift (negative) and plant (positive)
+    lift_deg: float = 25.0  # limb pitch amplitude: lift (negative) and plant (positive)
     plant_deg: float = 15.0  # limb pitch offset: pushes the body up off the floor
     swing_deg: float = 25.0  # limb yaw amplitude along the heading
     swing_phase: float = -0.25  # limb yaw phase relative to its lift (stance sweeps back)

@@ -538,10 +538,14 @@ def summary_lines(outcome: Outcome) -> list[str]:
         if e.detected_s is None:
             lines.append(f"{what}: done at {e.done_s:.2f} s; no report reached the host")
             continue
-        found = "unknown shape" if e.identified is None else e.identified
         det = f"at {e.detected_s:.2f} s"
         red = "" if e.rediscovered_s is None else f", re-discovered at {e.rediscovered_s:.2f} s"
-        lines.append(f"{what}: detected {det}{red}; now {found} ({e.gait_source or '-'} gait)")
+        if e.gait_source is None and e.rediscovered_s is not None:
+            now = "nothing answers on the host's cable: no robot to walk"
+        else:
+            found = "unknown shape" if e.identified is None else e.identified
+            now = f"now {found} ({e.gait_source or '-'} gait)"
+        lines.append(f"{what}: detected {det}{red}; {now}")
     for s in outcome.segments:
         name = s.identified or "unknown shape"
         lines.append(f"{s.from_s:6.2f}-{s.to_s:6.2f} s  {name} ({s.gait_source}): "

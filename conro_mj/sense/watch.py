@@ -39,7 +39,7 @@ import math
 from collections.abc import Iterable, Mapping, Set
 from dataclasses import dataclass, field, replace
 
-from conro_mj.physics.ir import HOST_ID, IRLinks
+from conro_mj.physics.ir import HOST_ID, HOST_PORT, IRLinks
 from conro_mj.robot import module as mod
 from conro_mj.sense.discovery import DiscoveryResult, ListedModule, _result, build_adjlist
 from conro_mj.sense.firmware import (
@@ -320,11 +320,61 @@ class Rediscovered:
 
 
 class WatchHost(HostFirmware):
-    """The host with a Watch attached: change reports go to it, finished programs too."""
+    """The host with a Watch attached: change reports go to it, finished programs too.
+
+    It watches its own cable as a module watches a docked port: once per WATCH_PERIOD
+    (while no discovery is using the cable) a watch GETID, repeated up to WATCH_RETRIES
+    times. When the answer changes (the module on the cable died, or another one is there)
+    it reports to itself, as a module on the cable would: a CHANGED for the host, its
+    port 1 silent if nothing answered."""
 
     def __init__(self, net: Network):
         super().__init__(net)
         self.watch: Watch | None = None
+        self._cable: int | None = None  # the module last seen on the cable
+        self._attempts: int | None = None  # attempts of the check in progress (None: idle)
+        self._token = 0
+
+    def watch_cable(self, module_id: int | None) -> None:
+        """Start the periodic cable check, `module_id` the module the start discovery found
+        on the cable (a second call changes nothing)."""
+        if self._attempts is None and self._token == 0:
+            self._cable = module_id
+            self._token = 1
+            self.net.at(self.net.now + mod.WATCH_PERIOD, self.id, self._tick)
+
+    def _tick(self) -> None:
+        self.net.at(self.net.now + mod.WATCH_PERIOD, self.id, self._tick)
+        if self._attempts is None and self._call is None:  # the cable is free
+            self._attempts = 0
+            self._check()
+
+    def _check(self) -> None:
+        self._attempts += 1
+        self._token += 1
+        token = self._token
+        end = self.net.send_raw(self.id, HOST_PORT, GetId(True, self.id, False), watch=True)
+        self.net.at(end + mod.WATCH_TIMEOUT, self.id, lambda: self._check_timeout(token))
+
+    def _check_timeout(self, token: int) -> None:
+        if token != self._token or self._attempts is None:
+            return
+        if self._attempts <= mod.WATCH_RETRIES:
+            self._check()
+        else:
+            self._checked(None)
+
+    def watch_answered(self, port: int, reply: IdReply) -> None:
+        if self._attempts is not None:
+            self._token += 1
+            self._checked(reply.id)
+
+    def _checked(self, module_id: int | None) -> None:
+        self._attempts = None
+        if module_id != self._cable and self.watch is not None:
+            before, self._cable = self._cable, module_id
+            silent = (HOST_PORT,) if module_id is None and before is not None else ()
+            self.watch._on_report(Changed(HOST_ID, (module_id, None, None, None), silent))
 
     def handle(self, port: int, message: Message) -> None:
         if isinstance(message, Changed):
@@ -525,6 +575,8 @@ class Watch:
         self.known = result
         self.history.append(done)
         self._done.append(done)
+        if reason == "start":
+            self.net.host.watch_cable(result.adjacency.get(HOST_ID, [None])[0])
         pending, self._pending = self._pending, []
         unanswered = [r for r in pending if not _agrees(result, r.report)]
         self.agreed += [r for r in pending if r not in unanswered]

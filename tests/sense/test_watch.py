@@ -204,6 +204,22 @@ class TestDetection:
         assert 7 in done[-1].missing
         assert {3, 7} <= {m for d in done for m in d.missing + d.left}
 
+    @pytest.mark.parametrize("loss", [0.0, 0.3])
+    def test_the_module_on_the_host_cable_dying_is_noticed_by_the_host(self, loss):
+        """No module is left to report it: the host's own cable check (a watch probe of its
+        port once a period) goes silent, and the re-discovery finds nothing on the cable,
+        the cable module missing and every other one cut off; then quiet."""
+        w = quad_watch(loss=loss)
+        w.kill(2, at=5.3)  # 2 holds the host cable
+        done = changes(w.advance(5.3 + 4 * P))
+        assert len(done) == 1
+        d = done[0]
+        assert [r.report for r in d.reports] == [Changed(HOST_ID, (None,) * 4, (HOST_PORT,))]
+        assert d.reports[0].time_s - 5.3 <= 2 * P + 0.5
+        assert d.result.order == [HOST_ID] and d.missing == [2]
+        assert sorted(d.left) == [1, 3, 5, 7, 9]
+        assert changes(w.advance(20.0)) == []
+
     def test_opened_latch_is_left_not_missing(self):
         # the leg's latch opens, its face still touches: the IR link stays, the dock goes
         w = quad_watch()
