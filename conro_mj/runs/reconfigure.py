@@ -197,8 +197,12 @@ class Run:
     def step(self) -> None:
         """One control period: due events, the world's news, the gait's targets, physics."""
         t = self.time
-        while self.pending and self.pending[0][0].at <= t + 1e-9:
-            self._apply(*self.pending.pop(0))
+        for item in [p for p in self.pending if p[0].at <= t + 1e-9]:
+            if item[0].kind == "dock" and self.known is None:
+                continue  # M's controller needs the chain: it waits for the first discovery
+            if item in self.pending:  # (a guided dock run meanwhile may have applied it)
+                self.pending.remove(item)
+                self._apply(*item)
         if self.time >= self.scenario.seconds - 1e-9:  # a guided dock used up the run
             return
         if (self.running is None and self.docking is None and self._paused is not None
@@ -279,6 +283,13 @@ class Run:
     def _start_docking(self, e: Event, out: EventOutcome, t: float) -> None:
         """A guided dock, run to its end on the run's clock (the gait pauses meanwhile; the
         firmware, the IR layer, the recording and other due events go on)."""
+        if e.module in latches.latched(self.sim.robot):
+            out.ok, out.reason = False, f"module {e.module}'s latch is already closed"
+            return
+        if {e.module, e.passive} & self.sim.unpowered:
+            dead = min({e.module, e.passive} & self.sim.unpowered)
+            out.ok, out.reason = False, f"module {dead} has no power"
+            return
         if self.running is not None:
             r = self.running
             self._close_segment(r)
@@ -427,6 +438,13 @@ class _Clocked:
         per = self._run._steps
         for _ in range(max(1, round(n / per))):
             self._run._tick(per)
+            broken = self._run.docking.broken() if self._run.docking is not None else None
+            if broken:
+                raise _DockAborted(broken)
+
+
+class _DockAborted(Exception):
+    """An event during a guided dock made it pointless (its message says which)."""
 
 
 class GuidedDock:
@@ -443,6 +461,22 @@ class GuidedDock:
     def __init__(self, run: Run, e: Event):
         self.world, self.event = run, e
         self.chain = _chain(run.known, e.passive, e.module) if run.known is not None else []
+        self._latched_at_start = latches.latched(run.sim.robot) & set(self.chain)
+
+    def broken(self) -> str | None:
+        """Why the approach cannot go on (a module of it lost power, a latch of the curling
+        chain opened), or None."""
+        r, e = self.world, self.event
+        for m, who in ((e.module, "the docking module"), (e.passive, "the target module")):
+            if m in r.sim.unpowered:
+                return f"{who} {m} lost power during the approach"
+        dead = sorted(set(self.chain) & r.sim.unpowered)
+        if dead:
+            return f"module {dead[0]} of the curling chain lost power during the approach"
+        opened = sorted(self._latched_at_start - latches.latched(r.sim.robot))
+        if opened:
+            return f"module {opened[0]}'s latch opened during the approach: the chain broke"
+        return None
 
     def _read(self):
         r = self.world
@@ -472,8 +506,14 @@ class GuidedDock:
             clocked.step(self.world._steps)
 
     def run(self) -> tuple[bool, str]:
-        """Curl, then climb the IR strength until the latch tolerance holds or time runs
-        out: (ok, reason if not)."""
+        """Curl, then climb the IR strength until the latch tolerance holds, time runs out
+        or the chain breaks: (ok, reason if not)."""
+        try:
+            return self._run()
+        except _DockAborted as stop:
+            return False, str(stop)
+
+    def _run(self) -> tuple[bool, str]:
         e, chain = self.event, self.chain
         end = self.world.scenario.seconds
         limit = self.world.scenario.dock_timeout_s

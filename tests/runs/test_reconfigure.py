@@ -201,3 +201,39 @@ def test_undocked_and_docked_again_at_once_walks_on():
     last = out.segments[-1]
     assert last.identified == "quadruped" and last.to_s == pytest.approx(8.0, abs=0.021)
     assert last.displacement_m > 0.2 and out.gone == []
+
+
+DOCK_6 = {"dock": {"active": 6, "passive": 1, "port": 3}}
+LOOP_SNAKE = json.loads((scenario.SCENARIO_DIR / "snake-closes-loop.json").read_text())["robot"]
+
+
+@pytest.mark.parametrize("event, reason", [
+    ({"kill": {"module": 6}}, "the docking module 6 lost power during the approach"),
+    ({"kill": {"module": 1}}, "the target module 1 lost power during the approach"),
+    ({"undock": {"module": 3}}, "module 3's latch opened during the approach"),
+])
+def test_a_guided_dock_stops_when_its_chain_breaks(event, reason):
+    """Power lost at either end, or a latch of the curling chain opened: the approach ends
+    then, with that reason (not the IR time-out's)."""
+    sc = _scenario(LOOP_SNAKE, 4.0, [{"at": 2.0, **DOCK_6}, {"at": 3.0, **event}])
+    dock, other = reconfigure.run_scenario(sc).events
+    assert other.ok and not dock.ok and reason in dock.reason
+
+
+def test_a_dock_whose_latch_is_closed_is_refused_at_once():
+    """Valid on paper (dock, undock, dock again), but the undock comes while the first dock
+    still curls, so it fails and the second dock meets a closed latch: refused then."""
+    sc = _scenario(LOOP_SNAKE, 9.0, [{"at": 2.0, **DOCK_6}, {"at": 3.0, "undock": {"module": 6}},
+                                     {"at": 4.0, **DOCK_6}])
+    first, undock, second = reconfigure.run_scenario(sc).events
+    assert first.ok and not undock.ok and not second.ok
+    assert undock.reason == "module 6's latch is already open"
+    assert second.reason == "module 6's latch is already closed"
+
+
+def test_a_dock_asked_for_before_the_first_discovery_waits_for_it():
+    """The controller needs the chain the host discovered: asked at 0.5 s, the curl starts
+    once the first discovery is done (1.5 s of link time) and docks."""
+    out = reconfigure.run_scenario(_scenario(LOOP_SNAKE, 9.0, [{"at": 0.5, **DOCK_6}]))
+    (e,) = out.events
+    assert e.ok and e.identified == "loop6"
