@@ -260,6 +260,12 @@ class Run:
     # --- events -------------------------------------------------------------------------
     def _apply(self, e: Event, out: EventOutcome) -> None:
         t = self.time
+        if self.known is None:
+            out.reason = ("before the host's first discovery, which finds the robot as it "
+                          "is then")
+        elif e.module not in self.known.modules:
+            out.reason = (f"module {e.module} is not on the host's robot (as last discovered): "
+                          "the host cannot see this change")
         try:
             if e.kind == "undock":
                 latches.open_latch(self.sim, e.module)
@@ -324,7 +330,8 @@ class Run:
         result = found.result
         config = result.configuration()
         heard = found.reports[0].time_s if found.reports else found.started_s
-        answered = [out for out in self._open if out.done_s <= heard + 1e-9]
+        answered = [out for out in self._open
+                    if out.done_s <= heard + 1e-9 and _shows(self.known, config, out)]
         for out in answered:  # when the host first heard of it
             if out.detected_s is None:
                 out.detected_s = heard
@@ -554,6 +561,27 @@ def _chain(config, start: int, end: int) -> list[int]:
         return []
 
 
+def _shows(before, config, out: EventOutcome) -> bool:
+    """`config` shows the event's change against `before` (the host's last robot): a killed
+    module gone, an undocked one's port 1 freed (or it gone), a dock made. So a discovery
+    that began before a change, or was made for another change, is not credited with it,
+    nor is a first discovery (it has nothing to compare with)."""
+    if before is None:
+        return False
+    if out.kind == "dock":  # (the docking module may join the robot: a spare)
+        return _port1_docked(config, out.module) and not _port1_docked(before, out.module)
+    if out.module not in before.modules:
+        return False
+    if out.kind == "kill":
+        return out.module not in config.modules
+    return _port1_docked(before, out.module) and not _port1_docked(config, out.module)
+
+
+def _port1_docked(config, module: int) -> bool:
+    return any((c.a, c.port_a) == (module, mod.ACTIVE_PORT)
+               or (c.b, c.port_b) == (module, mod.ACTIVE_PORT) for c in config.connections)
+
+
 def _same(a, b) -> bool:
     """Two configurations with the same modules and the same docks."""
     def docks(c):
@@ -576,7 +604,8 @@ def summary_lines(outcome: Outcome) -> list[str]:
             lines.append(f"{what}: failed ({e.reason})")
             continue
         if e.detected_s is None:
-            lines.append(f"{what}: done at {e.done_s:.2f} s; no report reached the host")
+            why = f" ({e.reason})" if e.reason else ""
+            lines.append(f"{what}: done at {e.done_s:.2f} s; no report reached the host{why}")
             continue
         det = f"at {e.detected_s:.2f} s"
         red = "" if e.rediscovered_s is None else f", re-discovered at {e.rediscovered_s:.2f} s"

@@ -237,3 +237,15 @@ def test_a_dock_asked_for_before_the_first_discovery_waits_for_it():
     out = reconfigure.run_scenario(_scenario(LOOP_SNAKE, 9.0, [{"at": 0.5, **DOCK_6}]))
     (e,) = out.events
     assert e.ok and e.identified == "loop6"
+
+
+def test_each_event_is_credited_to_the_discovery_that_shows_it():
+    """An undock and a kill at the same moment: the latch is reported at once, the silence
+    a period later; each event's times are those of the discovery that shows its change.
+    A kill of a module that already left the host's robot is never credited, and says why."""
+    sc = _scenario("quadruped", 6.0, [{"at": 3.0, "undock": {"module": 9}},
+                                      {"at": 3.0, "kill": {"module": 3}},
+                                      {"at": 5.0, "kill": {"module": 9}}])
+    undock, kill, gone = reconfigure.run_scenario(sc).events
+    assert undock.rediscovered_s < kill.detected_s < kill.rediscovered_s
+    assert gone.ok and gone.detected_s is None and "not on the host's robot" in gone.reason
