@@ -227,7 +227,7 @@ class _Parser(argparse.ArgumentParser):
     would print its usage first); --help still shows the usage."""
 
     def error(self, message: str):
-        self.exit(EXIT_BAD_INPUT, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
+        raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
 
 
 def _positive_seconds(value: float, flag: str) -> float:
@@ -675,13 +675,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if getattr(args, "catalog", None) is None and hasattr(args, "catalog"):
-        from conro_mj.control.catalog import CATALOG_DIR
-
-        args.catalog = CATALOG_DIR
     try:
+        args = build_parser().parse_args(argv)
+        if getattr(args, "catalog", None) is None and hasattr(args, "catalog"):
+            from conro_mj.control.catalog import CATALOG_DIR
+
+            args.catalog = CATALOG_DIR
         return args.func(args)
     except InputError as e:  # only input errors; anything else is a bug and shows itself
         print(f"error: {e}", file=sys.stderr)

@@ -124,9 +124,15 @@ def test_walk_takes_an_assembly_option(tmp_path, capsys):
 
 
 def test_walk_bad_seconds_and_unwritable_output_exit_2(capsys):
-    for bad in ("inf", "nan", "0", "0.001"):
+    for bad in ("inf", "nan", "0", "0.001", "1e12", "abc"):
         assert cli.main(["walk", "snake6", "--seconds", bad, "--no-record"]) == 2
-        assert "--seconds must be a finite number" in capsys.readouterr().err
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and "--seconds" in err and len(err.splitlines()) == 1
+    for command in (["discover", "quadruped"], ["walk", "quadruped", "--no-record"]):
+        assert cli.main([*command, "--seed", "-1"]) == 2  # (discover crashed in numpy)
+        assert "--seed: must be a non-negative integer" in capsys.readouterr().err
+    assert cli.main(["reconfigure", "module-dies", "--colour", "red"]) == 2
+    assert "unrecognized arguments: --colour red" in capsys.readouterr().err
     assert cli.main(["assemble", "quadruped", "--out", "/proc/no/such/robot.xml"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: --out /proc/no/such/robot.xml: cannot write in /proc")

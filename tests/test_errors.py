@@ -15,12 +15,13 @@ from conro_mj.physics.latches import LatchError
 from conro_mj.physics.sim import PhysicsDiverged
 from conro_mj.robot import shapes
 from conro_mj.robot.assembly import AssemblyError, load_assembly
-from conro_mj.runs import pipeline, record
+from conro_mj.runs import pipeline, reconfigure, record
 from conro_mj.runs.scenario import ScenarioError
 from conro_mj.runs.sweep import SpecError, load_spec
 
-# The package's exceptions that are not bad input: a diverged simulation exits 4.
-NOT_INPUT = {PhysicsDiverged}
+# The package's exceptions that are not bad input: a diverged simulation exits 4; a guided
+# dock's stop signal never leaves the dock (GuidedDock.run turns it into the event's reason).
+NOT_INPUT = {PhysicsDiverged, reconfigure._DockAborted}
 
 
 def package_exceptions() -> set[type]:
@@ -162,7 +163,7 @@ def test_a_real_ctrl_c_from_the_shell(tmp_path):
         signal.signal(signal.SIGINT, signal.SIG_DFL)
 
     p = subprocess.Popen([sys.executable, "-m", "conro_mj.cli", "walk", "snake6",
-                          "--seconds", "5000", "--record", str(rrd)],
+                          "--seconds", "3600", "--record", str(rrd)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          preexec_fn=default_sigint)
     try:

@@ -96,16 +96,24 @@ def _event(raw, where: str) -> Event:
     return Event(at, kind, _int(body["module"], f"{where}.{kind}.module"))
 
 
-def from_dict(data, name: str = "scenario", catalog: cat.Catalog | None = None) -> Scenario:
-    """Parse and check a scenario; ScenarioError (or AssemblyError for an inline robot)
-    naming the first bad entry."""
+def from_dict(data, name: str = "scenario", catalog: cat.Catalog | None = None,
+              folder: Path | None = None) -> Scenario:
+    """Parse and check a scenario; ScenarioError (or AssemblyError for an inline robot,
+    prefixed "robot: ") naming the first bad entry. An assembly file named as `robot` is
+    looked for beside the scenario (`folder`) before the working directory."""
     check_object(data, name, {"robot", "seconds"}, TOP_KEYS, ScenarioError)
     robot = data["robot"]
     if isinstance(robot, str):
         catalog = cat.load_catalog() if catalog is None else catalog
+        beside = None if folder is None else Path(folder) / robot
+        if beside is not None and not Path(robot).is_absolute() and beside.is_file():
+            robot = str(beside)
         assembly = cat.robot_assembly(robot, catalog, "robot")
     elif isinstance(robot, dict):
-        assembly = asm.from_dict(robot)
+        try:
+            assembly = asm.from_dict(robot)
+        except asm.AssemblyError as e:
+            raise asm.AssemblyError(f"robot: {e}") from None
     else:
         raise ScenarioError(f"{name}: robot must be a name or an assembly, got {show(robot)}")
     seconds = _number(data["seconds"], "seconds", strict=True)
@@ -150,7 +158,7 @@ def check_events(assembly: asm.Assembly, events: list[Event], index: list[int],
             raise ScenarioError(f"{where}: at {e.at:g} s is not within the run's {seconds:g} s")
         for m in (e.module, e.passive):
             if m is not None and m not in ids:
-                raise ScenarioError(f"{where}: module {m} is not in the scene")
+                raise ScenarioError(f"{where}: module {show(m)} is not in the scene")
             if m is not None and m in dead:
                 raise ScenarioError(f"{where}: module {m} has no power since an earlier kill")
         if e.kind == "undock" and e.module not in latched:
@@ -161,7 +169,7 @@ def check_events(assembly: asm.Assembly, events: list[Event], index: list[int],
             dead.add(e.module)
         else:
             if e.port not in mod.PASSIVE_PORTS:
-                raise ScenarioError(f"{where}: port {e.port} is not a passive port "
+                raise ScenarioError(f"{where}: port {show(e.port)} is not a passive port "
                                     f"{list(mod.PASSIVE_PORTS)}")
             if e.module == e.passive:
                 raise ScenarioError(f"{where}: module {e.module} cannot dock into itself")
@@ -195,4 +203,4 @@ def load_scenario(what: str, catalog: cat.Catalog | None = None,
     data = read_json(path, ScenarioError)
     if overrides and isinstance(data, dict):
         data = {**data, **overrides}
-    return from_dict(data, path.stem, catalog)
+    return from_dict(data, path.stem, catalog, path.parent)
