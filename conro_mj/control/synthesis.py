@@ -69,6 +69,10 @@ class SynthParams:
     side_phase: float = 0.5  # right limbs' step phase relative to left ones (antiphase)
     ring_pitch_deg: float = 25.0  # ring travelling-wave amplitude around -360/n
     ring_waves: float = -1.0  # waves around the ring (phase lag per link = ring_waves / n)
+    ring_two_waves_modules: float = 6.0  # rings this small roll with two waves, the other
+    # way round (a second mode rolls against the first's sense): measured, a six-ring's one
+    # wave only rocks it (0.01 m in 20 s), two roll it 8.3-9.0 m; an eight-ring rolls 3.95 m
+    # on one wave from every start and 3.3-4.8 m on two
     sidewind_modules: float = 12.0  # straight limbless chains this long or longer sidewind
     sidewind_yaw_deg: float = 25.0  # sidewinding: yaw wave amplitude
     sidewind_pitch_deg: float = 12.0  # sidewinding: pitch wave amplitude, 1/4 cycle after yaw
@@ -116,6 +120,7 @@ _BOUNDS = {
     "side_phase": (0.0, 1.0),
     "ring_pitch_deg": (0.0, 40.0),
     "ring_waves": (-3.0, 3.0),
+    "ring_two_waves_modules": (3.0, 20.0),
     "sidewind_modules": (4.0, 200.0),
     "sidewind_yaw_deg": (0.0, 60.0),
     "sidewind_pitch_deg": (0.0, 45.0),
@@ -567,10 +572,12 @@ def _sidewind_gait(st: Structure, p: SynthParams) -> Synthesized:
 
 
 def _ring_gait(st: Structure, p: SynthParams) -> Synthesized:
-    """A rolling ring: pitch joints bent -360/n deg to close it, a travelling wave around it."""
+    """A rolling ring: pitch joints bent -360/n deg to close it, a travelling wave around it
+    (two, the other way round, on a ring of at most `ring_two_waves_modules`)."""
     n = len(st.spine)
     roles = {m: f"link_{k}" for k, m in enumerate(st.spine)}
-    waves = {f"link_{k}": {"pitch": _wave(p.ring_pitch_deg, -360.0 / n, -k * p.ring_waves / n),
+    ring_waves = -2.0 * p.ring_waves if n <= p.ring_two_waves_modules else p.ring_waves
+    waves = {f"link_{k}": {"pitch": _wave(p.ring_pitch_deg, -360.0 / n, -k * ring_waves / n),
                            "yaw": _wave(0.0, 0.0, 0.0)} for k in range(n)}
     gait = Gait(p.period_s, waves, "link_0", 0.0, rolls=True)
     return Synthesized(roles, gait, st)

@@ -138,6 +138,21 @@ def test_a_ring_rolls():
             assert math.isclose(waves["pitch"].offset, math.radians(-360.0 / n))
 
 
+@pytest.mark.parametrize("name", ["loop6", "loop8"])
+def test_the_catalog_rings_roll_forward_on_their_synthesized_gait(name):
+    """Six-ring on two waves (one only rocks it), eight-ring on one: both along the heading,
+    10 s from the catalog's start, at least 40% of the catalog gait (the issue's zero-shot
+    bar)."""
+    from conro_mj.control import catalog as cat
+    from conro_mj.runs import pipeline
+
+    catalog = cat.load_catalog()
+    a = cat.find(catalog, name).assembly
+    ref = pipeline.walk(a, 10.0, catalog).walk.distance_m
+    w = pipeline.walk(a, 10.0, catalog, gait_source="synthesized").walk
+    assert not w.tipped and w.distance_m >= 0.4 * ref
+
+
 def test_loops_and_extra_links_fall_back_to_a_spanning_tree():
     tree = shapes.hexapod().configuration()
     # an extra passive-to-passive link between two legs' free ports
