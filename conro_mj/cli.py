@@ -594,7 +594,8 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Run the gait synthesized from structure on every "
                         "straight-buildable tree of N modules, on Ray; count the shapes that "
                         "move their own length without tipping.")
-    at.add_argument("--modules", type=int, required=True, metavar="N")
+    at.add_argument("--modules", type=int, required=True, metavar="N",
+                    help="modules per tree: every straight-buildable tree of N modules")
     at.add_argument("--seconds", type=_seconds, default=20.0, help="gait seconds (default 20)")
     at.add_argument("--tune", type=int, default=0, metavar="EVALS",
                     help="tune each shape first with this many CMA-ES candidates of 10 s")
@@ -610,7 +611,8 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("enumerate", help="count non-isomorphic Conro trees",
                        description="Every non-isomorphic tree of 1..N modules, by docking and "
                        "canonical keys; also how many build with straight joints.")
-    e.add_argument("--max-modules", type=int, required=True, metavar="N")
+    e.add_argument("--max-modules", type=int, required=True, metavar="N",
+                   help="list the configurations of 1 to N modules")
     e.add_argument("--orientations", action="store_true",
                    help="count belly-up and belly-down docks as different")
     e.add_argument("--no-buildable", action="store_true", help="skip the geometry check")

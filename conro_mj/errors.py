@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from collections.abc import Iterable
 
 __all__ = ["InputError", "check_int", "check_number", "check_object", "read_json", "show"]
@@ -29,7 +30,7 @@ def read_json(path, error: type[InputError] = InputError, name: str | None = Non
     path = Path(path)
     name = str(path) if name is None else name
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # (a byte-order mark is allowed)
     except IsADirectoryError:
         raise error(f"{name} is a directory, not a JSON file") from None
     except OSError as e:
@@ -45,7 +46,10 @@ def read_json(path, error: type[InputError] = InputError, name: str | None = Non
     except RecursionError:
         raise error(f"{name}: JSON nested too deeply") from None
     except ValueError as e:  # e.g. an integer of more than 4300 digits
-        raise error(f"{name}: unreadable JSON value ({str(e).splitlines()[0]})") from None
+        why = str(e).splitlines()[0]
+        if "integer string conversion" in why:
+            why = f"an integer of more than {sys.get_int_max_str_digits()} digits"
+        raise error(f"{name}: unreadable JSON value ({why})") from None
 
 
 def check_object(value, where: str, required: Iterable[str], optional: Iterable[str] = (),

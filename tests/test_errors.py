@@ -131,8 +131,16 @@ def test_binary_and_deeply_nested_files_are_input_errors(tmp_path):
         load_assembly(deep)
     big = tmp_path / "big.json"
     big.write_text('{"modules": [{"id": ' + "9" * 5000 + "}]}")
-    with pytest.raises(AssemblyError):
+    with pytest.raises(AssemblyError, match=r"an integer of more than \d+ digits\)$"):
         load_assembly(big)
+
+
+def test_a_byte_order_mark_is_allowed(tmp_path):
+    """Editors on some systems write UTF-8 with a BOM: the file reads as without one."""
+    f = tmp_path / "bom.json"
+    shapes.quadruped().save(f)
+    f.write_bytes(b"\xef\xbb\xbf" + f.read_bytes())
+    assert load_assembly(f) == shapes.quadruped()
 
 
 def test_identify_reports_every_file_and_exits_2_at_the_end(tmp_path, capsys):
