@@ -263,7 +263,7 @@ class Run:
         if self.known is None:
             out.reason = ("before the host's first discovery, which finds the robot as it "
                           "is then")
-        elif e.module not in self.known.modules:
+        elif e.kind != "dock" and e.module not in self.known.modules:  # (a spare may dock)
             out.reason = (f"module {e.module} is not on the host's robot (as last discovered): "
                           "the host cannot see this change")
         try:
