@@ -147,7 +147,7 @@ def cmd_walk(args) -> int:
     from conro_mj.control.gait import CONTROL_PERIOD
     from conro_mj.runs import pipeline
 
-    if not math.isfinite(args.seconds) or args.seconds < CONTROL_PERIOD:
+    if args.seconds < CONTROL_PERIOD:  # (finite and at most MAX_SECONDS: its type, _seconds)
         raise UsageError(f"--seconds must be a finite number >= {CONTROL_PERIOD} (one servo "
                          f"command), got {args.seconds}")
     friction = _friction(args.friction)
@@ -230,12 +230,6 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
 
 
-def _positive_seconds(value: float, flag: str) -> float:
-    if not (math.isfinite(value) and value > 0):
-        raise UsageError(f"{flag} must be a positive finite number, got {value}")
-    return value
-
-
 def cmd_tune(args) -> int:
     from conro_mj.control import catalog as cat
     from conro_mj.runs import tune
@@ -271,7 +265,7 @@ def _tune_budget(args) -> dict:
     """tune.tune's keyword arguments from the options tune and learn share, checked."""
     return {"evals": _positive_int(args.evals, "--evals"),
             "seeds": _positive_int(args.seeds, "--seeds"),
-            "seconds": _positive_seconds(args.seconds, "--seconds"),
+            "seconds": args.seconds,  # (checked by its argparse type, _seconds)
             "seed": args.seed, "workers": args.workers, "address": args.address,
             "progress": not args.json, "sigma0": args.sigma,
             "friction": [_friction(f) for f in args.friction] if args.friction else None}
@@ -336,7 +330,6 @@ def cmd_atlas(args) -> int:
     from conro_mj.runs import atlas
 
     _positive_int(args.modules, "--modules")
-    _positive_seconds(args.seconds, "--seconds")
     if args.tune < 0:
         raise UsageError(f"--tune must be a non-negative number of evaluations, got {args.tune}")
     rows, info = atlas.atlas(args.modules, args.seconds, tune_evals=args.tune,

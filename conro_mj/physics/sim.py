@@ -75,8 +75,7 @@ class Sim:
         self.robot = robot
         self.model = robot.model
         self.data = mujoco.MjData(self.model)
-        self._owner = robot.module_of_body()
-        owner = self._owner[self.model.geom_bodyid]
+        owner = robot.module_of_body()[self.model.geom_bodyid]
         self._geom_module = np.where(owner >= 0, owner, np.nan)  # NaN: the floor's geom
         self._targets = np.zeros(self.model.nu)
         self._lo, self._hi = self.model.actuator_actrange.T.copy()  # the joint ranges

@@ -578,8 +578,7 @@ def _shows(before, config, out: EventOutcome) -> bool:
 
 
 def _port1_docked(config, module: int) -> bool:
-    return any((c.a, c.port_a) == (module, mod.ACTIVE_PORT)
-               or (c.b, c.port_b) == (module, mod.ACTIVE_PORT) for c in config.connections)
+    return config.ports().get(module, [None])[mod.ACTIVE_PORT - 1] is not None
 
 
 def _same(a, b) -> bool:

@@ -332,15 +332,15 @@ class WatchHost(HostFirmware):
         super().__init__(net)
         self.watch: Watch | None = None
         self._cable: int | None = None  # the module last seen on the cable
+        self._checking = False  # the periodic cable check has started
         self._attempts: int | None = None  # attempts of the check in progress (None: idle)
         self._token = 0
 
     def watch_cable(self, module_id: int | None) -> None:
         """Start the periodic cable check, `module_id` the module the start discovery found
         on the cable (a second call changes nothing)."""
-        if self._attempts is None and self._token == 0:
-            self._cable = module_id
-            self._token = 1
+        if not self._checking:
+            self._cable, self._checking = module_id, True
             self.net.at(self.net.now + mod.WATCH_PERIOD, self.id, self._tick)
 
     def _tick(self) -> None:
