@@ -7,8 +7,8 @@
 Sections:
   zero        zero-shot synthesized gait, 20 s, on every straight-buildable 5- and 6-module tree
   tuned       CMA-ES (at most 100 candidates of 10 s) on a seeded sample of 40 six-module trees
-  catalog     synthesized gait on the catalog shapes vs the catalog gait (zero-shot, and tuned
-              with 300 candidates)
+  catalog     synthesized gait on the catalog shapes vs the catalog gait (zero-shot, and its
+              waves tuned with 300 candidates of 20 s)
   long        synthesized gait on snake30, snake60, snake100 for 20 s
   robust      every catalog gait from 10 seeded perturbed starts, and at friction 0.3 and 1.0
   throughput  atlas simulations per second on all cores vs cores x bare single-core MuJoCo
@@ -65,27 +65,32 @@ def tuned_sample(k, evals, workers):
           f"failed {len(rows) - len(ok)}, wall {time.perf_counter() - t0:.0f} s")
 
 
-def catalog_shapes(evals, workers):
+def catalog_shapes(evals, workers, names=None):
+    """Zero-shot and tuned synthesized gait against the catalog gait. Tuned: CMA-ES over the
+    synthesized gait's waves (period, per role and joint amplitude, offset, phase), the way
+    `conro-mj tune NAME --start synthesized` does, 2 perturbed starts of the full 20 s."""
     print("\n## Catalog shapes: synthesized gait vs catalog gait, 20 s distance along heading")
+    print(f"tuned: CMA-ES over the synthesized gait's waves, {evals} candidates x 2 perturbed "
+          f"starts of {SECONDS:g} s, then the nominal start")
     catalog = cat.load_catalog()
     print(f"{'robot':>10} {'catalog_m':>10} {'zero_m':>8} {'zero/cat':>9} {'tuned_m':>8} "
-          f"{'tuned/cat':>10}  targets: zero >= 0.4, tuned >= 1.0")
+          f"{'tuned/cat':>10} {'tipped':>7}  targets: zero >= 0.4, tuned >= 1.0")
     for e in sorted(catalog, key=lambda e: e.name):
+        if names and e.name not in names:
+            continue
         a = e.data.assembly
         ref = pipeline.walk(a, SECONDS, catalog).walk.distance_m
         zero = pipeline.walk(a, SECONDS, catalog, gait_source="synthesized").walk.distance_m
-        tuned_m = float("nan")
+        tuned_m, tipped = float("nan"), "-"
         if evals:
-            target = tune.target_for(a, catalog, e.name, synthesize=True)
-            best = tune.tune(target, evals=evals, seconds=10.0, seeds=2, workers=workers,
+            target = tune.target_for(a, catalog, e.name, start="synthesized")
+            best = tune.tune(target, evals=evals, seconds=SECONDS, seeds=2, workers=workers,
                              progress=True)
-            from conro_mj.control import synthesis
-
-            params = synthesis.SynthParams.from_vector(best.vector)
-            tuned_m = pipeline.walk(a, SECONDS, catalog, gait_source="synthesized",
-                                    synth_params=params).walk.distance_m
+            run = tune.run_trial(tune.Trial(target.assembly, target.mapping, best.gait,
+                                            SECONDS, None))
+            tuned_m, tipped = run.get("distance_m", float("nan")), run.get("tipped", True)
         print(f"{e.name:>10} {ref:>10.3f} {zero:>8.3f} {zero / ref:>9.2f} {tuned_m:>8.3f} "
-              f"{tuned_m / ref:>10.2f}")
+              f"{tuned_m / ref:>10.2f} {tipped!s:>7}")
 
 
 def long_chains(sizes):
@@ -167,6 +172,8 @@ def main(argv=None) -> int:
                    choices=["zero", "tuned", "catalog", "long", "robust", "throughput"])
     p.add_argument("--quick", action="store_true", help="small samples")
     p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--robots", nargs="*", default=None,
+                   help="catalog section: only these catalog entries")
     args = p.parse_args(argv)
     only = set(args.only or ["zero", "tuned", "catalog", "long", "robust", "throughput"])
     q = args.quick
@@ -179,7 +186,7 @@ def main(argv=None) -> int:
     if "robust" in only:
         robustness(args.workers, 3 if q else 10)
     if "catalog" in only:
-        catalog_shapes(12 if q else 300, args.workers)
+        catalog_shapes(12 if q else 300, args.workers, args.robots)
     if "tuned" in only:
         tuned_sample(4 if q else 40, 12 if q else 100, args.workers)
     if "throughput" in only:

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -39,7 +39,7 @@ from conro_mj.robot import module as mod
 from conro_mj.robot.configuration import Configuration
 from conro_mj.topology.identification import canonical_form
 
-__all__ = ["Limb", "Structure", "SynthParams", "Synthesized", "analyse", "synthesize"]
+__all__ = ["Limb", "Structure", "SynthParams", "Synthesized", "analyse", "mirror", "synthesize"]
 
 # --- parameters ---------------------------------------------------------------------------
 
@@ -66,7 +66,10 @@ class SynthParams:
     swing_phase: float = -0.25  # limb yaw phase relative to its lift (stance sweeps back)
     deep_step: float = 0.0  # step cycle of a limb's further cross-lying modules, x the root's
     limb_lag: float = 0.5  # step phase lag per spine module (0.5: trot / tripod)
-    side_phase: float = 0.5  # right limbs' step phase relative to left ones (antiphase)
+    side_phase: float = 0.5  # step phase of the limbs on the far side from the reference
+    # side's (antiphase)
+    ref_phase: float = 0.3  # step phase of the reference side's limbs (`_reference_side`)
+    # against the spine wave; measured over all five-module trees, 0.5 moved 140, 0.3 158
     ring_pitch_deg: float = 25.0  # ring travelling-wave amplitude around -360/n
     ring_waves: float = -1.0  # waves around the ring (phase lag per link = ring_waves / n)
     ring_two_waves_modules: float = 6.0  # rings this small roll with two waves, the other
@@ -118,6 +121,7 @@ _BOUNDS = {
     "deep_step": (0.0, 1.5),
     "limb_lag": (-1.0, 1.0),
     "side_phase": (0.0, 1.0),
+    "ref_phase": (0.0, 1.0),
     "ring_pitch_deg": (0.0, 40.0),
     "ring_waves": (-3.0, 3.0),
     "ring_two_waves_modules": (3.0, 20.0),
@@ -468,8 +472,59 @@ def synthesize(config: Configuration, params: SynthParams | None = None) -> Synt
     carries the travelling wave (phase lagging towards the front); across it, it steps (pitch
     lifts and plants, yaw swings, phase from its junction's place and its side). A spine
     module whose passive cube carries limbs swings them with its yaw (a girdle).
+
+    Of a shape and its mirror image (ports 2 and 4 swapped) the one with the smaller
+    canonical key is synthesized and the other gets its mirror gait (every yaw negated,
+    left and right swapped), so every tie the analysis breaks is broken the same way for
+    both and mirror images walk mirrored paths of the same length.
     """
     p = SynthParams() if params is None else params
+    mirrored = mirror(config)
+    if canonical_form(mirrored).key < canonical_form(config).key:
+        return _mirrored(_synthesize(mirrored, p))
+    return _synthesize(config, p)
+
+
+_SWAPPED_PORT = {2: 4, 4: 2}
+
+
+def mirror(config: Configuration) -> Configuration:
+    """The configuration's mirror image: every port 2 is a port 4 and back (the module is
+    symmetric about its x-z plane, so this is the same robot seen in a mirror)."""
+    def port(q: int) -> int:
+        return _SWAPPED_PORT.get(q, q)
+    connections = tuple(replace(c, port_a=port(c.port_a), port_b=port(c.port_b))
+                        for c in config.connections)
+    anchor = None if config.anchor is None else (config.anchor[0], port(config.anchor[1]))
+    return replace(config, connections=connections, anchor=anchor)
+
+
+def _mirrored(made: Synthesized) -> Synthesized:
+    """A synthesized gait and structure seen in the mirror: yaw waves and the heading
+    negated, left and right swapped, poses reflected across the first module's x axis."""
+    def name(role: str) -> str:
+        parts = role.split("_")
+        return "_".join(_OTHER.get(x, x) for x in parts)
+
+    def flip(joints: dict[str, JointWave]) -> dict[str, JointWave]:
+        out = dict(joints)
+        if "yaw" in out:
+            w = out["yaw"]
+            out["yaw"] = replace(w, amplitude=0.0 - w.amplitude, offset=0.0 - w.offset)
+        return out
+
+    g, st = made.gait, made.structure
+    gait = replace(g, roles={name(r): flip(j) for r, j in g.roles.items()},
+                   heading_role=name(g.heading_role), heading_deg=0.0 - g.heading_deg)
+    limbs = tuple(replace(limb, side=_OTHER.get(limb.side, limb.side),
+                          port=_SWAPPED_PORT.get(limb.port, limb.port)) for limb in st.limbs)
+    pose = {m: (x, 0.0 - y, 0.0 - a) for m, (x, y, a) in st.pose.items()}
+    structure = replace(st, limbs=limbs, pose=pose, forward=(st.forward[0], 0.0 - st.forward[1]))
+    return Synthesized({m: name(r) for m, r in made.roles.items()}, gait, structure)
+
+
+def _synthesize(config: Configuration, p: SynthParams) -> Synthesized:
+    """`synthesize` for one of a mirror pair."""
     st = analyse(config)
     if st.ring:
         return _ring_gait(st, p)
@@ -483,9 +538,14 @@ def synthesize(config: Configuration, params: SynthParams | None = None) -> Synt
               if {limb.side for limb in st.limbs if limb.spine_index == i} >= {"left", "right"}}
     roles: dict[int, str] = {}
     waves: dict[str, dict[str, JointWave]] = {}
+    ref = _reference_side(st)
+    hand = 1.0 if ref == "right" else -1.0  # a mirror image negates every yaw
 
     def step(index: int, side: str) -> float:
-        return index * p.limb_lag + (p.side_phase if side == "right" else 0.0)
+        if side == "axial":
+            return index * p.limb_lag
+        return index * p.limb_lag + (p.ref_phase if side == ref else
+                                     p.ref_phase + p.side_phase)
 
     for i, m in enumerate(st.spine):
         name = roles[m] = f"spine_{i}"
@@ -494,13 +554,13 @@ def synthesize(config: Configuration, params: SynthParams | None = None) -> Synt
             yaw = _wave(0.0, 0.0, 0.0)
             hub_index = i if _sign(c) > 0 else i + 1  # junction of its passive cube
             if hub_index in girdles:
-                yaw = _wave(_sign(c) * p.spine_yaw_deg, 0.0, step(hub_index, "left")
-                            + p.girdle_phase)
+                yaw = _wave(hand * _sign(c) * p.spine_yaw_deg, 0.0,
+                            step(hub_index, _OTHER[ref]) + p.girdle_phase)
             amp = p.paired_pitch_deg if hub_index in paired else pitch_amp
             waves[name] = {"pitch": _wave(_sign(c) * amp, 0.0, -i * p.spine_lag),
                            "yaw": yaw}
         else:
-            waves[name] = _step_waves(st.pose[m], fwd, step(i, "left"), p)
+            waves[name] = _step_waves(st.pose[m], fwd, step(i, _OTHER[ref]), p)
     for k, limb in enumerate(st.limbs):
         for j, m in enumerate(limb.modules):
             name = roles[m] = f"limb_{k}_{limb.side}_{j}"
@@ -523,6 +583,28 @@ def synthesize(config: Configuration, params: SynthParams | None = None) -> Synt
     gait = Gait(p.period_s, {r: waves[r] for r in ordered.values()}, roles[heading_module],
                 heading_deg)
     return Synthesized(ordered, gait, st)
+
+
+_OTHER = {"left": "right", "right": "left"}
+
+
+def _reference_side(st: Structure) -> str:
+    """The side whose limbs step at `ref_phase` against the spine wave (the other side half a
+    cycle later): the side of the rearmost limbs off the heading, or where limbs sit on both
+    sides there, the side with more limb modules, else the right. So a limb's phase follows
+    from where it is, not from which side it is on: keying it to "left" had made one of a
+    mirror pair move and the other not in 51 of the 127 pairs of five-module trees."""
+    sided = [limb for limb in st.limbs if limb.side != "axial"]
+    if not sided:
+        return "right"
+    rear = min(limb.spine_index for limb in sided)
+    at_rear = {limb.side for limb in sided if limb.spine_index == rear}
+    if len(at_rear) == 1:
+        return at_rear.pop()
+    count = {s: sum(len(limb.modules) for limb in sided if limb.side == s) for s in _OTHER}
+    if count["left"] != count["right"]:
+        return max(count, key=count.get)
+    return "right"
 
 
 def _step_waves(pose_m, fwd, phase: float, p: SynthParams,

@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from conro_mj.control.gait import run_gait
-from conro_mj.control.synthesis import SynthParams, analyse, synthesize
+from conro_mj.control.synthesis import SynthParams, analyse, mirror, synthesize
 from conro_mj.robot import shapes
 from conro_mj.robot.configuration import Configuration, Connection
 from conro_mj.runs.pipeline import discover_links, sense
+from conro_mj.topology.canonical import canonical_key
 from conro_mj.topology.enumerate import from_configuration, random_tree, relabelled, ring
 
 
@@ -82,6 +83,69 @@ def test_a_relabelled_copy_walks_the_identical_distance():
         syn = synthesize(found)
         distances.append(run_gait(sensed.sim, syn.gait, syn.roles, 1.0).distance_m)
     assert distances[0] == distances[1]
+
+
+def _wave_vector(w):
+    """A joint wave as (offset, complex amplitude): equal = the same motion."""
+    return (w.offset, w.amplitude * complex(math.cos(2 * math.pi * w.phase),
+                                            math.sin(2 * math.pi * w.phase)))
+
+
+def _mirror_role(role):
+    return "_".join({"left": "right", "right": "left"}.get(x, x) for x in role.split("_"))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_a_mirror_image_gets_the_mirrored_gait(seed):
+    config = random_tree(4 + seed, 100 + seed)
+    other = mirror(config)  # the same module IDs, ports 2 and 4 swapped
+    if canonical_key(other) == canonical_key(config):
+        pytest.skip("a shape that is its own mirror image")
+    a, b = synthesize(config), synthesize(other)
+    assert b.roles == {m: _mirror_role(r) for m, r in a.roles.items()}
+    assert b.gait.heading_deg == pytest.approx(-a.gait.heading_deg, abs=1e-9)
+    assert (b.gait.period, b.gait.rolls) == (a.gait.period, a.gait.rolls)
+    for m, role in a.roles.items():
+        wa, wb = a.gait.roles[role], b.gait.roles[b.roles[m]]
+        oa, za = _wave_vector(wa["pitch"])
+        ob, zb = _wave_vector(wb["pitch"])
+        assert ob == pytest.approx(oa, abs=1e-12) and abs(zb - za) < 1e-9
+        oa, za = _wave_vector(wa["yaw"])
+        ob, zb = _wave_vector(wb["yaw"])
+        assert ob == pytest.approx(-oa, abs=1e-12) and abs(zb + za) < 1e-9
+    assert [lb.side for lb in b.structure.limbs] == [
+        {"left": "right", "right": "left"}.get(lb.side, lb.side) for lb in a.structure.limbs]
+
+
+def _spine_with_one_limb(port):
+    """A spine of three straight modules, one limb docked into the middle cube's port 2
+    (left of the heading) or 4 (right)."""
+    return Configuration({0: "conro", 1: "conro", 2: "conro", 3: "conro"}, (
+        Connection(1, 1, 0, 3), Connection(2, 1, 1, 3), Connection(3, 1, 1, port)))
+
+
+def test_a_mirror_image_walks_a_mirrored_path_of_the_same_length():
+    # (on contact-rich shapes float rounding, which is not mirror-symmetric, can grow over
+    # a run; this one stays exact)
+    runs = []
+    for config in (_spine_with_one_limb(2), _spine_with_one_limb(4)):
+        sensed, found = discovered(from_configuration(config))
+        syn = synthesize(found)
+        runs.append(run_gait(sensed.sim, syn.gait, syn.roles, 2.0))
+    assert runs[0].displacement_m > 0.01
+    assert runs[1].displacement_m == pytest.approx(runs[0].displacement_m, rel=1e-6)
+    assert runs[1].distance_m == pytest.approx(runs[0].distance_m, rel=1e-6)
+
+
+def test_a_single_limb_steps_at_the_same_phase_on_either_side():
+    phases = []
+    for port in (2, 4):
+        syn = synthesize(_spine_with_one_limb(port))
+        (limb,) = syn.structure.limbs
+        phases.append((limb.side, syn.gait.roles[syn.roles[3]]["pitch"].phase
+                       - syn.gait.roles[syn.roles[1]]["pitch"].phase))
+    assert {side for side, _ in phases} == {"left", "right"}
+    assert _same_phase(phases[0][1], phases[1][1])
 
 
 def _limb_pitch_phases(syn):
