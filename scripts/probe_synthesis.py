@@ -31,9 +31,9 @@ import numpy as np
 
 from conro_mj.control import catalog as cat
 from conro_mj.control.gait import run_gait
-from conro_mj.control.synthesis import SynthParams, synthesize
+from conro_mj.control.synthesis import SynthParams, mirror, synthesize
 from conro_mj.robot import shapes
-from conro_mj.runs.pipeline import discover_links, robot_extent, sense
+from conro_mj.runs.pipeline import discover_links, robot_extent, sense, walk
 from conro_mj.topology import identification as ident
 from conro_mj.topology.enumerate import enumerate_configurations, from_configuration
 
@@ -66,6 +66,7 @@ def walk_assembly(assembly, seconds: float, params: SynthParams):
 
 def probe_trees(n: int, seconds: float, every: int, params: SynthParams, verbose: bool):
     configs = buildable(n)[::every]
+    keys = [ident.canonical_key(c) for c in configs]
     rows, t0 = [], time.perf_counter()
     for k, c in enumerate(configs):
         try:
@@ -83,25 +84,34 @@ def probe_trees(n: int, seconds: float, every: int, params: SynthParams, verbose
     print(f"{n} modules: {moved}/{len(rows)} moved ({moved / len(rows):.0%}), "
           f"tipped {sum(r['tipped'] for r in rows)}, median {ratio:.2f} lengths, "
           f"{time.perf_counter() - t0:.0f} s", flush=True)
+    print(f"  mirror pairs (both probed): {_mirror_pairs(keys, configs, rows)}", flush=True)
     return moved / len(rows)
 
 
-CATALOG_DISTANCE = {"quadruped": 2.801, "hexapod": 2.438, "snake6": 1.498, "snake8": 2.663,
-                    "loop8": 7.752}  # README table, 20 s
+def _mirror_pairs(keys, configs, rows) -> str:
+    """How many mirror pairs moved both, one, or neither: a gait that is not mirrored with its
+    shape shows as pairs where one moves and the other not (the host cable's port is not
+    mirrored, so a few may differ honestly)."""
+    where = {k: i for i, k in enumerate(keys)}
+    counts = {"both": 0, "one": 0, "neither": 0}
+    for i, c in enumerate(configs):
+        j = where.get(ident.canonical_key(mirror(c)))
+        if j is None or j <= i:
+            continue
+        both = rows[i]["moved"] + rows[j]["moved"]
+        counts[("neither", "one", "both")[both]] += 1
+    return ", ".join(f"{k} {v}" for k, v in counts.items())
 
 
 def probe_catalog(seconds: float, params: SynthParams):
+    """Each catalog shape's synthesized gait against its catalog gait, both run here."""
     catalog = cat.load_catalog()
-    for name, ref in CATALOG_DISTANCE.items():
-        assembly = shapes.BUILDERS[name]()
-        sensed = sense(assembly)
-        found = discover_links(sensed).configuration()
-        assert ident.identify(found, catalog).match == name
-        syn = synthesize(found, params)
-        r = run_gait(sensed.sim, syn.gait, syn.roles, seconds)
-        target = ref * seconds / 20.0
-        print(f"{name:10s} dist {r.distance_m:6.3f} disp {r.displacement_m:6.3f} "
-              f"catalog {target:.3f} -> {r.distance_m / target:5.0%} tipped {r.tipped}",
+    for e in sorted(catalog, key=lambda e: e.name):
+        a = e.data.assembly
+        ref = walk(a, seconds, catalog).walk.distance_m
+        r = walk(a, seconds, catalog, gait_source="synthesized", synth_params=params).walk
+        print(f"{e.name:10s} dist {r.distance_m:6.3f} disp {r.displacement_m:6.3f} "
+              f"catalog {ref:.3f} -> {r.distance_m / ref:5.0%} tipped {r.tipped}",
               flush=True)
 
 

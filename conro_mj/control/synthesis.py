@@ -7,7 +7,7 @@ small shared parameter vector (`SynthParams`): spine modules carry a travelling 
 lags along the spine, limbs a step cycle (lift/plant with the pitch joint, swing with the yaw
 joint) whose phase follows their place on the spine and their side, a ring rolls with a
 travelling wave of its pitch joints, and a long straight chain sidewinds (yaw and pitch waves a
-quarter cycle apart).
+quarter cycle apart). A shape's mirror image gets the mirrored gait.
 
 Structure: a module is a segment between two junctions, its passive cube (ports 2-4, with
 the active ends docked into it) and its active end. The spine is the path of segments with
@@ -69,7 +69,8 @@ class SynthParams:
     side_phase: float = 0.5  # step phase of the limbs on the far side from the reference
     # side's (antiphase)
     ref_phase: float = 0.3  # step phase of the reference side's limbs (`_reference_side`)
-    # against the spine wave; measured over all five-module trees, 0.5 moved 140, 0.3 158
+    # against the spine wave; of the 261 five-module trees 0.5 moved 140, 0.25 143, 0.3 158,
+    # 0.35 152 (measured before mirror pairs were made to share one gait; after: 159)
     ring_pitch_deg: float = 25.0  # ring travelling-wave amplitude around -360/n
     ring_waves: float = -1.0  # waves around the ring (phase lag per link = ring_waves / n)
     ring_two_waves_modules: float = 6.0  # rings this small roll with two waves, the other
