@@ -66,12 +66,20 @@ def tuned_sample(k, evals, workers):
 
 
 def catalog_shapes(evals, workers, names=None):
-    """Zero-shot and tuned synthesized gait against the catalog gait. Tuned: CMA-ES over the
-    synthesized gait's waves (period, per role and joint amplitude, offset, phase), the way
-    `conro-mj tune NAME --start synthesized` does, 2 perturbed starts of the full 20 s."""
+    """Zero-shot and tuned synthesized gait against the catalog gait. Tuned: CMA-ES from the
+    synthesized gait, 2 perturbed starts of the full 20 s per candidate. A shape with limbs
+    is tuned over its waves (period, per role and joint amplitude, offset, phase), as
+    `conro-mj tune NAME --start synthesized` does: its shared parameters bind every limb to
+    one step. A ring or chain is tuned over the synthesis parameters, as `conro-mj learn`
+    does: every link shares one template there, and free waves break it (measured on loop6:
+    300 candidates over its waves ended tipped from the nominal start, over its parameters
+    at 10.56 m)."""
+    from conro_mj.control import synthesis
+
     print("\n## Catalog shapes: synthesized gait vs catalog gait, 20 s distance along heading")
-    print(f"tuned: CMA-ES over the synthesized gait's waves, {evals} candidates x 2 perturbed "
-          f"starts of {SECONDS:g} s, then the nominal start")
+    print(f"tuned: CMA-ES from the synthesized gait, {evals} candidates x 2 perturbed starts of "
+          f"{SECONDS:g} s, then the nominal start; over the waves (shapes with limbs) or the "
+          f"synthesis parameters (rings, chains)")
     catalog = cat.load_catalog()
     print(f"{'robot':>10} {'catalog_m':>10} {'zero_m':>8} {'zero/cat':>9} {'tuned_m':>8} "
           f"{'tuned/cat':>10} {'tipped':>7}  targets: zero >= 0.4, tuned >= 1.0")
@@ -81,16 +89,19 @@ def catalog_shapes(evals, workers, names=None):
         a = e.data.assembly
         ref = pipeline.walk(a, SECONDS, catalog).walk.distance_m
         zero = pipeline.walk(a, SECONDS, catalog, gait_source="synthesized").walk.distance_m
-        tuned_m, tipped = float("nan"), "-"
+        tuned_m, tipped, space = float("nan"), "-", ""
         if evals:
-            target = tune.target_for(a, catalog, e.name, start="synthesized")
+            target = tune.target_for(a, catalog, e.name, synthesize=True)
+            if synthesis.analyse(target.configuration).limbs:
+                target = tune.target_for(a, catalog, e.name, start="synthesized")
+            space = "params" if target.kind == "synthesized" else "waves"
             best = tune.tune(target, evals=evals, seconds=SECONDS, seeds=2, workers=workers,
                              progress=True)
             run = tune.run_trial(tune.Trial(target.assembly, target.mapping, best.gait,
                                             SECONDS, None))
             tuned_m, tipped = run.get("distance_m", float("nan")), run.get("tipped", True)
         print(f"{e.name:>10} {ref:>10.3f} {zero:>8.3f} {zero / ref:>9.2f} {tuned_m:>8.3f} "
-              f"{tuned_m / ref:>10.2f} {tipped!s:>7}")
+              f"{tuned_m / ref:>10.2f} {tipped!s:>7}  {space}")
 
 
 def long_chains(sizes):
