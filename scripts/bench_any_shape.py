@@ -60,6 +60,11 @@ def tuned_sample(k, evals, workers):
     rows = engine.map_tasks(atlas.run_shape, tasks, workers=workers, progress=True,
                             desc="tuned sample")
     ok = [r for r in rows if isinstance(r, dict)]
+    for r in ok:
+        if not r["moved"]:
+            print(f"  not moved: shape {r['index']} {r['key'][:16]}... length "
+                  f"{r['robot_length_m']:.3f} m, displacement {r['displacement_m']:.3f} m, "
+                  f"along the heading {r['distance_m']:.3f} m, tipped {r['tipped']}")
     moved = sum(r["moved"] for r in ok)
     print(f"shapes {len(rows)}, moved {moved} ({moved / len(rows):.3f}; target >= 0.9), "
           f"failed {len(rows) - len(ok)}, wall {time.perf_counter() - t0:.0f} s")
