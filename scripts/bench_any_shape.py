@@ -7,8 +7,8 @@
 Sections:
   zero        zero-shot synthesized gait, 20 s, on every straight-buildable 5- and 6-module tree
   tuned       CMA-ES (at most 100 candidates of 10 s) on a seeded sample of 40 six-module trees
-  catalog     synthesized gait on the catalog shapes vs the catalog gait (zero-shot, and its
-              waves tuned with 300 candidates of 20 s)
+  catalog     synthesized gait on the catalog shapes vs the catalog gait (zero-shot, and tuned
+              from it with 300 candidates of 20 s)
   long        synthesized gait on snake30, snake60, snake100 for 20 s
   robust      every catalog gait from 10 seeded perturbed starts, and at friction 0.3 and 1.0
   throughput  atlas simulations per second on all cores vs cores x bare single-core MuJoCo

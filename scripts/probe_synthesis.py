@@ -10,13 +10,13 @@ the long chains.
     python scripts/probe_synthesis.py --sizes 4 5 --seconds 20 [--every 3] [--catalog] [--long]
     python scripts/probe_synthesis.py --set spine_lag=0.25 --set period_s=0.5 ...
 
-Measured with the default SynthParams (2026-12-14, 20 s, one process):
-4 modules 30/55 moved (55%); 5 modules 129/261 (49%); 6 modules, every 4th, 125/319 (39%).
-Catalog shapes, synthesized distance along its heading vs the catalog gait's: quadruped
-4.22 m (151%), hexapod 2.50 m (103%), snake6 2.26 m (151%), snake8 3.06 m (115%), loop8
-3.95 m (51%). Long chains: snake30 0.91 m, snake60 0.28 m (tipped), snake100 0.05 m.
-One-parameter changes tried on all 261 five-module trees, none better: legged_pitch_deg 20
-(44%) / 38 (47%), spine_yaw_deg 25 (46%), plant_deg 5 (49%).
+Measured with the defaults of 2026-12-14 (20 s, one process): 4 modules 30/55 moved (55%);
+5 modules 129/261 (49%); 6 modules, every 4th, 125/319 (39%). One-parameter changes then
+tried on all 261 five-module trees, none better: legged_pitch_deg 20 (44%) / 38 (47%),
+spine_yaw_deg 25 (46%), plant_deg 5 (49%). With today's defaults (2026-12-15: 25 deg lift,
+the rear-limb step phase at 0.3, mirrored gaits) the atlas (its length is the footprint's
+longer side) counts 159/261 five-module and 707/1274 six-module trees as moved; the
+ref_phase scan is in synthesis.py.
 """
 
 from __future__ import annotations
@@ -90,8 +90,8 @@ def probe_trees(n: int, seconds: float, every: int, params: SynthParams, verbose
 
 def _mirror_pairs(keys, configs, rows) -> str:
     """How many mirror pairs moved both, one, or neither: a gait that is not mirrored with its
-    shape shows as pairs where one moves and the other not (the host cable's port is not
-    mirrored, so a few may differ honestly)."""
+    shape shows as pairs where one moves and the other not (a few may differ anyway: the
+    host cable's port is not mirrored, and float rounding is not mirror-symmetric)."""
     where = {k: i for i, k in enumerate(keys)}
     counts = {"both": 0, "one": 0, "neither": 0}
     for i, c in enumerate(configs):
