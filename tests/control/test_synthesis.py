@@ -118,8 +118,8 @@ def test_a_mirror_image_gets_the_mirrored_gait(seed):
 
 
 def _spine_with_one_limb(port):
-    """A spine of three straight modules, one limb docked into the middle cube's port 2
-    (left of the heading) or 4 (right)."""
+    """A spine of three straight modules, one limb docked into the middle cube's port 2 or
+    port 4: the same shape on either side, mirror images of each other."""
     return Configuration({0: "conro", 1: "conro", 2: "conro", 3: "conro"}, (
         Connection(1, 1, 0, 3), Connection(2, 1, 1, 3), Connection(3, 1, 1, port)))
 
