@@ -62,7 +62,7 @@ def tuned_sample(k, evals, workers):
     ok = [r for r in rows if isinstance(r, dict)]
     for r in ok:
         if not r["moved"]:
-            print(f"  not moved: shape {r['index']} {r['key'][:16]}... length "
+            print(f"  not moved: six-module tree {r['index']} (atlas order), length "
                   f"{r['robot_length_m']:.3f} m, displacement {r['displacement_m']:.3f} m, "
                   f"along the heading {r['distance_m']:.3f} m, tipped {r['tipped']}")
     moved = sum(r["moved"] for r in ok)
