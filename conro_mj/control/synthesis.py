@@ -486,17 +486,23 @@ def synthesize(config: Configuration, params: SynthParams | None = None) -> Synt
     return _synthesize(config, p)
 
 
-_SWAPPED_PORT = {2: 4, 4: 2}
+def _mirror_port(port: int) -> int:
+    """A port seen in the mirror: 2 and 4 swap, 1 and 3 stay."""
+    return {2: 4, 4: 2}.get(port, port)
+
+
+def _mirror_side(word: str) -> str:
+    """A side (or a word of a role name) seen in the mirror: left and right swap."""
+    return _OTHER.get(word, word)
 
 
 def mirror(config: Configuration) -> Configuration:
     """The configuration's mirror image: every port 2 is a port 4 and back (the module is
     symmetric about its x-z plane, so this is the same robot seen in a mirror)."""
-    def port(q: int) -> int:
-        return _SWAPPED_PORT.get(q, q)
-    connections = tuple(replace(c, port_a=port(c.port_a), port_b=port(c.port_b))
+    connections = tuple(replace(c, port_a=_mirror_port(c.port_a), port_b=_mirror_port(c.port_b))
                         for c in config.connections)
-    anchor = None if config.anchor is None else (config.anchor[0], port(config.anchor[1]))
+    anchor = (None if config.anchor is None
+              else (config.anchor[0], _mirror_port(config.anchor[1])))
     return replace(config, connections=connections, anchor=anchor)
 
 
@@ -504,8 +510,7 @@ def _mirrored(made: Synthesized) -> Synthesized:
     """A synthesized gait and structure seen in the mirror: yaw waves and the heading
     negated, left and right swapped, poses reflected across the first module's x axis."""
     def name(role: str) -> str:
-        parts = role.split("_")
-        return "_".join(_OTHER.get(x, x) for x in parts)
+        return "_".join(_mirror_side(x) for x in role.split("_"))
 
     def flip(joints: dict[str, JointWave]) -> dict[str, JointWave]:
         out = dict(joints)
@@ -517,8 +522,8 @@ def _mirrored(made: Synthesized) -> Synthesized:
     g, st = made.gait, made.structure
     gait = replace(g, roles={name(r): flip(j) for r, j in g.roles.items()},
                    heading_role=name(g.heading_role), heading_deg=0.0 - g.heading_deg)
-    limbs = tuple(replace(limb, side=_OTHER.get(limb.side, limb.side),
-                          port=_SWAPPED_PORT.get(limb.port, limb.port)) for limb in st.limbs)
+    limbs = tuple(replace(limb, side=_mirror_side(limb.side), port=_mirror_port(limb.port))
+                  for limb in st.limbs)
     pose = {m: (x, 0.0 - y, 0.0 - a) for m, (x, y, a) in st.pose.items()}
     structure = replace(st, limbs=limbs, pose=pose, forward=(st.forward[0], 0.0 - st.forward[1]))
     return Synthesized({m: name(r) for m, r in made.roles.items()}, gait, structure)
