@@ -267,15 +267,17 @@ def _tune_budget(args) -> dict:
             "seeds": _positive_int(args.seeds, "--seeds"),
             "seconds": args.seconds,  # (checked by its argparse type, _seconds)
             "seed": args.seed, "workers": args.workers, "address": args.address,
-            "progress": not args.json, "sigma0": args.sigma,
+            "progress": not args.json, "sigma0": args.sigma, "objective": args.objective,
             "friction": [_friction(f) for f in args.friction] if args.friction else None}
 
 
 def _tune_info(target, best, written) -> dict:
-    return {"robot": target.name, "gait_source": target.kind,
+    return {"robot": target.name, "gait_source": target.kind, "objective": best.objective,
             "start_score": round(best.start_score, 4), "score": round(best.score, 4),
             "evaluations": best.evaluations, "history": [round(h, 4) for h in best.history],
             "distances_m": [round(r.get("distance_m", float("nan")), 3) for r in best.runs],
+            "displacements_m": [round(r.get("displacement_m", float("nan")), 3)
+                                for r in best.runs],
             "written": written, "gait": best.gait}
 
 
@@ -307,7 +309,8 @@ def cmd_learn(args) -> int:
     entry = {"name": args.name,
              "description": f"Learned from {Path(args.robot).name}: a gait synthesized from "
              f"the discovered structure, tuned by CMA-ES ({best.evaluations} candidates x "
-             f"{args.seeds} perturbed starts of {args.seconds:g} s, seed {args.seed}).",
+             f"{args.seeds} perturbed starts of {args.seconds:g} s, seed {args.seed}, "
+             f"scoring {args.objective}).",
              "assembly": target.assembly,
              "roles": {str(m): r for m, r in sorted(target.mapping.items())},
              "gait": best.gait}
@@ -473,6 +476,8 @@ def _robot_arg(p) -> None:
 
 def _batch_args(p, evals: int, seconds: float, seeds: int) -> None:
     """The options every tuning command shares."""
+    from conro_mj.runs.tune import OBJECTIVES
+
     p.add_argument("--evals", type=int, default=evals,
                    help=f"CMA-ES candidates, the start included (default {evals})")
     p.add_argument("--seconds", type=_seconds, default=seconds,
@@ -488,6 +493,9 @@ def _batch_args(p, evals: int, seconds: float, seeds: int) -> None:
     p.add_argument("--friction", type=float, nargs="+", default=None, metavar="F",
                    help="floor friction of every run (default 0.3); several values score "
                    "every start on each floor")
+    p.add_argument("--objective", choices=OBJECTIVES, default="heading",
+                   help="what a run scores: distance along the gait's heading, straying "
+                   "penalised (default), or displacement in any direction (the atlas's)")
     p.add_argument("--sigma", type=float, default=None,
                    help="initial CMA-ES step as a fraction of each parameter's range (default "
                    "0.05 for a catalog gait, 0.15 for synthesis parameters)")

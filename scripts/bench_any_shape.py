@@ -6,7 +6,8 @@
 
 Sections:
   zero        zero-shot synthesized gait, 20 s, on every straight-buildable 5- and 6-module tree
-  tuned       CMA-ES (at most 100 candidates of 10 s) on a seeded sample of 40 six-module trees
+  tuned       CMA-ES (at most 100 candidates of 10 s, scored by displacement as the atlas
+              counts) on a seeded sample of 40 six-module trees
   catalog     synthesized gait on the catalog shapes vs the catalog gait (zero-shot, and tuned
               from it with 300 candidates of 20 s)
   long        synthesized gait on snake30, snake60, snake100 for 20 s
@@ -47,8 +48,9 @@ def zero_shot(sizes, limit, workers):
 
 
 def tuned_sample(k, evals, workers):
-    print(f"\n## Tuned: CMA-ES, at most {evals} candidates of {atlas.TUNE_SECONDS:g} s each, "
-          f"on a seeded sample of {k} six-module trees, then 20 s")
+    print(f"\n## Tuned: CMA-ES, at most {evals} candidates of {atlas.TUNE_SECONDS:g} s each "
+          f"scored by {atlas.TUNE_OBJECTIVE}, on a seeded sample of {k} six-module trees, "
+          f"then 20 s")
     configs = atlas.shapes_of(6)
     sample = sorted(random.Random(0).sample(range(len(configs)), k))
     from conro_mj.topology.identification import canonical_key

@@ -72,3 +72,16 @@ def test_tune_command_writes_the_catalog_file(catalog_dir, capsys):
     assert after["gait"] == info["gait"]
     assert after["assembly"] == before["assembly"] and after["roles"] == before["roles"]
     cat.load_catalog(catalog_dir)  # still a valid catalog
+
+
+def test_tune_command_takes_an_objective(catalog_dir, capsys):
+    code = cli.main(["tune", "snake6", "--evals", "1", "--seconds", "1", "--seeds", "1",
+                     "--catalog", str(catalog_dir), "--objective", "displacement", "--json"])
+    assert code == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["objective"] == "displacement"
+    # one start, no tipping or tilt in 1 s of snake6: the score is the displacement
+    assert info["score"] == pytest.approx(info["displacements_m"][0], abs=1e-3)
+    assert info["displacements_m"][0] > info["distances_m"][0]
+    assert cli.main(["tune", "snake6", "--objective", "speed"]) == 2
+    assert "--objective" in capsys.readouterr().err

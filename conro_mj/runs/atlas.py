@@ -4,8 +4,9 @@ It is the honest measure of how general the controller is. Each shape from
 `conro_mj.topology.enumerate` is built with the host cable on its first free port in canonical order
 (`enumerate.from_configuration`), goes through the whole pipeline (IR links, discovery,
 identification) and walks the gait synthesized from what discovery found, optionally tuned
-first by CMA-ES. A shape "moved" when its centre of mass travelled at least its own length
-(the longer side of its footprint, along or across its heading) without tipping.
+first by CMA-ES for displacement. A shape "moved" when its centre of mass travelled at
+least its own length (the longer side of its footprint, along or across its heading)
+without tipping.
 """
 
 from __future__ import annotations
@@ -17,14 +18,17 @@ from pathlib import Path
 from conro_mj.errors import InputError, check_number
 
 __all__ = [
-    "COLUMNS", "ShapeTask", "TUNE_SECONDS", "TUNE_SEEDS", "atlas", "run_shape", "shapes_of",
-    "summary", "write_csv",
+    "COLUMNS", "ShapeTask", "TUNE_OBJECTIVE", "TUNE_SECONDS", "TUNE_SEEDS", "atlas",
+    "run_shape", "shapes_of", "summary", "write_csv",
 ]
 
 COLUMNS = ("index", "key", "modules", "robot_length_m", "displacement_m", "distance_m",
            "tipped", "moved", "cost_of_transport", "tuned_evals", "error")
 TUNE_SECONDS = 10.0  # gait seconds per tuning run (the issue's budget: 100 x 10 s)
 TUNE_SEEDS = 1
+# the atlas counts displacement in any direction, so its tuning scores that, without the
+# heading objective's straightness penalties (see the README's tuned sample)
+TUNE_OBJECTIVE = "displacement"
 
 
 @dataclass(frozen=True)
@@ -61,7 +65,7 @@ def run_shape(task: ShapeTask) -> dict:
     if task.tune_evals > 0:
         target = tune.target_for(assembly, Catalog(), task.key, synthesize=True)
         best = tune.tune(target, evals=task.tune_evals, seconds=TUNE_SECONDS,
-                         seeds=TUNE_SEEDS, seed=task.seed, workers=0)
+                         seeds=TUNE_SEEDS, seed=task.seed, workers=0, objective=TUNE_OBJECTIVE)
         params, evals = synthesis.SynthParams.from_vector(best.vector), best.evaluations
     run = pipeline.walk(assembly, task.seconds, Catalog(), settle_s=task.settle_s,
                         gait_source="synthesized", synth_params=params)

@@ -2,10 +2,11 @@
 
 A candidate gait is run from K starts, each joint moved by up to pipeline.START_JITTER_DEG
 by its own seed, and scores the mean of the runs' scores less SPREAD_WEIGHT times their
-standard deviation: a gait that only works from one exact pose loses. A run's score is its
-centre-of-mass distance along the gait heading, less penalties for tipping, for tilting past
-TILT_MARGIN_DEG, for straying more than HEADING_MARGIN_DEG from the heading and for
-interpenetration.
+standard deviation: a gait that only works from one exact pose loses. A run's score is, by
+the objective, its centre-of-mass distance along the gait heading ("heading", the default:
+straying more than HEADING_MARGIN_DEG from the heading costs score too) or its horizontal
+displacement in any direction ("displacement", what the atlas counts), less penalties for
+tipping, for tilting past TILT_MARGIN_DEG and for interpenetration.
 
 What is tuned: for a catalog entry, every wave parameter of its gait (period, and per role
 and joint amplitude, offset, phase); for a shape the catalog does not know, the dozen
@@ -28,10 +29,10 @@ from conro_mj.errors import InputError
 from conro_mj.robot import module as mod
 
 __all__ = [
-    "DIVERGED_SCORE", "HEADING_MARGIN_DEG", "PERIOD_BOUNDS_S", "SETTLE_S", "SIGMA0",
-    "SPREAD_WEIGHT", "TILT_MARGIN_DEG", "TIP_PENALTY_M", "Target", "Trial", "TuneResult",
-    "rekeyed", "robust_score", "run_score", "run_trial", "start_seeds", "target_for", "tune",
-    "wave_vector", "waves_from_vector",
+    "DIVERGED_SCORE", "HEADING_MARGIN_DEG", "OBJECTIVES", "PERIOD_BOUNDS_S", "SETTLE_S",
+    "SIGMA0", "SPREAD_WEIGHT", "TILT_MARGIN_DEG", "TIP_PENALTY_M", "Target", "Trial",
+    "TuneResult", "check_objective", "rekeyed", "robust_score", "run_score", "run_trial",
+    "start_seeds", "target_for", "tune", "wave_vector", "waves_from_vector",
 ]
 
 TILT_MARGIN_DEG = 45.0  # tilting past this costs score (tipping is at gait.TIPPED_DEG)
@@ -44,6 +45,7 @@ DIVERGED_SCORE = -10.0  # the score of a run whose physics diverged
 SIGMA0 = {"catalog": 0.05, "synthesized": 0.15}
 SETTLE_S = 1.0
 PERIOD_BOUNDS_S = (0.3, 2.0)
+OBJECTIVES = ("heading", "displacement")  # what a run's score measures (module docstring)
 
 
 # --- what a candidate is ---------------------------------------------------------------------
@@ -204,29 +206,40 @@ def run_trial(trial: Trial) -> dict:
             "max_interpenetration_m": w.max_interpenetration_m}
 
 
-def run_score(r: dict) -> float:
-    """One run's score: distance along the heading less the penalties (module docstring)."""
+def check_objective(objective: str) -> str:
+    """The objective, if it is one of OBJECTIVES."""
+    if objective not in OBJECTIVES:
+        raise InputError(f"the tuning objective must be one of {', '.join(OBJECTIVES)}, got "
+                         f"{objective!r}")
+    return objective
+
+
+def run_score(r: dict, objective: str = "heading") -> float:
+    """One run's score: distance along the heading, or displacement, less the penalties
+    (module docstring)."""
+    check_objective(objective)
     if "diverged" in r:
         return DIVERGED_SCORE
-    s = r["distance_m"]
+    s = r["distance_m"] if objective == "heading" else r["displacement_m"]
     if r["tipped"]:
         s -= TIP_PENALTY_M
     if r["max_tilt_deg"] > TILT_MARGIN_DEG:
         s -= r["displacement_m"] * (r["max_tilt_deg"] - TILT_MARGIN_DEG) / 15
-    # a path that wanders off and comes back is not straight: the worst of the final heading
-    # error and the sideways excursion seen from the start
-    stray = math.degrees(math.atan2(r["max_lateral_m"], max(r["distance_m"], 0.05)))
-    off = max(r["heading_error_deg"], stray)
-    if off > HEADING_MARGIN_DEG:
-        s -= r["displacement_m"] * (off - HEADING_MARGIN_DEG) / 30
+    if objective == "heading":
+        # a path that wanders off and comes back is not straight: the worst of the final
+        # heading error and the sideways excursion seen from the start
+        stray = math.degrees(math.atan2(r["max_lateral_m"], max(r["distance_m"], 0.05)))
+        off = max(r["heading_error_deg"], stray)
+        if off > HEADING_MARGIN_DEG:
+            s -= r["displacement_m"] * (off - HEADING_MARGIN_DEG) / 30
     if r["max_interpenetration_m"] > 0.001:
         s -= 0.5
     return float(s)
 
 
-def robust_score(runs: list[dict]) -> float:
+def robust_score(runs: list[dict], objective: str = "heading") -> float:
     """Mean of the runs' scores less SPREAD_WEIGHT times their standard deviation."""
-    scores = np.array([run_score(r) for r in runs])
+    scores = np.array([run_score(r, objective) for r in runs])
     return float(scores.mean() - SPREAD_WEIGHT * scores.std())
 
 
@@ -236,7 +249,7 @@ def robust_score(runs: list[dict]) -> float:
 @dataclass
 class TuneResult:
     """The best gait found, its score and runs, the start's score, and every generation's
-    best score (evaluations counted in candidates, each over `seeds` starts)."""
+    best score (evaluations counted in candidates, each over `seeds` starts), by `objective`."""
 
     gait: dict
     score: float
@@ -245,6 +258,7 @@ class TuneResult:
     history: list[float]
     evaluations: int
     vector: np.ndarray = field(default=None, repr=False)  # the best parameters, unscaled
+    objective: str = "heading"  # what the scores measure (OBJECTIVES)
 
 
 def start_seeds(seed: int, k: int) -> list[list[int]]:
@@ -256,11 +270,12 @@ def start_seeds(seed: int, k: int) -> list[list[int]]:
 def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3,
          seed: int = 0, workers: int | None = None, address: str | None = None,
          popsize: int | None = None, sigma0: float | None = None, progress: bool = False,
-         friction: float | list[float] | None = None) -> TuneResult:
+         friction: float | list[float] | None = None,
+         objective: str = "heading") -> TuneResult:
     """CMA-ES over the target's parameters for at most `evals` candidates (the start
     included), each scored over `seeds` perturbed starts of `seconds` of gait, on a floor of
     `friction` (None: module.FLOOR_FRICTION; a list: every start on every one of them, so a
-    gait that only works on one floor loses too).
+    gait that only works on one floor loses too), by `objective` (OBJECTIVES).
 
     Same target, arguments and seed: same result, whatever `workers` or `address`."""
     from conro_mj.runs import engine
@@ -271,6 +286,7 @@ def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3
     if sigma0 is not None and not (math.isfinite(sigma0) and 0 < sigma0 <= 1):
         raise InputError(f"the CMA-ES step must be in (0, 1], a fraction of each range, got "
                          f"{sigma0}")
+    check_objective(objective)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # cma warns that matplotlib is missing
         import cma
@@ -290,7 +306,7 @@ def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3
         out = []
         for i, g in enumerate(gaits):
             runs = rows[i * len(starts):(i + 1) * len(starts)]
-            out.append((robust_score(runs), runs, g, xs[i]))
+            out.append((robust_score(runs, objective), runs, g, xs[i]))
         return out
 
     (best_score, best_runs, best_gait, best_x), = evaluate([x0])
@@ -311,4 +327,5 @@ def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3
             if score > best_score:
                 best_score, best_runs, best_gait, best_x = score, runs, g, x
         history.append(best_score)
-    return TuneResult(best_gait, best_score, best_runs, start_score, history, used, best_x)
+    return TuneResult(best_gait, best_score, best_runs, start_score, history, used, best_x,
+                      objective)

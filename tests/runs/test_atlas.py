@@ -42,6 +42,25 @@ def test_atlas_command_json_and_csv(tmp_path, capsys):
     assert len(out.read_text().splitlines()) == 1 + 3
 
 
+def test_atlas_tuning_scores_what_the_atlas_counts(monkeypatch):
+    from conro_mj.runs import tune
+
+    seen = []
+    real = tune.tune
+
+    def spy(target, **kw):
+        seen.append(kw)
+        return real(target, **kw)
+
+    monkeypatch.setattr(tune, "tune", spy)
+    monkeypatch.setattr(atlas, "TUNE_SECONDS", 1.0)
+    config = atlas.shapes_of(3)[0]
+    task = atlas.ShapeTask(0, "k", en.from_configuration(config).to_json(), 1.0, 0.3, 2, 0)
+    row = atlas.run_shape(task)
+    assert seen[0]["objective"] == "displacement" and seen[0]["evals"] == 2
+    assert row["tuned_evals"] == 2 and row["error"] == ""
+
+
 @pytest.mark.parametrize("kw", [{"n": 0}, {"n": 3, "seconds": -1.0}])
 def test_bad_atlas_arguments_are_refused(kw):
     with pytest.raises(InputError):

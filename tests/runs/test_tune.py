@@ -38,6 +38,18 @@ def test_run_score_penalises_tipping_and_straying():
         [base | {"distance_m": 0.5}, base | {"distance_m": 1.5}])
 
 
+def test_the_displacement_objective_scores_any_direction_and_still_penalises_tipping():
+    sideways = {"distance_m": 0.1, "displacement_m": 1.0, "heading_error_deg": 84.0,
+                "max_lateral_m": 1.0, "max_tilt_deg": 10.0, "tipped": False,
+                "max_interpenetration_m": 0.0}
+    assert tune.run_score(sideways, "displacement") == 1.0
+    assert tune.run_score(sideways) < 0.1  # the heading objective: along it, straying costs
+    tipped = sideways | {"tipped": True, "max_tilt_deg": 90.0}
+    assert tune.run_score(tipped, "displacement") < 1.0 - tune.TIP_PENALTY_M
+    with pytest.raises(InputError, match="objective"):
+        tune.run_score(sideways, "speed")
+
+
 def weak_snake_target():
     """snake6 with its gait's amplitudes halved: room to improve."""
     spec = cat.find(CATALOG, "snake6")
@@ -65,7 +77,16 @@ def test_a_seeded_search_improves_and_is_the_same_with_1_and_2_workers():
     assert runs[1].score == best.score and runs[1].gait == best.gait
 
 
-@pytest.mark.parametrize("kw", [{"evals": 0}, {"seeds": 0}, {"seconds": float("nan")}])
+def test_a_search_scores_by_its_objective():
+    best = tune.tune(weak_snake_target(), evals=3, seconds=1.0, seeds=1, seed=1, workers=0,
+                     objective="displacement")
+    assert best.objective == "displacement"
+    assert best.score == pytest.approx(tune.robust_score(best.runs, "displacement"))
+    assert best.score >= best.start_score
+
+
+@pytest.mark.parametrize("kw", [{"evals": 0}, {"seeds": 0}, {"seconds": float("nan")},
+                                {"objective": "speed"}])
 def test_bad_budgets_are_refused(kw):
     with pytest.raises(InputError):
         tune.tune(weak_snake_target(), **({"evals": 2, "seconds": 1.0, "seeds": 1} | kw))
