@@ -599,7 +599,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="modules per tree: every straight-buildable tree of N modules")
     at.add_argument("--seconds", type=_seconds, default=20.0, help="gait seconds (default 20)")
     at.add_argument("--tune", type=int, default=0, metavar="EVALS",
-                    help="tune each shape first with this many CMA-ES candidates of 10 s")
+                    help="tune each shape first with this many CMA-ES candidates of 10 s, "
+                    "scored by displacement")
     at.add_argument("--out", metavar="atlas.csv", help="write one row per shape")
     at.add_argument("--limit", type=int, default=None, help="only the first N shapes")
     at.add_argument("--seed", type=_seed, default=0, help="seed of the tuning")

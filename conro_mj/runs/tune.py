@@ -9,8 +9,8 @@ displacement in any direction ("displacement", what the atlas counts), less pena
 tipping, for tilting past TILT_MARGIN_DEG and for interpenetration.
 
 What is tuned: for a catalog entry, every wave parameter of its gait (period, and per role
-and joint amplitude, offset, phase); for a shape the catalog does not know, the dozen
-numbers of `synthesis.SynthParams`. CMA-ES works on these scaled to [0, 1]. The runs of a
+and joint amplitude, offset, phase); for a shape the catalog does not know, the two
+dozen numbers of `synthesis.SynthParams`. CMA-ES works on these scaled to [0, 1]. The runs of a
 generation go out through `conro_mj.runs.engine` (Ray), one task per (candidate, start).
 """
 
@@ -41,7 +41,7 @@ SPREAD_WEIGHT = 1.0  # score = mean - SPREAD_WEIGHT * std over the seeded starts
 TIP_PENALTY_M = 1.0  # score lost by a run that tips over
 DIVERGED_SCORE = -10.0  # the score of a run whose physics diverged
 # initial CMA-ES step, a fraction of each parameter's range: small when refining a catalog
-# gait's many waves, larger over the synthesis parameters' dozen numbers
+# gait's many waves, larger over the synthesis parameters' two dozen numbers
 SIGMA0 = {"catalog": 0.05, "synthesized": 0.15}
 SETTLE_S = 1.0
 PERIOD_BOUNDS_S = (0.3, 2.0)
