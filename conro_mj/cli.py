@@ -22,7 +22,7 @@ from conro_mj.errors import InputError
 from conro_mj.paths import VIDEO_SUFFIXES, check_output
 from conro_mj.physics.sim import PhysicsDiverged
 from conro_mj.robot import shapes
-from conro_mj.robot.assembly import Assembly, load_assembly
+from conro_mj.robot.assembly import Assembly, load_assembly, robots
 
 __all__ = [
     "EXIT_BAD_INPUT", "EXIT_DIVERGED", "EXIT_INTERRUPTED", "EXIT_UNKNOWN", "UsageError",
@@ -211,8 +211,8 @@ def _seconds(text: str) -> float:
     return value
 
 
-def _seed(text: str) -> int:
-    """argparse type of every --seed: a non-negative integer."""
+def _count(text: str) -> int:
+    """argparse type of every --seed and --workers: a non-negative integer."""
     try:
         value = int(text)
     except ValueError:
@@ -253,9 +253,9 @@ def cmd_tune(args) -> int:
     if args.json:
         print(json.dumps(info))
     else:
-        print(f"tuned {target.name} ({target.kind} gait): score {best.start_score:.3f} -> "
-              f"{best.score:.3f} after {best.evaluations} candidates x {args.seeds} starts of "
-              f"{args.seconds:g} s; best distances {info['distances_m']}")
+        print(f"tuned {target.name} ({target.kind} gait, scoring {best.objective}): score "
+              f"{best.start_score:.3f} -> {best.score:.3f} after {best.evaluations} candidates "
+              f"x {args.seeds} starts of {args.seconds:g} s; best {_measured(info)}")
         if written:
             print(f"wrote {written}")
     return 0
@@ -281,6 +281,13 @@ def _tune_info(target, best, written) -> dict:
             "written": written, "gait": best.gait}
 
 
+def _measured(info: dict) -> str:
+    """What the objective scored, run by run, for a line of text output."""
+    if info["objective"] == "displacement":
+        return f"displacements {info['displacements_m']} m"
+    return f"distances along the heading {info['distances_m']} m"
+
+
 NAME_CHARS = set("abcdefghijklmnopqrstuvwxyz0123456789_-")
 
 
@@ -299,6 +306,11 @@ def cmd_learn(args) -> int:
     if out.exists():
         raise UsageError(f"{out} already exists")
     assembly = robot_from_arg(args.robot)
+    parts = robots(assembly)
+    if len(parts) > 1:
+        others = ", ".join(str(m) for part in parts[1:] for m in part)
+        raise UsageError(f"{args.robot} holds {len(parts)} separate robots (modules {others} "
+                         f"are not docked to module {parts[0][0]}); a catalog entry is one robot")
     target = tune.target_for(assembly, catalog, args.name)
     if target.kind == "catalog":
         raise UsageError(f"{args.robot} is already in the catalog as {target.name!r}; "
@@ -324,8 +336,8 @@ def cmd_learn(args) -> int:
     if args.json:
         print(json.dumps(info))
     else:
-        print(f"learned {args.name}: score {best.start_score:.3f} -> {best.score:.3f}; "
-              f"best distances {info['distances_m']}; wrote {out}")
+        print(f"learned {args.name} (scoring {best.objective}): score "
+              f"{best.start_score:.3f} -> {best.score:.3f}; best {_measured(info)}; wrote {out}")
     return 0
 
 
@@ -333,6 +345,10 @@ def cmd_atlas(args) -> int:
     from conro_mj.runs import atlas
 
     _positive_int(args.modules, "--modules")
+    if args.limit is not None:
+        _positive_int(args.limit, "--limit")
+    if args.out:
+        check_output(args.out, "--out")
     if args.tune < 0:
         raise UsageError(f"--tune must be a non-negative number of evaluations, got {args.tune}")
     rows, info = atlas.atlas(args.modules, args.seconds, tune_evals=args.tune,
@@ -474,6 +490,14 @@ def _robot_arg(p) -> None:
                    f"({', '.join(shapes.BUILDERS)})")
 
 
+def _engine_args(p) -> None:
+    """Where the runs of a batch go (conro_mj.runs.engine)."""
+    p.add_argument("--workers", type=_count, default=None,
+                   help="runs at once (default: all CPUs of the Ray instance; 0: one after "
+                   "another in this process, without Ray)")
+    p.add_argument("--address", default=None, help="join the Ray cluster at this address")
+
+
 def _batch_args(p, evals: int, seconds: float, seeds: int) -> None:
     """The options every tuning command shares."""
     from conro_mj.runs.tune import OBJECTIVES
@@ -484,10 +508,8 @@ def _batch_args(p, evals: int, seconds: float, seeds: int) -> None:
                    help=f"gait seconds per run (default {seconds:g})")
     p.add_argument("--seeds", type=int, default=seeds,
                    help=f"perturbed starts per candidate (default {seeds})")
-    p.add_argument("--seed", type=_seed, default=0, help="seed of the search and the starts")
-    p.add_argument("--workers", type=int, default=None,
-                   help="runs at once (default: all CPUs of the Ray instance)")
-    p.add_argument("--address", default=None, help="join the Ray cluster at this address")
+    p.add_argument("--seed", type=_count, default=0, help="seed of the search and the starts")
+    _engine_args(p)
     p.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--friction", type=float, nargs="+", default=None, metavar="F",
@@ -525,7 +547,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "and each difference from the plan with its cause.")
     _robot_arg(d)
     d.add_argument("--loss", type=float, default=0.0, help="message loss rate in [0, 1)")
-    d.add_argument("--seed", type=_seed, default=0, help="seed of the loss draws")
+    d.add_argument("--seed", type=_count, default=0, help="seed of the loss draws")
     _friction_arg(d)
     d.add_argument("--json", action="store_true", help="print one JSON object")
     d.set_defaults(func=cmd_discover)
@@ -562,7 +584,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--video", metavar="OUT.mp4",
                    help="render a tracking-camera clip with MuJoCo's renderer (.mp4, .mkv, "
                    ".mov or .avi)")
-    w.add_argument("--seed", type=_seed, default=None,
+    w.add_argument("--seed", type=_count, default=None,
                    help="perturb the start pose (each joint up to 0.5 deg) with this seed")
     w.add_argument("--catalog-only", action="store_true",
                    help="walk only catalog shapes: an unknown one exits 3 instead of walking "
@@ -603,10 +625,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "scored by displacement")
     at.add_argument("--out", metavar="atlas.csv", help="write one row per shape")
     at.add_argument("--limit", type=int, default=None, help="only the first N shapes")
-    at.add_argument("--seed", type=_seed, default=0, help="seed of the tuning")
-    at.add_argument("--workers", type=int, default=None,
-                    help="runs at once (default: all CPUs of the Ray instance)")
-    at.add_argument("--address", default=None, help="join the Ray cluster at this address")
+    at.add_argument("--seed", type=_count, default=0, help="seed of the tuning")
+    _engine_args(at)
     at.add_argument("--json", action="store_true", help="print one JSON summary object")
     at.set_defaults(func=cmd_atlas)
 
@@ -640,7 +660,7 @@ def build_parser() -> argparse.ArgumentParser:
                     + ", ".join(named()) + ")")
     rc.add_argument("--seconds", type=_seconds, default=None,
                     help="run this long instead of the scenario's seconds")
-    rc.add_argument("--seed", type=_seed, default=None, help="instead of the scenario's seed")
+    rc.add_argument("--seed", type=_count, default=None, help="instead of the scenario's seed")
     rc.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
     rc.add_argument("--json", action="store_true", help="print one JSON object")
     rc.add_argument("--record", metavar="PATH", help="rerun recording path "
@@ -656,10 +676,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "the README.")
     sw.add_argument("spec", help="sweep spec JSON")
     sw.add_argument("--out", required=True, help="results CSV path")
-    sw.add_argument("--workers", type=int, default=None,
-                    help="runs at once (default: all CPUs of the Ray instance)")
-    sw.add_argument("--address", default=None, help="join the Ray cluster at this address")
-    sw.add_argument("--seed", type=_seed, default=None, help="overrides the spec's seed")
+    _engine_args(sw)
+    sw.add_argument("--seed", type=_count, default=None, help="overrides the spec's seed")
     sw.add_argument("--json", action="store_true", help="also print the rows as JSON")
     sw.set_defaults(func=cmd_sweep)
     return p

@@ -29,7 +29,8 @@ def test_bad_file_prints_one_error_line_and_exits_2(tmp_path):
     r = subprocess.run([sys.executable, "-m", "conro_mj.cli", "assemble", str(bad),
                         "--out", str(tmp_path / "x.xml")], capture_output=True, text=True)
     assert r.returncode == 2
-    assert r.stderr.strip().splitlines() == ["error: modules[0].id 0 is reserved for the host"]
+    assert r.stderr.strip().splitlines() == [
+        f"error: {bad}: modules[0].id 0 is reserved for the host"]
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "x.xml").exists()
 

@@ -52,6 +52,34 @@ def test_learn_refuses(args, fragment, catalog_dir, capsys):
         p.name for p in cat.CATALOG_DIR.glob("*.json"))
 
 
+def test_learn_refuses_a_scene_of_two_robots_before_tuning(tmp_path, catalog_dir, capsys):
+    plan = tmp_path / "two.json"
+    plan.write_text(json.dumps({"modules": [{"id": 1}, {"id": 2}, {"id": 3}],
+                                "docks": [{"active": 1, "passive": 2, "port": 3}],
+                                "host": {"module": 1, "port": 2}}))
+    code = cli.main(["learn", str(plan), "--name", "two", "--evals", "1",
+                     "--catalog", str(catalog_dir)])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "2 separate robots" in err and "modules 3 are not docked to module 1" in err
+    assert not (catalog_dir / "two.json").exists()
+
+
+@pytest.mark.parametrize("command", [["tune"], ["learn", "--name", "nohost"]])
+def test_tune_and_learn_refuse_a_robot_without_a_host_cable(command, tmp_path, catalog_dir,
+                                                           capsys):
+    plan = tmp_path / "nohost.json"
+    shapes.snake(3).save(plan)
+    raw = json.loads(plan.read_text())
+    del raw["host"]
+    plan.write_text(json.dumps(raw))
+    code = cli.main([command[0], str(plan), *command[1:], "--evals", "1",
+                     "--catalog", str(catalog_dir)])
+    assert code == 2
+    assert "no host cable" in capsys.readouterr().err
+    assert not (catalog_dir / "nohost.json").exists()
+
+
 def test_tune_write_needs_a_catalog_shape(tmp_path, catalog_dir, capsys):
     plan = tmp_path / "snake4.json"
     shapes.snake(4).save(plan)

@@ -20,7 +20,7 @@ from conro_mj.robot import module as mod
 
 __all__ = [
     "CONTROL_PERIOD", "MAX_SECONDS", "MONITOR_PERIOD", "TIPPED_DEG", "Gait", "JointWave",
-    "WalkResult", "heading_vector", "run_gait",
+    "WalkResult", "cost_of_transport", "heading_vector", "run_gait",
 ]
 
 TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
@@ -127,6 +127,18 @@ class WalkResult:
     times: np.ndarray = field(repr=False)
     heading: np.ndarray = field(default=None, repr=False)  # unit horizontal vector
     max_lateral_m: float = 0.0  # furthest the COM strays sideways from the heading line
+    mass_kg: float = 0.0  # of the driven modules
+
+    def cost_of_transport_over(self, metres: float) -> float:
+        """Mean power over m g v for a speed of `metres` in the run's time (inf when not
+        forward): `cost_of_transport` is this over `distance_m`."""
+        return cost_of_transport(self.mean_power_w, self.mass_kg, metres, self.seconds)
+
+
+def cost_of_transport(power_w: float, mass_kg: float, metres: float, seconds: float) -> float:
+    """Dimensionless cost of transport, mean mechanical power over m g v; inf when v <= 0."""
+    speed = metres / seconds if seconds > 0 else 0.0
+    return power_w / (mass_kg * -mod.GRAVITY[2] * speed) if speed > 1e-9 else math.inf
 
 
 def heading_vector(sim: Sim, module: int, heading_deg: float, rolls: bool = False
@@ -219,6 +231,7 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     power = energy / elapsed if elapsed > 0 else 0.0
     mass = sum(sim.model.body_mass[b] for m in mapping for b in sim.robot.modules[m].body.values())
     speed = along / elapsed if elapsed > 0 else 0.0
-    cot = power / (mass * -mod.GRAVITY[2] * speed) if speed > 1e-9 else math.inf
+    cot = cost_of_transport(power, mass, along, elapsed)
     return WalkResult(elapsed, along, total, err, speed, max_tilt > TIPPED_DEG, max_tilt, power,
-                      cot, max_pen, np.array(com_path), np.array(times), heading, lateral)
+                      cot, max_pen, np.array(com_path), np.array(times), heading, lateral,
+                      float(mass))

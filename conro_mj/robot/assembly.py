@@ -251,9 +251,13 @@ def load_assembly(path: str | Path) -> Assembly:
 
     Raises:
         AssemblyError: the file is missing, not JSON, or not a valid assembly (the message
-            names the entry).
+            names the file and the entry).
     """
-    return from_dict(read_json(Path(path), AssemblyError))
+    raw = read_json(Path(path), AssemblyError)
+    try:
+        return from_dict(raw)
+    except AssemblyError as e:
+        raise AssemblyError(f"{path}: {e}") from None
 
 
 # --- Validation -------------------------------------------------------------------------

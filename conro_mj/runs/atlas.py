@@ -6,7 +6,7 @@ It is the honest measure of how general the controller is. Each shape from
 identification) and walks the gait synthesized from what discovery found, optionally tuned
 first by CMA-ES for displacement. A shape "moved" when its centre of mass travelled at
 least its own length (the longer side of its footprint, along or across its heading)
-without tipping.
+without tipping; its cost of transport is over that displacement too.
 """
 
 from __future__ import annotations
@@ -75,7 +75,8 @@ def run_shape(task: ShapeTask) -> dict:
     return {"index": task.index, "key": task.key, "modules": len(assembly.modules),
             "robot_length_m": length, "displacement_m": w.displacement_m,
             "distance_m": w.distance_m, "tipped": bool(w.tipped), "moved": bool(moved),
-            "cost_of_transport": w.cost_of_transport, "tuned_evals": evals, "error": "",
+            "cost_of_transport": w.cost_of_transport_over(w.displacement_m),
+            "tuned_evals": evals, "error": "",
             "steps": round(run.sensed.sim.time / run.sensed.sim.model.opt.timestep)}
 
 
@@ -90,6 +91,9 @@ def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 
     from conro_mj.topology.identification import canonical_key
 
     seconds = check_number(seconds, "atlas seconds", low=0, strict=True)
+    if limit is not None and limit < 1:
+        raise InputError(f"an atlas limit keeps the first shapes: it must be at least 1, got "
+                         f"{limit}")
     t0 = time.perf_counter()
     configs = shapes_of(n)[:limit]
     tasks = [ShapeTask(i, canonical_key(c), from_configuration(c).to_json(),

@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from conro_mj.errors import InputError
+
 __all__ = ["EngineInfo", "TaskError", "map_tasks", "start", "stop"]
 
 
@@ -115,6 +117,8 @@ def map_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], *, workers: int | 
     Returns:
       A list as long as `tasks`.
     """
+    if workers is not None and workers < 0:
+        raise InputError(f"workers must be a non-negative number of runs at once, got {workers}")
     if workers == 0:
         bar = _bar(len(tasks), desc, progress)
         try:

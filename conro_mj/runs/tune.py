@@ -100,6 +100,7 @@ def target_for(assembly, catalog, name: str, synthesize: bool = False,
 
     if start not in ("catalog", "synthesized"):
         raise InputError(f"the start gait must be 'catalog' or 'synthesized', got {start!r}")
+    pipeline.require_host(assembly)
     sensed = pipeline.sense(assembly)
     found = pipeline.discover_links(sensed)
     who = ident.identify(found, catalog, down=sensed.down)

@@ -53,6 +53,13 @@ def test_caterpillar_wave_moves_along_the_heading():
                  3.0)
     assert r.distance_m > 0.1 and r.heading_error_deg < 20 and not r.tipped
     assert r.mean_power_w > 0 and np.isfinite(r.cost_of_transport)
+    # the cost of transport is power over m g v: four 115 g modules
+    assert r.mass_kg == pytest.approx(4 * 0.115, rel=0.05)
+    assert r.cost_of_transport == pytest.approx(
+        r.mean_power_w / (r.mass_kg * 9.81 * r.distance_m / r.seconds), rel=1e-3)
+    assert r.cost_of_transport_over(r.distance_m) == r.cost_of_transport
+    assert r.cost_of_transport_over(r.displacement_m) <= r.cost_of_transport
+    assert r.cost_of_transport_over(-0.1) == math.inf
 
 
 def test_control_hook_sees_the_commanded_clipped_targets():

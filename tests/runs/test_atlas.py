@@ -1,6 +1,7 @@
 """The atlas: every straight-buildable tree of N modules walks its synthesized gait on Ray."""
 
 import json
+import math
 
 import pytest
 
@@ -25,6 +26,8 @@ def test_a_tiny_atlas_is_the_same_table_with_1_and_2_workers():
     assert len({r["key"] for r in rows}) == 6
     for r in rows:
         assert r["moved"] == (r["displacement_m"] >= r["robot_length_m"] and not r["tipped"])
+        # over the displacement, what the atlas counts: finite whenever the shape moved
+        assert math.isfinite(r["cost_of_transport"]) == (r["displacement_m"] > 1e-6)
         assert r["robot_length_m"] > 0.1  # at least one module long
     assert info["shapes"] == 6 and info["moved"] == sum(r["moved"] for r in rows)
     assert info["fraction"] == pytest.approx(info["moved"] / 6, abs=1e-4)
@@ -61,7 +64,23 @@ def test_atlas_tuning_scores_what_the_atlas_counts(monkeypatch):
     assert row["tuned_evals"] == 2 and row["error"] == ""
 
 
-@pytest.mark.parametrize("kw", [{"n": 0}, {"n": 3, "seconds": -1.0}])
+@pytest.mark.parametrize("kw", [{"n": 0}, {"n": 3, "seconds": -1.0}, {"n": 3, "limit": 0},
+                                {"n": 3, "limit": -1}])
 def test_bad_atlas_arguments_are_refused(kw):
     with pytest.raises(InputError):
-        atlas.atlas(kw["n"], seconds=kw.get("seconds", 1.0))
+        atlas.atlas(kw["n"], seconds=kw.get("seconds", 1.0), limit=kw.get("limit"))
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--out", "{tmp}"], "is a directory"),
+    (["--out", "{tmp}/file.txt/atlas.csv"], "is a file, not a folder"),
+    (["--limit", "-1"], "--limit must be a positive integer"),
+    (["--workers", "-1"], "must be a non-negative integer"),
+])
+def test_atlas_command_refuses_bad_options_before_running(args, fragment, tmp_path, capsys,
+                                                          monkeypatch):
+    (tmp_path / "file.txt").write_text("x")
+    monkeypatch.setattr(atlas, "atlas", lambda *a, **k: pytest.fail("the atlas ran"))
+    code = cli.main(["atlas", "--modules", "2", *[a.format(tmp=tmp_path) for a in args]])
+    assert code == 2
+    assert fragment in capsys.readouterr().err

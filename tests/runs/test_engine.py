@@ -2,6 +2,7 @@
 
 import pytest
 
+from conro_mj.errors import InputError
 from conro_mj.runs import engine
 
 
@@ -19,6 +20,11 @@ def test_results_in_task_order_and_a_failure_is_a_value(workers):
     assert isinstance(err, engine.TaskError)
     assert str(err) == "ValueError: three is refused"
     assert "square_or_fail" in err.traceback
+
+
+def test_a_negative_number_of_workers_is_refused():
+    with pytest.raises(InputError, match="workers"):
+        engine.map_tasks(square_or_fail, [1], workers=-1)
 
 
 def test_no_tasks_gives_no_results():
