@@ -26,8 +26,6 @@ GUARD = 0.8  # each gait must keep at least this share of its README distance
 CATALOG = cat.load_catalog()
 
 
-
-
 def test_readme_table_lists_every_catalog_robot():
     assert set(README) == {e.name for e in CATALOG}
 
