@@ -316,22 +316,19 @@ def module_boxes(pose: np.ndarray, yaw: float = 0.0, pitch: float = 0.0) -> dict
 
 
 def box_penetration(a: Box, b: Box) -> float:
-    """Smallest overlap along the 15 separating axes; <= 0 means the boxes are apart."""
-    axes = [a.rotation[:, i] for i in range(3)] + [b.rotation[:, i] for i in range(3)]
-    axes += [np.cross(a.rotation[:, i], b.rotation[:, j]) for i in range(3) for j in range(3)]
-    d = b.center - a.center
-    depth = math.inf
-    for axis in axes:
-        n = np.linalg.norm(axis)
-        if n < 1e-9:
-            continue
-        axis = axis / n
-        ra = np.sum(a.half * np.abs(a.rotation.T @ axis))
-        rb = np.sum(b.half * np.abs(b.rotation.T @ axis))
-        depth = min(depth, ra + rb - abs(float(d @ axis)))
-        if depth <= 0:
-            return depth
-    return depth
+    """Smallest overlap along the 15 separating axes (the boxes' own axes and their cross
+    products); <= 0 means the boxes are apart."""
+    ra_axes, rb_axes = a.rotation.T, b.rotation.T  # rows: each box's axes
+    u, v = ra_axes[:, None, :], rb_axes[None, :, :]  # every pair (np.cross is slow here)
+    cross = np.stack([u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1],
+                      u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2],
+                      u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]], axis=-1)
+    axes = np.concatenate([ra_axes, rb_axes, cross.reshape(9, 3)])
+    n = np.linalg.norm(axes, axis=1)
+    axes = axes[n > 1e-9] / n[n > 1e-9, None]  # parallel edges give no axis
+    ra = np.abs(axes @ a.rotation) @ a.half
+    rb = np.abs(axes @ b.rotation) @ b.half
+    return float(np.min(ra + rb - np.abs(axes @ (b.center - a.center))))
 
 
 OVERLAP_TOLERANCE = 0.0005  # m: touching docked faces are not an overlap

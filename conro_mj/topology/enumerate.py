@@ -174,24 +174,28 @@ class _StraightGeometry:
         known = self.previous[parent]
         pose = g.child_pose(known[m][0], g.Edge(m, port, new, last.port_a, o), {})
         boxes = list(g.module_boxes(pose).values())
-        here = pose[:3, 3]
-        for other_pose, other_boxes in known.values():
-            if float(np.linalg.norm(other_pose[:3, 3] - here)) >= self.reach:
-                continue
-            for a in other_boxes:
-                for b in boxes:
-                    if _spheres_apart(a, b):
-                        continue  # disjoint bounding spheres: box_penetration would be <= 0
-                    if g.box_penetration(a, b) > g.OVERLAP_TOLERANCE:
-                        return True
+        centres = np.array([p[:3, 3] for p, _ in known.values()])
+        near = np.linalg.norm(centres - pose[:3, 3], axis=1) < self.reach
+        others = [a for (_, bs), close in zip(known.values(), near, strict=True) if close
+                  for a in bs]
+        # only pairs whose circumscribed spheres meet can overlap
+        for i, j in zip(*np.nonzero(_spheres_meet(others, boxes)), strict=True):
+            if g.box_penetration(others[i], boxes[j]) > g.OVERLAP_TOLERANCE:
+                return True
         self.current[index] = {**known, new: (pose, boxes)}
         return False
 
 
-def _spheres_apart(a, b) -> bool:
-    """Whether the boxes' circumscribed spheres are disjoint (then the boxes are too)."""
-    gap = float(np.linalg.norm(a.center - b.center))
-    return gap > float(np.linalg.norm(a.half)) + float(np.linalg.norm(b.half))
+def _spheres_meet(a: list, b: list) -> np.ndarray:
+    """len(a) x len(b): whether the boxes' circumscribed spheres meet (else the boxes are
+    apart too)."""
+    if not a or not b:
+        return np.zeros((len(a), len(b)), bool)
+    ca, cb = np.array([x.center for x in a]), np.array([x.center for x in b])
+    ra = np.linalg.norm(np.array([x.half for x in a]), axis=1)
+    rb = np.linalg.norm(np.array([x.half for x in b]), axis=1)
+    gap = np.linalg.norm(ca[:, None, :] - cb[None, :, :], axis=2)
+    return gap <= ra[:, None] + rb[None, :]
 
 
 def straight_buildable(
