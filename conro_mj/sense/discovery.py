@@ -266,10 +266,16 @@ class DiscoveryResult:
     def configuration(self) -> Configuration:
         """The robot without the host, in discovery order, anchored where the host cable is;
         every working IR link is belly-down relative (a belly-up/belly-down pair cannot
-        talk)."""
+        talk). Only the modules that links both ends reported join to the module on the
+        cable: a listed module no such link reaches (its view and its neighbour's disagree,
+        e.g. a latch opened during the search; or its list never came) is left out, as
+        `notes` says."""
+        links = self.connections()
         ids = tuple(self.order[1:])
-        return Configuration({i: MODULE_TYPE for i in ids}, tuple(self.connections()), ids,
-                             self.anchor())
+        if ids:
+            joined = _joined(ids[0], links)
+            ids = tuple(i for i in ids if i in joined)
+        return Configuration({i: MODULE_TYPE for i in ids}, tuple(links), ids, self.anchor())
 
     def to_json(self) -> dict:
         """Plain JSON-able dict (adjacency keys as strings, matrices as nested lists)."""
@@ -290,6 +296,21 @@ class DiscoveryResult:
             "notes": list(self.notes),
             "differences": list(self.differences),
         }
+
+
+def _joined(start: int, links: list[Connection]) -> set[int]:
+    """The modules that `links` join to `start`, itself included."""
+    near: dict[int, set[int]] = {}
+    for c in links:
+        near.setdefault(c.a, set()).add(c.b)
+        near.setdefault(c.b, set()).add(c.a)
+    seen, stack = {start}, [start]
+    while stack:
+        for n in near.get(stack.pop(), ()):
+            if n not in seen:
+                seen.add(n)
+                stack.append(n)
+    return seen
 
 
 def _faults(dead: Iterable[Fault] | Mapping[int, float] | None) -> list[Fault]:
@@ -351,7 +372,7 @@ def _result(modules: list[ListedModule], net: Network, since: LinkStats | None =
     links = linked_ports(modules, notes)
     c1 = build_configuration_matrix(modules, links)
     s = net.stats if since is None else _since(net.stats, since)
-    return DiscoveryResult(
+    result = DiscoveryResult(
         order=[m.id for m in modules],
         adjacency={m.id: (None if m.ids is None else list(m.ids)) for m in modules},
         C1=c1, C2=c1[4:, 4:].copy(),
@@ -359,6 +380,14 @@ def _result(modules: list[ListedModule], net: Network, since: LinkStats | None =
         link_time_s=net.now - started, complete=not missing and not not_reached, missing=missing,
         not_reached=not_reached, probes=s.idle_probe_retries, notes=notes, stats=s,
         routes={m.id: m.route for m in modules}, trace=net.trace or [])
+    joined = set(result.configuration().modules)
+    apart = [m.id for m in modules[1:] if m.ids is not None and m.id not in joined]
+    if apart:
+        named = ", ".join(map(str, apart))
+        result.notes.append(f"module{'s' * (len(apart) > 1)} {named} answered but no link "
+                            "both ends report joins it to the robot: left out of its "
+                            "configuration")
+    return result
 
 
 # --- Plan against discovery ---------------------------------------------------------------------

@@ -106,6 +106,19 @@ def test_loss_delays_but_detects():
     assert out.gone == [9] and 9 not in out.segments[-1].modules
 
 
+@pytest.mark.parametrize("robot, event", [("quadruped", {"undock": {"module": 9}}),
+                                           ("quadruped", {"kill": {"module": 7}}),
+                                           ("hexapod", {"undock": {"module": 7}})])
+def test_a_change_during_the_first_discovery_leaves_a_robot_that_walks(robot, event):
+    """Mid-search, a latch opens or a module dies: the lists then disagree (one end still
+    lists the other). The host walks the modules that links both ends report join."""
+    out = reconfigure.run_scenario(_scenario(robot, 3.0, [{"at": 1.0} | event]))
+    (seg,) = out.segments
+    (module,) = event[next(iter(event))].values()
+    assert module not in seg.modules and seg.gait_source == "synthesized"
+    assert out.rediscoveries[0].reason == "start"
+
+
 def test_same_seed_same_run():
     sc = _scenario("quadruped", 6.0, [{"at": 3.0, "undock": {"module": 9}}], seed=4)
     a, b = (reconfigure.run_scenario(sc).to_json() for _ in range(2))
