@@ -53,8 +53,11 @@ def robot_from_arg(name_or_file: str) -> Assembly:
 
 def cmd_assemble(args) -> int:
     from conro_mj.robot.model import build_model
+    from conro_mj.robot.module import SEGMENTS
 
     out = check_output(args.out, "--out")
+    for seg in SEGMENTS:  # robot.save writes the meshes beside the XML
+        check_output(out.parent / f"{seg}.stl", "the mesh beside --out,")
     assembly = robot_from_arg(args.robot)
     robot = build_model(assembly)
     out = robot.save(out)
@@ -158,6 +161,8 @@ def cmd_walk(args) -> int:
     catalog = cat.load_catalog(args.catalog)
     if args.viewer and args.no_record:
         raise UsageError("--viewer shows the recording; it cannot go with --no-record")
+    if args.record and args.no_record:
+        raise UsageError("--record PATH and --no-record exclude each other")
     name = Path(robot).stem
     if args.video:
         check_output(args.video, "--video", VIDEO_SUFFIXES)
@@ -391,6 +396,8 @@ def cmd_catalog(args) -> int:
 
     catalog = cat.load_catalog(args.catalog)
     if args.action == "list":
+        if args.name:
+            raise UsageError(f"catalog list takes no NAME, got {args.name!r}")
         rows = [{"name": e.name, "modules": len(e.configuration.modules),
                  "file": e.data.path.name, "description": e.data.description}
                 for e in sorted(catalog, key=lambda e: e.name)]

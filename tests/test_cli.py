@@ -140,6 +140,20 @@ def test_walk_bad_seconds_and_unwritable_output_exit_2(capsys):
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
+def test_clashing_or_extra_arguments_exit_2_before_anything_runs(tmp_path, capsys):
+    (tmp_path / "body.stl").mkdir()  # where assemble would write a mesh
+    cases = [
+        (["assemble", "quadruped", "--out", str(tmp_path / "r.xml")], "the mesh beside --out"),
+        (["walk", "snake6", "--seconds", "1", "--record", str(tmp_path / "a.rrd"),
+          "--no-record"], "exclude each other"),
+        (["catalog", "list", "extra"], "catalog list takes no NAME"),
+    ]
+    for args, fragment in cases:
+        assert cli.main(args) == 2
+        assert fragment in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["body.stl"]  # nothing written
+
+
 def test_walk_json_is_strict_json_when_the_robot_does_not_advance(capsys):
     assert cli.main(["walk", "snake6", "--seconds", "0.02", "--no-record", "--json"]) == 0
     out = json.loads(capsys.readouterr().out, parse_constant=lambda c: 1 / 0)

@@ -60,10 +60,24 @@ def _positive(value, what: str) -> float:
     return check_number(value, f"sweep {what}", SpecError, low=0, strict=True)
 
 
+def _seconds(value) -> float:
+    """The spec's gait seconds: positive, and no more than a walk takes (gait.MAX_SECONDS)."""
+    from conro_mj.control.gait import MAX_SECONDS
+
+    seconds = _positive(value, "'seconds'")
+    if seconds > MAX_SECONDS:
+        raise SpecError(f"sweep 'seconds' must be at most {MAX_SECONDS:g}, got {show(value)}")
+    return seconds
+
+
 def check_spec(spec: dict) -> dict:
     """The spec with defaults filled in; SpecError naming the first bad entry."""
     if not isinstance(spec, dict) or not isinstance(spec.get("robots"), list) or not spec["robots"]:
         raise SpecError("sweep spec needs a non-empty list 'robots'")
+    for i, r in enumerate(spec["robots"]):
+        if not isinstance(r, str) or not r:
+            raise SpecError(f"sweep robots[{i}] must be a robot name or an assembly file, "
+                            f"got {show(r)}")
     check_object(spec, "sweep spec", {"robots"},
                  {"seconds", "settle_s", "seed", "grid", "friction"}, SpecError)
     if not isinstance(spec.get("grid", {}), dict):
@@ -82,8 +96,7 @@ def check_spec(spec: dict) -> dict:
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise SpecError(f"sweep 'seed' must be a non-negative integer, got {show(seed)}")
     return {"robots": list(spec["robots"]), "friction": _frictions(spec.get("friction")),
-            "seconds": _positive(spec.get("seconds", 5.0),
-                                                                 "'seconds'"),
+            "seconds": _seconds(spec.get("seconds", 5.0)),
             "settle_s": _positive(spec.get("settle_s", 0.5), "'settle_s'"), "seed": seed,
             "grid": grid}
 

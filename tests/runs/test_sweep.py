@@ -60,6 +60,8 @@ def test_seed_changes_start_and_grid_is_checked():
     ({"robots": ["snake6"], "seconds": float("inf")}, "'seconds' must be a positive finite"),
     ({"robots": ["snake6"], "settle_s": -1}, "'settle_s' must be a positive finite"),
     ({"robots": []}, "non-empty list 'robots'"),
+    ({"robots": [5]}, r"robots\[0\] must be a robot name"),
+    ({"robots": ["snake6"], "seconds": 1e9}, "'seconds' must be at most 3600"),
 ])
 def test_bad_specs_are_refused(spec, fragment):
     with pytest.raises(ValueError, match=fragment):
