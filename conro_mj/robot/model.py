@@ -22,7 +22,7 @@ from dm_control import mjcf
 from conro_mj.errors import check_number
 from conro_mj.robot import geometry
 from conro_mj.robot import module as mod
-from conro_mj.robot.assembly import Assembly, robot_of, robots, validate
+from conro_mj.robot.assembly import Assembly, AssemblyError, robot_of, robots, validate
 
 __all__ = [
     "ASSETS_DIR", "COLLISION_GROUP", "IR_GROUP", "PORT_GROUP", "SCENE_GAP", "VISUAL_GROUP",
@@ -420,7 +420,26 @@ def build_model(assembly: Assembly, timestep: float | None = None,
     timestep = default_timestep(assembly) if timestep is None else timestep
     qpos_of = {m: dict(zip(mod.JOINTS, a, strict=True))
                for m, a in assembly.joint_angles().items()}
-    return compile_layout(lay, assembly, timestep, friction, qpos_of)
+    robot = compile_layout(lay, assembly, timestep, friction, qpos_of)
+    if assembly.spare:
+        _check_spares(robot, {s.id for s in assembly.spare})
+    return robot
+
+
+def _check_spares(robot: Robot, spares: set[int]) -> None:
+    """AssemblyError when a spare module, placed where its entry says, overlaps another
+    module (deeper than geometry.OVERLAP_TOLERANCE), by MuJoCo's own collision test at the
+    initial state: a spare's world pose is not known to the plan's validation."""
+    data = mujoco.MjData(robot.model)
+    data.qpos[:] = robot.init_qpos
+    mujoco.mj_forward(robot.model, data)
+    owner = robot.module_of_body()
+    for c in data.contact[:data.ncon]:
+        pair = sorted(int(owner[robot.model.geom_bodyid[g]]) for g in (c.geom1, c.geom2))
+        if (pair[0] >= 0 and pair[0] != pair[1] and set(pair) & spares
+                and c.dist < -geometry.OVERLAP_TOLERANCE):
+            raise AssemblyError(f"modules {pair[0]} and {pair[1]} overlap in space (a spare "
+                                "module lies where it is given, in world coordinates)")
 
 
 def compile_layout(lay: Layout, assembly: Assembly, timestep: float, friction: float,

@@ -35,8 +35,8 @@ from conro_mj.topology import graphs
 from conro_mj.topology import identification as ident
 
 __all__ = [
-    "EventOutcome", "GuidedDock", "IR_PERIOD_S", "Outcome", "Run", "SWITCH_RAMP_S", "Segment",
-    "run_scenario", "summary_lines",
+    "BEFORE_FIRST_DISCOVERY", "EventOutcome", "GuidedDock", "IR_PERIOD_S", "Outcome", "Run",
+    "SWITCH_RAMP_S", "Segment", "run_scenario", "summary_lines",
 ]
 
 SWITCH_RAMP_S = 1.0  # s over which the targets blend from the old gait into the new one
@@ -44,6 +44,10 @@ IR_PERIOD_S = mod.IR_UPDATE_PERIOD
 # the firmware runs ahead to this much before the next IR snapshot or event (the control
 # step that takes them is at or after their time, to float rounding)
 _AHEAD_MARGIN_S = 1e-6
+
+# why an undetected event was not: its change may already be in the first discovery's lists
+BEFORE_FIRST_DISCOVERY = ("before the host's first discovery had ended, which shows the robot "
+                          "as each module's list was gathered; no report came after it")
 
 
 @dataclass
@@ -185,6 +189,11 @@ class Run:
             self.step()
         for _, out in self.pending:  # a guided dock held the clock past them
             out.reason = "not run: the run ended while a guided dock held the clock"
+        for out in self.outcomes:  # a reason says why an event was not detected
+            if out.ok and out.detected_s is not None and out.reason == BEFORE_FIRST_DISCOVERY:
+                out.reason = None
+            elif out.ok and out.detected_s is None and out.reason is None:
+                out.reason = "the run ended before a report of it reached the host"
         if self.running is not None:
             self._close_segment(self.running)
             for out in self._open:  # heard of, but the robot the host walks is unchanged
@@ -261,8 +270,7 @@ class Run:
     def _apply(self, e: Event, out: EventOutcome) -> None:
         t = self.time
         if self.known is None:
-            out.reason = ("before the host's first discovery, which finds the robot as it "
-                          "is then")
+            out.reason = BEFORE_FIRST_DISCOVERY
         elif e.kind != "dock" and e.module not in self.known.modules:  # (a spare may dock)
             out.reason = (f"module {e.module} is not on the host's robot (as last discovered): "
                           "the host cannot see this change")

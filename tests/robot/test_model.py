@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from conro_mj.physics.sim import Sim
 from conro_mj.robot import module as mod
 from conro_mj.robot import shapes
-from conro_mj.robot.assembly import Assembly, from_dict
+from conro_mj.robot.assembly import Assembly, AssemblyError, from_dict
 from conro_mj.robot.model import build_model
 from tests.strategies import random_trees
 
@@ -219,3 +219,18 @@ def test_turned_ring_is_rooted_at_the_module_resting_lowest(k):
     for a, b in zip(model_arrays(base)[:-1], model_arrays(turned)[:-1], strict=True):
         np.testing.assert_allclose(a, b, atol=1e-9)
     np.testing.assert_allclose(turned.init_qpos[:3], base.init_qpos[:3], atol=1e-9)
+
+
+@pytest.mark.parametrize("spares, pair", [
+    ([[0.0, 0.0, 0.02]], (2, 5)),  # on the robot
+    ([[1.0, 0.0, 0.02], [1.05, 0.0, 0.02]], (5, 6)),  # on each other, away from the robot
+])
+def test_a_spare_module_that_overlaps_another_is_refused(spares, pair):
+    plan = {"modules": [{"id": 1}, {"id": 2}], "docks": [{"active": 2, "passive": 1, "port": 3}],
+            "host": {"module": 1, "port": 2},
+            "spare": [{"id": 5 + k, "position": p} for k, p in enumerate(spares)]}
+    with pytest.raises(AssemblyError, match=f"modules {pair[0]} and {pair[1]} overlap"):
+        build_model(from_dict(plan))
+    apart = dict(plan, spare=[{"id": 5 + k, "position": [1.0, 0.3 * k, 0.03]}
+                              for k in range(len(spares))])
+    assert len(build_model(from_dict(apart)).modules) == 2 + len(spares)

@@ -119,6 +119,18 @@ def test_a_change_during_the_first_discovery_leaves_a_robot_that_walks(robot, ev
     assert out.rediscoveries[0].reason == "start"
 
 
+def test_a_reason_is_given_exactly_when_an_event_was_not_detected():
+    late = reconfigure.run_scenario(
+        _scenario("quadruped", 4.0, [{"at": 3.9, "kill": {"module": 7}}]))
+    (e,) = late.events
+    assert e.detected_s is None and "run ended before a report" in e.reason
+    # during a lossy first discovery: the lists were gathered before, a report comes after
+    early = reconfigure.run_scenario(
+        _scenario("snake6", 6.0, [{"at": 2.0, "undock": {"module": 3}}], loss=0.3))
+    (e,) = early.events
+    assert e.detected_s is not None and e.reason is None
+
+
 def test_same_seed_same_run():
     sc = _scenario("quadruped", 6.0, [{"at": 3.0, "undock": {"module": 9}}], seed=4)
     a, b = (reconfigure.run_scenario(sc).to_json() for _ in range(2))
