@@ -293,6 +293,7 @@ def _measured(info: dict) -> str:
     return f"distances along the heading {info['distances_m']} m"
 
 
+CATALOG_HELP = "catalog directory (default: the catalog/ beside the conro_mj package)"
 NAME_CHARS = set("abcdefghijklmnopqrstuvwxyz0123456789_-")
 
 
@@ -517,7 +518,7 @@ def _batch_args(p, evals: int, seconds: float, seeds: int) -> None:
                    help=f"perturbed starts per candidate (default {seeds})")
     p.add_argument("--seed", type=_count, default=0, help="seed of the search and the starts")
     _engine_args(p)
-    p.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
+    p.add_argument("--catalog", default=None, help=CATALOG_HELP)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--friction", type=float, nargs="+", default=None, metavar="F",
                    help="floor friction of every run (default 0.3); several values score "
@@ -566,7 +567,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "2 at the end if any failed.")
     i.add_argument("files", nargs="+", metavar="FILE.json",
                    help="assembly files (or robot names)")
-    i.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
+    i.add_argument("--catalog", default=None, help=CATALOG_HELP)
     i.add_argument("--json", action="store_true", help="one JSON object per line per file")
     i.set_defaults(func=cmd_identify)
 
@@ -581,7 +582,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--assembly", metavar="FILE.json", help="assembly file to walk")
     w.add_argument("--seconds", type=_seconds, default=20.0, help="gait duration (default 20)")
     _friction_arg(w)
-    w.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
+    w.add_argument("--catalog", default=None, help=CATALOG_HELP)
     w.add_argument("--json", action="store_true", help="print one JSON object")
     w.add_argument("--record", metavar="PATH", help="rerun recording path "
                    "(default runs/<time>_<robot>.rrd)")
@@ -652,7 +653,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="The known configurations in catalog/ and their gaits.")
     c.add_argument("action", choices=["list", "show"])
     c.add_argument("name", nargs="?", help="entry to show")
-    c.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
+    c.add_argument("--catalog", default=None, help=CATALOG_HELP)
     c.add_argument("--json", action="store_true", help="print JSON")
     c.set_defaults(func=cmd_catalog)
 
@@ -668,7 +669,7 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--seconds", type=_seconds, default=None,
                     help="run this long instead of the scenario's seconds")
     rc.add_argument("--seed", type=_count, default=None, help="instead of the scenario's seed")
-    rc.add_argument("--catalog", default=None, help="catalog directory (default catalog/)")
+    rc.add_argument("--catalog", default=None, help=CATALOG_HELP)
     rc.add_argument("--json", action="store_true", help="print one JSON object")
     rc.add_argument("--record", metavar="PATH", help="rerun recording path "
                     "(default runs/<time>_<scenario>.rrd)")

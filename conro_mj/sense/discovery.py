@@ -34,9 +34,9 @@ from conro_mj.sense.firmware import (
 )
 
 __all__ = [
-    "FLIPPED", "NO_ANSWER_ON_CABLE", "NO_HOST", "NO_LINK", "UNREACHABLE", "DiscoveryResult",
-    "ListedModule", "aux_adjlist", "build_adjlist", "build_configuration_matrix", "differences",
-    "pair_ports", "run_discovery",
+    "FLIPPED", "NO_ANSWER_ON_CABLE", "NO_HOST", "NO_LINK", "OFF_ROBOT", "UNREACHABLE",
+    "DiscoveryResult", "ListedModule", "aux_adjlist", "build_adjlist",
+    "build_configuration_matrix", "differences", "pair_ports", "run_discovery",
 ]
 
 MODULE_TYPE = mod.DEFAULT_TYPE
@@ -398,6 +398,7 @@ def _key(c: Connection) -> tuple[tuple[int, int], tuple[int, int]]:
 NO_HOST = "no host cable: nothing can be discovered"
 NO_ANSWER_ON_CABLE = "nothing answers on the host cable"
 UNREACHABLE = "unreachable: behind an unlinked dock"
+OFF_ROBOT = "not on the host's robot: no dock of the plan joins it to the module on the cable"
 FLIPPED = "flipped module: IR emitters meet"
 NO_LINK = "no IR link: flipped or misaligned module?"
 _HOST_UNKNOWN = object()  # differences() called without knowing the host cable
@@ -418,23 +419,31 @@ def _active_first(c: Connection) -> Connection:
     return c
 
 
-def _dock_cause(c: Connection, r: _Reach) -> str:
+def _dock_cause(c: Connection, r: _Reach, plan: Configuration) -> str:
     """Why a planned dock was not seen, most basic cause first."""
     if r.host is None:
         return NO_HOST
     if c.a not in r.reached and c.b not in r.reached:
-        if r.host is not _HOST_UNKNOWN and r.host not in r.reached:
-            return NO_ANSWER_ON_CABLE
-        return UNREACHABLE
+        return _unreached(c.a, plan, r)
     quiet = [m for m in (c.a, c.b) if m in r.silent]
     if quiet:
         return f"module {quiet[0]} did not answer"
     return FLIPPED if c.orientation == BELLY_UP else NO_LINK
 
 
-def _missing_line(c: Connection, r: _Reach) -> str:
+def _unreached(m: int, plan: Configuration, r: _Reach) -> str:
+    """Why nothing reached module m (host cable known to be there): nothing answers on
+    the cable, m is on another robot of the scene, or a dock on the way has no link."""
+    if r.host is not _HOST_UNKNOWN and r.host not in r.reached:
+        return NO_ANSWER_ON_CABLE
+    if r.host is not _HOST_UNKNOWN and r.host not in _joined(m, list(plan.connections)):
+        return OFF_ROBOT
+    return UNREACHABLE
+
+
+def _missing_line(c: Connection, r: _Reach, plan: Configuration) -> str:
     c = _active_first(c)
-    cause = _dock_cause(c, r)
+    cause = _dock_cause(c, r, plan)
     if c.port_a == mod.ACTIVE_PORT:
         return f"module {c.a} docked to module {c.b} port {c.port_b} is not seen ({cause})"
     return (f"module {c.a} port {c.port_a} joined to module {c.b} port {c.port_b} "
@@ -448,16 +457,14 @@ def _module_cause(m: int, plan: Configuration, r: _Reach) -> str:
     for c in docks:
         other = c.b if c.a == m else c.a
         if other in r.reached and other not in r.silent:
-            return _dock_cause(_active_first(c), r)
+            return _dock_cause(_active_first(c), r, plan)
     for c in docks:
         other = c.b if c.a == m else c.a
         if other in r.silent:
             return f"behind module {other}, which did not answer"
     if r.host is None:
         return NO_HOST
-    if r.host is not _HOST_UNKNOWN and r.host not in r.reached:
-        return NO_ANSWER_ON_CABLE
-    return UNREACHABLE
+    return _unreached(m, plan, r)
 
 
 def _extra_line(c: Connection, plan: Configuration, found: Configuration) -> str:
@@ -487,7 +494,8 @@ def differences(plan: Configuration, found: Configuration, host=_HOST_UNKNOWN,
     reach = _Reach(frozenset(found.modules), frozenset(silent), host)
     planned = {_key(c): c for c in plan.connections}
     seen = {_key(c): c for c in found.connections}
-    lines = [_missing_line(planned[k], reach) for k in sorted(planned.keys() - seen.keys())]
+    lines = [_missing_line(planned[k], reach, plan)
+             for k in sorted(planned.keys() - seen.keys())]
     lines += [_extra_line(seen[k], plan, found) for k in sorted(seen.keys() - planned.keys())]
     lines += [f"module {m} of the plan is not discovered ({_module_cause(m, plan, reach)})"
               for m in sorted(plan.modules.keys() - found.modules.keys())]

@@ -109,6 +109,22 @@ def test_flipped_module_is_reported_against_the_plan():
     assert not result.complete and result.not_reached == [3]
 
 
+def test_a_second_robot_of_the_scene_is_reported_as_off_the_hosts_robot():
+    from conro_mj.sense.discovery import OFF_ROBOT, UNREACHABLE
+
+    scene = from_dict({"modules": [{"id": 1}, {"id": 2}, {"id": 3}, {"id": 4}],
+                       "docks": [{"active": 2, "passive": 1, "port": 3},
+                                 {"active": 4, "passive": 3, "port": 3}],
+                       "host": {"module": 3, "port": 2}})
+    result = pipeline.discover(scene)
+    assert result.order == [0, 3, 4]
+    assert result.differences == [
+        f"module 2 docked to module 1 port 3 is not seen ({OFF_ROBOT})",
+        f"module 1 of the plan is not discovered ({OFF_ROBOT})",
+        f"module 2 of the plan is not discovered ({OFF_ROBOT})"]
+    assert not any(UNREACHABLE in line for line in result.differences)
+
+
 def test_a_robot_without_host_is_incomplete_and_cannot_be_identified_or_walked(tmp_path,
                                                                                capsys):
     import json
