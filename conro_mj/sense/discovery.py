@@ -266,15 +266,16 @@ class DiscoveryResult:
     def configuration(self) -> Configuration:
         """The robot without the host, in discovery order, anchored where the host cable is;
         every working IR link is belly-down relative (a belly-up/belly-down pair cannot
-        talk). Only the modules that links both ends reported join to the module on the
-        cable: a listed module no such link reaches (its view and its neighbour's disagree,
-        e.g. a latch opened during the search; or its list never came) is left out, as
-        `notes` says."""
+        talk). It holds the modules joined to the module on the cable by links that both
+        of their ends reported; a listed module no such link reaches (its view and its
+        neighbour's disagree, e.g. a latch opened during the search, or its list never
+        came) is left out, and `notes` names it."""
         links = self.connections()
         ids = tuple(self.order[1:])
         if ids:
             joined = _joined(ids[0], links)
             ids = tuple(i for i in ids if i in joined)
+            links = [c for c in links if c.a in joined and c.b in joined]
         return Configuration({i: MODULE_TYPE for i in ids}, tuple(links), ids, self.anchor())
 
     def to_json(self) -> dict:

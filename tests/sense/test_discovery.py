@@ -450,3 +450,28 @@ class TestHonestReporting:
         assert r.retries == s.retries == probes + link + e2e
         assert probes > 0 and link > 0 and (e2e > 0 or max_retries == mod.MAX_RETRIES)
         assert "retries" not in {f.name for f in dataclasses.fields(s)}  # derived, not stored
+
+
+def test_a_configuration_holds_only_what_links_both_ends_report_join_to_the_cable():
+    """Module 3 was listed through module 2, which still lists it, but 3's own list (asked
+    for after its latch opened) is empty: the views disagree, and 3 is left out."""
+    from conro_mj.sense.discovery import (
+        DiscoveryResult,
+        ListedModule,
+        build_configuration_matrix,
+        linked_ports,
+    )
+
+    modules = [ListedModule(0, 0, (), [1, None, None, None], (1, None, None, None)),
+               ListedModule(1, 1, (1,), [0, None, 2, None], (0, None, 2, None)),
+               ListedModule(2, 2, (1, 3), [1, None, None, 3], (1, None, None, 3)),
+               ListedModule(3, 3, (1, 3, 4), [None] * 4, (None,) * 4)]
+    notes = []
+    links = linked_ports(modules, notes)
+    c1 = build_configuration_matrix(modules, links)
+    result = DiscoveryResult([0, 1, 2, 3], {m.id: list(m.ids) for m in modules}, c1,
+                             c1[4:, 4:], 0, 0, 0, 0.0, True)
+    config = result.configuration()
+    assert sorted(config.modules) == [1, 2] and config.order == (1, 2)
+    assert all({c.a, c.b} <= {1, 2} for c in config.connections)
+    assert any("module 2 sees module 3" in n for n in notes)
