@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Generator, Iterable, Mapping
 from dataclasses import dataclass, field, fields
 
+import networkx as nx
 import numpy as np
 
 from conro_mj.physics.ir import HOST_ID, HOST_PORT, IRLinks
@@ -301,17 +302,10 @@ class DiscoveryResult:
 
 def _joined(start: int, links: list[Connection]) -> set[int]:
     """The modules that `links` join to `start`, itself included."""
-    near: dict[int, set[int]] = {}
-    for c in links:
-        near.setdefault(c.a, set()).add(c.b)
-        near.setdefault(c.b, set()).add(c.a)
-    seen, stack = {start}, [start]
-    while stack:
-        for n in near.get(stack.pop(), ()):
-            if n not in seen:
-                seen.add(n)
-                stack.append(n)
-    return seen
+    g = nx.Graph()
+    g.add_node(start)
+    g.add_edges_from((c.a, c.b) for c in links)
+    return nx.node_connected_component(g, start)
 
 
 def _faults(dead: Iterable[Fault] | Mapping[int, float] | None) -> list[Fault]:
