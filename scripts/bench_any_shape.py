@@ -98,9 +98,10 @@ def catalog_shapes(evals, workers, names=None):
         zero = pipeline.walk(a, SECONDS, catalog, gait_source="synthesized").walk.distance_m
         tuned_m, tipped, space = float("nan"), "-", ""
         if evals:
-            target = tune.target_for(a, catalog, e.name, synthesize=True)
-            if synthesis.analyse(target.configuration).limbs:
-                target = tune.target_for(a, catalog, e.name, start="synthesized")
+            # (the entry's own configuration has the discovered one's structure: one sensing)
+            limbed = bool(synthesis.analyse(e.configuration).limbs)
+            target = (tune.target_for(a, catalog, e.name, start="synthesized") if limbed
+                      else tune.target_for(a, catalog, e.name, synthesize=True))
             space = "params" if target.kind == "synthesized" else "waves"
             best = tune.tune(target, evals=evals, seconds=SECONDS, seeds=2, workers=workers,
                              progress=True)
