@@ -362,9 +362,13 @@ def _choose_spine(jn, paths, pose, rank):
 
 def analyse(config: Configuration) -> Structure:
     """Spine, limbs, ring and heading of a configuration, by structure alone."""
+    return _analyse(config, canonical_form(config).order)
+
+
+def _analyse(config: Configuration, canon: tuple[int, ...]) -> Structure:
+    """`analyse`, given the configuration's canonical order (ties are broken by it)."""
     if not config.modules:
         raise ValueError("an empty configuration has no structure")
-    canon = canonical_form(config).order
     rank = {m: i for i, m in enumerate(canon)}
     adj = _adjacency(config)
     if _is_ring(adj):
@@ -481,9 +485,10 @@ def synthesize(config: Configuration, params: SynthParams | None = None) -> Synt
     """
     p = SynthParams() if params is None else params
     mirrored = mirror(config)
-    if canonical_form(mirrored).key < canonical_form(config).key:
-        return _mirrored(_synthesize(mirrored, p))
-    return _synthesize(config, p)
+    form, mirror_form = canonical_form(config), canonical_form(mirrored)
+    if mirror_form.key < form.key:
+        return _mirrored(_synthesize(mirrored, mirror_form.order, p))
+    return _synthesize(config, form.order, p)
 
 
 def _mirror_port(port: int) -> int:
@@ -529,9 +534,9 @@ def _mirrored(made: Synthesized) -> Synthesized:
     return Synthesized({m: name(r) for m, r in made.roles.items()}, gait, structure)
 
 
-def _synthesize(config: Configuration, p: SynthParams) -> Synthesized:
-    """`synthesize` for one of a mirror pair."""
-    st = analyse(config)
+def _synthesize(config: Configuration, canon: tuple[int, ...], p: SynthParams) -> Synthesized:
+    """`synthesize` for one of a mirror pair, given its canonical order."""
+    st = _analyse(config, canon)
     if st.ring:
         return _ring_gait(st, p)
     if _sidewinds(st, p):
