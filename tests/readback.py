@@ -1,9 +1,15 @@
 """Reading rerun recordings back (rerun.chunk.RrdReader), for the recording tests: rows of
-one entity and column, every entity, every chunk's content, and a digest to compare a
-recording with the one the code wrote before issue 14 split record.py
-(tests/recording_digest.json)."""
+one entity and column, every entity, every chunk's content, and a digest of a recording.
+
+The digest is a change detector, not a check of correctness: tests/recording_digest.json is
+a snapshot the code took of its own recordings, re-taken whenever a change of gait or
+physics is meant to change what is recorded:
+`CONRO_RETAKE_DIGEST=1 python -m pytest tests/runs -k recording_is_unchanged`.
+Times enter it rounded to the microsecond: rerun-sdk versions round nanoseconds differently."""
 
 import hashlib
+import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +17,8 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-__all__ = ["DIGEST", "assert_same_digest", "chunks", "content", "digest", "entities", "rows"]
+__all__ = ["DIGEST", "assert_same_digest", "check_digest", "chunks", "content", "digest",
+           "entities", "rows"]
 
 
 def chunks(path, entity):
@@ -64,13 +71,14 @@ DIGEST = Path(__file__).with_name("recording_digest.json")
 
 def digest(path) -> dict[str, dict[str, list]]:
     """Per entity and column (with the timelines it is on): [rows, sha256 of every
-    non-float leaf (times, texts, ids, colors...), sum of the float leaves, sum of their
-    absolute values]. Rows are sorted first, so chunking does not matter."""
+    non-float leaf (times in microseconds, texts, ids, colors...), sum of the float leaves,
+    sum of their absolute values]. Rows are sorted first, so chunking does not matter."""
     merged: dict[str, dict[str, list]] = {}
     for c in RrdReader(path).stream().to_chunks():
         b = c.to_record_batch()
         times = [n for n in ("sim_time", "link_time") if n in b.schema.names]
-        tv = [b.column(n).cast(pa.int64()).to_pylist() for n in times]
+        tv = [[None if v is None else round(v / 1000) for v in
+               b.column(n).cast(pa.int64()).to_pylist()] for n in times]
         for n in b.schema.names:
             if n != "rerun.controls.RowId" and n not in times:
                 key = f"{n}@{','.join(times) or 'static'}"
@@ -109,3 +117,19 @@ def assert_same_digest(got: dict, want: dict) -> None:
             assert g[:2] == [n, sha], (entity, key, g, (n, sha))
             assert g[2] == pytest.approx(total, rel=1e-9, abs=1e-9), (entity, key)
             assert g[3] == pytest.approx(size, rel=1e-9, abs=1e-9), (entity, key)
+
+
+def check_digest(path, key: str) -> None:
+    """The digest of the recording at `path` equals the snapshot's entry `key`; with
+    CONRO_RETAKE_DIGEST=1 in the environment, the entry is re-taken from it instead."""
+    got = digest(path)
+    if os.environ.get("CONRO_RETAKE_DIGEST") == "1":
+        snapshot = json.loads(DIGEST.read_text()) if DIGEST.exists() else {}
+        snapshot[key] = got
+        DIGEST.write_text("{\n" + ",\n".join(
+            f" {json.dumps(k)}: {{\n" + ",\n".join(
+                f"  {json.dumps(e)}: {json.dumps(cols, sort_keys=True)}"
+                for e, cols in sorted(snapshot[k].items())) + "\n }"
+            for k in sorted(snapshot)) + "\n}\n")
+        return
+    assert_same_digest(got, json.loads(DIGEST.read_text())[key])

@@ -1,7 +1,6 @@
 """Rerun recordings read back with rerun.chunk.RrdReader; the mp4 clip read back with imageio."""
 
 import dataclasses
-import json
 from contextlib import nullcontext
 
 import numpy as np
@@ -13,7 +12,7 @@ from conro_mj.physics.ir import HOST_ID, IRLinks
 from conro_mj.robot import module as mod
 from conro_mj.robot import shapes
 from conro_mj.runs import pipeline, record, record_scene
-from tests.readback import DIGEST, assert_same_digest, content, digest, entities, rows
+from tests.readback import check_digest, content, entities, rows
 
 SECONDS = 1.5
 RATE = 25.0
@@ -237,10 +236,10 @@ def test_recording_id_is_a_function_of_the_run():
     assert record.recording_id(a, 2.0) != record.recording_id(a, 3.0)
 
 
-def test_the_walk_reads_back_as_before_the_split(run):
-    """The recording of the `run` fixture, digested, equals what the one-class Recorder
-    (before issue 14 split it) wrote: tests/recording_digest.json."""
-    assert_same_digest(digest(run[1]), json.loads(DIGEST.read_text())["quadruped_walk"])
+def test_the_walk_recording_is_unchanged(run):
+    """Change detector: the recording of the `run` fixture, digested, equals the snapshot in
+    tests/recording_digest.json (re-taken when a change is meant to alter the recording)."""
+    check_digest(run[1], "quadruped_walk")
 
 
 def test_same_run_same_recorded_content(tmp_path, catalog):

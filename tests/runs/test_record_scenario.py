@@ -1,12 +1,11 @@
 """The recording of a scenario run, read back: events, latches, gaits, frames, discoveries."""
 
-import json
 
 import pytest
 
 from conro_mj.runs import scenario
 from conro_mj.runs.record_scenario import record_scenario
-from tests.readback import DIGEST, assert_same_digest, digest, rows
+from tests.readback import check_digest, rows
 
 
 @pytest.fixture(scope="module")
@@ -54,11 +53,10 @@ def test_the_motion_follows_the_rebuilt_scene(recorded):
     assert pos[0][0] < 3.0
 
 
-def test_the_scenario_reads_back_as_before_the_split(recorded):
-    """The `recorded` fixture, digested, equals what the recorder wrote before issue 14
-    split it (tests/recording_digest.json)."""
-    want = json.loads(DIGEST.read_text())["quadruped_drops_leg"]
-    assert_same_digest(digest(recorded[1]), want)
+def test_the_scenario_recording_is_unchanged(recorded):
+    """Change detector: the `recorded` fixture, digested, equals the snapshot in
+    tests/recording_digest.json (re-taken when a change is meant to alter the recording)."""
+    check_digest(recorded[1], "quadruped_drops_leg")
 
 
 def test_a_guided_approach_records_its_ir_strength(tmp_path):
