@@ -47,15 +47,15 @@ def main(argv=None) -> int:
             "max_tilt_deg": round(w.max_tilt_deg, 1),
             "mean_power_w": round(w.mean_power_w, 3),
             "cost_of_transport": round(w.cost_of_transport, 2),
-            "max_interpenetration_mm": round(w.max_interpenetration_m * 1000, 2),
-            "wall_s": round(wall, 1),
+            **w.validity.to_json(), "wall_s": round(wall, 1),
         })
     if args.json:
         print(json.dumps(rows))
         return 0
     cols = ["robot", "distance_m", "lengths", "speed_mps", "lengths_per_s",
             "heading_error_deg", "tipped", "max_tilt_deg", "mean_power_w", "cost_of_transport",
-            "max_interpenetration_mm", "wall_s"]
+            "max_floor_penetration_mm", "max_module_penetration_mm", "max_joint_overshoot_deg",
+            "max_weld_gap_mm", "physical", "wall_s"]
     from conro_mj.robot import module as mod
 
     friction = mod.FLOOR_FRICTION if args.friction is None else args.friction

@@ -16,6 +16,7 @@ import numpy as np
 
 from conro_mj.errors import InputError
 from conro_mj.physics.sim import Sim
+from conro_mj.physics.validity import Validity
 from conro_mj.robot import module as mod
 
 __all__ = [
@@ -26,7 +27,7 @@ __all__ = [
 TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
 # (for a rolling ring: its plane further than this from vertical has fallen over)
 CONTROL_PERIOD = mod.SERVO_COMMAND_PERIOD  # s between target updates (50 Hz)
-MONITOR_PERIOD = 0.1  # s between samples of tilt, COM path and interpenetration (10 Hz)
+MONITOR_PERIOD = 0.1  # s between samples of tilt and COM path (10 Hz)
 MAX_SECONDS = 3600.0  # the longest run (simulated s) a command or scenario accepts: an hour
 # of gait is 180000 control periods, whose commands run_gait computes at once
 
@@ -122,7 +123,7 @@ class WalkResult:
     max_tilt_deg: float
     mean_power_w: float
     cost_of_transport: float
-    max_interpenetration_m: float
+    validity: Validity  # worst cases since the simulation started (settling included)
     com_path: np.ndarray = field(repr=False)  # sampled every MONITOR_PERIOD and at the end
     times: np.ndarray = field(repr=False)
     heading: np.ndarray = field(default=None, repr=False)  # unit horizontal vector
@@ -186,7 +187,6 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     tilt_entry = 7 if gait.rolls else 8
     xmat = sim.data.xmat
     sim.meter_power(acts)  # |actuator force * joint velocity|, sampled every command
-    max_pen = 0.0
     com_path, times = [start_com], [0.0]
     t0 = sim.time
     control_dt = steps_per_control * sim.model.opt.timestep
@@ -213,7 +213,6 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
                 worst = max(worst, float(np.abs(r).max()))
             else:
                 worst = min(worst, float(r.min()))
-            max_pen = max(max_pen, sim.max_interpenetration())
             com_path.append(sim.com())
             times.append(sim.time - t0)
     energy = sim.work
@@ -233,5 +232,5 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     speed = along / elapsed if elapsed > 0 else 0.0
     cot = cost_of_transport(power, mass, along, elapsed)
     return WalkResult(elapsed, along, total, err, speed, max_tilt > TIPPED_DEG, max_tilt, power,
-                      cot, max_pen, np.array(com_path), np.array(times), heading, lateral,
+                      cot, sim.validity(), np.array(com_path), np.array(times), heading, lateral,
                       float(mass))

@@ -11,9 +11,10 @@ import math
 import mujoco
 import numpy as np
 
+from conro_mj.physics.validity import Validity
 from conro_mj.robot import module as mod
 from conro_mj.robot.geometry import box_corners, rotation_to_quat
-from conro_mj.robot.model import Robot
+from conro_mj.robot.model import VALIDITY_SENSOR, Robot
 
 __all__ = ["PhysicsDiverged", "Sim"]
 
@@ -99,6 +100,38 @@ class Sim:
         self._com_bodies = np.array(sorted(docked), dtype=int)
         self._com_mass = self.model.body_mass[self._com_bodies]
         self._com_total = self._com_mass.sum()
+        self._bind_validity()
+
+    def _bind_validity(self) -> None:
+        """Find the validity sensors (model.py adds them, contiguous) and the weld rows, and
+        zero the worst cases the steps accumulate."""
+        m = self.model
+        kinds: dict[str, list[int]] = {"floor": [], "modules": [], "limit": []}
+        for i in range(m.nsensor):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i) or ""
+            if name.startswith(VALIDITY_SENSOR):
+                rest = name[len(VALIDITY_SENSOR):]
+                kinds[next(k for k in kinds if rest.startswith(k))].append(int(m.sensor_adr[i]))
+        adrs = sorted(a for v in kinds.values() for a in v)
+        self._validity_before = Validity()
+        if not adrs:
+            self._vsd = None
+            return
+        lo, hi = adrs[0], adrs[-1] + 1
+        if adrs != list(range(lo, hi)):
+            raise ValueError("the validity sensors must be one contiguous block of scalars")
+        self._vsd = self.data.sensordata[lo:hi]  # a view: MuJoCo writes it every step
+        self._low = np.zeros(hi - lo)  # the lowest reading of each since the report began
+        self._vat = {k: np.array(v, dtype=int) - lo for k, v in kinds.items()}
+        welds = int(np.sum(m.eq_type == mujoco.mjtEq.mjEQ_WELD))
+        if welds != m.neq:
+            raise ValueError("the validity report knows welds only")
+        self._weld = np.zeros(6 * welds)  # largest |residual| of each weld row (m, rad)
+        # a weld's position rows are at body2's origin (the passive side's module centre):
+        # the port face is this far from it, so a turn of the weld moves the face this much
+        self._weld_lever = np.array([np.linalg.norm(mod.PORT_GEOMETRY[e.port_v].center)
+                                     for e in self.robot.layout.welds]) if welds else np.zeros(0)
+        self._weld_abs = np.empty_like(self._weld)
 
     def rebuild(self, robot: Robot) -> None:
         """Go on with another compiled scene of the same modules (a latch opened or closed),
@@ -126,8 +159,9 @@ class Sim:
         joints = {(m, j): (old_d.qpos[h.qpos[j]], old_d.qvel[h.dof[j]], old_d.act[h.actuator[j]],
                            self._targets[h.actuator[j]])
                   for m, h in old.modules.items() for j in mod.JOINTS}
-        time, work = float(old_d.time), self.work
+        time, work, validity = float(old_d.time), self.work, self.validity()
         self._bind(robot)
+        self._validity_before = validity
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.time = time
@@ -172,6 +206,7 @@ class Sim:
         self.data.act[:] = self.robot.init_act
         self._targets[:] = self.commands()
         self._meter, self.work = None, 0.0
+        self.reset_validity()
         mujoco.mj_forward(self.model, self.data)
 
     def set_joint_angles(self, angles: dict[int, dict[str, float]]) -> None:
@@ -262,7 +297,10 @@ class Sim:
         np.multiply(np.subtract(self._targets, self._act, out=self._slew), 1.0 / (n * self._dt),
                     out=self._ctrl)
         start = self.data.time
-        mujoco.mj_step(self.model, self.data, n)
+        if self._vsd is None:
+            mujoco.mj_step(self.model, self.data, n)
+        else:
+            self._step_metered(n)
         if self._meter is not None:
             k = len(self._scales)
             if k == _METER_ROWS:
@@ -272,6 +310,53 @@ class Sim:
             self._velocities[k] = self._velocity
             self._scales.append(n * self._dt)
         self.check(start)
+
+    def _step_metered(self, n: int) -> None:
+        """n single steps, each folding the validity sensors (and the weld rows: equality
+        rows come first among MuJoCo's constraint rows) into the worst cases."""
+        m, d, low, vsd, weld, tmp = (self.model, self.data, self._low, self._vsd, self._weld,
+                                     self._weld_abs)
+        step, minimum = mujoco.mj_step, np.minimum
+        if not weld.size:
+            for _ in range(n):
+                step(m, d)
+                minimum(low, vsd, out=low)
+            return
+        for _ in range(n):
+            step(m, d)
+            minimum(low, vsd, out=low)
+            k = min(int(d.ne), weld.size)
+            np.abs(d.efc_pos[:k], out=tmp[:k])
+            np.maximum(weld[:k], tmp[:k], out=weld[:k])
+
+    def validity(self) -> Validity:
+        """The worst cases over every step since the last reset_validity (or reset), across
+        rebuilds. A weld's angle (its rotation rows are the vector part of the quaternion
+        error) and its gap at the passive port's face (the position rows, at the passive
+        module's centre, plus the face's lever times the angle) are bounded from above: each
+        row's largest residual over the steps enters."""
+        if self._vsd is None:
+            return self._validity_before
+        low, at = self._low, self._vat
+        rows = self._weld.reshape(-1, 6)
+        angle = 2.0 * np.arcsin(np.minimum(1.0, np.linalg.norm(rows[:, 3:], axis=1)))
+        gap = np.linalg.norm(rows[:, :3], axis=1) + self._weld_lever * angle
+        now = Validity(
+            max_floor_penetration_mm=1000.0 * max(0.0, -float(low[at["floor"]].min(initial=0))),
+            max_module_penetration_mm=1000.0 * max(
+                0.0, -float(low[at["modules"]].min(initial=0))),
+            max_joint_overshoot_deg=math.degrees(max(0.0, -float(low[at["limit"]].min(
+                initial=0)))),
+            max_weld_gap_mm=1000.0 * float(gap.max(initial=0)),
+            max_weld_angle_deg=math.degrees(float(angle.max(initial=0))))
+        return self._validity_before.worst(now)
+
+    def reset_validity(self) -> None:
+        """Start the validity report afresh from now."""
+        self._validity_before = Validity()
+        if self._vsd is not None:
+            self._low[:] = 0.0
+            self._weld[:] = 0.0
 
     def run(self, seconds: float) -> None:
         self.step(int(round(seconds / self.model.opt.timestep)))

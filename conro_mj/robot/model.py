@@ -25,7 +25,8 @@ from conro_mj.robot import module as mod
 from conro_mj.robot.assembly import Assembly, AssemblyError, robot_of, robots, validate
 
 __all__ = [
-    "ASSETS_DIR", "COLLISION_GROUP", "IR_GROUP", "PORT_GROUP", "SCENE_GAP", "VISUAL_GROUP",
+    "ASSETS_DIR", "COLLISION_GROUP", "IR_GROUP", "PORT_GROUP", "SCENE_GAP", "VALIDITY_SENSOR",
+    "VISUAL_GROUP",
     "Layout", "ModuleHandle", "Robot", "Tree", "build_mjcf", "build_model", "check_friction",
     "compile_layout", "compile_mjcf", "compose", "layout", "module_mjcf",
 ]
@@ -344,13 +345,14 @@ def compose(lay: Layout, timestep: float = mod.TIMESTEP, friction: float = mod.F
     prefix in the compiled model). Attached models nest their namespaces, so module 9 docked
     on module 7 docked on root module 2 is named "m2/m7/m9/..."."""
     scene = _scene("conro_robot", timestep, friction)
-    models = {}
+    models, frames = {}, []
     for tree in lay.trees:
         entry = {tree.root: tree.entry} | {e.v: geometry.SEGMENT_OF_PORT[e.port_v]
                                            for e in tree.edges}
         for m, seg in entry.items():
             models[m] = module_mjcf(m, seg)
         frame = scene.worldbody.attach(models[tree.root])
+        frames.append(frame)
         frame.add("freejoint", name=tree.joint)
         frame.pos, frame.quat = (_pose_attrs(tree.pose)[k] for k in ("pos", "quat"))
         for e in tree.edges:  # parents before children
@@ -368,9 +370,31 @@ def compose(lay: Layout, timestep: float = mod.TIMESTEP, friction: float = mod.F
                            body2=models[e.v].find("body", seg_v),
                            relpose=attrs["pos"] + attrs["quat"], solref=mod.LOOP_WELD_SOLREF)
         _exclude(scene, models, e)
+    _validity_sensors(scene, frames, models)
     prefixes = {m: mm.find("body", "body").full_identifier[: -len("body")]
                 for m, mm in models.items()}
     return scene, prefixes
+
+
+VALIDITY_SENSOR = "validity_"  # name prefix of the sensors the validity report reads
+
+
+def _validity_sensors(scene, frames, models) -> None:
+    """Sensors MuJoCo evaluates every step for the validity report (physics/validity.py):
+    the deepest floor contact, the deepest contact within and between the trees (segments
+    of modules), and each joint's violation of its range (negative beyond it, else 0)."""
+    def deepest(name, **match):
+        scene.sensor.add("contact", name=VALIDITY_SENSOR + name, data="dist",
+                         reduce="mindist", num=1, **match)
+
+    deepest("floor", geom1=scene.worldbody.find("geom", "floor"))
+    for i, a in enumerate(frames):
+        for j, b in enumerate(frames[i:], start=i):
+            deepest(f"modules{i}_{j}", subtree1=a, subtree2=b)
+    for m, model in models.items():
+        for joint in mod.JOINTS:
+            scene.sensor.add("jointlimitpos", name=f"{VALIDITY_SENSOR}limit_m{m}_{joint}",
+                             joint=model.find("joint", joint))
 
 
 def build_mjcf(assembly: Assembly, timestep: float | None = None,

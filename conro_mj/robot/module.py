@@ -25,7 +25,9 @@ __all__ = [
     "IR_SENSE_FLOOR", "IR_SENSE_HALF_ANGLE_DEG", "IR_SENSE_RANGE", "IR_STRENGTH_EXPONENT",
     "IR_STRENGTH_NEAR", "IR_UPDATE_PERIOD", "JOINTS", "JOINT_ARMATURE", "JOINT_DAMPING",
     "JOINT_RANGE_DEG", "LARGE_ROBOT_MODULES", "LARGE_TIMESTEP", "LATCH_ANGLE_TOL_DEG",
-    "LATCH_CENTRE_TOL", "LENGTH", "LOOP_WELD_SOLREF", "MASS", "MAX_MODULE_ID", "MAX_RETRIES",
+    "LATCH_CENTRE_TOL", "LENGTH", "LOOP_WELD_SOLREF", "MASS", "MAX_FLOOR_PENETRATION_MM",
+    "MAX_JOINT_OVERSHOOT_DEG", "MAX_MODULE_ID", "MAX_MODULE_PENETRATION_MM", "MAX_RETRIES",
+    "MAX_WELD_ANGLE_DEG", "MAX_WELD_GAP_MM",
     "MESSAGE_TIMEOUT", "MODULE_FRICTION", "PASSIVE_CENTER_X", "PASSIVE_MASS", "PASSIVE_PORTS",
     "PASSIVE_SIZE", "PITCH_AXIS", "PITCH_RANGE_DEG", "PITCH_X", "PORTS", "PORTS_PER_BYTE",
     "PORT_GEOMETRY", "ROLLING_FRICTION", "SEGMENTS", "SERVO_COMMAND_PERIOD", "SERVO_KP",
@@ -139,6 +141,18 @@ GRAVITY = (0.0, 0.0, -9.81)
 # damped: stiff as a latched connector while stable at 2 ms steps.
 LOOP_WELD_SOLREF = (0.004, 1.0)
 DROP_HEIGHT = 0.003  # m, gap between the lowest point and the floor at the start.
+
+# --- Physical validity (physics/validity.py) ---------------------------------------------
+# Thresholds of a physical run. ASSUMPTION, a choice: penetration below 1 mm is under 4% of
+# the 25.4 mm connector cube and of the order of a hard plastic's surface compliance under a
+# module's weight; a servo horn's backlash is about 1 degree, so a joint past its end stop
+# by more is not the hardware; a latched connector is pinned, so a weld open by more than
+# 0.5 mm or 0.5 degrees is a soft constraint showing, not a latch.
+MAX_FLOOR_PENETRATION_MM = 1.0
+MAX_MODULE_PENETRATION_MM = 1.0
+MAX_JOINT_OVERSHOOT_DEG = 1.0
+MAX_WELD_GAP_MM = 0.5
+MAX_WELD_ANGLE_DEG = 0.5
 
 # --- Ports ------------------------------------------------------------------------------
 # Numbering from the paper's Fig. 9 (see README): 1 = active connector face,

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from conro_mj.errors import InputError, check_number
+from conro_mj.physics.validity import VALIDITY_KEYS
 
 __all__ = [
     "COLUMNS", "ShapeTask", "TUNE_OBJECTIVE", "TUNE_SECONDS", "TUNE_SEEDS", "atlas",
@@ -23,7 +24,7 @@ __all__ = [
 ]
 
 COLUMNS = ("index", "key", "modules", "robot_length_m", "displacement_m", "distance_m",
-           "tipped", "moved", "cost_of_transport", "tuned_evals", "error")
+           "tipped", "moved", "cost_of_transport", *VALIDITY_KEYS, "tuned_evals", "error")
 TUNE_SECONDS = 10.0  # gait seconds per tuning run (the budget: 100 x 10 s)
 TUNE_SEEDS = 1
 # the atlas counts displacement in any direction, so its tuning scores that, without the
@@ -76,7 +77,7 @@ def run_shape(task: ShapeTask) -> dict:
             "robot_length_m": length, "displacement_m": w.displacement_m,
             "distance_m": w.distance_m, "tipped": bool(w.tipped), "moved": bool(moved),
             "cost_of_transport": w.cost_of_transport_over(w.displacement_m),
-            "tuned_evals": evals, "error": "",
+            **w.validity.to_json(), "tuned_evals": evals, "error": "",
             "steps": round(run.sensed.sim.time / run.sensed.sim.model.opt.timestep)}
 
 

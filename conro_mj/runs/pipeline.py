@@ -210,7 +210,7 @@ class Walked:
             "heading_error_deg": round(w.heading_error_deg, 2),
             "mean_power_w": round(w.mean_power_w, 4),
             "robot_length_m": round(self.robot_length_m, 4),
-        }
+        } | w.validity.to_json()
 
 
 # the part of DiscoveryResult.to_json a run's JSON carries (link_time_s rounded)
@@ -249,6 +249,11 @@ def summary_lines(run: Walked) -> list[str]:
                      f"tipped: {w.tipped}")
         lines.append(f"mean mechanical power {w.mean_power_w:.3f} W, "
                      f"cost of transport {w.cost_of_transport:.2f}")
+        v = w.validity
+        lines.append(f"physical: {v.physical} (floor {v.max_floor_penetration_mm:.2f} mm, "
+                     f"modules {v.max_module_penetration_mm:.2f} mm, joints "
+                     f"{v.max_joint_overshoot_deg:.2f} deg past range, welds "
+                     f"{v.max_weld_gap_mm:.2f} mm / {v.max_weld_angle_deg:.2f} deg)")
     if run.recording is not None:
         what = "" if w is not None else " (discovery only)"
         lines.append(f"recording{what}: {run.recording}  (open with: rerun {run.recording})")

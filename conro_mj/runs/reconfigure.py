@@ -28,6 +28,7 @@ from conro_mj.errors import InputError
 from conro_mj.physics import latches
 from conro_mj.physics.ir import IRSensor
 from conro_mj.physics.sim import Sim
+from conro_mj.physics.validity import Validity
 from conro_mj.robot import module as mod
 from conro_mj.runs import pipeline
 from conro_mj.runs.scenario import Event, Scenario
@@ -88,6 +89,7 @@ class Segment:
     modules: list[int] = field(default_factory=list)
     displacement_m: float = 0.0  # total horizontal displacement of that centre of mass
     robot_length_m: float = 0.0  # the driven robot's length along the heading, at the start
+    validity: Validity = field(default_factory=Validity)  # worst cases over the segment
 
     def to_json(self) -> dict:
         return {"from_s": round(self.from_s, 4), "to_s": round(self.to_s, 4),
@@ -95,7 +97,7 @@ class Segment:
                 "distance_m": round(self.distance_m, 4),
                 "displacement_m": round(self.displacement_m, 4),
                 "robot_length_m": round(self.robot_length_m, 4), "tipped": self.tipped,
-                "modules": self.modules}
+                "modules": self.modules} | self.validity.to_json()
 
 
 @dataclass
@@ -109,6 +111,7 @@ class Outcome:
     gone: list[int] = field(default_factory=list)
     missing: list[int] = field(default_factory=list)
     recording: str | None = None
+    validity: Validity = field(default_factory=Validity)  # over the whole run, settling too
 
     @property
     def tipped(self) -> bool:
@@ -117,7 +120,8 @@ class Outcome:
     def to_json(self) -> dict:
         return {"scenario": self.scenario.name, "events": [e.to_json() for e in self.events],
                 "segments": [s.to_json() for s in self.segments], "tipped": self.tipped,
-                "gone": self.gone, "missing": self.missing, "recording": self.recording}
+                "gone": self.gone, "missing": self.missing, "recording": self.recording,
+                "validity": self.validity.to_json()}
 
 
 @dataclass
@@ -176,6 +180,7 @@ class Run:
         self.docking: GuidedDock | None = None
         self._paused = None  # (gait, mapping, source, name) to walk with after a guided dock
         self._resume_at = math.inf
+        self._validity = Validity()  # worst cases before the current segment began
 
     @property
     def time(self) -> float:
@@ -201,7 +206,8 @@ class Run:
                     out.identified, out.gait_source = (self.running.identified,
                                                        self.running.source)
         return Outcome(self.scenario, self.outcomes, self.segments, self.rediscoveries,
-                       sorted(self.gone), sorted(self.missing))
+                       sorted(self.gone), sorted(self.missing),
+                       validity=self._validity.worst(self.sim.validity()))
 
     def step(self) -> None:
         """One control period: due events, the world's news, the gait's targets, physics."""
@@ -403,6 +409,8 @@ class Run:
         except InputError:  # the heading module stands on end: no distance along a heading
             heading = np.zeros(3)
         mods = list(mapping)
+        self._validity = self._validity.worst(sim.validity())
+        sim.reset_validity()  # each segment reports its own worst cases
         seg = Segment(t, t, name, source, modules=sorted(mods),
                       robot_length_m=pipeline.robot_extent(sim, mapping, gait))
         self.segments.append(seg)
@@ -437,6 +445,7 @@ class Run:
         r.segment.distance_m = float(moved @ r.heading)
         r.segment.displacement_m = float(np.linalg.norm(moved))
         r.segment.to_s = self.time
+        r.segment.validity = self.sim.validity()
 
 
 class _Clocked:
@@ -626,7 +635,8 @@ def summary_lines(outcome: Outcome) -> list[str]:
         name = s.identified or "unknown shape"
         lines.append(f"{s.from_s:6.2f}-{s.to_s:6.2f} s  {name} ({s.gait_source}): "
                      f"{s.distance_m:.3f} m along its heading, {s.displacement_m:.3f} m in all"
-                     f"{'  TIPPED' if s.tipped else ''}")
+                     f"{'  TIPPED' if s.tipped else ''}"
+                     f"{'' if s.validity.physical else '  NOT PHYSICAL'}")
     if not outcome.segments:
         lines.append("no gait ran: the host finished no discovery of a robot it could walk")
     if outcome.gone:

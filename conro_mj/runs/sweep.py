@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from conro_mj.errors import InputError, check_number, check_object, read_json, show
+from conro_mj.physics.validity import VALIDITY_KEYS
 
 __all__ = [
     "COLUMNS", "GRID_KEYS", "SpecError", "SweepTask", "check_spec", "load_spec", "run_spec",
@@ -44,7 +45,7 @@ __all__ = [
 GRID_KEYS = ("period_scale", "amplitude_scale")
 COLUMNS = ("robot", "friction", "identified", "gait_source", "period_scale", "amplitude_scale",
            "seed", "seconds", "distance_m", "displacement_m", "speed_mps", "cost_of_transport",
-           "mean_power_w", "heading_error_deg", "tipped", "max_interpenetration_m", "error")
+           "mean_power_w", "heading_error_deg", "tipped", *VALIDITY_KEYS, "error")
 
 
 class SpecError(InputError):
@@ -168,8 +169,7 @@ def run_task(task: SweepTask) -> dict:
             "distance_m": w.distance_m, "displacement_m": w.displacement_m,
             "speed_mps": w.speed_mps, "cost_of_transport": w.cost_of_transport,
             "mean_power_w": w.mean_power_w, "heading_error_deg": w.heading_error_deg,
-            "tipped": bool(w.tipped), "max_interpenetration_m": w.max_interpenetration_m,
-            "error": ""}
+            "tipped": bool(w.tipped), **w.validity.to_json(), "error": ""}
 
 
 def _row_head(task: SweepTask) -> dict:

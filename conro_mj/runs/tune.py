@@ -203,8 +203,7 @@ def run_trial(trial: Trial) -> dict:
         return {"diverged": str(e)}
     return {"distance_m": w.distance_m, "displacement_m": w.displacement_m,
             "heading_error_deg": w.heading_error_deg, "max_lateral_m": w.max_lateral_m,
-            "max_tilt_deg": w.max_tilt_deg, "tipped": bool(w.tipped),
-            "max_interpenetration_m": w.max_interpenetration_m}
+            "max_tilt_deg": w.max_tilt_deg, "tipped": bool(w.tipped)} | w.validity.to_json()
 
 
 def check_objective(objective: str) -> str:
@@ -233,7 +232,7 @@ def run_score(r: dict, objective: str = "heading") -> float:
         off = max(r["heading_error_deg"], stray)
         if off > HEADING_MARGIN_DEG:
             s -= r["displacement_m"] * (off - HEADING_MARGIN_DEG) / 30
-    if r["max_interpenetration_m"] > 0.001:
+    if r["max_module_penetration_mm"] > 1.0:
         s -= 0.5
     return float(s)
 

@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 
 from conro_mj.physics.ir import HOST_ID, HOST_PORT
 from conro_mj.physics.sim import Sim
+from conro_mj.physics.validity import VALIDITY_KEYS
 from conro_mj.robot import module as mod
 from conro_mj.robot import shapes
 from conro_mj.robot.assembly import Host, Spare, from_dict
@@ -218,7 +219,8 @@ def test_tilt_readings_are_gravity_in_each_module_frame():
 
 # The walk's figures, left out when nothing walked (unknown shape, catalog only).
 WALK_KEYS = {"distance_m", "displacement_m", "speed_mps", "seconds", "tipped",
-             "cost_of_transport", "heading_error_deg", "mean_power_w", "robot_length_m"}
+             "cost_of_transport", "heading_error_deg", "mean_power_w", "robot_length_m",
+             *VALIDITY_KEYS}
 
 
 def readme_walk_json_keys() -> set[str]:
@@ -282,7 +284,15 @@ def test_the_walk_text_says_what_its_json_says():
         assert abs(float(got) - data[key]) <= tol
     assert walked.group(5) == str(data["tipped"])
     assert lines[3].startswith(f"mean mechanical power {data['mean_power_w']:.3f} W")
-    assert lines[4:] == [f"recording: {data['recording']}  (open with: rerun "
+    physical = re.match(r"physical: (\w+) \(floor (\S+) mm, modules (\S+) mm, joints (\S+) "
+                        r"deg past range, welds (\S+) mm / (\S+) deg\)$", lines[4])
+    assert physical.group(1) == str(data["physical"])
+    for got, key in zip(physical.groups()[1:], ("max_floor_penetration_mm",
+                                                "max_module_penetration_mm",
+                                                "max_joint_overshoot_deg", "max_weld_gap_mm",
+                                                "max_weld_angle_deg"), strict=True):
+        assert abs(float(got) - data[key]) <= 0.006
+    assert lines[5:] == [f"recording: {data['recording']}  (open with: rerun "
                          f"{data['recording']})", f"video: {data['video']}"]
 
 

@@ -9,6 +9,7 @@ import pytest
 
 from conro_mj.control import catalog as cat
 from conro_mj.errors import InputError
+from conro_mj.physics.validity import Validity
 from conro_mj.runs import tune
 
 CATALOG = cat.load_catalog()
@@ -28,7 +29,7 @@ def test_wave_vector_round_trip_keeps_every_wave_in_range():
 def test_run_score_penalises_tipping_and_straying():
     base = {"distance_m": 1.0, "displacement_m": 1.0, "heading_error_deg": 0.0,
             "max_lateral_m": 0.0, "max_tilt_deg": 10.0, "tipped": False,
-            "max_interpenetration_m": 0.0}
+            **Validity().to_json()}
     assert tune.run_score(base) == 1.0
     assert tune.run_score(base | {"tipped": True}) == 1.0 - tune.TIP_PENALTY_M
     assert tune.run_score(base | {"heading_error_deg": 40.0}) < 1.0
@@ -41,7 +42,7 @@ def test_run_score_penalises_tipping_and_straying():
 def test_the_displacement_objective_scores_any_direction_and_still_penalises_tipping():
     sideways = {"distance_m": 0.1, "displacement_m": 1.0, "heading_error_deg": 84.0,
                 "max_lateral_m": 1.0, "max_tilt_deg": 10.0, "tipped": False,
-                "max_interpenetration_m": 0.0}
+                **Validity().to_json()}
     assert tune.run_score(sideways, "displacement") == 1.0
     assert tune.run_score(sideways) < 0.1  # the heading objective: along it, straying costs
     tipped = sideways | {"tipped": True, "max_tilt_deg": 90.0}

@@ -42,7 +42,7 @@ def test_catalog_gait_keeps_its_readme_distance(name):
     # at the 0.3 floor the open-loop snakes drift (README: up to 36 deg); not more than 45
     assert w.heading_error_deg <= 45.0
     assert not w.tipped
-    assert w.max_interpenetration_m < 0.001
+    assert w.validity.max_module_penetration_mm < 1.0
 
 
 @pytest.mark.parametrize("name", sorted(e.name for e in CATALOG))

@@ -1,0 +1,111 @@
+"""The validity report against oracles computed step by step from MjData itself: the
+contact list's distances, the joints' angles and ranges, the welded faces' poses."""
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from conro_mj.physics.sim import Sim
+from conro_mj.physics.validity import VALIDITY_KEYS, Validity
+from conro_mj.robot import module as mod
+from conro_mj.robot import shapes
+from conro_mj.robot.assembly import Spare
+from conro_mj.robot.model import build_model
+
+
+def _oracle_step(sim: Sim, worst: dict) -> None:
+    """One physics step, then the worst cases from what MuJoCo computed in it."""
+    sim.step(1)
+    m, d = sim.model, sim.data
+    owner = sim.robot.module_of_body()[m.geom_bodyid]
+    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    for c in d.contact[:d.ncon] if d.ncon else []:
+        g1, g2 = c.geom
+        key = "floor" if floor in (g1, g2) else "modules"
+        assert key == "floor" or (owner[g1] >= 0 and owner[g2] >= 0)
+        worst[key] = max(worst[key], -1000.0 * c.dist)
+    for h in sim.robot.modules.values():
+        for j in mod.JOINTS:
+            lo, hi = m.jnt_range[h.joint[j]]
+            q = d.qpos[h.qpos[j]]
+            worst["limit"] = max(worst["limit"], math.degrees(max(lo - q, q - hi)))
+
+
+def _run_with_oracle(sim: Sim, steps: int) -> dict:
+    worst = {"floor": 0.0, "modules": 0.0, "limit": 0.0}
+    for _ in range(steps):
+        _oracle_step(sim, worst)
+    return worst
+
+
+def test_a_spare_dropped_on_a_snake_is_measured_as_the_contacts_say():
+    a = dataclasses.replace(shapes.snake(3), spare=(Spare(9, (0.0, 0.0, 0.05)),))
+    sim = Sim(build_model(a))
+    worst = _run_with_oracle(sim, 300)
+    v = sim.validity()
+    assert worst["modules"] > 0.1  # it landed: the case tests something
+    assert v.max_module_penetration_mm == pytest.approx(worst["modules"], abs=1e-9)
+    assert v.max_floor_penetration_mm == pytest.approx(worst["floor"], abs=1e-9)
+    assert v.max_floor_penetration_mm != pytest.approx(v.max_module_penetration_mm)
+
+
+def test_joint_overshoot_is_the_worst_excursion_past_the_range():
+    sim = Sim(build_model(shapes.snake(2)))
+    sim.set_targets({2: {"pitch": 9.0}})  # into the end stop at full torque
+    sim.step(50)
+    sim.reset_validity()
+    worst = _run_with_oracle(sim, 200)
+    v = sim.validity()
+    assert worst["limit"] > 0.01
+    assert v.max_joint_overshoot_deg == pytest.approx(worst["limit"], rel=1e-6, abs=1e-9)
+
+
+def test_weld_figures_bound_the_welded_faces_from_above():
+    a = shapes.loop(6)
+    sim = Sim(build_model(a))
+    e = sim.robot.layout.welds[0]
+    su = sim.robot.modules[e.u].port_site[e.port_u]
+    sv = sim.robot.modules[e.v].port_site[e.port_v]
+    gap = angle = 0.0
+    for _ in range(400):
+        sim.step(1)
+        mujoco.mj_forward(sim.model, sim.data)
+        d = sim.data
+        gap = max(gap, 1000.0 * float(np.linalg.norm(d.site_xpos[su] - d.site_xpos[sv])))
+        nu, nv = d.site_xmat[su].reshape(3, 3)[:, 0], d.site_xmat[sv].reshape(3, 3)[:, 0]
+        angle = max(angle, math.degrees(math.acos(min(1.0, -float(nu @ nv)))))
+    v = sim.validity()
+    assert gap > 0.01 and angle > 0.01  # the soft weld gives: the bound has work to do
+    assert gap <= v.max_weld_gap_mm <= 3 * gap + 0.05
+    assert angle <= v.max_weld_angle_deg + 1e-6
+
+
+def test_the_report_starts_afresh_and_carries_across_a_rebuild():
+    a = dataclasses.replace(shapes.snake(3), spare=(Spare(9, (0.0, 0.0, 0.05)),))
+    sim = Sim(build_model(a))
+    sim.step(300)
+    landed = sim.validity()
+    assert landed.max_module_penetration_mm > 0
+    sim.rebuild(sim.robot)  # the same scene composed again: the report goes on
+    assert sim.validity() == landed
+    sim.reset_validity()
+    assert sim.validity() == Validity()
+    sim.reset()
+    assert sim.validity() == Validity()
+
+
+def test_physical_holds_exactly_within_every_threshold():
+    limits = {"max_floor_penetration_mm": mod.MAX_FLOOR_PENETRATION_MM,
+              "max_module_penetration_mm": mod.MAX_MODULE_PENETRATION_MM,
+              "max_joint_overshoot_deg": mod.MAX_JOINT_OVERSHOOT_DEG,
+              "max_weld_gap_mm": mod.MAX_WELD_GAP_MM,
+              "max_weld_angle_deg": mod.MAX_WELD_ANGLE_DEG}
+    at = Validity(**limits)
+    assert at.physical
+    for key, value in limits.items():
+        assert not dataclasses.replace(at, **{key: value * 1.01}).physical, key
+    assert list(at.to_json()) == list(VALIDITY_KEYS)
+    assert at.worst(Validity(max_weld_gap_mm=9.0)).max_weld_gap_mm == 9.0
