@@ -7,6 +7,7 @@ the ray test, so they stay one class."""
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,9 +68,13 @@ class IRSensor:
     of faces within reach of each other (a spatial hash) are tested, so the cost grows
     linearly with the number of modules. The robot's dock list is never read; the host
     cable, the one link that is not infrared, comes from the assembly's `host`.
+
+    An unpowered module is dark: its emitters send nothing and its receivers hear nothing,
+    so it takes part in no link and no strength. `unpowered` is read at every call (pass
+    the Sim's own set, `sim.unpowered`, so a power cut applies from then on).
     """
 
-    def __init__(self, robot, period: float = 0.0):
+    def __init__(self, robot, period: float = 0.0, unpowered: Collection[int] = ()):
         import mujoco  # local: the link types above stay importable without MuJoCo
 
         from conro_mj.robot.model import COLLISION_GROUP
@@ -77,6 +82,7 @@ class IRSensor:
         self._mujoco = mujoco
         self.model = robot.model
         self.period = period
+        self.unpowered = unpowered
         self.ports: list[PortRef] = []
         emit, recv, face, body = [], [], [], []
         for m, h in robot.modules.items():
@@ -130,7 +136,7 @@ class IRSensor:
         at = data.site_xpos[self._sites]
         centres, emitters, receivers = at[:n], at[n:2 * n], at[2 * n:]
         normals = np.take(data.site_xmat, self._normal_at)  # column x of each face frame
-        i, j = self._nearby(centres)
+        i, j = self._lit(*self._nearby(centres))
         keep = _dot(normals[i], normals[j]) <= -self._cos_accept  # faces turned to each other
         i, j = i[keep], j[keep]
         k = len(i)
@@ -166,7 +172,7 @@ class IRSensor:
         e, r = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
         e, r = e.ravel(), r.ravel()
         keep = (self._module[e] != self._module[r]) & ~self._cabled[e] & ~self._cabled[r]
-        e, r = e[keep], r[keep]
+        e, r = self._lit(e[keep], r[keep])
         pe, pr = data.site_xpos[self._emit[e]], data.site_xpos[self._recv[r]]
         pv = pr - pe
         near = _dot(pv, pv) <= self._sense_range**2
@@ -180,7 +186,8 @@ class IRSensor:
     def strength(self, data, receiver: PortRef, emitter: PortRef) -> float:
         """What one receiver reads from one emitter now (0 if it hears nothing of it)."""
         e, r = self._index[emitter], self._index[receiver]
-        if self._module[e] == self._module[r] or self._cabled[e] or self._cabled[r]:
+        if (self._module[e] == self._module[r] or self._cabled[e] or self._cabled[r]
+                or {emitter[0], receiver[0]} & set(self.unpowered)):
             return 0.0
         return float(self._strength_pairs(data, np.array([e]), np.array([r]))[0])
 
@@ -207,6 +214,14 @@ class IRSensor:
             if not self._clear(data, int(e[k]), int(r[k]), emitters, receivers, dist[k]):
                 s[k] = 0.0
         return s
+
+    def _lit(self, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The face pairs (indices into self.ports) whose modules both have power."""
+        if not self.unpowered:
+            return i, j
+        dark = np.isin(self._module, list(self.unpowered))
+        keep = ~dark[i] & ~dark[j]
+        return i[keep], j[keep]
 
     def _nearby(self, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Index pairs (i < j) of faces of two modules, neither holding the host cable,

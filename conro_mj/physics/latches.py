@@ -140,7 +140,7 @@ def latch_tolerance(sim: Sim, active: int, passive: int, port: int,
     centre, angle, _ = face_error(sim, active, passive, port)
     ok = centre <= mod.LATCH_CENTRE_TOL and angle <= mod.LATCH_ANGLE_TOL_DEG
     if ok:
-        sensor = sensor or IRSensor(sim.robot)
+        sensor = sensor or IRSensor(sim.robot, unpowered=sim.unpowered)
         ok = sensor.links(sim.data).across(active, mod.ACTIVE_PORT) == (passive, port)
     return ok, centre * 1000.0, angle
 

@@ -157,7 +157,7 @@ class Run:
                                 scenario.friction)
         self.sim: Sim = sensed.sim
         self.t0 = self.sim.time
-        self.ir = IRSensor(self.sim.robot)
+        self.ir = IRSensor(self.sim.robot, unpowered=self.sim.unpowered)
         self.links = self.ir.links(self.sim.data)
         robot = self.sim.robot
         powered = robot.docked_ids + [m for m, h in robot.modules.items() if h.spare]
@@ -296,7 +296,7 @@ class Run:
     def _changed(self, out: EventOutcome, t: float) -> None:
         """A physical change just happened: a new scene for the IR layer, the latch sensors."""
         out.ok, out.done_s = True, t
-        self.ir = IRSensor(self.sim.robot)
+        self.ir = IRSensor(self.sim.robot, unpowered=self.sim.unpowered)
         self.watch.set_latched(latches.latched(self.sim.robot))
         self._open.append(out)
 

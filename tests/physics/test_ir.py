@@ -177,3 +177,25 @@ def test_verlet_list_gives_the_links_of_a_fresh_search(monkeypatch):
     for gap in (0.12, 0.05, 0.004, 0.003):
         hold_spare(sim, gap)
         assert hashed.links(sim.data) == IRSensor(robot).links(sim.data)
+
+
+def test_an_unpowered_module_is_dark_to_links_and_strengths():
+    """From the cut on, its emitters send nothing and its receivers hear nothing: no link and
+    no strength with it; links between modules with power are untouched."""
+    sim = Sim(build_model(spare_snake()))
+    hold_spare(sim, gap=0.004)  # spare 12 in front of module 2's active face
+    ir = IRSensor(sim.robot, unpowered=sim.unpowered)
+    lit, near = ir.links(sim.data), ir.strengths(sim.data)
+    assert lit.across(2, 1) == (12, 3) and lit.across(1, 1) == (2, 3)  # the case can fail
+    assert near[(2, 1)][(12, 3)] > 0 and near[(12, 3)][(2, 1)] > 0
+    sim.cut_power(12)
+    dark = ir.links(sim.data)
+    assert dark.across(2, 1) is None and dark.across(12, 3) is None
+    assert dark.across(1, 1) == (2, 3)  # between powered modules: as before
+    heard = ir.strengths(sim.data)
+    assert (12, 3) not in heard and all((12, p) not in h for h in heard.values() for p in
+                                        range(1, 5))
+    assert ir.strength(sim.data, (2, 1), (12, 3)) == 0.0
+    assert ir.strength(sim.data, (12, 3), (2, 1)) == 0.0
+    sim.cut_power(2)
+    assert ir.links(sim.data).across(1, 1) is None
