@@ -123,15 +123,15 @@ class Sim:
         self._vsd = self.data.sensordata[lo:hi]  # a view: MuJoCo writes it every step
         self._low = np.zeros(hi - lo)  # the lowest reading of each since the report began
         self._vat = {k: np.array(v, dtype=int) - lo for k, v in kinds.items()}
-        welds = int(np.sum(m.eq_type == mujoco.mjtEq.mjEQ_WELD))
-        if welds != m.neq:
-            raise ValueError("the validity report knows welds only")
-        self._weld = np.zeros(6 * welds)  # largest |residual| of each weld row (m, rad)
-        # a weld's position rows are at body2's origin (the passive side's module centre):
-        # the port face is this far from it, so a turn of the weld moves the face this much
-        self._weld_lever = np.array([np.linalg.norm(mod.PORT_GEOMETRY[e.port_v].center)
-                                     for e in self.robot.layout.welds]) if welds else np.zeros(0)
-        self._weld_abs = np.empty_like(self._weld)
+        welds = self.robot.layout.welds if self.robot.layout is not None else ()
+        if len(welds) != m.neq or np.any(m.eq_type != mujoco.mjtEq.mjEQ_WELD):
+            raise ValueError("the validity report knows the layout's welds only")
+        # a weld's two port faces (they coincide when latched), and its worst gap and angle
+        self._weld_faces = (
+            np.array([self.robot.modules[e.u].port_site[e.port_u] for e in welds], dtype=int),
+            np.array([self.robot.modules[e.v].port_site[e.port_v] for e in welds], dtype=int))
+        self._weld_gap = np.zeros(len(welds))  # m
+        self._weld_turn = np.zeros(len(welds))  # sin of half the angle
 
     def rebuild(self, robot: Robot) -> None:
         """Go on with another compiled scene of the same modules (a latch opened or closed),
@@ -312,43 +312,41 @@ class Sim:
         self.check(start)
 
     def _step_metered(self, n: int) -> None:
-        """n single steps, each folding the validity sensors (and the weld rows: equality
-        rows come first among MuJoCo's constraint rows) into the worst cases."""
-        m, d, low, vsd, weld, tmp = (self.model, self.data, self._low, self._vsd, self._weld,
-                                     self._weld_abs)
+        """n single steps, each folding the validity sensors into the worst cases, and for
+        welds the gap between their faces and the norm of their rotation rows (the vector
+        part of the quaternion error; equality rows come first among the constraint rows)."""
+        m, d, low, vsd = self.model, self.data, self._low, self._vsd
         step, minimum = mujoco.mj_step, np.minimum
-        if not weld.size:
+        if not self._weld_gap.size:
             for _ in range(n):
                 step(m, d)
                 minimum(low, vsd, out=low)
             return
+        su, sv = self._weld_faces
+        gap, turn, rows = self._weld_gap, self._weld_turn, 6 * len(self._weld_gap)
+        xpos, norm, maximum = d.site_xpos, np.linalg.norm, np.maximum
         for _ in range(n):
             step(m, d)
             minimum(low, vsd, out=low)
-            k = min(int(d.ne), weld.size)
-            np.abs(d.efc_pos[:k], out=tmp[:k])
-            np.maximum(weld[:k], tmp[:k], out=weld[:k])
+            maximum(gap, norm(xpos[su] - xpos[sv], axis=1), out=gap)
+            if d.ne == rows:
+                maximum(turn, norm(d.efc_pos[:rows].reshape(-1, 6)[:, 3:], axis=1), out=turn)
 
     def validity(self) -> Validity:
         """The worst cases over every step since the last reset_validity (or reset), across
-        rebuilds. A weld's angle (its rotation rows are the vector part of the quaternion
-        error) and its gap at the passive port's face (the position rows, at the passive
-        module's centre, plus the face's lever times the angle) are bounded from above: each
-        row's largest residual over the steps enters."""
+        rebuilds (each step's figures are of the state it started from)."""
         if self._vsd is None:
             return self._validity_before
         low, at = self._low, self._vat
-        rows = self._weld.reshape(-1, 6)
-        angle = 2.0 * np.arcsin(np.minimum(1.0, np.linalg.norm(rows[:, 3:], axis=1)))
-        gap = np.linalg.norm(rows[:, :3], axis=1) + self._weld_lever * angle
         now = Validity(
             max_floor_penetration_mm=1000.0 * max(0.0, -float(low[at["floor"]].min(initial=0))),
             max_module_penetration_mm=1000.0 * max(
                 0.0, -float(low[at["modules"]].min(initial=0))),
             max_joint_overshoot_deg=math.degrees(max(0.0, -float(low[at["limit"]].min(
                 initial=0)))),
-            max_weld_gap_mm=1000.0 * float(gap.max(initial=0)),
-            max_weld_angle_deg=math.degrees(float(angle.max(initial=0))))
+            max_weld_gap_mm=1000.0 * float(self._weld_gap.max(initial=0)),
+            max_weld_angle_deg=math.degrees(2.0 * math.asin(min(1.0, float(
+                self._weld_turn.max(initial=0))))))
         return self._validity_before.worst(now)
 
     def reset_validity(self) -> None:
@@ -356,7 +354,8 @@ class Sim:
         self._validity_before = Validity()
         if self._vsd is not None:
             self._low[:] = 0.0
-            self._weld[:] = 0.0
+            self._weld_gap[:] = 0.0
+            self._weld_turn[:] = 0.0
 
     def run(self, seconds: float) -> None:
         self.step(int(round(seconds / self.model.opt.timestep)))

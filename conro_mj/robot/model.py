@@ -73,13 +73,15 @@ def module_mjcf(module_id: int, entry: str = "body") -> mjcf.RootElement:
         b = bodies[parent].add("body", name=child)
         b.add("joint", name=joint, type="hinge", pos=JOINT_POS[joint],
               axis=(sign * JOINT_AXIS[joint]).tolist(), range=mod.joint_range(joint),
-              limited=True, armature=mod.JOINT_ARMATURE, damping=mod.JOINT_DAMPING)
+              limited=True, armature=mod.JOINT_ARMATURE, damping=mod.JOINT_DAMPING,
+              solreflimit=mod.JOINT_LIMIT_SOLREF, solimplimit=mod.JOINT_LIMIT_SOLIMP)
         bodies[child] = b
     for seg, b in bodies.items():
         b.add("geom", name=f"{seg}_box", type="box", group=COLLISION_GROUP,
               size=(np.array(geometry.SEGMENT_SIZE[seg]) / 2).tolist(),
               pos=(geometry.SEGMENT_CENTER_X[seg], 0, 0), mass=SEGMENT_MASS[seg],
-              friction=mod.MODULE_FRICTION, rgba=(*SEGMENT_RGBA[seg][:3], 0.3))
+              friction=mod.MODULE_FRICTION, solref=mod.CONTACT_SOLREF,
+              solimp=mod.CONTACT_SOLIMP, rgba=(*SEGMENT_RGBA[seg][:3], 0.3))
         b.add("geom", name=f"{seg}_mesh", type="mesh", mesh=meshes[seg], group=VISUAL_GROUP,
               contype=0, conaffinity=0, density=0, rgba=SEGMENT_RGBA[seg])
     for port, g in mod.PORT_GEOMETRY.items():
@@ -227,7 +229,8 @@ def _scene(name: str, timestep: float = mod.TIMESTEP,
     # A plane collides everywhere; `size` is only the drawn part (10 m x 10 m here, widened
     # for videos from the run's length: record.filmed_floor_half_size).
     root.worldbody.add("geom", name="floor", type="plane", size=(5, 5, 0.05),
-                       material="grid", friction=mod.floor_friction(friction), priority=1)
+                       material="grid", friction=mod.floor_friction(friction), priority=1,
+                       solref=mod.CONTACT_SOLREF, solimp=mod.CONTACT_SOLIMP)
     root.worldbody.add("light", pos=(0, 0, 2), dir=(0, 0, -1), directional=True)
     return root
 
@@ -368,7 +371,8 @@ def compose(lay: Layout, timestep: float = mod.TIMESTEP, friction: float = mod.F
         scene.equality.add("weld", name=f"loop_m{e.u}p{e.port_u}_m{e.v}p{e.port_v}",
                            body1=models[e.u].find("body", seg_u),
                            body2=models[e.v].find("body", seg_v),
-                           relpose=attrs["pos"] + attrs["quat"], solref=mod.LOOP_WELD_SOLREF)
+                           relpose=attrs["pos"] + attrs["quat"], solref=mod.LOOP_WELD_SOLREF,
+                           solimp=mod.LOOP_WELD_SOLIMP)
         _exclude(scene, models, e)
     _validity_sensors(scene, frames, models)
     prefixes = {m: mm.find("body", "body").full_identifier[: -len("body")]

@@ -119,6 +119,16 @@ def floor_friction(sliding: float | None = None) -> tuple[float, float, float]:
     s = FLOOR_FRICTION if sliding is None else sliding
     return (s, TORSIONAL_FRICTION, ROLLING_FRICTION)
 
+# Contact softness of every contact (floor and module-module), MuJoCo's solref
+# (time constant s, damping ratio) and solimp (dmin, dmax, width m, midpoint, power).
+# PROBE values, being chosen (issue 22): MuJoCo's defaults.
+CONTACT_SOLREF = (0.02, 1.0)
+CONTACT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+# The joints' end stops (soft limit constraints), solreflimit and solimplimit.
+JOINT_LIMIT_SOLREF = (0.02, 1.0)
+JOINT_LIMIT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+LOOP_WELD_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+
 # --- Simulation -------------------------------------------------------------------------
 # ASSUMPTION (numerics, not hardware): 2 ms steps with the implicit-in-velocity
 # integrator keep the 20 g cube on its servo spring stable.

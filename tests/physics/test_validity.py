@@ -63,7 +63,7 @@ def test_joint_overshoot_is_the_worst_excursion_past_the_range():
     assert v.max_joint_overshoot_deg == pytest.approx(worst["limit"], rel=1e-6, abs=1e-9)
 
 
-def test_weld_figures_bound_the_welded_faces_from_above():
+def test_weld_figures_are_the_welded_faces_gap_and_turn():
     a = shapes.loop(6)
     sim = Sim(build_model(a))
     e = sim.robot.layout.welds[0]
@@ -78,9 +78,10 @@ def test_weld_figures_bound_the_welded_faces_from_above():
         nu, nv = d.site_xmat[su].reshape(3, 3)[:, 0], d.site_xmat[sv].reshape(3, 3)[:, 0]
         angle = max(angle, math.degrees(math.acos(min(1.0, -float(nu @ nv)))))
     v = sim.validity()
-    assert gap > 0.01 and angle > 0.01  # the soft weld gives: the bound has work to do
-    assert gap <= v.max_weld_gap_mm <= 3 * gap + 0.05
-    assert angle <= v.max_weld_angle_deg + 1e-6
+    assert gap > 0.01 and angle > 0.01  # the soft weld gives: the case tests something
+    # the oracle sees each step's end state, the report each step's start state
+    assert v.max_weld_gap_mm == pytest.approx(gap, rel=0.02, abs=1e-3)
+    assert v.max_weld_angle_deg == pytest.approx(angle, rel=0.02, abs=1e-3)
 
 
 def test_the_report_starts_afresh_and_carries_across_a_rebuild():
