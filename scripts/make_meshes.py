@@ -49,12 +49,16 @@ def passive() -> trimesh.Trimesh:
 
 
 def body() -> trimesh.Trimesh:
-    """The servo body with the two servo output hubs (yaw up, pitch sideways)."""
-    yaw_hub = trimesh.creation.cylinder(radius=0.008, height=0.028, sections=24)
-    yaw_hub.apply_translation([mod.YAW_X + 0.008, 0, 0])
-    pitch_hub = trimesh.creation.cylinder(radius=0.008, height=0.033, sections=24)
+    """The servo block with the two servo output hubs (yaw up, pitch sideways), all within
+    the block's footprint: the space between it and the joint axes is where the connectors
+    swing (module.py, "Joints and the body")."""
+    yaw_hub = trimesh.creation.cylinder(radius=0.006, height=mod.BODY_SIZE[2] + 0.002,
+                                        sections=24)
+    yaw_hub.apply_translation([mod.BODY_X[0] + 0.007, 0, 0])
+    pitch_hub = trimesh.creation.cylinder(radius=0.006, height=mod.BODY_SIZE[1] + 0.002,
+                                          sections=24)
     pitch_hub.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
-    pitch_hub.apply_translation([mod.PITCH_X - 0.008, 0, 0])
+    pitch_hub.apply_translation([mod.BODY_X[1] - 0.007, 0, 0])
     return trimesh.util.concatenate([_box("body", 0.002), yaw_hub, pitch_hub])
 
 

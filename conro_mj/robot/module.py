@@ -15,27 +15,28 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
-    "DEFAULT_TYPE", "PortRef",
-    "ACTIVE_CENTER_X", "ACTIVE_MASS", "ACTIVE_PORT", "ACTIVE_SIZE", "BODY_CENTER_X", "BODY_MASS",
-    "BODY_SIZE", "CURL_SECONDS", "CURL_STANDOFF_DEG", "DOCK_DWELL_S", "DOCK_MIN_STEP_DEG",
-    "DOCK_SCAN_POINTS", "DOCK_SCAN_STEP_DEG", "DOCK_STEP_DEG", "DOCK_TIMEOUT_S", "DOCK_WIGGLE_DEG",
-    "DROP_HEIGHT", "E2E_RETRIES", "FLOOR_FRICTION", "FRAME_OVERHEAD_BYTES", "GRAVITY",
-    "HALF_LENGTH", "HOP_LATENCY", "ID_BYTES", "IR_ACCEPT_HALF_ANGLE_DEG", "IR_BEAM_HALF_ANGLE_DEG",
-    "IR_BITS_PER_BYTE", "IR_BIT_RATE", "IR_CONTACT_LATERAL", "IR_OFFSET", "IR_RANGE", "IR_RECESS",
-    "IR_SENSE_FLOOR", "IR_SENSE_HALF_ANGLE_DEG", "IR_SENSE_RANGE", "IR_STRENGTH_EXPONENT",
-    "IR_STRENGTH_NEAR", "IR_UPDATE_PERIOD", "JOINTS", "JOINT_ARMATURE", "JOINT_DAMPING",
-    "JOINT_RANGE_DEG", "LARGE_ROBOT_MODULES", "LARGE_TIMESTEP", "LATCH_ANGLE_TOL_DEG",
-    "LATCH_CENTRE_TOL", "LENGTH", "LOOP_WELD_SOLREF", "MASS", "MAX_FLOOR_PENETRATION_MM",
-    "MAX_JOINT_OVERSHOOT_DEG", "MAX_MODULE_ID", "MAX_MODULE_PENETRATION_MM", "MAX_RETRIES",
-    "MAX_WELD_ANGLE_DEG", "MAX_WELD_GAP_MM",
-    "MESSAGE_TIMEOUT", "MODULE_FRICTION", "PASSIVE_CENTER_X", "PASSIVE_MASS", "PASSIVE_PORTS",
-    "PASSIVE_SIZE", "PITCH_AXIS", "PITCH_RANGE_DEG", "PITCH_X", "PORTS", "PORTS_PER_BYTE",
-    "PORT_GEOMETRY", "ROLLING_FRICTION", "SEGMENTS", "SERVO_COMMAND_PERIOD", "SERVO_KP",
-    "SERVO_SPEED", "SERVO_TORQUE", "SILENT_MASK_BYTES", "STAND_CORNER_DEG", "STAND_ENDS_S",
-    "STAND_LIFT_S", "TIMESTEP", "TORSIONAL_FRICTION", "WATCH_FREE_EVERY", "WATCH_FREE_RETRIES",
-    "WATCH_HEARD_SLACK", "WATCH_MISSED_RETRIES", "WATCH_PERIOD", "WATCH_PHASE_STEP",
-    "WATCH_RETRIES", "WATCH_TIMEOUT", "YAW_AXIS", "YAW_RANGE_DEG", "YAW_X", "Port", "face_frame",
-    "floor_friction", "ir_sites", "joint_range",
+    "DEFAULT_TYPE", "PortRef", "ACTIVE_CENTER_X", "ACTIVE_MASS", "ACTIVE_PORT", "ACTIVE_SIZE",
+    "BODY_CENTER_X", "BODY_MASS", "BODY_SIZE", "BODY_X",
+    "CONTACT_SOLIMP", "CONTACT_SOLREF", "CURL_SECONDS", "CURL_STANDOFF_DEG",
+    "DOCK_DWELL_S", "DOCK_MIN_STEP_DEG", "DOCK_SCAN_POINTS", "DOCK_SCAN_STEP_DEG", "DOCK_STEP_DEG",
+    "DOCK_TIMEOUT_S", "DOCK_WIGGLE_DEG", "DROP_HEIGHT", "E2E_RETRIES", "FLOOR_FRICTION",
+    "FRAME_OVERHEAD_BYTES", "GRAVITY", "HALF_LENGTH", "HOP_LATENCY", "ID_BYTES",
+    "IR_ACCEPT_HALF_ANGLE_DEG", "IR_BEAM_HALF_ANGLE_DEG", "IR_BITS_PER_BYTE", "IR_BIT_RATE",
+    "IR_CONTACT_LATERAL", "IR_OFFSET", "IR_RANGE", "IR_RECESS", "IR_SENSE_FLOOR",
+    "IR_SENSE_HALF_ANGLE_DEG", "IR_SENSE_RANGE", "IR_STRENGTH_EXPONENT", "IR_STRENGTH_NEAR",
+    "IR_UPDATE_PERIOD", "JOINTS", "JOINT_ARMATURE", "JOINT_DAMPING", "JOINT_GAP",
+    "JOINT_LIMIT_SOLIMP", "JOINT_LIMIT_SOLREF", "JOINT_RANGE_DEG", "LARGE_ROBOT_MODULES",
+    "LARGE_TIMESTEP", "LATCH_ANGLE_TOL_DEG", "LATCH_CENTRE_TOL", "LENGTH", "LOOP_WELD_SOLIMP",
+    "LOOP_WELD_SOLREF", "MASS", "MAX_FLOOR_PENETRATION_MM", "MAX_JOINT_OVERSHOOT_DEG",
+    "MAX_MODULE_ID", "MAX_MODULE_PENETRATION_MM", "MAX_RETRIES", "MAX_WELD_ANGLE_DEG",
+    "MAX_WELD_GAP_MM", "MESSAGE_TIMEOUT", "MODULE_FRICTION", "PASSIVE_CENTER_X", "PASSIVE_MASS",
+    "PASSIVE_PORTS", "PASSIVE_SIZE", "PITCH_AXIS", "PITCH_RANGE_DEG", "PITCH_X", "PORTS",
+    "PORTS_PER_BYTE", "PORT_GEOMETRY", "ROLLING_FRICTION", "SEGMENTS", "SERVO_COMMAND_PERIOD",
+    "SERVO_KP", "SERVO_SPEED", "SERVO_TORQUE", "SILENT_MASK_BYTES", "STAND_CORNER_DEG",
+    "STAND_ENDS_S", "STAND_LIFT_S", "TIMESTEP", "TORSIONAL_FRICTION", "WATCH_FREE_EVERY",
+    "WATCH_FREE_RETRIES", "WATCH_HEARD_SLACK", "WATCH_MISSED_RETRIES", "WATCH_PERIOD",
+    "WATCH_PHASE_STEP", "WATCH_RETRIES", "WATCH_TIMEOUT", "YAW_AXIS", "YAW_RANGE_DEG", "YAW_X",
+    "Port", "face_frame", "floor_friction", "ir_sites", "joint_range",
 ]
 
 # --- Overall size and mass -------------------------------------------------------------
@@ -64,20 +65,30 @@ assert abs(PASSIVE_MASS + BODY_MASS + ACTIVE_MASS - MASS) < 1e-12
 
 SEGMENTS = ("passive", "body", "active")
 
-# --- Joints -----------------------------------------------------------------------------
+# --- Joints and the body ------------------------------------------------------------------
 # Yaw between passive connector and body, pitch between body and active connector.
-# Source for the order: ISI Conro page "Second CONRO prototype (HARDWARE)".
+# Source for the order, and for the shape: ISI Conro page "Second CONRO prototype
+# (HARDWARE)": a tail on the passive cube reaches to the yaw servo and an arm on the pitch
+# servo holds the active connector, which is what lets the segments swing past each other.
+# ASSUMPTION, the model of that: each joint axis lies JOINT_GAP inside its connector's inner
+# face, and the body's block (its servos, battery and board) starts JOINT_GAP beyond where
+# the connector's corners can reach over +-90 degrees (its half-width from the axis). The
+# tail and the arm live in that space and are not modelled. So no segment of a module meets
+# another over the whole joint range (tests/robot/test_module_shape.py sweeps it).
 YAW_AXIS = (0.0, 0.0, 1.0)
-YAW_X = -HALF_LENGTH + PASSIVE_SIZE[0] + 0.001  # 1 mm behind the cube. ASSUMPTION.
 PITCH_AXIS = (0.0, 1.0, 0.0)
-PITCH_X = HALF_LENGTH - ACTIVE_SIZE[0] - 0.001  # 1 mm before the connector. ASSUMPTION.
+JOINT_GAP = 0.001  # m
+YAW_X = -HALF_LENGTH + PASSIVE_SIZE[0] + JOINT_GAP
+PITCH_X = HALF_LENGTH - ACTIVE_SIZE[0] - JOINT_GAP
 # Joint ranges: ASSUMPTION, the +-90 deg travel of a 180 deg hobby servo.
 YAW_RANGE_DEG = (-90.0, 90.0)
 PITCH_RANGE_DEG = (-90.0, 90.0)
-# Body (two servos, battery, electronics): ASSUMPTION, filling the space between the two
-# joint axes less 1 mm each side; 30 mm wide, 25.4 mm high.
-BODY_SIZE = (PITCH_X - YAW_X - 0.002, 0.030, 0.0254)
-BODY_CENTER_X = (PITCH_X + YAW_X) / 2
+# Body block: ASSUMPTION, 30 mm wide, 25.4 mm high, between the reaches of the connectors
+# (the passive cube turns about z, so its reach is its half-width in y; the active connector
+# turns about y, so its half-height in z): 27.6 mm long.
+BODY_X = (YAW_X + PASSIVE_SIZE[1] / 2 + JOINT_GAP, PITCH_X - ACTIVE_SIZE[2] / 2 - JOINT_GAP)
+BODY_SIZE = (BODY_X[1] - BODY_X[0], 0.030, 0.0254)
+BODY_CENTER_X = (BODY_X[0] + BODY_X[1]) / 2
 JOINTS = ("yaw", "pitch")
 JOINT_RANGE_DEG = {"yaw": YAW_RANGE_DEG, "pitch": PITCH_RANGE_DEG}
 
@@ -119,37 +130,41 @@ def floor_friction(sliding: float | None = None) -> tuple[float, float, float]:
     s = FLOOR_FRICTION if sliding is None else sliding
     return (s, TORSIONAL_FRICTION, ROLLING_FRICTION)
 
-# Contact softness of every contact (floor and module-module), MuJoCo's solref
-# (time constant s, damping ratio) and solimp (dmin, dmax, width m, midpoint, power).
-# PROBE values, being chosen (issue 22): MuJoCo's defaults.
-CONTACT_SOLREF = (0.02, 1.0)
+# Contact softness of every contact (floor and module-module), MuJoCo's solref (time
+# constant s, damping ratio) and solimp (dmin, dmax, width m, midpoint, power). ASSUMPTION
+# (numerics): hard plastic on a hard floor sinks micrometres; a soft constraint sinks about
+# its impact speed times its time constant, and MuJoCo keeps the time constant at least two
+# steps. Two steps of TIMESTEP, critically damped, is the stiffest stable choice: measured
+# over 10 s catalog walks (scripts/bench_gait_quality.py), the deepest floor contact falls
+# from 7.1-9.6 mm (MuJoCo's default 0.02 s on 2 ms steps) to 0.4-0.6 mm; at 1 ms steps
+# (0.002 s) it was 0.9-1.2 mm, over the 1 mm threshold. solimp: MuJoCo's default.
+CONTACT_SOLREF = (0.001, 1.0)
 CONTACT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
-# The joints' end stops (soft limit constraints), solreflimit and solimplimit.
-JOINT_LIMIT_SOLREF = (0.02, 1.0)
-JOINT_LIMIT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
-LOOP_WELD_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+# The joints' end stops (soft limit constraints, solreflimit/solimplimit) and the welds of
+# latched docks: the same two-step time constant, and an impedance of 0.99-0.999 (MuJoCo's
+# default 0.9-0.95 lets a constraint that the servos push against give 10 times more). With
+# MuJoCo's defaults loop6 went 8.5 degrees past its range and its weld opened 3.6 mm / 2.4
+# degrees; with these 0.13 degrees and 0.08 mm / 0.10 degrees (10 s walks). ASSUMPTION.
+JOINT_LIMIT_SOLREF = (0.001, 1.0)
+JOINT_LIMIT_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+LOOP_WELD_SOLREF = (0.001, 1.0)
+LOOP_WELD_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
 
 # --- Simulation -------------------------------------------------------------------------
-# ASSUMPTION (numerics, not hardware): 2 ms steps with the implicit-in-velocity
-# integrator keep the 20 g cube on its servo spring stable.
-TIMESTEP = 0.002
+# ASSUMPTION (numerics, not hardware): 0.5 ms steps with the implicit-in-velocity
+# integrator, so that contacts, end stops and welds can be stiff (their time constants are
+# two steps, see above). What it costs: four times the steps of the former 2 ms.
+TIMESTEP = 0.0005
 # ASSUMPTION (numerics): long loop-free robots step at 5 ms (4 physics steps per 20 ms
 # servo command). Why: at 100 modules the constraint solver is ~80% of mj_step (Newton's
 # Hessian J'DJ over the contact rows, whose Jacobians span the whole body chain) and the
-# cost per step barely depends on the step size, so 2.5x fewer steps is the one large win
-# (the 100-module caterpillar goes from ~0.7x to ~1.4x real time on one core). The step
-# does change how far a gait goes, much for some gaits: scripts/bench_timestep.py (README,
-# "Performance") measures the catalog gaits at 2 and 5 ms.
-# Not used for robots with a loop-closing weld: the weld's 4 ms time constant needs
-# steps <= 2 ms (MuJoCo clamps solref to 2 steps), and a softer weld let the former loop8
-# gait fall over at 5 ms. Small robots keep 2 ms, so the
-# catalog's tuned gaits run on unchanged physics.
+# cost per step barely depends on the step size. The trade: MuJoCo raises every time
+# constant to two steps (10 ms), so such a robot sinks millimetres into the floor and its
+# runs report physical: false (README, "Physical validity"). Not used for robots with a
+# loop-closing weld.
 LARGE_TIMESTEP = 0.005
 LARGE_ROBOT_MODULES = 20  # a loop-free robot with at least this many modules uses it
 GRAVITY = (0.0, 0.0, -9.81)
-# ASSUMPTION (numerics): a loop-closing dock is a weld with a 4 ms time constant, critically
-# damped: stiff as a latched connector while stable at 2 ms steps.
-LOOP_WELD_SOLREF = (0.004, 1.0)
 DROP_HEIGHT = 0.003  # m, gap between the lowest point and the floor at the start.
 
 # --- Physical validity (physics/validity.py) ---------------------------------------------

@@ -6,7 +6,8 @@ It is the honest measure of how general the controller is. Each shape from
 identification) and walks the gait synthesized from what discovery found, optionally tuned
 first by CMA-ES for displacement. A shape "moved" when its centre of mass travelled at
 least its own length (the longer side of its footprint, along or across its heading)
-without tipping; its cost of transport is over that displacement too.
+without tipping, and physically (README, "Physical validity"); its cost of transport is
+over that displacement too.
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ def run_shape(task: ShapeTask) -> dict:
                         gait_source="synthesized", synth_params=params)
     w = run.walk
     length = run.footprint_m
-    moved = w.displacement_m >= length and not w.tipped
+    moved = w.displacement_m >= length and not w.tipped and w.validity.physical
     return {"index": task.index, "key": task.key, "modules": len(assembly.modules),
             "robot_length_m": length, "displacement_m": w.displacement_m,
             "distance_m": w.distance_m, "tipped": bool(w.tipped), "moved": bool(moved),

@@ -6,7 +6,8 @@ standard deviation: a gait that only works from one exact pose loses. A run's sc
 the objective, its centre-of-mass distance along the gait heading ("heading", the default:
 straying more than HEADING_MARGIN_DEG from the heading costs score too) or its horizontal
 displacement in any direction ("displacement", what the atlas counts), less penalties for
-tipping, for tilting past TILT_MARGIN_DEG and for interpenetration.
+tipping and for tilting past TILT_MARGIN_DEG; a run that is not physical (README, "Physical
+validity") scores as failed, so no search can find a gait that exploits the solver.
 
 What is tuned: for a catalog entry, every wave parameter of its gait (period, and per role
 and joint amplitude, offset, phase); for a shape the catalog does not know, the two
@@ -27,6 +28,7 @@ import numpy as np
 from conro_mj.control import catalog as cat
 from conro_mj.errors import InputError
 from conro_mj.robot import module as mod
+from conro_mj.runs import gait_quality
 
 __all__ = [
     "DIVERGED_SCORE", "HEADING_MARGIN_DEG", "OBJECTIVES", "PERIOD_BOUNDS_S", "SETTLE_S",
@@ -174,6 +176,8 @@ class Trial:
     seed: list[int] | None
     settle_s: float = SETTLE_S
     friction: float | None = None  # the floor's (None: module.FLOOR_FRICTION)
+    legs: dict[int, str] | None = None  # measure how the legs carry the body (gait_quality)
+    spine: list[int] | None = None
 
 
 _MODELS: dict[str, object] = {}  # per worker process: plan JSON -> compiled Robot
@@ -197,13 +201,18 @@ def run_trial(trial: Trial) -> dict:
     sim.settle(trial.settle_s, check_every=trial.settle_s)
     roles = set(trial.mapping.values())
     gait = cat.parse_gait(trial.gait, roles, "candidate gait")
+    meter = gait_quality.QualityMeter(trial.legs, trial.spine) if trial.legs else None
     try:
-        w = run_gait(sim, gait, trial.mapping, trial.seconds)
+        w = run_gait(sim, gait, trial.mapping, trial.seconds, on_control=meter)
     except PhysicsDiverged as e:
         return {"diverged": str(e)}
+    quality = meter.figures(gait.period, gait.ramp_s) if meter is not None else {}
+    if quality:
+        quality["min_lift_mm"] = min(quality["min_lift_mm"].values())
     return {"distance_m": w.distance_m, "displacement_m": w.displacement_m,
             "heading_error_deg": w.heading_error_deg, "max_lateral_m": w.max_lateral_m,
-            "max_tilt_deg": w.max_tilt_deg, "tipped": bool(w.tipped)} | w.validity.to_json()
+            "max_tilt_deg": w.max_tilt_deg, "tipped": bool(w.tipped)
+            } | w.validity.to_json() | quality
 
 
 def check_objective(objective: str) -> str:
@@ -218,7 +227,7 @@ def run_score(r: dict, objective: str = "heading") -> float:
     """One run's score: distance along the heading, or displacement, less the penalties
     (module docstring)."""
     check_objective(objective)
-    if "diverged" in r:
+    if "diverged" in r or not r["physical"]:  # a gait that exploits the solver fails
         return DIVERGED_SCORE
     s = r["distance_m"] if objective == "heading" else r["displacement_m"]
     if r["tipped"]:
@@ -232,8 +241,9 @@ def run_score(r: dict, objective: str = "heading") -> float:
         off = max(r["heading_error_deg"], stray)
         if off > HEADING_MARGIN_DEG:
             s -= r["displacement_m"] * (off - HEADING_MARGIN_DEG) / 30
-    if r["max_module_penetration_mm"] > 1.0:
-        s -= 0.5
+    if "clearance" in r:  # a legged gait, measured: it must carry its body
+        short = gait_quality.shortfall(r["clearance"], r["min_lift_mm"], r["height_range_mm"])
+        s -= max(s, 0.0) * min(1.0, short)
     return float(s)
 
 
@@ -271,11 +281,13 @@ def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3
          seed: int = 0, workers: int | None = None, address: str | None = None,
          popsize: int | None = None, sigma0: float | None = None, progress: bool = False,
          friction: float | list[float] | None = None,
-         objective: str = "heading") -> TuneResult:
+         objective: str = "heading", carry: bool = False) -> TuneResult:
     """CMA-ES over the target's parameters for at most `evals` candidates (the start
     included), each scored over `seeds` perturbed starts of `seconds` of gait, on a floor of
     `friction` (None: module.FLOOR_FRICTION; a list: every start on every one of them, so a
-    gait that only works on one floor loses too), by `objective` (OBJECTIVES).
+    gait that only works on one floor loses too), by `objective` (OBJECTIVES). `carry`: a
+    legged robot's score also shrinks by how far its gait falls short of carrying its body
+    (gait_quality.shortfall). A run that is not physical scores as failed (DIVERGED_SCORE).
 
     Same target, arguments and seed: same result, whatever `workers` or `address`."""
     from conro_mj.runs import engine
@@ -294,12 +306,17 @@ def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3
     span = np.where(hi > lo, hi - lo, 1.0)
     floors = friction if isinstance(friction, (list, tuple)) else [friction]
     starts = [(s, f) for f in floors for s in start_seeds(seed, seeds)]
+    legs, spine = {}, None
+    if carry:
+        from conro_mj.robot.assembly import from_dict
+
+        legs, spine = gait_quality.legs_and_spine(from_dict(target.assembly))
 
     def evaluate(xs: list[np.ndarray]) -> list[tuple[float, list[dict], dict, np.ndarray]]:
         xs = [np.clip(x, lo, hi) for x in xs]
         gaits = [target.gait_json(x) for x in xs]
-        trials = [Trial(target.assembly, target.mapping, g, seconds, s, friction=f)
-                  for g in gaits for s, f in starts]
+        trials = [Trial(target.assembly, target.mapping, g, seconds, s, friction=f,
+                        legs=legs or None, spine=spine) for g in gaits for s, f in starts]
         rows = engine.map_tasks(run_trial, trials, workers=workers, address=address,
                                 progress=progress, desc=f"tuning {target.name}")
         rows = [r if isinstance(r, dict) else {"diverged": str(r)} for r in rows]

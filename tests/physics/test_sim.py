@@ -71,7 +71,7 @@ def test_reset_restores_initial_pose():
 
 def test_zero_steps_do_nothing_and_reset_clears_the_meter():
     sim = Sim(build_model(shapes.snake(2)))
-    sim.run(0.0009)  # rounds to 0 steps
+    sim.run(0.4 * mod.TIMESTEP)  # rounds to 0 steps
     assert sim.time == 0.0
     hs = [sim.robot.modules[m] for m in (1, 2)]
     sim.meter_power([h.actuator[j] for h in hs for j in mod.JOINTS])

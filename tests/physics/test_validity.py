@@ -54,10 +54,10 @@ def test_a_spare_dropped_on_a_snake_is_measured_as_the_contacts_say():
 
 def test_joint_overshoot_is_the_worst_excursion_past_the_range():
     sim = Sim(build_model(shapes.snake(2)))
-    sim.set_targets({2: {"pitch": 9.0}})  # into the end stop at full torque
-    sim.step(50)
-    sim.reset_validity()
-    worst = _run_with_oracle(sim, 200)
+    sim.set_targets({2: {"pitch": 9.0}})  # towards the end stop at full torque
+    h = sim.robot.modules[2]
+    sim.data.qvel[h.dof["pitch"]] = 30.0  # rad/s: it hits the stop hard
+    worst = _run_with_oracle(sim, 400)
     v = sim.validity()
     assert worst["limit"] > 0.01
     assert v.max_joint_overshoot_deg == pytest.approx(worst["limit"], rel=1e-6, abs=1e-9)
@@ -78,7 +78,7 @@ def test_weld_figures_are_the_welded_faces_gap_and_turn():
         nu, nv = d.site_xmat[su].reshape(3, 3)[:, 0], d.site_xmat[sv].reshape(3, 3)[:, 0]
         angle = max(angle, math.degrees(math.acos(min(1.0, -float(nu @ nv)))))
     v = sim.validity()
-    assert gap > 0.01 and angle > 0.01  # the soft weld gives: the case tests something
+    assert gap > 1e-3 and angle > 1e-3  # the soft weld gives: the case tests something
     # the oracle sees each step's end state, the report each step's start state
     assert v.max_weld_gap_mm == pytest.approx(gap, rel=0.02, abs=1e-3)
     assert v.max_weld_angle_deg == pytest.approx(angle, rel=0.02, abs=1e-3)
