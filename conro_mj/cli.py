@@ -273,7 +273,8 @@ def _tune_budget(args) -> dict:
             "seconds": args.seconds,  # (checked by its argparse type, _seconds)
             "seed": args.seed, "workers": args.workers, "address": args.address,
             "progress": not args.json, "sigma0": args.sigma, "objective": args.objective,
-            "friction": [_friction(f) for f in args.friction] if args.friction else None}
+            "friction": [_friction(f) for f in args.friction] if args.friction else None,
+            "carry": args.carry}
 
 
 def _tune_info(target, best, written) -> dict:
@@ -529,6 +530,9 @@ def _batch_args(p, evals: int, seconds: float, seeds: int) -> None:
     p.add_argument("--sigma", type=float, default=None,
                    help="initial CMA-ES step as a fraction of each parameter's range (default "
                    "0.05 for a catalog gait, 0.15 for synthesis parameters)")
+    p.add_argument("--carry", action="store_true",
+                   help="a legged robot must carry its body: spine clear of the floor, every "
+                   "foot lifting, the body's height steady (README, \"Gait quality\")")
 
 
 def build_parser() -> argparse.ArgumentParser:

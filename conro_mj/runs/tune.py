@@ -31,8 +31,8 @@ from conro_mj.robot import module as mod
 from conro_mj.runs import gait_quality
 
 __all__ = [
-    "DIVERGED_SCORE", "HEADING_MARGIN_DEG", "OBJECTIVES", "PERIOD_BOUNDS_S", "SETTLE_S",
-    "SIGMA0", "SPREAD_WEIGHT", "TILT_MARGIN_DEG", "TIP_PENALTY_M", "Target", "Trial",
+    "CARRY_WEIGHT", "DIVERGED_SCORE", "HEADING_MARGIN_DEG", "OBJECTIVES", "PERIOD_BOUNDS_S",
+    "SETTLE_S", "SIGMA0", "SPREAD_WEIGHT", "TILT_MARGIN_DEG", "TIP_PENALTY_M", "Target", "Trial",
     "TuneResult", "check_objective", "rekeyed", "robust_score", "run_score", "run_trial",
     "start_seeds", "target_for", "tune", "wave_vector", "waves_from_vector",
 ]
@@ -48,6 +48,9 @@ SIGMA0 = {"catalog": 0.05, "synthesized": 0.15}
 SETTLE_S = 1.0
 PERIOD_BOUNDS_S = (0.3, 2.0)
 OBJECTIVES = ("heading", "displacement")  # what a run's score measures (module docstring)
+# a legged gait's score is divided by 1 + CARRY_WEIGHT * its shortfall (gait_quality): a
+# quarter short of one target halves it, and the search still sees which is less short
+CARRY_WEIGHT = 4.0
 
 
 # --- what a candidate is ---------------------------------------------------------------------
@@ -243,7 +246,7 @@ def run_score(r: dict, objective: str = "heading") -> float:
             s -= r["displacement_m"] * (off - HEADING_MARGIN_DEG) / 30
     if "clearance" in r:  # a legged gait, measured: it must carry its body
         short = gait_quality.shortfall(r["clearance"], r["min_lift_mm"], r["height_range_mm"])
-        s -= max(s, 0.0) * min(1.0, short)
+        s = s / (1.0 + CARRY_WEIGHT * short) if s > 0 else s
     return float(s)
 
 

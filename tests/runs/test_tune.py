@@ -91,3 +91,26 @@ def test_a_search_scores_by_its_objective():
 def test_bad_budgets_are_refused(kw):
     with pytest.raises(InputError):
         tune.tune(weak_snake_target(), **({"evals": 2, "seconds": 1.0, "seeds": 1} | kw))
+
+
+def test_a_run_that_is_not_physical_scores_as_failed():
+    base = {"distance_m": 1.0, "displacement_m": 1.0, "heading_error_deg": 0.0,
+            "max_lateral_m": 0.0, "max_tilt_deg": 10.0, "tipped": False,
+            **Validity().to_json()}
+    assert tune.run_score(base) == 1.0
+    sunk = base | Validity(max_floor_penetration_mm=2.0).to_json()
+    assert tune.run_score(sunk) == tune.DIVERGED_SCORE
+    assert tune.run_score(sunk, "displacement") == tune.DIVERGED_SCORE
+
+
+def test_a_legged_run_that_does_not_carry_its_body_scores_less():
+    carried = {"distance_m": 1.0, "displacement_m": 1.0, "heading_error_deg": 0.0,
+               "max_lateral_m": 0.0, "max_tilt_deg": 10.0, "tipped": False,
+               **Validity().to_json(), "clearance": 0.95, "min_lift_mm": 12.0,
+               "height_range_mm": 10.0}
+    assert tune.run_score(carried) == 1.0
+    dragged = carried | {"clearance": 0.45}  # half the clearance target short
+    assert tune.run_score(dragged) == pytest.approx(1.0 / (1.0 + tune.CARRY_WEIGHT * 0.5))
+    bounding = carried | {"height_range_mm": 30.0}
+    assert tune.run_score(bounding) < tune.run_score(carried | {"height_range_mm": 20.0}) < 1.0
+    assert tune.run_score(carried | {"min_lift_mm": 5.0}) < 1.0
