@@ -337,13 +337,13 @@ class Sim:
         rebuilds (each step's figures are of the state it started from)."""
         if self._vsd is None:
             return self._validity_before
-        low, at = self._low, self._vat
+        def deepest(kind: str) -> float:  # the sensors read negative past the surface
+            return max(0.0, -float(self._low[self._vat[kind]].min(initial=0)))
+
         now = Validity(
-            max_floor_penetration_mm=1000.0 * max(0.0, -float(low[at["floor"]].min(initial=0))),
-            max_module_penetration_mm=1000.0 * max(
-                0.0, -float(low[at["modules"]].min(initial=0))),
-            max_joint_overshoot_deg=math.degrees(max(0.0, -float(low[at["limit"]].min(
-                initial=0)))),
+            max_floor_penetration_mm=1000.0 * deepest("floor"),
+            max_module_penetration_mm=1000.0 * deepest("modules"),
+            max_joint_overshoot_deg=math.degrees(deepest("limit")),
             max_weld_gap_mm=1000.0 * float(self._weld_gap.max(initial=0)),
             max_weld_angle_deg=math.degrees(2.0 * math.asin(min(1.0, float(
                 self._weld_turn.max(initial=0))))))

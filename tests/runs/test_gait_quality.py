@@ -39,3 +39,13 @@ def test_figures_over_whole_cycles_after_the_ramp():
     assert f["height_range_mm"] == pytest.approx(5.0 * 49 / 50, abs=0.11)  # the ramp's left out
     assert gq.shortfall(f["clearance"], 0.0, f["height_range_mm"]) == pytest.approx(1.0)
     assert gq.shortfall(0.95, 11.0, 14.0) == 0.0
+
+
+def test_the_quadruped_carries_its_body_in_a_short_walk():
+    """Issue 22's levels for the catalog quadruped, over 10 s from the catalog start."""
+    q = gq.measure(cat.find(CATALOG, "quadruped").assembly, 10.0, CATALOG)
+    assert q.validity.physical and not q.tipped
+    assert q.cycles >= 5
+    assert q.clearance >= gq.MIN_CLEARANCE
+    assert min(q.min_lift_mm.values()) >= gq.MIN_LIFT_MM
+    assert q.height_range_mm <= gq.MAX_HEIGHT_RANGE_MM

@@ -22,7 +22,7 @@ from tests.readme import README
 ROOT = Path(__file__).resolve().parents[2]
 SECONDS = 5.0  # the relabelling check: equality needs no long run
 FULL = 20.0  # the README table's run length (scripts/bench_gaits.py)
-GUARD = 0.8  # each gait must keep at least this share of its README distance
+GUARD = 0.95  # each gait must keep at least this share of its README distance
 CATALOG = cat.load_catalog()
 
 
@@ -32,8 +32,8 @@ def test_readme_table_lists_every_catalog_robot():
 
 @pytest.mark.parametrize("name", sorted(e.name for e in CATALOG))
 def test_catalog_gait_keeps_its_readme_distance(name):
-    """The whole pipeline over the README's 20 s: at least 80% of the README distance, so a
-    gait that lost a fifth of its distance fails; no tipping, no interpenetration."""
+    """The whole pipeline over the README's 20 s: at least 95% of the README distance (the
+    same inputs give the same run: a change of 5% shows), no tipping, and physical."""
     spec = cat.find(CATALOG, name)
     run = pipeline.walk(spec.assembly, seconds=FULL, catalog=CATALOG)
     assert run.identification.match == name
@@ -42,7 +42,7 @@ def test_catalog_gait_keeps_its_readme_distance(name):
     # at the 0.3 floor the open-loop snakes drift (README: up to 36 deg); not more than 45
     assert w.heading_error_deg <= 45.0
     assert not w.tipped
-    assert w.validity.max_module_penetration_mm < 1.0
+    assert w.validity.physical, w.validity
 
 
 @pytest.mark.parametrize("name", sorted(e.name for e in CATALOG))
