@@ -13,20 +13,21 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from conro_mj.errors import InputError
-from conro_mj.paths import VIDEO_SUFFIXES, check_output
+from conro_mj.paths import VIDEO_SUFFIXES, check_output, write_files
 from conro_mj.physics.sim import PhysicsDiverged
 from conro_mj.robot import shapes
 from conro_mj.robot.assembly import Assembly, load_assembly, robots
 
 __all__ = [
     "EXIT_BAD_INPUT", "EXIT_DIVERGED", "EXIT_INTERRUPTED", "EXIT_UNKNOWN", "UsageError",
-    "build_parser", "main", "robot_from_arg",
+    "build_parser", "console", "main", "robot_from_arg",
 ]
 
 EXIT_BAD_INPUT = 2
@@ -252,7 +253,7 @@ def cmd_tune(args) -> int:
         spec = cat.find(catalog, target.name)
         raw = json.loads(spec.path.read_text())
         raw["gait"] = best.gait
-        spec.path.write_text(json.dumps(raw, indent=1) + "\n")
+        write_files({spec.path: json.dumps(raw, indent=1) + "\n"}, "the catalog entry")
         written = str(spec.path)
     info = _tune_info(target, best, written)
     if args.json:
@@ -266,8 +267,17 @@ def cmd_tune(args) -> int:
     return 0
 
 
+def _probe_address(args) -> None:
+    """A cluster --address that does not answer fails now, before any work, in one line."""
+    if args.address:
+        from conro_mj.runs import engine
+
+        engine.probe(args.address)
+
+
 def _tune_budget(args) -> dict:
     """tune.tune's keyword arguments from the options tune and learn share, checked."""
+    _probe_address(args)
     return {"evals": _positive_int(args.evals, "--evals"),
             "seeds": _positive_int(args.seeds, "--seeds"),
             "seconds": args.seconds,  # (checked by its argparse type, _seconds)
@@ -332,7 +342,7 @@ def cmd_learn(args) -> int:
              "assembly": target.assembly,
              "roles": {str(m): r for m, r in sorted(target.mapping.items())},
              "gait": best.gait}
-    out.write_text(json.dumps(entry, indent=1) + "\n")
+    write_files({out: json.dumps(entry, indent=1) + "\n"}, "the catalog entry")
     try:
         cat.load_catalog(args.catalog)
     except cat.CatalogError:
@@ -351,6 +361,7 @@ def cmd_atlas(args) -> int:
     from conro_mj.runs import atlas
 
     _positive_int(args.modules, "--modules")
+    _probe_address(args)
     if args.limit is not None:
         _positive_int(args.limit, "--limit")
     if args.out:
@@ -462,6 +473,7 @@ def cmd_sweep(args) -> int:
     from conro_mj.runs import sweep
 
     check_output(args.out, "--out")
+    _probe_address(args)
     rows = sweep.run_spec(args.spec, seed=args.seed, workers=args.workers,
                           address=args.address)
     sweep.write_csv(rows, args.out)
@@ -692,6 +704,32 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command (argv: the words after `conro-mj`, default sys.argv's) and return
+    its exit code. A Ctrl-C once the result is printed is ignored until main returns (the
+    run finished: exit 0); then the caller's SIGINT handler is back."""
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        return _run(argv)
+    finally:
+        if _in_main_thread() and previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def console() -> None:
+    """The `conro-mj` console script: main, and the process ends with SIGINT still ignored
+    after the result, so a Ctrl-C while it exits cannot turn a finished run into 130."""
+    sys.exit(_run(None))
+
+
+def _in_main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _run(argv: list[str] | None) -> int:
+    """The command's exit code; Ray (if a command started it) stopped before returning, so
+    no Ray process outlives the command, interrupted or not."""
     import mujoco
 
     # MuJoCo's own warning line would come before ours: a divergence is reported once, by
@@ -702,6 +740,18 @@ def main(argv: list[str] | None = None) -> int:
         return _main(argv)
     finally:
         mujoco.set_mju_user_warning(previous)
+        if "ray" in sys.modules:
+            from conro_mj.runs import engine
+
+            if engine.started():
+                engine.stop()
+
+
+def _ignore_sigint() -> None:
+    """No more KeyboardInterrupts in this command: the outcome is decided (a result printed,
+    or the interruption itself reported); only the clean-up is left."""
+    if _in_main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _main(argv: list[str] | None) -> int:
@@ -711,7 +761,10 @@ def _main(argv: list[str] | None) -> int:
             from conro_mj.control.catalog import CATALOG_DIR
 
             args.catalog = CATALOG_DIR
-        return args.func(args)
+        code = args.func(args)
+        _ignore_sigint()  # the result is printed: a Ctrl-C from now on changes nothing
+        sys.stdout.flush()
+        return code
     except InputError as e:  # only input errors; anything else is a bug and shows itself
         print(f"error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -719,9 +772,10 @@ def _main(argv: list[str] | None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_DIVERGED
     except KeyboardInterrupt:  # recordings and videos are closed by their `finally`s
+        _ignore_sigint()
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

@@ -146,7 +146,10 @@ class Assembly:
         return self.to_json()
 
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_json(), indent=1) + "\n")
+        """Write the assembly as JSON, whole or not at all (WriteError if a write fails)."""
+        from conro_mj.paths import write_files
+
+        write_files({path: json.dumps(self.to_json(), indent=1) + "\n"})
 
 
 # --- Parsing ----------------------------------------------------------------------------

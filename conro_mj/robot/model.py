@@ -160,13 +160,13 @@ class Robot:
     def save(self, path: str | Path) -> Path:
         """Write the MJCF XML and its meshes (passive.stl, body.stl, active.stl) into path's
         folder; returns the XML path. The XML loads as it is in plain MuJoCo and back into
-        PyMJCF (`mjcf.from_path`): see portable_xml."""
+        PyMJCF (`mjcf.from_path`): see portable_xml. WriteError (one line) if a write fails."""
+        from conro_mj.paths import write_files
+
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         xml, files = portable_xml(self.mjcf_model)
-        for name, data in files.items():
-            (path.parent / name).write_bytes(data)
-        path.write_text(xml)
+        # all or nothing (paths.write_files): a failed write leaves no XML without meshes
+        write_files({path: xml} | {path.parent / name: data for name, data in files.items()})
         return path
 
 

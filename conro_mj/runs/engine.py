@@ -24,7 +24,8 @@ from typing import Any
 
 from conro_mj.errors import InputError
 
-__all__ = ["EngineInfo", "TaskError", "map_tasks", "start", "stop"]
+__all__ = ["ADDRESS_TIMEOUT_S", "EngineInfo", "TaskError", "gcs_endpoint", "map_tasks", "probe",
+           "start", "started", "stop"]
 
 
 @dataclass(frozen=True)
@@ -52,24 +53,124 @@ class EngineInfo:
 _STARTED: EngineInfo | None = None
 
 
+# How long joining a cluster may take before `--address` is refused: the TCP probe of its
+# GCS port, then ray.init (which, against a port that answers but is not Ray, retries for
+# minutes). With the command's own start (2-4 s here) a dead address fails within 15 s.
+ADDRESS_TIMEOUT_S = 10.0
+PROBE_TIMEOUT_S = 5.0
+
+
+def gcs_endpoint(address: str) -> tuple[str, int] | None:
+    """(host, port) of a cluster address ("HOST:PORT", "[IPv6]:PORT", "ray://HOST:PORT");
+    None for "auto" and "local", which Ray resolves itself; InputError for anything else."""
+    text = address.strip()
+    if text in ("auto", "local"):
+        return None
+    text = text.removeprefix("ray://")
+    host, sep, port = text.rpartition(":")
+    host = host.removeprefix("[").removesuffix("]")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise InputError(f"--address {address!r}: expected HOST:PORT (e.g. 10.0.0.5:6379)")
+    return host, int(port)
+
+
+def probe(address: str, timeout: float = PROBE_TIMEOUT_S) -> None:
+    """Fail fast, with one line, when nothing accepts a connection at a cluster address
+    (refused, unreachable, no answer within `timeout` s): ray.init would retry for minutes."""
+    import socket
+
+    endpoint = gcs_endpoint(address)
+    if endpoint is None:
+        return
+    try:
+        with socket.create_connection(endpoint, timeout=timeout):
+            pass
+    except TimeoutError:
+        raise InputError(f"--address {address}: no Ray cluster answers there (no reply in "
+                         f"{timeout:g} s)") from None
+    except OSError as e:
+        raise InputError(f"--address {address}: no Ray cluster answers there "
+                         f"({e.strerror or e})") from None
+
+
+def _init_within(seconds: float, **kwargs) -> None:
+    """ray.init(**kwargs), given up after `seconds` (InputError): it runs in a daemon
+    thread, left behind if it hangs (the process is about to end with the error)."""
+    import threading
+
+    import ray
+
+    failure: list[BaseException] = []
+
+    def connect():
+        try:
+            ray.init(**kwargs)
+        except BaseException as e:  # noqa: BLE001 - handed to the caller's thread
+            failure.append(e)
+
+    thread = threading.Thread(target=connect, name="ray.init", daemon=True)
+    thread.start()
+    thread.join(seconds)
+    if thread.is_alive():
+        raise InputError(f"--address {kwargs['address']}: no Ray cluster answered within "
+                         f"{ADDRESS_TIMEOUT_S:g} s")
+    if failure:
+        e = failure[0]
+        if isinstance(e, ConnectionError | RuntimeError | ValueError):
+            why = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise InputError(f"--address {kwargs['address']}: cannot join the Ray cluster "
+                             f"({why})") from None
+        raise e
+
+
+class _SigintHeld:
+    """SIGINT blocked in this thread while Ray starts (and so in every process it spawns
+    then): a Ctrl-C in those seconds is delivered when the block ends, once Ray is whole
+    and can be shut down, instead of leaving half-started agents behind."""
+
+    def __enter__(self):
+        import signal
+
+        self.held = hasattr(signal, "pthread_sigmask")
+        if self.held:
+            self.before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self.held:
+            signal.pthread_sigmask(signal.SIG_SETMASK, self.before)
+
+
 def start(workers: int | None = None, address: str | None = None) -> EngineInfo:
     """Connect to Ray once per process: the cluster at `address`, else a local instance with
-    `workers` CPUs (default: all cores). Later calls reuse the connection."""
+    `workers` CPUs (default: all cores). Later calls reuse the connection.
+
+    Raises:
+        InputError: no Ray cluster answers at `address` within ADDRESS_TIMEOUT_S.
+    """
     global _STARTED
     import time
 
+    t0 = time.perf_counter()
+    if address and _STARTED is None:
+        probe(address, min(PROBE_TIMEOUT_S, ADDRESS_TIMEOUT_S))
+        # Ray's C++ retry warnings (read when ray is first imported): the error says it
+        os.environ.setdefault("RAY_BACKEND_LOG_LEVEL", "fatal")
     import ray
 
     if _STARTED is not None and ray.is_initialized():
         return _STARTED
-    t0 = time.perf_counter()
     if ray.is_initialized():  # inside a Ray worker, or a session opened by the caller
         _STARTED = EngineInfo(address, int(ray.cluster_resources().get("CPU", 1)), 0.0)
         return _STARTED
     quiet = {"include_dashboard": False, "logging_level": logging.ERROR,
              "log_to_driver": False, "configure_logging": True}
     if address:
-        ray.init(address=address, **quiet)
+        with _SigintHeld():
+            _init_within(ADDRESS_TIMEOUT_S - (time.perf_counter() - t0), address=address,
+                         **quiet)
     else:
         cpus = max(1, int(workers)) if workers else (os.cpu_count() or 1)
         # Local workers inherit this environment: make them import this very package.
@@ -77,19 +178,35 @@ def start(workers: int | None = None, address: str | None = None) -> EngineInfo:
         paths = os.environ.get("PYTHONPATH", "").split(os.pathsep)
         if here not in paths:
             os.environ["PYTHONPATH"] = os.pathsep.join([here, *filter(None, paths)])
-        ray.init(num_cpus=cpus, **quiet)
+        with _SigintHeld():
+            ray.init(num_cpus=cpus, **quiet)
     cpus = int(ray.cluster_resources().get("CPU", 1))
     _STARTED = EngineInfo(address, cpus, time.perf_counter() - t0)
     return _STARTED
 
 
+def started() -> bool:
+    """Whether this process is connected to Ray through `start`."""
+    return _STARTED is not None
+
+
 def stop() -> None:
-    """Disconnect from Ray (and stop the local instance, if this process started one)."""
+    """Disconnect from Ray (and stop the local instance, if this process started one),
+    SIGINT ignored meanwhile: a second Ctrl-C cannot cut the shutdown short."""
     global _STARTED
+    import signal
+    import threading
+
     import ray
 
     if ray.is_initialized():
-        ray.shutdown()
+        main = threading.current_thread() is threading.main_thread()
+        before = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
+            ray.shutdown()
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, before)
     _STARTED = None
 
 

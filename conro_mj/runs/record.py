@@ -43,6 +43,7 @@ from typing import Protocol
 import rerun as rr
 import rerun.blueprint as rrb
 
+from conro_mj.paths import Staged
 from conro_mj.physics.ir import IRLinks
 from conro_mj.physics.sim import Sim
 from conro_mj.robot import module as mod
@@ -131,7 +132,8 @@ class Recorder:
     (a Ctrl-C) ends it: the file stays readable up to the last whole control step.
 
     Args:
-        path: the .rrd to write (its folder is made).
+        path: the .rrd to write (its folder is made); it is written beside, as a hidden
+            temporary file, and renamed onto `path` when closed (paths.Staged).
         recording_id: the recording's id (see `recording_id`); None: a random one.
         rate_hz: 3D poses per simulated second.
         spawn_viewer: also stream to a rerun viewer if one can open (else `viewer_error`
@@ -141,6 +143,7 @@ class Recorder:
 
     Raises:
         ValueError: `rate_hz` is not positive.
+        WriteError: the file cannot be started (disk full, no permission).
     """
 
     def __init__(self, path: str | Path, *, recording_id: str | None = None,
@@ -149,7 +152,7 @@ class Recorder:
         if not rate_hz > 0:
             raise ValueError(f"recording rate must be positive, got {rate_hz}")
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._out = Staged(self.path, "the recording")  # renamed onto path when closed
         self.period = 1.0 / rate_hz
         self.rec = rr.RecordingStream(app_id, recording_id=recording_id, send_properties=False)
         self.rec.set_log_time_enabled(False)  # no wall clock in the file
@@ -170,12 +173,15 @@ class Recorder:
         elif spawn_viewer:
             try:
                 self.rec.spawn(connect=False)
-                self.rec.set_sinks(rr.FileSink(str(self.path)), rr.GrpcSink(),
+                self.rec.set_sinks(rr.FileSink(str(self._out.tmp)), rr.GrpcSink(),
                                    default_blueprint=bp)
                 return
             except Exception as exc:  # no viewer binary or no display: keep the file
                 self.viewer_error = f"{type(exc).__name__}: {exc}"
-        self.rec.save(self.path, default_blueprint=bp)
+        try:
+            self.rec.save(self._out.tmp, default_blueprint=bp)
+        except RuntimeError as exc:  # e.g. "Failed to write: No space left on device"
+            raise self._out.failed(exc) from None
 
     def __enter__(self) -> Recorder:
         return self
@@ -245,18 +251,35 @@ class Recorder:
         self.scene_logger.log_walk(result, sim)
 
     def close(self) -> Path:
-        """Send what is buffered and finish the file; returns its path. A second call does
-        nothing."""
+        """Send what is buffered, finish the file and move it onto `path`; returns the path.
+        A second call does nothing.
+
+        Raises:
+            WriteError: the file could not be written (disk full, its folder gone); nothing
+                is left at `path`.
+        """
         if self._closed:
             return self.path
         self._closed = True
-        self.flush()
+        failed = None
         try:
+            self.flush()
             self.rec.flush()
-        except RuntimeError as exc:  # a viewer that went away; the file sink is written
-            self.viewer_error = f"{type(exc).__name__}: {exc}"
+        except RuntimeError as exc:
+            if _file_sink_failed(exc):
+                failed = exc
+            else:  # a viewer that went away; the file sink is written
+                self.viewer_error = f"{type(exc).__name__}: {exc}"
         self.rec.disconnect()
-        return self.path
+        if failed is not None:
+            raise self._out.failed(failed) from None
+        return self._out.commit()
+
+
+def _file_sink_failed(exc: RuntimeError) -> bool:
+    """Whether rerun's flush failed because its file sink could not write (its writer
+    thread stopped: disk full, file too large), not because a viewer went away."""
+    return "file" in str(exc).lower()
 
 
 def chain(*hooks: Hook | None) -> Hook:

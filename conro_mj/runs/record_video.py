@@ -10,6 +10,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from conro_mj.paths import Staged
 from conro_mj.robot import module as mod
 from conro_mj.robot.assembly import Assembly
 from conro_mj.runs import pipeline
@@ -41,7 +42,8 @@ class Filmer:
     so the robot never reaches its edge (filmed_floor_half_size).
 
     Args:
-        path: the .mp4 to write (its folder is made).
+        path: the .mp4 to write (its folder is made); written beside as a hidden temporary
+            file and renamed onto `path` when closed (paths.Staged).
         fps: frames per simulated second.
         width, height: frame size in pixels, both even and at least 16.
         distance: camera distance (m); None frames the whole robot.
@@ -60,7 +62,7 @@ class Filmer:
         if not fps > 0:
             raise ValueError(f"fps must be positive, got {fps}")
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._out = Staged(self.path, "the video")  # renamed onto path when closed
         self.fps, self.width, self.height, self.distance = fps, width, height, distance
         self.shadows = shadows
         self.seconds = seconds
@@ -99,8 +101,11 @@ class Filmer:
             centres = np.array([sim.data.xpos[h.body["body"]] for h in sim.robot.modules.values()])
             size = float(np.ptp(centres, axis=0).max()) + mod.LENGTH
             self.distance = max(0.5, 1.8 * size)
-        self._writer = imageio.get_writer(self.path, fps=self.fps, codec="libx264",
-                                          macro_block_size=2, ffmpeg_log_level="error")
+        try:
+            self._writer = imageio.get_writer(self._out.tmp, fps=self.fps, codec="libx264",
+                                              macro_block_size=2, ffmpeg_log_level="quiet")
+        except OSError as exc:
+            raise self._out.failed(exc) from None
 
     def on_control(self, sim, t: float, targets=None, links=None) -> None:
         """Render a frame whenever another 1/fps of gait time `t` (s) has passed."""
@@ -117,19 +122,55 @@ class Filmer:
         self._camera.distance = self.distance
         self._renderer.update_scene(sim.data, self._camera)
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.shadows
-        self._writer.append_data(self._renderer.render())
+        try:
+            self._writer.append_data(self._renderer.render())
+        except (OSError, RuntimeError) as exc:  # ffmpeg could not write (disk full): stop
+            self._abandon()
+            raise self._out.failed(exc) from None
         self.frames += 1
 
+    def _abandon(self) -> None:
+        """Stop the writer after a failed write, whatever else it reports."""
+        writer, self._writer = self._writer, None
+        try:
+            writer.close()
+        except (OSError, RuntimeError):
+            pass
+
     def close(self) -> Path:
-        """Finish the file and free the renderer; returns the path. A second call does
-        nothing."""
-        if self._writer is not None:
-            self._writer.close()
-            self._writer = None
+        """Finish the file, move it onto `path` and free the renderer; returns the path. A
+        second call does nothing; a film without frames leaves no file.
+
+        Raises:
+            WriteError: the video could not be finished (disk full); nothing is at `path`.
+        """
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-        return self.path
+        if self._writer is None:
+            self._out.discard()
+            return self.path
+        writer, self._writer = self._writer, None
+        try:
+            writer.close()
+        except (OSError, RuntimeError) as exc:
+            raise self._out.failed(exc) from None
+        try:  # imageio does not check how ffmpeg ended: read the film back
+            written = frames_in(self._out.tmp)
+        except RuntimeError:
+            written = 0
+        if written != self.frames:
+            raise self._out.failed(RuntimeError(
+                f"ffmpeg wrote {written} of {self.frames} frames (is the disk full?)"))
+        return self._out.commit()
+
+
+def frames_in(path: str | Path) -> int:
+    """How many frames a video file holds, read back by ffmpeg (RuntimeError if it cannot
+    read it): the check that ffmpeg, which imageio does not watch, wrote the whole film."""
+    import imageio_ffmpeg
+
+    return imageio_ffmpeg.count_frames_and_secs(str(path))[0]
 
 
 def render_video(source: Assembly, path: str | Path, seconds: float, *, fps: int = 30,

@@ -216,14 +216,19 @@ def _failed_row(task: SweepTask, error) -> dict:
 
 
 def write_csv(rows: list[dict], path: str | Path, columns: tuple[str, ...] = COLUMNS) -> Path:
-    """Rows as a CSV with these columns, in this order (the folder is made if need be)."""
+    """Rows as a CSV with these columns, in this order (the folder is made if need be),
+    whole or not at all: WriteError (one line) if the write fails."""
+    import io
+
+    from conro_mj.paths import write_files
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=columns)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: r[k] for k in columns})
+    text = io.StringIO(newline="")
+    w = csv.DictWriter(text, fieldnames=columns)
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: r[k] for k in columns})
+    write_files({path: text.getvalue()}, "the CSV")
     return path
 
 
