@@ -46,7 +46,8 @@ def main(argv=None) -> int:
             "heading_error_deg": round(w.heading_error_deg, 1), "tipped": w.tipped,
             "max_tilt_deg": round(w.max_tilt_deg, 1),
             "mean_power_w": round(w.mean_power_w, 3),
-            "cost_of_transport": round(w.cost_of_transport, 2),
+            "cost_of_transport": (None if w.cost_of_transport is None
+                                  else round(w.cost_of_transport, 2)),
             "max_interpenetration_mm": round(w.max_interpenetration_m * 1000, 2),
             "wall_s": round(wall, 1),
         })

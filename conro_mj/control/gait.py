@@ -20,7 +20,8 @@ from conro_mj.robot import module as mod
 
 __all__ = [
     "CONTROL_PERIOD", "MAX_SECONDS", "MONITOR_PERIOD", "TIPPED_DEG", "Gait", "JointWave",
-    "WalkResult", "cost_of_transport", "heading_vector", "run_gait",
+    "WalkResult", "cost_of_transport", "cost_text", "footprint_length", "heading_vector", "moved",
+    "run_gait", "transport_cost",
 ]
 
 TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
@@ -121,17 +122,23 @@ class WalkResult:
     tipped: bool
     max_tilt_deg: float
     mean_power_w: float
-    cost_of_transport: float
+    cost_of_transport: float | None  # over displacement_m; None: it did not move (moved)
     max_interpenetration_m: float
     com_path: np.ndarray = field(repr=False)  # sampled every MONITOR_PERIOD and at the end
     times: np.ndarray = field(repr=False)
     heading: np.ndarray = field(default=None, repr=False)  # unit horizontal vector
     max_lateral_m: float = 0.0  # furthest the COM strays sideways from the heading line
     mass_kg: float = 0.0  # of the driven modules
+    robot_length_m: float = 0.0  # footprint_length at the gait's start
+
+    @property
+    def moved(self) -> bool:
+        """Whether the robot moved at all in the sense every figure uses (`moved`)."""
+        return moved(self.displacement_m, self.robot_length_m)
 
     def cost_of_transport_over(self, metres: float) -> float:
         """Mean power over m g v for a speed of `metres` in the run's time (inf when not
-        forward): `cost_of_transport` is this over `distance_m`."""
+        forward), for other measures of the way travelled than `cost_of_transport`'s."""
         return cost_of_transport(self.mean_power_w, self.mass_kg, metres, self.seconds)
 
 
@@ -139,6 +146,40 @@ def cost_of_transport(power_w: float, mass_kg: float, metres: float, seconds: fl
     """Dimensionless cost of transport, mean mechanical power over m g v; inf when v <= 0."""
     speed = metres / seconds if seconds > 0 else 0.0
     return power_w / (mass_kg * -mod.GRAVITY[2] * speed) if speed > 1e-9 else math.inf
+
+
+def cost_text(w: WalkResult) -> str:
+    """The cost of transport as the text outputs (summary, recording) show it."""
+    if w.cost_of_transport is None:
+        return "cost of transport - (it did not move its own length)"
+    return f"cost of transport {w.cost_of_transport:.2f} (over the displacement)"
+
+
+def footprint_length(sim: Sim, modules, heading: np.ndarray) -> float:
+    """A robot's length as every figure means it (`robot_length_m` of walk, atlas and
+    scenarios): the longer side of the horizontal footprint of its module boxes, measured
+    along the unit horizontal `heading` and square to it, m. A chain sidewinding across
+    its heading is as long as the chain, not as wide."""
+    corners = sim.box_corners(list(modules))
+    across = np.array([-heading[1], heading[0], 0.0])
+    return float(max(np.ptp(corners @ heading), np.ptp(corners @ across)))
+
+
+def moved(displacement_m: float, robot_length_m: float) -> bool:
+    """The one meaning of "the robot moved": its centre of mass travelled at least its own
+    length (footprint_length) horizontally, in any direction. The atlas counts a shape that
+    moved without tipping; a cost of transport exists only for a robot that moved."""
+    return robot_length_m > 0 and displacement_m >= robot_length_m
+
+
+def transport_cost(power_w: float, mass_kg: float, displacement_m: float, seconds: float,
+                   robot_length_m: float) -> float | None:
+    """The cost of transport over the displacement (mean power over m g v, v the centre
+    of mass's horizontal displacement over the time), None when the robot did not move
+    (`moved`): a ring rocking in place has no cost per metre, not a huge one."""
+    if not moved(displacement_m, robot_length_m):
+        return None
+    return cost_of_transport(power_w, mass_kg, displacement_m, seconds)
 
 
 def heading_vector(sim: Sim, module: int, heading_deg: float, rolls: bool = False
@@ -174,6 +215,7 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     if ref is None:
         raise ValueError(f"no module is mapped to the heading role {gait.heading_role!r}")
     heading = heading_vector(sim, ref, gait.heading_deg, gait.rolls)
+    length = footprint_length(sim, mapping, heading)
     start_com = sim.com()
     steps_per_control = max(1, round(CONTROL_PERIOD / sim.model.opt.timestep))
     n_controls = int(round(seconds / (steps_per_control * sim.model.opt.timestep)))
@@ -231,7 +273,7 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     power = energy / elapsed if elapsed > 0 else 0.0
     mass = sum(sim.model.body_mass[b] for m in mapping for b in sim.robot.modules[m].body.values())
     speed = along / elapsed if elapsed > 0 else 0.0
-    cot = cost_of_transport(power, mass, along, elapsed)
+    cot = transport_cost(power, mass, total, elapsed, length)
     return WalkResult(elapsed, along, total, err, speed, max_tilt > TIPPED_DEG, max_tilt, power,
                       cot, max_pen, np.array(com_path), np.array(times), heading, lateral,
-                      float(mass))
+                      float(mass), length)

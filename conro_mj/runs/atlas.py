@@ -5,8 +5,9 @@ It is the honest measure of how general the controller is. Each shape from
 (`enumerate.from_configuration`), goes through the whole pipeline (IR links, discovery,
 identification) and walks the gait synthesized from what discovery found, optionally tuned
 first by CMA-ES for displacement. A shape "moved" when its centre of mass travelled at
-least its own length (the longer side of its footprint, along or across its heading)
-without tipping; its cost of transport is over that displacement too.
+least its own length (gait.moved: the longer side of its footprint, along or across its
+heading) without tipping; its cost of transport is over that displacement, empty when it
+did not move its length (the same figures as walk's).
 """
 
 from __future__ import annotations
@@ -70,12 +71,10 @@ def run_shape(task: ShapeTask) -> dict:
     run = pipeline.walk(assembly, task.seconds, Catalog(), settle_s=task.settle_s,
                         gait_source="synthesized", synth_params=params)
     w = run.walk
-    length = run.footprint_m
-    moved = w.displacement_m >= length and not w.tipped
     return {"index": task.index, "key": task.key, "modules": len(assembly.modules),
-            "robot_length_m": length, "displacement_m": w.displacement_m,
-            "distance_m": w.distance_m, "tipped": bool(w.tipped), "moved": bool(moved),
-            "cost_of_transport": w.cost_of_transport_over(w.displacement_m),
+            "robot_length_m": w.robot_length_m, "displacement_m": w.displacement_m,
+            "distance_m": w.distance_m, "tipped": bool(w.tipped),
+            "moved": bool(w.moved and not w.tipped), "cost_of_transport": w.cost_of_transport,
             "tuned_evals": evals, "error": "",
             "steps": round(run.sensed.sim.time / run.sensed.sim.model.opt.timestep)}
 

@@ -156,8 +156,6 @@ def start(workers: int | None = None, address: str | None = None) -> EngineInfo:
     t0 = time.perf_counter()
     if address and _STARTED is None:
         probe(address, min(PROBE_TIMEOUT_S, ADDRESS_TIMEOUT_S))
-        # Ray's C++ retry warnings (read when ray is first imported): the error says it
-        os.environ.setdefault("RAY_BACKEND_LOG_LEVEL", "fatal")
     import ray
 
     if _STARTED is not None and ray.is_initialized():

@@ -14,7 +14,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from conro_mj.control import catalog as cat
-from conro_mj.control.gait import Gait, WalkResult, heading_vector, run_gait
+from conro_mj.control.gait import (
+    Gait,
+    WalkResult,
+    cost_text,
+    footprint_length,
+    heading_vector,
+    run_gait,
+)
 from conro_mj.errors import InputError
 from conro_mj.physics.ir import IRLinks, IRSensor
 from conro_mj.physics.sim import Sim
@@ -27,7 +34,8 @@ from conro_mj.topology import identification as ident
 __all__ = [
     "GAIT_SOURCES", "IR_PERIOD_S", "SETTLE_S", "START_JITTER_DEG", "Sensed",
     "WALK_DISCOVERY_KEYS", "Walked", "choose_gait", "discover", "discover_links", "identify",
-    "perturb_start", "require_host", "robot_extent", "sense", "summary_lines", "walk",
+    "perturb_start", "require_host", "robot_extent", "robot_length", "sense", "summary_lines",
+    "walk",
 ]
 
 SETTLE_S = 1.0  # simulated seconds the robot lies still before sensing
@@ -166,14 +174,18 @@ class Walked:
     discovery: DiscoveryResult
     identification: ident.Identification
     walk: WalkResult | None
-    robot_length_m: float = 0.0
+    robot_length_m: float = 0.0  # gait.footprint_length at the gait's start
     sensed: Sensed | None = field(default=None, repr=False)
     gait: Gait | None = field(default=None, repr=False)
     mapping: dict[int, str] = field(default_factory=dict)
     gait_source: str | None = None
-    footprint_m: float = 0.0  # the longer of the start extents along and across the heading
     recording: str | None = None
     video: str | None = None
+
+    @property
+    def footprint_m(self) -> float:
+        """The old name of `robot_length_m` (the footprint's longer side, gait.footprint_length)."""
+        return self.robot_length_m
 
     @property
     def friction(self) -> float | None:
@@ -206,7 +218,7 @@ class Walked:
             "speed_mps": round(w.speed_mps, 4),
             "seconds": round(w.seconds, 3),
             "tipped": w.tipped,
-            "cost_of_transport": _finite(w.cost_of_transport, 3),
+            "cost_of_transport": _rounded(w.cost_of_transport, 3),
             "heading_error_deg": round(w.heading_error_deg, 2),
             "mean_power_w": round(w.mean_power_w, 4),
             "robot_length_m": round(self.robot_length_m, 4),
@@ -218,10 +230,11 @@ WALK_DISCOVERY_KEYS = ("order", "messages", "retries", "probes", "link_time_s", 
                        "not_reached")
 
 
-def _finite(x: float, digits: int):
-    """A rounded number, or None (JSON null) when it is infinite (e.g. the cost of transport
-    of a robot that did not move forward)."""
-    return round(x, digits) if math.isfinite(x) else None
+def _rounded(x: float | None, digits: int):
+    """A rounded number, or None (JSON null) when there is none or it is not finite (the
+    cost of transport of a robot that did not move)."""
+    return round(x, digits) if x is not None and math.isfinite(x) else None
+
 
 
 def summary_lines(run: Walked) -> list[str]:
@@ -247,8 +260,7 @@ def summary_lines(run: Walked) -> list[str]:
                      f"m/s ({w.speed_mps / length if length else 0.0:.3f} robot lengths/s, "
                      f"{lengths:.1f} lengths), heading error {w.heading_error_deg:.1f} deg, "
                      f"tipped: {w.tipped}")
-        lines.append(f"mean mechanical power {w.mean_power_w:.3f} W, "
-                     f"cost of transport {w.cost_of_transport:.2f}")
+        lines.append(f"mean mechanical power {w.mean_power_w:.3f} W, {cost_text(w)}")
     if run.recording is not None:
         what = "" if w is not None else " (discovery only)"
         lines.append(f"recording{what}: {run.recording}  (open with: rerun {run.recording})")
@@ -331,8 +343,6 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     gait, mapping, source = chosen
     if transform is not None:
         gait = transform(gait)
-    length = robot_extent(sensed.sim, mapping, gait)
-    footprint = max(length, robot_extent(sensed.sim, mapping, gait, across=True))
     ir = IRSensor(sensed.robot, period=ir_period_s)
     bar = _progress_bar(seconds, who.match or "(synthesized gait)") if progress else None
 
@@ -350,7 +360,7 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     finally:
         if bar is not None:
             bar.close()
-    return Walked(found, who, result, length, sensed, gait, mapping, source, footprint)
+    return Walked(found, who, result, result.robot_length_m, sensed, gait, mapping, source)
 
 
 def _progress_bar(seconds: float, name: str):
@@ -361,9 +371,17 @@ def _progress_bar(seconds: float, name: str):
                         bar_format="{desc}: {n:.1f}/{total:.1f} sim s |{bar}| {elapsed}")
 
 
+def robot_length(sim: Sim, mapping: dict[int, str], gait) -> float:
+    """`robot_length_m` of the mapped robot about to run `gait`: gait.footprint_length, the
+    longer side of its footprint, along or across the gait's heading, m."""
+    ref = next(m for m, r in mapping.items() if r == gait.heading_role)
+    return footprint_length(sim, mapping, heading_vector(sim, ref, gait.heading_deg,
+                                                         gait.rolls))
+
+
 def robot_extent(sim: Sim, mapping: dict[int, str], gait, across: bool = False) -> float:
-    """The robot's length along its gait heading (or, `across`, its width at right angles
-    to it): the extent of its module boxes, m."""
+    """The robot's extent along its gait heading (or, `across`, at right angles to it):
+    one side of the footprint whose longer side is `robot_length`, m."""
     ref = next(m for m, r in mapping.items() if r == gait.heading_role)
     h = heading_vector(sim, ref, gait.heading_deg, gait.rolls)
     if across:

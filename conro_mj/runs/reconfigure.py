@@ -87,7 +87,7 @@ class Segment:
     tipped: bool = False
     modules: list[int] = field(default_factory=list)
     displacement_m: float = 0.0  # total horizontal displacement of that centre of mass
-    robot_length_m: float = 0.0  # the driven robot's length along the heading, at the start
+    robot_length_m: float = 0.0  # the driven robot's footprint_length at the segment's start
 
     def to_json(self) -> dict:
         return {"from_s": round(self.from_s, 4), "to_s": round(self.to_s, 4),
@@ -404,7 +404,7 @@ class Run:
             heading = np.zeros(3)
         mods = list(mapping)
         seg = Segment(t, t, name, source, modules=sorted(mods),
-                      robot_length_m=pipeline.robot_extent(sim, mapping, gait))
+                      robot_length_m=pipeline.robot_length(sim, mapping, gait))
         self.segments.append(seg)
         acts = np.array([sim.robot.modules[m].actuator[j] for m in mods for j in mod.JOINTS])
         return _Running(gait, dict(mapping), source, name, t, sim.targets()[acts], seg, heading,

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
+from conro_mj.control.gait import cost_text
 from conro_mj.physics.ir import HOST_ID, IRLinks
 from conro_mj.robot import module as mod
 from conro_mj.robot.assembly import Host
@@ -101,8 +102,7 @@ def walk_text(w) -> str:
     """The gait summary (markdown) of a WalkResult."""
     return (f"**Gait** {w.seconds:.2f} s: {w.distance_m:.3f} m along the heading "
             f"({w.speed_mps:.3f} m/s), heading error {w.heading_error_deg:.1f} deg, "
-            f"tipped {w.tipped}, mean power {w.mean_power_w:.3f} W, "
-            f"cost of transport {w.cost_of_transport:.2f}")
+            f"tipped {w.tipped}, mean power {w.mean_power_w:.3f} W, {cost_text(w)}")
 
 
 def _body_ids(bodies) -> np.ndarray:

@@ -2,9 +2,9 @@
 
 import math
 
-import numpy as np
 import pytest
 
+from conro_mj.control import gait
 from conro_mj.control.gait import Gait, JointWave, run_gait
 from conro_mj.physics.sim import Sim
 from conro_mj.robot import shapes
@@ -52,14 +52,24 @@ def test_caterpillar_wave_moves_along_the_heading():
     r = run_gait(sim, Gait(0.6, roles, heading_role="s3"), {k + 1: f"s{k}" for k in range(4)},
                  3.0)
     assert r.distance_m > 0.1 and r.heading_error_deg < 20 and not r.tipped
-    assert r.mean_power_w > 0 and np.isfinite(r.cost_of_transport)
+    assert r.mean_power_w > 0
     # the cost of transport is power over m g v: four 115 g modules
     assert r.mass_kg == pytest.approx(4 * 0.115, rel=0.05)
-    assert r.cost_of_transport == pytest.approx(
-        r.mean_power_w / (r.mass_kg * 9.81 * r.distance_m / r.seconds), rel=1e-3)
-    assert r.cost_of_transport_over(r.distance_m) == r.cost_of_transport
-    assert r.cost_of_transport_over(r.displacement_m) <= r.cost_of_transport
+    assert r.cost_of_transport_over(r.displacement_m) == pytest.approx(
+        r.mean_power_w / (r.mass_kg * 9.81 * r.displacement_m / r.seconds), rel=1e-3)
     assert r.cost_of_transport_over(-0.1) == math.inf
+    # 0.16 m in 3 s is less than its own 0.43 m: it did not move, so it has no cost
+    assert r.robot_length_m == pytest.approx(4 * 0.108, rel=0.1)
+    assert r.displacement_m < r.robot_length_m and not r.moved
+    assert r.cost_of_transport is None
+
+
+def test_the_cost_of_transport_is_over_the_displacement_and_none_without_moving():
+    # a robot of 1 kg at 1 W that went 2 m in 10 s, 1 m long: 1 / (9.81 * 0.2)
+    assert gait.transport_cost(1.0, 1.0, 2.0, 10.0, 1.0) == pytest.approx(1 / (9.81 * 0.2))
+    assert gait.transport_cost(1.0, 1.0, 0.99, 10.0, 1.0) is None  # under its own length
+    assert gait.transport_cost(1.0, 1.0, 1e-4, 10.0, 0.3) is None  # a ring rocking in place
+    assert gait.moved(0.3, 0.3) and not gait.moved(0.29, 0.3) and not gait.moved(1.0, 0.0)
 
 
 def test_control_hook_sees_the_commanded_clipped_targets():

@@ -26,8 +26,10 @@ def test_a_tiny_atlas_is_the_same_table_with_1_and_2_workers():
     assert len({r["key"] for r in rows}) == 6
     for r in rows:
         assert r["moved"] == (r["displacement_m"] >= r["robot_length_m"] and not r["tipped"])
-        # over the displacement, what the atlas counts: finite whenever the shape moved
-        assert math.isfinite(r["cost_of_transport"]) == (r["displacement_m"] > 1e-6)
+        # over the displacement, and only for a shape that moved its own length (tipped or not)
+        went = r["displacement_m"] >= r["robot_length_m"]
+        assert (r["cost_of_transport"] is not None) == went
+        assert not went or math.isfinite(r["cost_of_transport"])
         assert r["robot_length_m"] > 0.1  # at least one module long
     assert info["shapes"] == 6 and info["moved"] == sum(r["moved"] for r in rows)
     assert info["fraction"] == pytest.approx(info["moved"] / 6, abs=1e-4)
