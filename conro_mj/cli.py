@@ -361,6 +361,9 @@ def cmd_atlas(args) -> int:
     from conro_mj.runs import atlas
 
     _positive_int(args.modules, "--modules")
+    from conro_mj.topology.enumerate import check_size
+
+    check_size(args.modules, "--modules", force=args.force)
     _probe_address(args)
     if args.limit is not None:
         _positive_int(args.limit, "--limit")
@@ -388,6 +391,7 @@ def cmd_enumerate(args) -> int:
 
     if args.max_modules < 1:
         raise UsageError(f"--max-modules must be at least 1, got {args.max_modules}")
+    en.check_size(args.max_modules, "--max-modules", args.orientations, args.force)
     data = en.count_configurations(args.max_modules, args.orientations,
                                    progress=not args.json,
                                    buildable=not args.no_buildable)
@@ -508,6 +512,14 @@ def _friction_arg(p) -> None:
 def _robot_arg(p) -> None:
     p.add_argument("robot", help="assembly JSON file or robot name "
                    f"({', '.join(shapes.BUILDERS)})")
+
+
+def _force_arg(p) -> None:
+    from conro_mj.topology.enumerate import LIMIT_S
+
+    p.add_argument("--force", action="store_true",
+                   help=f"run a size whose enumeration would take more than {LIMIT_S / 60:g} "
+                   "min (refused otherwise, with the estimate)")
 
 
 def _engine_args(p) -> None:
@@ -646,6 +658,7 @@ def build_parser() -> argparse.ArgumentParser:
     at.add_argument("--out", metavar="atlas.csv", help="write one row per shape")
     at.add_argument("--limit", type=int, default=None, help="only the first N shapes")
     at.add_argument("--seed", type=_count, default=0, help="seed of the tuning")
+    _force_arg(at)
     _engine_args(at)
     at.add_argument("--json", action="store_true", help="print one JSON summary object")
     at.set_defaults(func=cmd_atlas)
@@ -658,6 +671,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--orientations", action="store_true",
                    help="count belly-up and belly-down docks as different")
     e.add_argument("--no-buildable", action="store_true", help="skip the geometry check")
+    _force_arg(e)
     e.add_argument("--json", action="store_true", help="print one JSON object")
     e.set_defaults(func=cmd_enumerate)
 

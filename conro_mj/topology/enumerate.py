@@ -14,6 +14,7 @@ and `from_configuration`, which makes an enumerated tree a buildable assembly.
 
 from __future__ import annotations
 
+import math
 import random
 import time
 from collections.abc import Callable
@@ -21,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from conro_mj.errors import InputError
 from conro_mj.robot.assembly import Assembly, Dock, Host, ModuleSpec, validate
 from conro_mj.robot.configuration import BELLY_DOWN, BELLY_UP, Configuration, Connection
 from conro_mj.robot.shapes import HostSpec
@@ -28,9 +30,10 @@ from conro_mj.topology.canonical import canonical_form, canonical_key
 from conro_mj.topology.graphs import ACTIVE_PORT, DEFAULT_TYPE, PASSIVE_PORTS
 
 __all__ = [
-    "Enumeration", "OverlapFn", "Progress", "buildable_configurations", "count_configurations",
-    "enumerate_configurations", "extensions", "from_configuration", "overlap_flags", "random_tree",
-    "relabelled", "ring", "straight_buildable",
+    "LIMIT_S", "MEASURED_S", "Enumeration", "OverlapFn", "Progress", "buildable_configurations",
+    "check_size", "count_configurations", "enumerate_configurations", "estimate_seconds",
+    "extensions", "from_configuration", "overlap_flags", "random_tree", "relabelled", "ring",
+    "straight_buildable",
 ]
 
 Progress = Callable[[str, int, int], None]  # (stage, done, total)
@@ -262,6 +265,52 @@ def count_configurations(
     if buildable:
         built = {str(n): b for n, b in straight_buildable(result, overlap, progress).items()}
     return {"counts": counts, "straight_buildable": built}
+
+
+# --- how long an enumeration takes ---------------------------------------------------------
+
+# Seconds to enumerate every tree of 1..n modules and geometry-check it (what `conro-mj
+# enumerate` and the atlas do first), measured with scripts/bench_enumerate.py on the
+# 2-core test machine (2026-12-18, mujoco 4.1.0, Python 3.11): n -> seconds.
+MEASURED_S = {4: 0.03, 5: 0.18, 6: 0.83, 7: 4.44}
+MEASURED_ORIENTATIONS_S = MEASURED_S  # replaced below once measured
+# The fit (least squares of log seconds over n): t(n) = 4.5 s x 5.2^(n - 7), one module
+# more costing about 5.2 times as long, as the trees grow (7752 at 7, 43263 at 8). It
+# predicts 23 s at 8 and 122 s at 9 modules (the README measured 22 s and 121 s), 10.6 min
+# at 10: sizes from 10 modules are refused without --force.
+LIMIT_S = 600.0  # about 10 minutes
+
+
+def _fit(measured: dict[int, float]) -> tuple[float, float]:
+    """(slope, intercept) of log seconds against modules, least squares."""
+    ns = np.array(sorted(measured), dtype=float)
+    return tuple(float(c) for c in np.polyfit(ns, np.log([measured[int(n)] for n in ns]), 1))
+
+
+def estimate_seconds(n: int, orientations: bool = False) -> float:
+    """Roughly how long enumerating (and geometry-checking) every tree of up to n modules
+    takes here, from the measured growth (MEASURED_S); for refusing sizes that would run
+    for hours."""
+    slope, intercept = _fit(MEASURED_ORIENTATIONS_S if orientations else MEASURED_S)
+    return math.exp(intercept + slope * n)
+
+
+def check_size(n: int, what: str, orientations: bool = False, force: bool = False) -> None:
+    """InputError when enumerating n modules would take more than LIMIT_S (saying the
+    estimate), unless `force`."""
+    estimate = estimate_seconds(n, orientations)
+    if estimate > LIMIT_S and not force:
+        raise InputError(f"{what} {n}: enumerating every tree would take about "
+                         f"{_duration(estimate)} here (more than {LIMIT_S / 60:g} min); "
+                         "add --force to run it anyway")
+
+
+def _duration(seconds: float) -> str:
+    """A long time in the unit that reads best: minutes, hours, days or years."""
+    for unit, size in (("years", 365 * 86400), ("days", 86400), ("h", 3600)):
+        if seconds >= 2 * size:
+            return f"{seconds / size:.3g} {unit}"
+    return f"{seconds / 60:.0f} min"
 
 
 # --- generators for tests and benches -------------------------------------------------------
