@@ -138,9 +138,9 @@ def write_files(files: Mapping[str | Path, str | bytes], what: str = "") -> None
                 _write(staged[-1], data)
             except OSError as e:
                 raise write_failed(path, e, what) from None
-    except BaseException:
         for s in staged:
+            s.commit()
+    except BaseException:
+        for s in staged:  # what is not renamed yet (a renamed one is no longer there)
             s.discard()
         raise
-    for s in staged:
-        s.commit()
