@@ -31,7 +31,14 @@ def cli(*args: str, env: dict | None = None, **kw) -> subprocess.Popen:
 
 
 def finish(p: subprocess.Popen, timeout: float = 240) -> tuple[int, str, str]:
-    out, err = p.communicate(timeout=timeout)
+    """(exit code, stdout, stderr) of a command; one still running after `timeout` s is
+    killed with its whole process group (and the test fails)."""
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.communicate()
+        raise
     return p.returncode, out, err
 
 
