@@ -88,7 +88,7 @@ class Segment:
     tipped: bool = False
     modules: list[int] = field(default_factory=list)
     displacement_m: float = 0.0  # total horizontal displacement of that centre of mass
-    robot_length_m: float = 0.0  # the driven robot's length along the heading, at the start
+    robot_length_m: float = 0.0  # the driven robot's footprint_length at the segment's start
     validity: Validity = field(default_factory=Validity)  # worst cases over the segment
 
     def to_json(self) -> dict:
@@ -412,7 +412,7 @@ class Run:
         self._validity = self._validity.worst(sim.validity())
         sim.reset_validity()  # each segment reports its own worst cases
         seg = Segment(t, t, name, source, modules=sorted(mods),
-                      robot_length_m=pipeline.robot_extent(sim, mapping, gait))
+                      robot_length_m=pipeline.robot_length(sim, mapping, gait))
         self.segments.append(seg)
         acts = np.array([sim.robot.modules[m].actuator[j] for m in mods for j in mod.JOINTS])
         return _Running(gait, dict(mapping), source, name, t, sim.targets()[acts], seg, heading,
