@@ -124,7 +124,7 @@ class WalkResult:
     max_tilt_deg: float
     mean_power_w: float
     cost_of_transport: float | None  # over displacement_m; None: it did not move (moved)
-    validity: Validity  # worst cases since the simulation started (settling included)
+    validity: Validity  # worst cases over the gait's steps (from the end of settling)
     com_path: np.ndarray = field(repr=False)  # sampled every MONITOR_PERIOD and at the end
     times: np.ndarray = field(repr=False)
     heading: np.ndarray = field(default=None, repr=False)  # unit horizontal vector
@@ -229,6 +229,9 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
     tilt_entry = 7 if gait.rolls else 8
     xmat = sim.data.xmat
     sim.meter_power(acts)  # |actuator force * joint velocity|, sampled every command
+    # the report covers the gait: a start state's artefacts (a perturbed ring's weld pulled
+    # shut, the drop onto the floor) were settled before it
+    sim.reset_validity()
     com_path, times = [start_com], [0.0]
     t0 = sim.time
     control_dt = steps_per_control * sim.model.opt.timestep

@@ -111,7 +111,7 @@ class Outcome:
     gone: list[int] = field(default_factory=list)
     missing: list[int] = field(default_factory=list)
     recording: str | None = None
-    validity: Validity = field(default_factory=Validity)  # over the whole run, settling too
+    validity: Validity = field(default_factory=Validity)  # over the whole run after settling
 
     @property
     def tipped(self) -> bool:
@@ -157,6 +157,7 @@ class Run:
                                 scenario.friction)
         self.sim: Sim = sensed.sim
         self.t0 = self.sim.time
+        self.sim.reset_validity()  # the report covers the run, from the end of settling
         self.ir = IRSensor(self.sim.robot, unpowered=self.sim.unpowered)
         self.links = self.ir.links(self.sim.data)
         robot = self.sim.robot

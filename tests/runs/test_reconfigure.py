@@ -50,7 +50,7 @@ def test_a_dropped_leg_is_detected_rediscovered_and_walked_without(dropped):
     assert 9 in first.modules and 9 not in second.modules
     assert second.from_s == pytest.approx(e.rediscovered_s, abs=0.021)
     assert out.gone == [9] and out.missing == []
-    assert first.distance_m > 0.3  # the catalog gait walked until the event
+    assert first.distance_m > first.robot_length_m  # the catalog gait walked until the event
     assert not out.tipped
 
 
