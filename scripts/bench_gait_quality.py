@@ -33,7 +33,7 @@ def main(argv=None) -> int:
         spec = entry.data
         q = gait_quality.measure(spec.assembly, args.seconds, catalog, friction=args.friction)
         row = {"robot": entry.name} | q.to_json()
-        row["min_lift_mm"] = min(q.min_lift_mm.values()) if q.min_lift_mm else None
+        row["min_lift_mm"] = round(min(q.min_lift_mm.values()), 1) if q.min_lift_mm else None
         row["wall_s"] = round(time.perf_counter() - t0, 1)
         rows.append(row)
     if args.json:

@@ -7,7 +7,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def readme_table(marker: str = "at the default floor\nfriction 0.3:") -> dict[str, dict]:
+def readme_table(marker: str = "at the default floor\nfriction 0.3:\n") -> dict[str, dict]:
     """The README's catalog table at the default friction: robot -> {column: text}."""
     text = (ROOT / "README.md").read_text()
     block = text[text.index(marker):].split("```")[1].strip().splitlines()
