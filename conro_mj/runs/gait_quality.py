@@ -88,7 +88,7 @@ def shortfall(clearance: float, min_lift_mm: float, height_range_mm: float) -> f
 
 class QualityMeter:
     """Samples a walk for GaitQuality: call it every control period (run_gait's
-    `on_control(sim, t, targets)`), then `figures(gait)`."""
+    `on_control(sim, t, targets)`), then `figures(gait.period, gait.ramp_s)`."""
 
     def __init__(self, legs: dict[int, str], spine: list[int]):
         self.legs, self.spine = legs, spine
@@ -111,15 +111,16 @@ class QualityMeter:
         self.samples.append((t, touching, height, feet))
 
     def figures(self, period: float, ramp_s: float) -> dict:
-        """clearance, min_lift_mm (per leg), height_range_mm and cycles over whole cycles
-        after the ramp; an empty dict without legs or samples."""
+        """clearance (over every sample), min_lift_mm (per leg) and height_range_mm over
+        whole cycles after the ramp, and their number; a walk shorter than one cycle after
+        the ramp lifted no foot (0 mm). An empty dict without legs or samples."""
         if not self.legs or not self.samples:
             return {}
         t = np.array([s[0] for s in self.samples])
         cycles = int(math.floor((t[-1] - ramp_s) / period)) if t[-1] > ramp_s else 0
         heights = np.array([s[2] for s in self.samples])
         feet = np.array([s[3] for s in self.samples])
-        lifts = {leg: math.inf for leg in self.legs}
+        lifts = {leg: math.inf if cycles else 0.0 for leg in self.legs}
         height_range = 0.0
         for k in range(cycles):
             inside = (t >= ramp_s + k * period) & (t < ramp_s + (k + 1) * period)
