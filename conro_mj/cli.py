@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 from pathlib import Path
@@ -735,8 +736,16 @@ def main(argv: list[str] | None = None) -> int:
 
 def console() -> None:
     """The `conro-mj` console script: main, and the process ends with SIGINT still ignored
-    after the result, so a Ctrl-C while it exits cannot turn a finished run into 130."""
-    sys.exit(_run(None))
+    after the result, so a Ctrl-C while it exits cannot turn a finished run into 130. After
+    a recording failed to write and rerun's writer is stuck, it ends without exit handlers
+    (they would wait for that writer)."""
+    code = _run(None)
+    record = sys.modules.get("conro_mj.runs.record")
+    if record is not None and record.writer_stuck():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
 
 
 def _in_main_thread() -> bool:

@@ -59,13 +59,17 @@ from conro_mj.runs.record_video import (
 )
 
 __all__ = [
-    "APP_ID", "MAX_PLAUSIBLE_SPEED", "RATE_HZ", "Filmer", "Hook", "Recorder", "blueprint",
+    "APP_ID", "FLUSH_TIMEOUT_S", "MAX_PLAUSIBLE_SPEED", "RATE_HZ", "Filmer", "Hook", "Recorder",
+    "blueprint",
     "chain", "default_path", "filmed_floor_half_size", "has_display", "record_walk",
-    "recording_id", "render_video",
+    "recording_id", "render_video", "writer_stuck",
 ]
 
 APP_ID = "conro_mj"
 RATE_HZ = 25.0  # 3D transforms per simulated second
+# s the final flush may take; a recording of a 20 s walk flushes in well under a second, and
+# a flush still waiting after this long means rerun's writer thread died on a failed write
+FLUSH_TIMEOUT_S = 10.0
 
 
 class Hook(Protocol):
@@ -264,16 +268,35 @@ class Recorder:
         failed = None
         try:
             self.flush()
-            self.rec.flush()
+            # bounded: once its file-writer thread has died on a failed write, rerun's flush
+            # can wait for it for ever
+            self.rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
         except RuntimeError as exc:
-            if _file_sink_failed(exc):
+            if _file_sink_failed(exc) or "time" in str(exc).lower():
                 failed = exc
             else:  # a viewer that went away; the file sink is written
                 self.viewer_error = f"{type(exc).__name__}: {exc}"
-        self.rec.disconnect()
-        if failed is not None:
+        if failed is None:
+            self.rec.disconnect()
+        else:  # rerun's disconnect waits on the dead writer too: given up after a while
+            import threading
+
+            stuck = threading.Thread(target=self.rec.disconnect, daemon=True)
+            stuck.start()
+            stuck.join(FLUSH_TIMEOUT_S / 2)
+            if stuck.is_alive():
+                _STUCK.append(self.path)
             raise self._out.failed(failed) from None
         return self._out.commit()
+
+
+_STUCK: list[Path] = []  # recordings whose rerun writer never finished after a failed write
+
+
+def writer_stuck() -> bool:
+    """Whether a failed recording left rerun's writer waiting for ever: the process can then
+    only end without running its exit handlers (the command line does so)."""
+    return bool(_STUCK)
 
 
 def _file_sink_failed(exc: RuntimeError) -> bool:
