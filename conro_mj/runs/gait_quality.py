@@ -19,7 +19,6 @@ from conro_mj.control import catalog as cat
 from conro_mj.physics.validity import Validity
 from conro_mj.robot import module as mod
 from conro_mj.robot.assembly import Assembly
-from conro_mj.robot.geometry import SEGMENT_CENTER_X, SEGMENT_SIZE, box_corners
 from conro_mj.runs import pipeline
 
 __all__ = ["MAX_HEIGHT_RANGE_MM", "MIN_CLEARANCE", "MIN_LIFT_MM", "GaitQuality", "QualityMeter",
@@ -149,8 +148,6 @@ def measure(assembly: Assembly, seconds: float, catalog=None, friction=None, see
 
 
 def _lowest(sim, module: int, segment: str) -> float:
-    """The lowest z of a segment's bounding box (its foot, for a leg)."""
-    body = sim.robot.modules[module].body[segment]
-    rot = sim.data.xmat[body].reshape(3, 3)
-    centre = sim.data.xpos[body] + rot[:, 0] * SEGMENT_CENTER_X[segment]
-    return float(box_corners(centre, rot, np.array(SEGMENT_SIZE[segment]) / 2)[:, 2].min())
+    """The lowest z of a segment's bounding box (its foot, for a leg): Sim.box_corners lists
+    a module's segments in module.SEGMENTS order."""
+    return float(sim.box_corners([module])[mod.SEGMENTS.index(segment)][:, 2].min())
