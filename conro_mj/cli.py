@@ -369,13 +369,18 @@ def cmd_atlas(args) -> int:
     _probe_address(args)
     if args.limit is not None:
         _positive_int(args.limit, "--limit")
+    if args.sample is not None:
+        _positive_int(args.sample, "--sample")
+        if args.limit is not None:
+            raise UsageError("--sample and --limit each choose the shapes: give one of them")
     if args.out:
         check_output(args.out, "--out")
     if args.tune < 0:
         raise UsageError(f"--tune must be a non-negative number of evaluations, got {args.tune}")
     rows, info = atlas.atlas(args.modules, args.seconds, tune_evals=args.tune,
                              workers=args.workers, address=args.address, seed=args.seed,
-                             progress=not args.json, limit=args.limit)
+                             progress=not args.json, limit=args.limit, sample=args.sample,
+                             sample_seed=args.sample_seed)
     if args.out:
         atlas.write_csv(rows, args.out)
     if args.json:
@@ -662,6 +667,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "scored by displacement")
     at.add_argument("--out", metavar="atlas.csv", help="write one row per shape")
     at.add_argument("--limit", type=int, default=None, help="only the first N shapes")
+    at.add_argument("--sample", type=int, default=None, metavar="K",
+                    help="a seeded random sample of K shapes (for sizes too large to run whole)")
+    at.add_argument("--sample-seed", type=_count, default=0, help="seed of the sample")
     at.add_argument("--seed", type=_count, default=0, help="seed of the tuning")
     _force_arg(at)
     _engine_args(at)

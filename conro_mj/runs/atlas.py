@@ -12,6 +12,7 @@ is over that displacement, empty when it did not move its length (the same figur
 
 from __future__ import annotations
 
+import random
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,6 +45,7 @@ class ShapeTask:
     settle_s: float
     tune_evals: int = 0
     seed: int = 0
+    params: tuple[tuple[str, float], ...] = ()  # SynthParams overrides (name, value)
 
 
 def shapes_of(n: int) -> list:
@@ -63,7 +65,7 @@ def run_shape(task: ShapeTask) -> dict:
     from conro_mj.topology.identification import Catalog
 
     assembly = from_dict(task.assembly)
-    params, evals = None, 0
+    params, evals = synthesis.SynthParams(**dict(task.params)), 0
     if task.tune_evals > 0:
         target = tune.target_for(assembly, Catalog(), task.key, synthesize=True)
         best = tune.tune(target, evals=task.tune_evals, seconds=TUNE_SECONDS,
@@ -83,10 +85,13 @@ def run_shape(task: ShapeTask) -> dict:
 
 def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 1.0,
           seed: int = 0, workers: int | None = None, address: str | None = None,
-          progress: bool = False, limit: int | None = None) -> tuple[list[dict], dict]:
+          progress: bool = False, limit: int | None = None, sample: int | None = None,
+          sample_seed: int = 0) -> tuple[list[dict], dict]:
     """Rows (one per shape, in enumeration order) and the summary of an atlas of n modules.
 
-    `limit` keeps only the first shapes (for quick looks and tests)."""
+    `limit` keeps only the first shapes (for quick looks and tests); `sample` a seeded
+    random sample of that many (`sample_seed`; rows keep their enumeration index), for sizes
+    too large to run whole."""
     from conro_mj.runs import engine
     from conro_mj.topology.enumerate import from_configuration
     from conro_mj.topology.identification import canonical_key
@@ -95,11 +100,20 @@ def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 
     if limit is not None and limit < 1:
         raise InputError(f"an atlas limit keeps the first shapes: it must be at least 1, got "
                          f"{limit}")
+    if sample is not None and (limit is not None or sample < 1):
+        raise InputError(f"an atlas sample is a number of shapes of at least 1, without a "
+                         f"limit; got sample {sample}, limit {limit}")
     t0 = time.perf_counter()
-    configs = shapes_of(n)[:limit]
-    tasks = [ShapeTask(i, canonical_key(c), from_configuration(c).to_json(),
+    configs = shapes_of(n)
+    picked = range(len(configs))[:limit]
+    if sample is not None:
+        if sample > len(configs):
+            raise InputError(f"an atlas sample of {sample} shapes from {len(configs)} trees "
+                             f"of {n} modules")
+        picked = sorted(random.Random(sample_seed).sample(range(len(configs)), sample))
+    tasks = [ShapeTask(i, canonical_key(configs[i]), from_configuration(configs[i]).to_json(),
                        float(seconds), float(settle_s), int(tune_evals), int(seed))
-             for i, c in enumerate(configs)]
+             for i in picked]
     results = engine.map_tasks(run_shape, tasks, workers=workers, address=address,
                                progress=progress, desc=f"atlas of {n}")
     rows = []

@@ -21,7 +21,9 @@ import copy
 import json
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -32,9 +34,10 @@ from conro_mj.runs import gait_quality
 
 __all__ = [
     "CARRY_WEIGHT", "DIVERGED_SCORE", "HEADING_MARGIN_DEG", "OBJECTIVES", "PERIOD_BOUNDS_S",
-    "SETTLE_S", "SIGMA0", "SPREAD_WEIGHT", "TILT_MARGIN_DEG", "TIP_PENALTY_M", "Target", "Trial",
-    "TuneResult", "check_objective", "rekeyed", "robust_score", "run_score", "run_trial",
-    "start_seeds", "target_for", "tune", "wave_vector", "waves_from_vector",
+    "SETTLE_S", "SIGMA0", "SPREAD_WEIGHT", "TILT_MARGIN_DEG", "TIP_PENALTY_M", "Found",
+    "Target", "Trial", "TuneResult", "check_objective", "rekeyed", "robust_score", "run_score",
+    "run_trial", "search", "start_seeds", "target_for", "tune", "wave_vector",
+    "waves_from_vector",
 ]
 
 TILT_MARGIN_DEG = 45.0  # tilting past this costs score (tipping is at gait.TIPPED_DEG)
@@ -280,6 +283,46 @@ def start_seeds(seed: int, k: int) -> list[list[int]]:
     return [[seed, 1000 + i] for i in range(k)]
 
 
+@dataclass(frozen=True)
+class Found:
+    """The best of a search: its score and payload, the start's score, best-so-far by
+    generation, and how many candidates were scored."""
+
+    score: float
+    payload: Any
+    start_score: float
+    history: list[float]
+    evaluations: int
+
+
+def search(scored: Callable[[list[np.ndarray]], list[tuple[float, Any]]], u0: np.ndarray,
+           sigma0: float, evals: int, seed: int = 0, popsize: int | None = None) -> Found:
+    """CMA-ES maximising a score over the unit cube [0, 1]^d, from u0, for at most `evals`
+    candidates (u0 included). `scored(us)` gives (score, payload) per candidate, in order;
+    the search only sees scores, so it is tested on objectives whose optimum is known."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # cma warns that matplotlib is missing
+        import cma
+    u0 = np.clip(np.asarray(u0, dtype=float), 0.0, 1.0)
+    (best_score, best_payload), = scored([u0])
+    start_score, history, used = best_score, [best_score], 1
+    opts = {"bounds": [0.0, 1.0], "seed": seed + 1, "verbose": -9}
+    if popsize:
+        opts["popsize"] = int(popsize)
+    es = cma.CMAEvolutionStrategy(u0.tolist(), sigma0, opts)
+    while used < evals:
+        us = es.ask()[: evals - used]  # the last generation may be cut by the budget
+        results = scored([np.asarray(u, dtype=float) for u in us])
+        if len(us) == es.popsize:
+            es.tell(us, [-score for score, _ in results])
+        used += len(us)
+        for score, payload in results:
+            if score > best_score:
+                best_score, best_payload = score, payload
+        history.append(best_score)
+    return Found(best_score, best_payload, start_score, history, used)
+
+
 def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3,
          seed: int = 0, workers: int | None = None, address: str | None = None,
          popsize: int | None = None, sigma0: float | None = None, progress: bool = False,
@@ -302,9 +345,6 @@ def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3
         raise InputError(f"the CMA-ES step must be in (0, 1], a fraction of each range, got "
                          f"{sigma0}")
     check_objective(objective)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # cma warns that matplotlib is missing
-        import cma
     x0, lo, hi = target.space()
     span = np.where(hi > lo, hi - lo, 1.0)
     floors = friction if isinstance(friction, (list, tuple)) else [friction]
@@ -329,23 +369,16 @@ def tune(target: Target, evals: int = 100, seconds: float = 10.0, seeds: int = 3
             out.append((robust_score(runs, objective), runs, g, xs[i]))
         return out
 
-    (best_score, best_runs, best_gait, best_x), = evaluate([x0])
-    start_score, history, used = best_score, [best_score], 1
     u0 = np.clip((x0 - lo) / span, 0.0, 1.0)
-    opts = {"bounds": [0.0, 1.0], "seed": seed + 1, "verbose": -9}
-    if popsize:
-        opts["popsize"] = int(popsize)
+
+    def scored(us: list[np.ndarray]) -> list[tuple[float, tuple]]:
+        xs = [x0 if np.array_equal(u, u0) else lo + u * span for u in us]  # the start exact
+        return [(r[0], r[1:]) for r in evaluate(xs)]
+
     sigma0 = SIGMA0[target.kind] if sigma0 is None else sigma0
-    es = cma.CMAEvolutionStrategy(u0.tolist(), sigma0, opts)
-    while used < evals:
-        us = es.ask()[: evals - used]  # the last generation may be cut by the budget
-        results = evaluate([lo + np.asarray(u) * span for u in us])
-        if len(us) == es.popsize:
-            es.tell(us, [-r[0] for r in results])
-        used += len(us)
-        for score, runs, g, x in results:
-            if score > best_score:
-                best_score, best_runs, best_gait, best_x = score, runs, g, x
-        history.append(best_score)
+    found = search(scored, u0, sigma0, evals, seed, popsize)
+    best_runs, best_gait, best_x = found.payload
+    best_score, start_score, history, used = (found.score, found.start_score, found.history,
+                                              found.evaluations)
     return TuneResult(best_gait, best_score, best_runs, start_score, history, used, best_x,
                       objective)

@@ -9,6 +9,7 @@ from conro_mj import cli
 from conro_mj.errors import InputError
 from conro_mj.runs import atlas
 from conro_mj.topology import enumerate as en
+from conro_mj.topology.identification import canonical_key
 
 
 def test_shapes_of_three_modules_are_the_twelve_trees():
@@ -78,6 +79,8 @@ def test_bad_atlas_arguments_are_refused(kw):
     (["--out", "{tmp}/file.txt/atlas.csv"], "is a file, not a folder"),
     (["--limit", "-1"], "--limit must be a positive integer"),
     (["--workers", "-1"], "must be a non-negative integer"),
+    (["--sample", "0"], "--sample must be a positive integer"),
+    (["--sample", "2", "--limit", "2"], "give one of them"),
 ])
 def test_atlas_command_refuses_bad_options_before_running(args, fragment, tmp_path, capsys,
                                                           monkeypatch):
@@ -86,3 +89,15 @@ def test_atlas_command_refuses_bad_options_before_running(args, fragment, tmp_pa
     code = cli.main(["atlas", "--modules", "2", *[a.format(tmp=tmp_path) for a in args]])
     assert code == 2
     assert fragment in capsys.readouterr().err
+
+
+def test_a_seeded_sample_keeps_its_enumeration_indices():
+    rows, info = atlas.atlas(4, seconds=0.2, settle_s=0.1, workers=0, sample=3, sample_seed=5)
+    again, _ = atlas.atlas(4, seconds=0.2, settle_s=0.1, workers=0, sample=3, sample_seed=5)
+    indices = [r["index"] for r in rows]
+    assert indices == sorted(indices) and len(set(indices)) == 3 and info["shapes"] == 3
+    assert rows == again
+    keys = [canonical_key(atlas.shapes_of(4)[i]) for i in indices]
+    assert keys == [r["key"] for r in rows]
+    with pytest.raises(InputError, match="sample of 56"):
+        atlas.atlas(4, seconds=0.2, sample=56)

@@ -69,12 +69,15 @@ def test_target_of_a_catalog_robot_is_found_through_discovery():
 
 
 def test_a_seeded_search_improves_and_is_the_same_with_1_and_2_workers():
+    """Measured once (mujoco 4.1.0, numpy 2.4.6): the weakened snake6 scores 0.073 m at the
+    start and 0.112 m after 13 candidates (x1.54); a search that stopped learning stays at
+    the start."""
     target = weak_snake_target()
     runs = [tune.tune(target, evals=13, seconds=2.0, seeds=2, seed=4, popsize=6, workers=w)
             for w in (2, 1)]
     best = runs[0]
     assert best.evaluations == 13 and len(best.history) == 3
-    assert best.score > best.start_score
+    assert best.score >= 1.3 * best.start_score > 0
     assert runs[1].score == best.score and runs[1].gait == best.gait
 
 
@@ -82,8 +85,9 @@ def test_a_search_scores_by_its_objective():
     best = tune.tune(weak_snake_target(), evals=3, seconds=1.0, seeds=1, seed=1, workers=0,
                      objective="displacement")
     assert best.objective == "displacement"
-    assert best.score == pytest.approx(tune.robust_score(best.runs, "displacement"))
-    assert best.score >= best.start_score
+    (run,) = best.runs  # one start: no spread; upright and level, so no penalties
+    assert not run["tipped"] and run["max_tilt_deg"] < tune.TILT_MARGIN_DEG
+    assert best.score == run["displacement_m"] != run["distance_m"]
 
 
 @pytest.mark.parametrize("kw", [{"evals": 0}, {"seeds": 0}, {"seconds": float("nan")},

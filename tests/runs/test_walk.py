@@ -22,7 +22,7 @@ from tests.readme import README
 ROOT = Path(__file__).resolve().parents[2]
 SECONDS = 5.0  # the relabelling check: equality needs no long run
 FULL = 20.0  # the README table's run length (scripts/bench_gaits.py)
-GUARD = 0.95  # each gait must keep at least this share of its README distance
+GUARD = 0.05  # each gait's distance within this share of its README distance, either way
 CATALOG = cat.load_catalog()
 
 
@@ -32,13 +32,14 @@ def test_readme_table_lists_every_catalog_robot():
 
 @pytest.mark.parametrize("name", sorted(e.name for e in CATALOG))
 def test_catalog_gait_keeps_its_readme_distance(name):
-    """The whole pipeline over the README's 20 s: at least 95% of the README distance (the
-    same inputs give the same run: a change of 5% shows), no tipping, and physical."""
+    """The whole pipeline over the README's 20 s: within 5% of the README distance, measured
+    on the versions the README names (the same inputs give the same run: a change of 5%
+    shows, either way), no tipping, and physical."""
     spec = cat.find(CATALOG, name)
     run = pipeline.walk(spec.assembly, seconds=FULL, catalog=CATALOG)
     assert run.identification.match == name
     w = run.walk
-    assert w.distance_m >= GUARD * float(README[name]["distance_m"])
+    assert w.distance_m == pytest.approx(float(README[name]["distance_m"]), rel=GUARD)
     # at the 0.3 floor the open-loop snakes drift (README: up to 36 deg); not more than 45
     assert w.heading_error_deg <= 45.0
     assert not w.tipped
@@ -112,7 +113,8 @@ def test_main_command_json(tmp_path):
     assert out["identified"] == "quadruped"
     assert out["mapping"]["7"] == "spine_front"
     assert out["seconds"] == pytest.approx(2.0)
-    assert out["distance_m"] > 0
+    api = pipeline.walk(shapes.quadruped(), seconds=2.0, catalog=CATALOG).walk
+    assert out["distance_m"] == pytest.approx(api.distance_m, abs=1e-4) and api.distance_m > 0
 
 
 def three_legged_quadruped(tmp_path):
