@@ -562,7 +562,7 @@ def _batch_args(p, evals: int, seconds: float, seeds: int) -> None:
                    "0.05 for a catalog gait, 0.15 for synthesis parameters)")
     p.add_argument("--carry", action="store_true",
                    help="a legged robot must carry its body: spine clear of the floor, every "
-                   "foot lifting, the body's height steady (README, \"Gait quality\")")
+                   "foot lifting, the body's height steady (docs/catalog.md, \"Gait quality\")")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -720,7 +720,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "period and amplitude scaled over a grid (and the floor friction over a "
                         "list), on Ray (all local cores, or a cluster); spec keys robots, "
                         "seconds, settle_s, seed, friction, grid: see conro_mj/runs/sweep.py and "
-                        "the README.")
+                        "docs/commands.md.")
     sw.add_argument("spec", help="sweep spec JSON")
     sw.add_argument("--out", required=True, help="results CSV path")
     _engine_args(sw)

@@ -5,7 +5,9 @@
     python scripts/bench_any_shape.py --quick           # smaller samples, for a look
 
 Sections:
-  zero        zero-shot synthesized gait, 20 s, on every straight-buildable 5- and 6-module tree
+  zero        zero-shot synthesized gait, 20 s, on every straight-buildable 5-, 6- and
+              7-module tree (--sample-7 K: a seeded sample of K seven-module trees)
+  heldout     zero-shot on a seeded sample of 20 trees of each of 5-8 modules (80 in all)
   tuned       CMA-ES (at most 100 candidates of 10 s, scored by displacement as the atlas
               counts) on a seeded sample of 40 six-module trees
   catalog     synthesized gait on the catalog shapes vs the catalog gait (zero-shot, and tuned
@@ -37,14 +39,34 @@ from conro_mj.topology.identification import Catalog
 SECONDS = 20.0
 
 
-def zero_shot(sizes, limit, workers):
-    print("\n## Zero-shot, 20 s (moved = displacement >= own length, not tipped)")
+def zero_shot(sizes, limit, workers, sample=None):
+    """Every tree of each size (or the first `limit`); the sizes in `sample` as a seeded
+    sample of that many."""
+    print("\n## Zero-shot, 20 s (moved = displacement >= own length, upright, physical)")
     print(f"{'modules':>8} {'shapes':>7} {'moved':>6} {'fraction':>9} {'tipped':>7} "
-          f"{'failed':>7} {'wall_s':>7}  target")
+          f"{'unphys':>7} {'failed':>7} {'wall_s':>7}  target")
     for n, target in sizes:
-        _, info = atlas.atlas(n, SECONDS, workers=workers, limit=limit, progress=True)
+        k = (sample or {}).get(n)
+        rows, info = atlas.atlas(n, SECONDS, workers=workers, limit=None if k else limit,
+                                 sample=k, progress=True)
+        unphysical = sum(1 for r in rows if r["physical"] is False)
         print(f"{n:>8} {info['shapes']:>7} {info['moved']:>6} {info['fraction']:>9.3f} "
-              f"{info['tipped']:>7} {info['failed']:>7} {info['wall_s']:>7.1f}  >= {target}")
+              f"{info['tipped']:>7} {unphysical:>7} {info['failed']:>7} {info['wall_s']:>7.1f}"
+              f"  >= {target}" + (f"  (seeded sample of {k})" if k else ""))
+
+
+def held_out_sample(per_size, sizes=(5, 6, 7, 8), seed=1):
+    """A seeded random sample of trees over several sizes, zero-shot, as one figure."""
+    print(f"\n## Held out: a seeded sample of {per_size} trees of each of {sizes} modules")
+    moved = shapes_n = tipped = 0
+    for n in sizes:
+        rows, info = atlas.atlas(n, SECONDS, sample=per_size, sample_seed=seed, progress=True)
+        moved, shapes_n, tipped = (moved + info["moved"], shapes_n + info["shapes"],
+                                   tipped + info["tipped"])
+        print(f"{n:>8} modules: {info['moved']}/{info['shapes']} moved, {info['tipped']} "
+              f"tipped, {sum(1 for r in rows if r['physical'] is False)} unphysical, "
+              f"{info['wall_s']:.0f} s")
+    print(f"all: {moved}/{shapes_n} moved ({moved / shapes_n:.3f}), {tipped} tipped")
 
 
 def tuned_sample(k, evals, workers):
@@ -188,18 +210,25 @@ def throughput(workers, limit):
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--only", nargs="*", default=None,
-                   choices=["zero", "tuned", "catalog", "long", "robust", "throughput"])
+                   choices=["zero", "heldout", "tuned", "catalog", "long", "robust",
+                            "throughput"])
+    p.add_argument("--sample-7", type=int, default=None, metavar="K",
+                   help="zero section: a seeded sample of K seven-module trees, not all 6296")
     p.add_argument("--quick", action="store_true", help="small samples")
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--robots", nargs="*", default=None,
                    help="catalog section: only these catalog entries")
     args = p.parse_args(argv)
-    only = set(args.only or ["zero", "tuned", "catalog", "long", "robust", "throughput"])
+    only = set(args.only or ["zero", "heldout", "tuned", "catalog", "long", "robust",
+                             "throughput"])
     q = args.quick
     t0 = time.perf_counter()
     print(f"bench_any_shape: {os.cpu_count()} cores, quick={q}")
     if "zero" in only:
-        zero_shot([(5, 0.6), (6, 0.5)], 40 if q else None, args.workers)
+        zero_shot([(5, "0.6 (the choice set)"), (6, 0.6), (7, 0.6)], 40 if q else None,
+                  args.workers, {7: args.sample_7} if args.sample_7 else None)
+    if "heldout" in only:
+        held_out_sample(5 if q else 20)
     if "long" in only:
         long_chains((30,) if q else (30, 60, 100))
     if "robust" in only:

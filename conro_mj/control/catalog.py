@@ -1,7 +1,7 @@
 """The catalog of known configurations: one JSON file per robot in `catalog/`.
 
 A file holds the robot's reference assembly, a role name per module and a role-based gait
-(see README, "Adding a catalog robot"). Loading validates everything and indexes the
+(see docs/catalog.md, "Adding a robot"). Loading validates everything and indexes the
 entries by canonical key, so identification is one lookup.
 """
 

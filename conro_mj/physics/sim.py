@@ -55,7 +55,7 @@ class Sim:
     the n steps in one MuJoCo call. Optionally meters the servos' mechanical work
     (`meter_power`): |force * joint velocity| summed over the metered actuators, sampled
     at the end of each `step` call and held over its n steps (a Riemann sum at the
-    command rate; see README for its measured agreement with per-step sampling).
+    command rate; see docs/performance.md for its measured agreement with per-step sampling).
 
     Args:
         robot: what build_model returned; Sim makes its own MjData.

@@ -160,7 +160,7 @@ TIMESTEP = 0.0005
 # Hessian J'DJ over the contact rows, whose Jacobians span the whole body chain) and the
 # cost per step barely depends on the step size. The trade: MuJoCo raises every time
 # constant to two steps (10 ms), so such a robot sinks millimetres into the floor and its
-# runs report physical: false (README, "Physical validity"). Not used for robots with a
+# runs report physical: false (docs/physics.md, "Physical validity"). Not used for robots with a
 # loop-closing weld.
 LARGE_TIMESTEP = 0.005
 LARGE_ROBOT_MODULES = 20  # a loop-free robot with at least this many modules uses it
@@ -180,8 +180,8 @@ MAX_WELD_GAP_MM = 0.5
 MAX_WELD_ANGLE_DEG = 0.5
 
 # --- Ports ------------------------------------------------------------------------------
-# Numbering from the paper's Fig. 9 (see README): 1 = active connector face,
-# 2 and 4 = passive side faces (+y and -y), 3 = passive end face.
+# Numbering from the paper's Fig. 9 (README, "Assembly files"): 1 = active connector
+# face, 2 and 4 = passive side faces (+y and -y), 3 = passive end face.
 PORTS = (1, 2, 3, 4)
 ACTIVE_PORT = 1
 PASSIVE_PORTS = (2, 3, 4)

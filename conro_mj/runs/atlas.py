@@ -6,8 +6,9 @@ It is the honest measure of how general the controller is. Each shape from
 identification) and walks the gait synthesized from what discovery found, optionally tuned
 first by CMA-ES for displacement. A shape "moved" when its centre of mass travelled at
 least its own length (gait.moved: the longer side of its footprint, along or across its
-heading) without tipping, and physically (README, "Physical validity"); its cost of transport
-is over that displacement, empty when it did not move its length (the same figures as walk's).
+heading) without tipping, and physically (docs/physics.md, "Physical validity"); its cost of
+transport is over that displacement, empty when it did not move its length (the same figures
+as walk's).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ COLUMNS = ("index", "key", "modules", "robot_length_m", "displacement_m", "dista
 TUNE_SECONDS = 10.0  # gait seconds per tuning run (the issue's budget: 100 x 10 s)
 TUNE_SEEDS = 1
 # the atlas counts displacement in any direction, so its tuning scores that, without the
-# heading objective's straightness penalties (see the README's tuned sample)
+# heading objective's straightness penalties (see the tuned sample in docs/synthesis.md)
 TUNE_OBJECTIVE = "displacement"
 
 

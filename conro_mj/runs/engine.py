@@ -7,9 +7,9 @@ task order whatever the workers' timing, so the same tasks give the same table o
 two cores or a cluster. A task that raises becomes a `TaskError` in its slot instead of
 ending the batch.
 
-Cluster recipe (see README): `ray start --head` on one machine, `ray start --address=HEAD:6379`
-on the others, every machine with conro_mj installed; then pass `address="HEAD:6379"` (or
-`--address` on the command line).
+Cluster recipe (docs/commands.md): `ray start --head` on one machine, `ray start
+--address=HEAD:6379` on the others, every machine with conro_mj installed; then pass
+`address="HEAD:6379"` (or `--address` on the command line).
 """
 
 from __future__ import annotations

@@ -193,7 +193,7 @@ class Walked:
         return None if self.sensed is None else self.sensed.robot.friction
 
     def to_json(self) -> dict:
-        """The run as one JSON-ready object (README, "The main command"): identification,
+        """The run as one JSON-ready object (docs/commands.md): identification,
         gait source and mapping (module ids as strings), the discovery's summary (a part of
         DiscoveryResult.to_json), the output paths, and, when a gait ran, the walk's figures
         (rounded; a cost of transport that is not finite is null)."""

@@ -1,6 +1,6 @@
 """Scenarios: a robot, a duration, a seed and the shape changes that happen during the run.
 
-The JSON form (README, "Reconfiguration"):
+The JSON form (docs/reconfiguration.md):
     {"robot": "quadruped" | {assembly}, "seconds": 30, "seed": 0,
      "events": [{"at": 8.0, "undock": {"module": 9}},
                 {"at": 15.0, "kill": {"module": 3}},

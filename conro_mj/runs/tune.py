@@ -6,7 +6,7 @@ standard deviation: a gait that only works from one exact pose loses. A run's sc
 the objective, its centre-of-mass distance along the gait heading ("heading", the default:
 straying more than HEADING_MARGIN_DEG from the heading costs score too) or its horizontal
 displacement in any direction ("displacement", what the atlas counts), less penalties for
-tipping and for tilting past TILT_MARGIN_DEG; a run that is not physical (README, "Physical
+tipping and for tilting past TILT_MARGIN_DEG; a run that is not physical (docs/physics.md, "Physical
 validity") scores as failed, so no search can find a gait that exploits the solver.
 
 What is tuned: for a catalog entry, every wave parameter of its gait (period, and per role

@@ -278,7 +278,7 @@ MEASURED_S = {4: 0.03, 5: 0.18, 6: 0.83, 7: 4.44}
 MEASURED_ORIENTATIONS_S = {4: 0.25, 5: 9.1, 6: 95.4, 7: 380.0}
 # The fit (least squares of log seconds over n): t(n) = 4.5 s x 5.2^(n - 7), one module
 # more costing about 5.2 times as long, as the trees grow (7752 at 7, 43263 at 8). It
-# predicts 23 s at 8 and 122 s at 9 modules (the README measured 22 s and 121 s), 10.6 min
+# predicts 23 s at 8 and 122 s at 9 modules (docs/synthesis.md: measured 22 s and 121 s), 10.6 min
 # at 10: sizes from 10 modules are refused without --force. With orientations the same
 # fit gives 11x per module: 7 modules estimated 11 min (measured 6.3 min, under load) and
 # 8 about 2 h, so from 7 modules on --orientations needs --force.

@@ -224,14 +224,14 @@ WALK_KEYS = {"distance_m", "displacement_m", "speed_mps", "seconds", "tipped",
 
 
 def readme_walk_json_keys() -> set[str]:
-    """The keys the README's `--json` bullet ("The main command") documents: the names it
-    writes in backticks, and those its prose calls heading error, power, the discovery
+    """The keys docs/commands.md's `--json` bullet (the main command's options) documents:
+    the names it writes in backticks, and those its prose calls heading error, power, the discovery
     summary and the recording path. `video` (the --video clip, null without) is printed too,
     though the bullet does not name it."""
     import re
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "docs" / "commands.md").read_text()
     bullet = text[text.index("- `--json` prints one JSON object"):].split("\n- ")[0]
     named = set(re.findall(r"`(\w+)`", bullet))
     return named | {"heading_error_deg", "mean_power_w", "discovery", "recording", "video"}

@@ -21,8 +21,8 @@ from tests.readme import README
 
 ROOT = Path(__file__).resolve().parents[2]
 SECONDS = 5.0  # the relabelling check: equality needs no long run
-FULL = 20.0  # the README table's run length (scripts/bench_gaits.py)
-GUARD = 0.05  # each gait's distance within this share of its README distance, either way
+FULL = 20.0  # the documented table's run length (scripts/bench_gaits.py)
+GUARD = 0.05  # each distance within this share of docs/catalog.md's, either way
 CATALOG = cat.load_catalog()
 
 

@@ -123,7 +123,7 @@ def sampled_overlap(config) -> bool:
 def test_straight_buildable_agrees_with_an_independent_brute_force_at_6_modules():
     """The incremental count (only the newest module's pairs tested, a parent's overlap
     inherited) against a brute force over every configuration of <= 6 modules with
-    sampled_overlap: 1, 3, 12, 55, 261, 1274, the README's row, derived twice."""
+    sampled_overlap: 1, 3, 12, 55, 261, 1274, the docs' row (docs/stages.md), derived twice."""
     e = enumerate_configurations(6)
     brute = {n: sum(not sampled_overlap(c) for c in level)
              for n, level in e.configurations.items()}
