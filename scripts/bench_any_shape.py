@@ -212,6 +212,8 @@ def main(argv=None) -> int:
     p.add_argument("--only", nargs="*", default=None,
                    choices=["zero", "heldout", "tuned", "catalog", "long", "robust",
                             "throughput"])
+    p.add_argument("--catalog-evals", type=int, default=None, metavar="N",
+                   help="catalog section: CMA-ES candidates per robot (0: zero-shot only)")
     p.add_argument("--sample-7", type=int, default=None, metavar="K",
                    help="zero section: a seeded sample of K seven-module trees, not all 6296")
     p.add_argument("--quick", action="store_true", help="small samples")
@@ -234,7 +236,8 @@ def main(argv=None) -> int:
     if "robust" in only:
         robustness(args.workers, 3 if q else 10)
     if "catalog" in only:
-        catalog_shapes(12 if q else 300, args.workers, args.robots)
+        evals = args.catalog_evals if args.catalog_evals is not None else 12 if q else 300
+        catalog_shapes(evals, args.workers, args.robots)
     if "tuned" in only:
         tuned_sample(4 if q else 40, 12 if q else 100, args.workers)
     if "throughput" in only:

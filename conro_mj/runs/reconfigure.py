@@ -1,11 +1,14 @@
 """A run in which the shape changes: physics, IR, firmware and the host's reactions on one clock.
 
 Every control period (module.SERVO_COMMAND_PERIOD) the scenario's due events act on the
-physics (latches.open_latch, a guided dock, Sim.cut_power), the IR layer's links and each
-module's latch sensor go to the firmware (every IR_PERIOD_S), the firmware runs up to the same
-simulated time (watch.Watch), and each completed re-discovery is identified. When the robot
+physics (through `world.World`: a latch opened, power cut, a guided dock's latch closed), the
+IR layer's links and each module's latch sensor go to the firmware (every IR_PERIOD_S), the
+firmware runs up to the same simulated time (watch.Watch), and each completed re-discovery
+is identified. When the robot
 on the host's cable is another shape than the one walking, the host switches to that shape's
-gait (catalog or synthesized) through a ramp. The host knows only what discovery tells it.
+gait (catalog or synthesized) through a ramp. The host knows only what discovery and the
+change reports tell it; the guided dock hears IR strengths, its latch's switch and those
+reports: neither reads the layout, power or latch state (a test hides them).
 
 Longer than 500 lines, and Run longer than 200, on purpose: the run's loop, its events and
 the host's reactions share one clock and one state (the gait in effect, the open changes,
@@ -26,12 +29,13 @@ from conro_mj.control import docking
 from conro_mj.control.gait import CONTROL_PERIOD, MONITOR_PERIOD, TIPPED_DEG, Gait, heading_vector
 from conro_mj.errors import InputError
 from conro_mj.physics import latches
-from conro_mj.physics.ir import IRSensor
+from conro_mj.physics.ir import HOST_ID, HOST_PORT
 from conro_mj.physics.sim import Sim
 from conro_mj.physics.validity import Validity
 from conro_mj.robot import module as mod
 from conro_mj.runs import pipeline
 from conro_mj.runs.scenario import Event, Scenario
+from conro_mj.runs.world import IR_PERIOD_S, World
 from conro_mj.topology import graphs
 from conro_mj.topology import identification as ident
 
@@ -41,7 +45,6 @@ __all__ = [
 ]
 
 SWITCH_RAMP_S = 1.0  # s over which the targets blend from the old gait into the new one
-IR_PERIOD_S = mod.IR_UPDATE_PERIOD
 # the firmware runs ahead to this much before the next IR snapshot or event (the control
 # step that takes them is at or after their time, to float rounding)
 _AHEAD_MARGIN_S = 1e-6
@@ -147,25 +150,15 @@ class Run:
 
     def __init__(self, scenario: Scenario, catalog: ident.Catalog | None = None,
                  on_control=None, trace: bool = False):
-        from conro_mj.sense.watch import Watch
-
         pipeline.require_host(scenario.assembly)
         self.scenario = scenario
         self.catalog = cat.load_catalog() if catalog is None else catalog
         self.on_control = on_control
-        sensed = pipeline.sense(scenario.assembly, pipeline.SETTLE_S, scenario.seed,
-                                scenario.friction)
-        self.sim: Sim = sensed.sim
+        # the physics and the firmware; `trace` keeps every frame sent (for the recording)
+        self.world = World(scenario.assembly, scenario.seed, scenario.friction,
+                           scenario.loss, trace)
+        self.sim: Sim = self.world.sim  # (the same object across rebuilds)
         self.t0 = self.sim.time
-        self.sim.reset_validity()  # the report covers the run, from the end of settling
-        self.ir = IRSensor(self.sim.robot, unpowered=self.sim.unpowered)
-        self.links = self.ir.links(self.sim.data)
-        robot = self.sim.robot
-        powered = robot.docked_ids + [m for m, h in robot.modules.items() if h.spare]
-        self.watch = Watch(self.links, powered, latches.latched(robot), loss=scenario.loss,
-                           seed=scenario.seed, incremental=True)
-        if trace:  # keep every frame the firmware sends (for the recording)
-            self.watch.net.trace = []
         self.outcomes = [EventOutcome(e.at, e.kind, e.module) for e in scenario.events]
         self.pending = list(zip(scenario.events, self.outcomes, strict=True))  # in time order
         self._open: list[EventOutcome] = []  # changes done, waiting for the host to react
@@ -176,12 +169,21 @@ class Run:
         self.gone: set[int] = set()
         self.missing: set[int] = set()
         self._steps = max(1, round(CONTROL_PERIOD / self.sim.model.opt.timestep))
-        self._next_ir = IR_PERIOD_S
         self._next_monitor = MONITOR_PERIOD
         self.docking: GuidedDock | None = None
         self._paused = None  # (gait, mapping, source, name) to walk with after a guided dock
         self._resume_at = math.inf
         self._validity = Validity()  # worst cases before the current segment began
+
+    @property
+    def links(self):
+        """The IR layer's latest snapshot."""
+        return self.world.links
+
+    @property
+    def watch(self):
+        """The firmware (sense.watch.Watch)."""
+        return self.world.watch
 
     @property
     def time(self) -> float:
@@ -235,11 +237,7 @@ class Run:
         """IR snapshots and latch sensors to the firmware, the firmware up to now, finished
         discoveries to the host."""
         t = self.time
-        if t + 1e-9 >= self._next_ir:
-            self.links = self.ir.links(self.sim.data)
-            self.watch.set_links(self.links)
-            self._next_ir += IR_PERIOD_S
-        for found in self.watch.advance(t, self._quiet_until()):
+        for found in self.world.sense(t, self._quiet_until()):
             self._react(found, t)
 
     def _quiet_until(self) -> float | None:
@@ -248,7 +246,7 @@ class Run:
         close at any control step)."""
         if self.docking is not None:
             return None
-        nxt = self._next_ir
+        nxt = self.world.next_ir
         if self.pending:
             nxt = min(nxt, self.pending[0][0].at)
         return nxt - _AHEAD_MARGIN_S
@@ -283,11 +281,10 @@ class Run:
                           "the host cannot see this change")
         try:
             if e.kind == "undock":
-                latches.open_latch(self.sim, e.module)
+                self.world.undock(e.module)
                 self._changed(out, t)
             elif e.kind == "kill":
-                self.sim.cut_power(e.module)
-                self.watch.kill(e.module, t)
+                self.world.kill(e.module, t)
                 self._changed(out, t)
             else:
                 self._start_docking(e, out, t)
@@ -295,21 +292,29 @@ class Run:
             out.ok, out.reason = False, str(err)
 
     def _changed(self, out: EventOutcome, t: float) -> None:
-        """A physical change just happened: a new scene for the IR layer, the latch sensors."""
+        """A physical change just happened (the World told the firmware): it waits for the
+        host to hear of it."""
         out.ok, out.done_s = True, t
-        self.ir = IRSensor(self.sim.robot, unpowered=self.sim.unpowered)
-        self.watch.set_latched(latches.latched(self.sim.robot))
         self._open.append(out)
 
     def _start_docking(self, e: Event, out: EventOutcome, t: float) -> None:
         """A guided dock, run to its end on the run's clock (the gait pauses meanwhile; the
-        firmware, the IR layer, the recording and other due events go on)."""
-        if e.module in latches.latched(self.sim.robot):
-            out.ok, out.reason = False, f"module {e.module}'s latch is already closed"
+        firmware, the IR layer, the recording and other due events go on). Refused at once
+        when the docking module's latch sensor reads closed, or the host's last discovery
+        shows the docking or the target module silent, or the target off its robot."""
+        known = self.known
+        for m, who in ((e.module, "the docking module"), (e.passive, "the target module")):
+            if m in self.missing:
+                out.ok, out.reason = False, (f"{who} {m} was reported silent (no power?) by "
+                                             "the host's last discovery")
+                return
+        if e.passive not in known.modules:  # (the docking module may be a spare)
+            out.ok, out.reason = False, (f"the target module {e.passive} is not on the host's "
+                                         "robot as last discovered: the host knows no chain "
+                                         "to it")
             return
-        if {e.module, e.passive} & self.sim.unpowered:
-            dead = min({e.module, e.passive} & self.sim.unpowered)
-            out.ok, out.reason = False, f"module {dead} has no power"
+        if self.world.latch_sensor(e.module):  # the docking module's own sensor
+            out.ok, out.reason = False, f"module {e.module}'s latch is already closed"
             return
         if self.running is not None:
             r = self.running
@@ -324,7 +329,7 @@ class Run:
             self.docking = None
         if ok:
             try:
-                latches.close_latch(self.sim, e.module, e.passive, e.port, self.ir)
+                self.world.latch(e.module, e.passive, e.port)
                 self._changed(out, self.time)
                 # the host's next gait comes with the re-discovery; if none shows a change
                 # within three probe periods, the interrupted gait goes on
@@ -486,36 +491,41 @@ class GuidedDock:
     def __init__(self, run: Run, e: Event):
         self.world, self.event = run, e
         self.chain = _chain(run.known, e.passive, e.module) if run.known is not None else []
-        self._latched_at_start = latches.latched(run.sim.robot) & set(self.chain)
+        self._since = run.time
 
     def broken(self) -> str | None:
-        """Why the approach cannot go on (a module of it lost power, a latch of the curling
-        chain opened), or None."""
+        """Why the approach cannot go on, as the host hears it: a change report that reached
+        it since the approach began from a module of the chain (its docked view changed: a
+        latch opened, a neighbour fell silent) or naming one as silent; or None."""
         r, e = self.world, self.event
-        for m, who in ((e.module, "the docking module"), (e.passive, "the target module")):
-            if m in r.sim.unpowered:
-                return f"{who} {m} lost power during the approach"
-        dead = sorted(set(self.chain) & r.sim.unpowered)
-        if dead:
-            return f"module {dead[0]} of the curling chain lost power during the approach"
-        opened = sorted(self._latched_at_start - latches.latched(r.sim.robot))
-        if opened:
-            return f"module {opened[0]}'s latch opened during the approach: the chain broke"
+        involved = set(self.chain) | {e.module, e.passive}
+        before = r.known.ports() if r.known is not None else {}
+        if r.known is not None and r.known.anchor is not None:  # the host's own cable
+            before[HOST_ID] = [None] * 4
+            before[HOST_ID][HOST_PORT - 1] = r.known.anchor[0]
+        for rep in r.world.reports_since(self._since):
+            c = rep.report
+            silent = {before.get(c.origin, [None] * 4)[p - 1] for p in c.silent} - {None}
+            if silent & involved:
+                return (f"module {min(silent & involved)} of the chain fell silent during the "
+                        f"approach (reported by module {c.origin} at {rep.time_s:.2f} s)")
+            if c.origin in involved:
+                return (f"module {c.origin} of the chain reported a changed dock during the "
+                        f"approach at {rep.time_s:.2f} s: the chain broke")
         return None
 
     def _read(self):
-        r = self.world
-        return docking.ir_reader(r.ir, r.sim, self.event.module, self.event.passive,
-                                 self.event.port)()
+        e = self.event
+        return self.world.world.ir_reader(e.module, e.passive, e.port)()
 
     def heard(self) -> float:
         """What M's active-face receiver hears of the target's emitter now (recording)."""
-        r, e = self.world, self.event
-        return r.ir.strength(r.sim.data, (e.module, mod.ACTIVE_PORT), (e.passive, e.port))
+        e = self.event
+        return self.world.world.heard(e.module, e.passive, e.port)
 
     def _latched(self) -> bool:
-        r, e = self.world, self.event
-        return latches.latch_tolerance(r.sim, e.module, e.passive, e.port, r.ir)[0]
+        e = self.event
+        return self.world.world.latch_can_close(e.module, e.passive, e.port)
 
     def _ramp(self, seconds: float, goal: dict[int, dict[str, float]]) -> None:
         sim, clocked = self.world.sim, _Clocked(self.world)

@@ -262,23 +262,23 @@ def test_every_synthesized_wave_stays_in_the_joint_range():
 
 
 def test_the_walked_synthesized_gait_does_not_depend_on_the_plan():
-    """The plan's dock list deleted after the build: discovery, synthesis and the gait are
-    the same (the whole chain sees only what the IR links and messages carry)."""
-    import dataclasses
-
+    """Discovery, identification and synthesis run with the plan, the layout, power and latch
+    state hidden (tests/truth.py), and the gait they choose is the one synthesized from the
+    plan's own configuration: the chain sees only what the IR links and messages carry."""
     from conro_mj.runs import pipeline
+    from conro_mj.sense.discovery import run_discovery
     from conro_mj.topology.identification import Catalog, identify
+    from tests.truth import hidden_truth
 
     assembly = from_configuration(random_tree(6, 3))
     sensed = sense(assembly, settle_s=0.2)
-    seen = discover_links(sensed)
-    truth = pipeline.choose_gait(seen, identify(seen, Catalog()), "auto")
-    sensed.robot = dataclasses.replace(sensed.robot,
-                                       assembly=dataclasses.replace(assembly, docks=()))
-    found = discover_links(sensed)
-    blind = pipeline.choose_gait(found, identify(found, Catalog()), "auto")
-    assert blind[2] == truth[2] == "synthesized"
-    assert blind[0] == truth[0] and blind[1] == truth[1]
+    powered = sensed.robot.docked_ids  # the world's: who has power at power-up
+    with hidden_truth():
+        found = run_discovery(sensed.links, powered)
+        gait, mapping, source = pipeline.choose_gait(found, identify(found, Catalog()), "auto")
+    planned = synthesize(assembly.configuration())
+    assert source == "synthesized"
+    assert gait == planned.gait and mapping == planned.roles
 
 
 def test_two_modules_in_the_side_ports_of_one_cube_form_a_straight_spine():

@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -11,6 +12,7 @@ import pytest
 
 from conro_mj.robot import module as mod
 from conro_mj.runs import reconfigure, scenario
+from tests.truth import hidden_truth
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -163,23 +165,12 @@ def test_the_command_prints_one_json_object():
     assert np.isclose(out["segments"][-1]["to_s"], 30.0)
 
 
-class _NoDocks:
-    """The plan with its dock list taken away: reading it fails the test."""
-
-    def __init__(self, plan):
-        self._plan = plan
-
-    def __getattr__(self, name):
-        if name in ("docks", "configuration", "joints", "joint_angles"):
-            raise AssertionError(f"the run read the plan's {name}")
-        return getattr(self._plan, name)
-
-
-def test_the_snake_closes_its_loop_guided_by_ir_without_the_plan():
+def test_the_snake_closes_its_loop_guided_by_ir_without_the_truth():
+    """With the plan, the layout, power and latch state hidden from all but the physics and
+    the firmware (tests/truth.py)."""
     base = scenario.load_scenario("snake-closes-loop")
-    run = reconfigure.Run(dataclasses.replace(base, seconds=12.5))
-    run.sim.robot.assembly = _NoDocks(run.sim.robot.assembly)
-    out = run.run()
+    with hidden_truth():
+        out = reconfigure.Run(dataclasses.replace(base, seconds=12.5)).run()
     (e,) = out.events
     assert e.ok, e.reason
     assert e.at < e.done_s < e.detected_s < e.rediscovered_s
@@ -233,16 +224,58 @@ LOOP_SNAKE = json.loads((scenario.SCENARIO_DIR / "snake-closes-loop.json").read_
 
 
 @pytest.mark.parametrize("event, reason", [
-    ({"kill": {"module": 6}}, "the docking module 6 lost power during the approach"),
-    ({"kill": {"module": 1}}, "the target module 1 lost power during the approach"),
-    ({"undock": {"module": 3}}, "module 3's latch opened during the approach"),
+    ({"kill": {"module": 6}}, "module 6 of the chain fell silent"),
+    ({"kill": {"module": 1}}, "module 1 of the chain fell silent"),
+    ({"undock": {"module": 3}}, "module 3 of the chain reported a changed dock"),
 ])
 def test_a_guided_dock_stops_when_its_chain_breaks(event, reason):
     """Power lost at either end, or a latch of the curling chain opened: the approach ends
-    then, with that reason (not the IR time-out's)."""
-    sc = _scenario(LOOP_SNAKE, 4.0, [{"at": 2.0, **DOCK_6}, {"at": 3.0, **event}])
-    dock, other = reconfigure.run_scenario(sc).events
-    assert other.ok and not dock.ok and reason in dock.reason
+    when the change report reaches the host (within two watch periods), with that reason,
+    not the IR time-out's; it is run with the truth hidden, so nothing else can tell it."""
+    sc = _scenario(LOOP_SNAKE, 6.0, [{"at": 2.0, **DOCK_6}, {"at": 3.0, **event}])
+    with hidden_truth():
+        dock, other = reconfigure.run_scenario(sc).events
+    assert other.ok and not dock.ok and reason in dock.reason, dock.reason
+    heard = float(re.search(r"at (\d+\.\d+) s", dock.reason).group(1))
+    assert other.done_s < heard <= other.done_s + 2 * mod.WATCH_PERIOD
+    assert heard == pytest.approx(other.detected_s, abs=0.021)  # when the host heard
+
+
+@pytest.mark.parametrize("name, seconds", [("quadruped-drops-leg", 10.0),
+                                           ("module-dies", 10.0)])
+def test_the_shipped_scenarios_run_with_the_truth_hidden(name, seconds):
+    """Every event is detected, re-discovered and walked on with the plan, the layout,
+    power and latch state hidden from the run's control (snake-closes-loop: above)."""
+    base = scenario.load_scenario(name)
+    with hidden_truth():
+        out = reconfigure.Run(dataclasses.replace(base, seconds=seconds)).run()
+    assert all(e.ok and e.detected_s is not None and e.rediscovered_s is not None
+               for e in out.events)
+    assert len(out.segments) == 1 + len(out.events) and not out.tipped
+
+
+def test_the_truth_guard_catches_a_reader():
+    """The guard itself: control code that reads power state fails inside it."""
+    sc = _scenario("snake6", 1.0, [])
+    run = reconfigure.Run(sc)
+    with hidden_truth(), pytest.raises(AssertionError, match="which modules have power"):
+        run.sim.unpowered  # noqa: B018 (a read from a test: not physics, not firmware)
+    assert run.sim.unpowered == set()  # outside the block it reads as before
+
+
+def test_a_dock_aimed_at_a_module_off_the_hosts_robot_is_refused_at_once():
+    """The host knows no chain to a module of another robot: no curl, no 17 s of standing
+    still waiting for an IR signal."""
+    robot = json.loads(json.dumps(LOOP_SNAKE))
+    robot["modules"].append({"id": 9})
+    robot["spare"] = [{"id": 9, "position": [0.0, 0.5, 0.02]}]
+    robot["modules"].pop()
+    sc = _scenario(robot, 4.0, [{"at": 2.0, "dock": {"active": 6, "passive": 9, "port": 3}}])
+    out = reconfigure.run_scenario(sc)
+    (dock,) = out.events
+    assert not dock.ok and "not on the host's robot" in dock.reason
+    assert out.segments[-1].to_s == pytest.approx(4.0, abs=0.021)
+    assert out.segments[-1].from_s <= 2.1  # the gait never paused
 
 
 def test_a_dock_whose_latch_is_closed_is_refused_at_once():

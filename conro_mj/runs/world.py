@@ -1,0 +1,110 @@
+"""The physical side of a run in which the shape changes: the simulated robot, its IR layer,
+its latches and power, and the module firmware they feed.
+
+It is the one place outside the physics and the firmware that touches the simulator's truth
+(the layout of docks, latch and power state): an event acts on the physics here, and the
+firmware hears of it here, through each module's IR links and latch sensor. The run's control
+(the host's reactions, the guided dock) asks the World only what modules can sense: IR
+strengths, its own latch's switch, and what the firmware reports to the host.
+"""
+
+from __future__ import annotations
+
+from conro_mj.physics import latches
+from conro_mj.physics.ir import IRSensor
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import module as mod
+from conro_mj.runs import pipeline
+
+__all__ = ["World"]
+
+IR_PERIOD_S = mod.IR_UPDATE_PERIOD
+
+
+class World:
+    """A scenario's robot built and settled, with its firmware on the same clock.
+
+    Args:
+      assembly, seed, friction: the scene, the start perturbation, the floor (pipeline.sense).
+      loss: the firmware's message loss rate; `trace` keeps every frame it sends.
+    """
+
+    def __init__(self, assembly, seed, friction, loss: float = 0.0, trace: bool = False):
+        from conro_mj.sense.watch import Watch
+
+        sensed = pipeline.sense(assembly, pipeline.SETTLE_S, seed, friction)
+        self.sim: Sim = sensed.sim
+        self.sim.reset_validity()  # the report covers the run, from the end of settling
+        self.ir = IRSensor(self.sim.robot, unpowered=self.sim.unpowered)
+        self.links = self.ir.links(self.sim.data)
+        robot = self.sim.robot
+        powered = robot.docked_ids + [m for m, h in robot.modules.items() if h.spare]
+        self.watch = Watch(self.links, powered, latches.latched(robot), loss=loss, seed=seed,
+                           incremental=True)
+        if trace:
+            self.watch.net.trace = []
+        self._next_ir = IR_PERIOD_S
+
+    # --- events on the physics ----------------------------------------------------------
+    def undock(self, module: int) -> None:
+        """Open the module's latch (LatchError if it holds no dock)."""
+        latches.open_latch(self.sim, module)
+        self._changed()
+
+    def kill(self, module: int, at: float) -> None:
+        """Cut the module's power: servos limp, IR dark, firmware silent from `at`."""
+        self.sim.cut_power(module)
+        self.watch.kill(module, at)
+        self._changed()
+
+    def latch(self, active: int, passive: int, port: int) -> None:
+        """Close the active module's latch on (passive, port) if the latch can close there
+        (LatchError says why not)."""
+        latches.close_latch(self.sim, active, passive, port, self.ir)
+        self._changed()
+
+    def _changed(self) -> None:
+        """A physical change: a new scene for the IR layer, the latch sensors to the firmware."""
+        self.ir = IRSensor(self.sim.robot, unpowered=self.sim.unpowered)
+        self.watch.set_latched(latches.latched(self.sim.robot))
+
+    # --- what the modules sense ---------------------------------------------------------
+    def sense(self, t: float, ahead: float | None):
+        """The IR snapshot to the firmware when one is due, the firmware run to `t` (and on to
+        `ahead`, a promise that nothing changes before it); the discoveries finished."""
+        if t + 1e-9 >= self._next_ir:
+            self.links = self.ir.links(self.sim.data)
+            self.watch.set_links(self.links)
+            self._next_ir += IR_PERIOD_S
+        return self.watch.advance(t, ahead)
+
+    @property
+    def next_ir(self) -> float:
+        """When the next IR snapshot is due (run time)."""
+        return self._next_ir
+
+    def reports_since(self, t: float) -> list:
+        """The change reports that reached the host at or after `t` (watch.Report)."""
+        return [r for r in self.watch.reports if r.time_s >= t - 1e-9]
+
+    def ir_reader(self, active: int, passive: int, port: int):
+        """The docking module's port-1 receiver on the target's port (docking.ir_reader)."""
+        from conro_mj.control import docking
+
+        return docking.ir_reader(self.ir, self.sim, active, passive, port)
+
+    def heard(self, active: int, passive: int, port: int) -> float:
+        """What the active face's receiver hears of (passive, port)'s emitter now."""
+        return self.ir.strength(self.sim.data, (active, mod.ACTIVE_PORT), (passive, port))
+
+    def latch_sensor(self, module: int) -> bool:
+        """What the module's own latch sensor reads (closed: True), as its firmware has it;
+        False for a module the firmware does not run on (not powered at the start)."""
+        fw = self.watch.net.modules.get(module)
+        return fw is not None and fw.latched()
+
+    def latch_can_close(self, active: int, passive: int, port: int) -> bool:
+        """The active connector's latch switch: its faces within the latch's tolerance and
+        their IR pair linked (module.LATCH_CENTRE_TOL, LATCH_ANGLE_TOL_DEG; an ASSUMPTION of
+        a sensor on the latch pins)."""
+        return latches.latch_tolerance(self.sim, active, passive, port, self.ir)[0]
