@@ -42,7 +42,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=None)
     args = ap.parse_args(argv)
     base = tuple(p for b in args.base for p in _pairs(b))
-    settings = [base] + [tuple(dict(base) | {n: v}.items())
+    settings = [base] + [tuple((dict(base) | {n: v}).items())
                          for t in args.tries for n, v in _pairs(t)]
     for s in settings:
         dataclasses.replace(SynthParams(), **dict(s))  # fails early on a bad value

@@ -2,6 +2,9 @@
 
 import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -10,6 +13,8 @@ from conro_mj.errors import InputError
 from conro_mj.runs import atlas
 from conro_mj.topology import enumerate as en
 from conro_mj.topology.identification import canonical_key
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_shapes_of_three_modules_are_the_twelve_trees():
@@ -101,3 +106,19 @@ def test_a_seeded_sample_keeps_its_enumeration_indices():
     assert keys == [r["key"] for r in rows]
     with pytest.raises(InputError, match="sample of 56"):
         atlas.atlas(4, seconds=0.2, sample=56)
+
+
+def test_the_synthesis_chooser_prints_one_row_per_setting():
+    """scripts/choose_synthesis.py: the base and each tried value, counted as the atlas counts
+    (two-module trees, a short run, in this process)."""
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "choose_synthesis.py"),
+                        "--modules", "2", "--seconds", "0.2", "--workers", "0",
+                        "--base", "period_s=0.5", "--try", "ref_phase=0.35,0.45"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    rows = [line.split() for line in r.stdout.splitlines() if line.startswith(("(", "ref"))]
+    assert [row[0] for row in rows] == ["(base)", "ref_phase=0.35", "ref_phase=0.45"]
+    assert all(int(row[-4]) <= 3 for row in rows)  # moved, of the 3 two-module trees
+    bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "choose_synthesis.py"),
+                          "--try", "speed=1"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode != 0 and "not a synthesis parameter" in bad.stderr
