@@ -3,8 +3,8 @@
 Per robot: simulated seconds per wall second of `WalkEnv.step` driven by a fixed seeded
 action sequence, and of bare `mujoco.mj_step` on the same compiled model from the same start
 state, replaying the servo controls the env sent once per 20 ms period (the least Python a
-controller can do); the ratio is the median over rounds of neighbouring passes (bare, env), since the machine's
-speed drifts.
+controller can do); the ratio is the median over rounds of neighbouring passes (bare, env),
+since the machine's speed drifts.
 
     python scripts/bench_env.py [--robots quadruped snake8] [--seconds 3] [--rounds 7]
 """

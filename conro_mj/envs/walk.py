@@ -5,7 +5,8 @@ agent then sees what the modules sense (joint angles and speeds from the servos,
 port's IR link bit, refreshed at the IR layer's 5 Hz) and sends joint targets. The reward is
 the centre of mass's speed along the identified gait's heading less an energy cost; an
 episode ends when the robot tips (gait.TIPPED_DEG) or its physics diverges, and is truncated
-after `seconds`; its last step's info carries the run's physical-validity report. Observation and action order: the modules in discovery order, yaw then pitch.
+after `seconds`; its last step's info carries the run's physical-validity report.
+Observation and action order: the modules in discovery order, yaw then pitch.
 """
 
 from __future__ import annotations
