@@ -32,8 +32,8 @@ from conro_mj.runs import pipeline
 
 __all__ = ["ENERGY_WEIGHT", "WalkEnv", "resolve_robot"]
 
-ENERGY_WEIGHT = 0.02  # reward lost per watt of mechanical power (m/s per W): a choice; the
-# catalog quadruped trots at 0.14 m/s on 1.7 W, so its reward stays mostly speed
+ENERGY_WEIGHT = 0.005  # reward lost per watt of mechanical power (m/s per W): a choice; the
+# catalog gaits move 0.07-0.27 m/s on 0.9-8 W (docs/catalog.md), so speed dominates
 _IR_EVERY = max(1, round(mod.IR_UPDATE_PERIOD / CONTROL_PERIOD))  # control steps per snapshot
 
 
