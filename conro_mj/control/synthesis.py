@@ -50,7 +50,7 @@ class SynthParams:
     in cycles). Control parameters, not physical numbers: the defaults are the zero-shot
     choice measured by scripts/probe_synthesis.py."""
 
-    period_s: float = 0.6  # one gait cycle
+    period_s: float = 0.5  # one gait cycle (0.6 before the stiff physics: see ref_phase)
     spine_pitch_deg: float = 45.0  # caterpillar wave amplitude on a limbless spine
     chain_modules: float = 8.0  # longer limbless chains shrink the wave as (this / n)^0.7: a
     # long chain buckles into tall arches otherwise (snake30 tips at 20-25 deg, not at 18)
@@ -68,9 +68,12 @@ class SynthParams:
     limb_lag: float = 0.5  # step phase lag per spine module (0.5: trot / tripod)
     side_phase: float = 0.5  # step phase of the limbs on the far side from the reference
     # side's (antiphase)
-    ref_phase: float = 0.3  # step phase of the reference side's limbs (`_reference_side`)
-    # against the spine wave; of the 261 five-module trees 0.5 moved 140, 0.25 143, 0.3 158,
-    # 0.35 152 (measured before mirror pairs were made to share one gait; after: 159)
+    ref_phase: float = 0.35  # step phase of the reference side's limbs (`_reference_side`)
+    # against the spine wave. Chosen on the 261 five-module trees (scripts/choose_synthesis.py,
+    # 2026-12-18, mujoco 4.1.0): the former defaults (0.6 s, 0.3) moved 149; one change at a
+    # time, period 0.5 s 155 and ref_phase 0.4 155 (lift, plant, swing, the pitch waves and
+    # the girdle phase 132-149); from (0.5 s, 0.4): ref_phase 0.35 162, period 0.55 s 159,
+    # 0.45 s 152, lift 20 deg 157, the rest 135-148. So (0.5 s, 0.35): 162 of 261 (62.1%)
     ring_pitch_deg: float = 25.0  # ring travelling-wave amplitude around -360/n
     ring_waves: float = -1.0  # waves around the ring (phase lag per link = ring_waves / n)
     ring_two_waves_modules: float = 6.0  # rings this small roll with two waves, the other
