@@ -75,6 +75,7 @@ class SynthParams:
     # the girdle phase 132-149); from (0.5 s, 0.4): ref_phase 0.35 162, period 0.55 s 159,
     # 0.45 s 152, lift 20 deg 157, the rest 135-148. So (0.5 s, 0.35): 162 of 261 (62.1%)
     ring_pitch_deg: float = 25.0  # ring travelling-wave amplitude around -360/n
+    ring_period_s: float = 0.6  # a ring's cycle (the trees' period_s was chosen without rings)
     ring_waves: float = -1.0  # waves around the ring (phase lag per link = ring_waves / n)
     ring_two_waves_modules: float = 6.0  # rings this small roll with two waves, the other
     # way round (a second mode rolls against the first's sense): measured, a six-ring's one
@@ -127,6 +128,7 @@ _BOUNDS = {
     "side_phase": (0.0, 1.0),
     "ref_phase": (0.0, 1.0),
     "ring_pitch_deg": (0.0, 40.0),
+    "ring_period_s": (0.25, 2.0),
     "ring_waves": (-3.0, 3.0),
     "ring_two_waves_modules": (3.0, 20.0),
     "sidewind_modules": (4.0, 200.0),
@@ -675,5 +677,5 @@ def _ring_gait(st: Structure, p: SynthParams) -> Synthesized:
     ring_waves = -2.0 * p.ring_waves if n <= p.ring_two_waves_modules else p.ring_waves
     waves = {f"link_{k}": {"pitch": _wave(p.ring_pitch_deg, -360.0 / n, -k * ring_waves / n),
                            "yaw": _wave(0.0, 0.0, 0.0)} for k in range(n)}
-    gait = Gait(p.period_s, waves, "link_0", 0.0, rolls=True)
+    gait = Gait(p.ring_period_s, waves, "link_0", 0.0, rolls=True)
     return Synthesized(roles, gait, st)
