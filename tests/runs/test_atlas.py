@@ -1,5 +1,6 @@
 """The atlas: every straight-buildable tree of N modules walks its synthesized gait on Ray."""
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -10,6 +11,8 @@ import pytest
 
 from conro_mj import cli
 from conro_mj.errors import InputError
+from conro_mj.robot import shapes
+from conro_mj.robot.assembly import from_dict
 from conro_mj.runs import atlas
 from conro_mj.topology import enumerate as en
 from conro_mj.topology.identification import canonical_key
@@ -30,15 +33,41 @@ def test_a_tiny_atlas_is_the_same_table_with_1_and_2_workers():
     assert [r["index"] for r in rows] == list(range(6))
     assert all(r["error"] == "" and r["modules"] == 3 for r in rows)
     assert len({r["key"] for r in rows}) == 6
-    for r in rows:
-        assert r["moved"] == (r["displacement_m"] >= r["robot_length_m"] and not r["tipped"])
-        # over the displacement, and only for a shape that moved its own length (tipped or not)
-        went = r["displacement_m"] >= r["robot_length_m"]
-        assert (r["cost_of_transport"] is not None) == went
-        assert not went or math.isfinite(r["cost_of_transport"])
-        assert r["robot_length_m"] > 0.1  # at least one module long
-    assert info["shapes"] == 6 and info["moved"] == sum(r["moved"] for r in rows)
-    assert info["fraction"] == pytest.approx(info["moved"] / 6, abs=1e-4)
+    assert all(r["robot_length_m"] > 0.1 for r in rows)  # at least one module long
+    assert info["shapes"] == 6
+
+
+def _row(assembly, seconds=20.0):
+    return atlas.run_shape(atlas.ShapeTask(0, "k", assembly.to_json(), seconds, 1.0))
+
+
+def test_hand_picked_shapes_move_or_not_as_a_roboticist_expects():
+    """Expectations written by hand, each measured once (mujoco 4.1.0, numpy 2.4.6) with a
+    wide margin: a five-module snake crawls (3.2 of its lengths in 20 s); a T whose two side
+    modules lie across one cube's side ports has no spine to push it (0.1 lengths); the
+    same snake laid on its back still travels (3.3 lengths) but is tipped, so it did not
+    move in the atlas's sense; the cost of transport is only for a shape that moved."""
+    snake = _row(shapes.snake(5))
+    assert snake["moved"] and snake["displacement_m"] >= 2 * snake["robot_length_m"]
+    assert snake["cost_of_transport"] is not None and math.isfinite(snake["cost_of_transport"])
+    tee = _row(from_dict({"modules": [{"id": 1}, {"id": 2}, {"id": 3}],
+                          "docks": [{"active": 2, "passive": 1, "port": 2},
+                                    {"active": 3, "passive": 1, "port": 4}],
+                          "host": {"module": 1, "port": 3}}))
+    assert not tee["moved"] and tee["displacement_m"] < 0.5 * tee["robot_length_m"]
+    assert tee["cost_of_transport"] is None
+    back = _row(dataclasses.replace(shapes.snake(5), euler_deg=(180.0, 0.0, 0.0)))
+    assert back["tipped"] and not back["moved"]
+    assert back["displacement_m"] >= back["robot_length_m"]  # far, but on its back
+    assert all(r["physical"] for r in (snake, tee, back))
+
+
+def test_the_three_module_atlas_counts_as_measured():
+    """12 trees of 3 modules, 20 s each: 7 moved, none tipped (measured once, 2026-12-18,
+    mujoco 4.1.0, numpy 2.4.6, the synthesis defaults of that day; a change of physics,
+    synthesis or the atlas's rule shows here)."""
+    rows, info = atlas.atlas(3, 20.0, workers=0)
+    assert (info["shapes"], info["moved"], info["tipped"], info["failed"]) == (12, 7, 0, 0)
 
 
 def test_atlas_command_json_and_csv(tmp_path, capsys):
