@@ -173,8 +173,8 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
                 if base is None:
                     return result(True, "", read())
             step = max(step / 2, math.radians(p.min_step_deg))
-            if base[0] == 0:
-                continue
+            if base[0] == 0:  # nothing kept hears it: search from here (a `continue` here
+                heard_any = False  # looped for ever without advancing the clock)
         improved = False
         for d in directions:
             for sign in (1.0, -1.0):
@@ -215,7 +215,7 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
             else:
                 step = max(step / 2, math.radians(p.min_step_deg))
     last = read()
-    if not heard_any:
+    if not any(t[1] > 0 for t in trace):
         return result(False, f"no IR signal: the active face never heard the target's "
                       f"emitter in {p.timeout_s:g} s", last)
     return result(False, f"latch tolerance not reached in {p.timeout_s:g} s (best strength "

@@ -169,3 +169,25 @@ def test_standing_curl_then_ir_dock_on_pitch_joints_closes_a_standing_ring():
                           lambda: latches.latch_tolerance(sim, 6, 1, 3, ir)[0],
                           docking.DockParams(scan_deg=1.0, step_deg=1.0, timeout_s=8.0))
     assert result.ok, result.reason
+
+
+def test_a_signal_heard_once_and_lost_for_good_ends_at_the_time_out():
+    """Heard at the start, never again: the retrace finds nothing kept that hears it, and the
+    search must go on with the clock running (it once looped for ever without stepping)."""
+    import threading
+
+    sim = Sim(build_model(shapes.snake(3)))
+    reads = iter([(0.5, None)])
+
+    def read():
+        return next(reads, (0.0, None))
+
+    out = {}
+    params = docking.DockParams(timeout_s=1.0)
+    worker = threading.Thread(target=lambda: out.update(r=docking.dock(
+        sim, [(3, "yaw"), (2, "yaw")], read, lambda: False, params)), daemon=True)
+    worker.start()
+    worker.join(120)
+    assert not worker.is_alive(), "the controller hangs without advancing the clock"
+    assert not out["r"].ok and "not reached" in out["r"].reason
+    assert 1.0 <= out["r"].time_s <= 1.0 + 2.0  # the time-out, and the probes under way
