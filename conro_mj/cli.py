@@ -375,6 +375,12 @@ def cmd_atlas(args) -> int:
             raise UsageError("--sample and --limit each choose the shapes: give one of them")
     if args.out:
         check_output(args.out, "--out")
+    if args.plot:
+        from conro_mj.runs.plots import FORMATS
+
+        check_output(args.plot, "--plot")
+        if Path(args.plot).suffix.lower() not in FORMATS:
+            raise UsageError(f"--plot must end in {', '.join(FORMATS)}, got {args.plot!r}")
     if args.tune < 0:
         raise UsageError(f"--tune must be a non-negative number of evaluations, got {args.tune}")
     rows, info = atlas.atlas(args.modules, args.seconds, tune_evals=args.tune,
@@ -383,6 +389,11 @@ def cmd_atlas(args) -> int:
                              sample_seed=args.sample_seed)
     if args.out:
         atlas.write_csv(rows, args.out)
+    if args.plot:
+        from conro_mj.runs.plots import atlas_figure
+
+        atlas_figure(rows, args.plot, f"{info['moved']} of {info['shapes']} trees of "
+                     f"{args.modules} modules moved their own length in {args.seconds:g} s")
     if args.json:
         print(json.dumps(info))
     else:
@@ -666,6 +677,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="tune each shape first with this many CMA-ES candidates of 10 s, "
                     "scored by displacement")
     at.add_argument("--out", metavar="atlas.csv", help="write one row per shape")
+    at.add_argument("--plot", metavar="atlas.png", help="draw displacement against robot "
+                    "length per shape (.png, .svg or .pdf)")
     at.add_argument("--limit", type=int, default=None, help="only the first N shapes")
     at.add_argument("--sample", type=int, default=None, metavar="K",
                     help="a seeded random sample of K shapes (for sizes too large to run whole)")

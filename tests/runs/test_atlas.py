@@ -151,3 +151,15 @@ def test_the_synthesis_chooser_prints_one_row_per_setting():
     bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "choose_synthesis.py"),
                           "--try", "speed=1"], capture_output=True, text=True, timeout=60)
     assert bad.returncode != 0 and "not a synthesis parameter" in bad.stderr
+
+
+def test_the_atlas_plot_is_written_whole_and_refuses_other_formats(tmp_path, capsys):
+    png = tmp_path / "atlas.png"
+    code = cli.main(["atlas", "--modules", "2", "--seconds", "0.5", "--workers", "0",
+                     "--plot", str(png), "--json"])
+    assert code == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+    assert [p.name for p in tmp_path.iterdir()] == ["atlas.png"]  # no temporary left
+    capsys.readouterr()
+    assert cli.main(["atlas", "--modules", "2", "--plot", str(tmp_path / "a.jpg")]) == 2
+    assert "--plot must end in .png, .svg, .pdf" in capsys.readouterr().err
