@@ -168,6 +168,10 @@ def cmd_walk(args) -> int:
     name = Path(robot).stem
     if args.video:
         check_output(args.video, "--video", VIDEO_SUFFIXES)
+    if args.plot:
+        from conro_mj.runs.plots import FORMATS
+
+        check_output(args.plot, "--plot", FORMATS)
     progress = not args.json  # drawn only when stderr is a terminal (conro_mj/progress.py)
     options = {"seed": args.seed, "gait_source": "catalog" if args.catalog_only else "auto",
                "friction": friction}
@@ -190,11 +194,18 @@ def cmd_walk(args) -> int:
                             **options)
     run.recording = None if recording is None else str(recording)
     run.video = None if args.video is None else str(args.video)
+    if args.plot and run.walk is not None:
+        from conro_mj.runs.plots import walk_figure
+
+        walk_figure(run.walk, args.plot, f"{name}: {run.walk.distance_m:.3f} m along the "
+                    f"heading in {run.walk.seconds:g} s")
     if args.json:
         print(json.dumps(run.to_json()))
     else:
         for line in pipeline.summary_lines(run):
             print(line)
+        if args.plot and run.walk is not None:
+            print(f"plot: {args.plot}")
     return EXIT_UNKNOWN if run.walk is None else 0
 
 
@@ -634,6 +645,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--no-record", action="store_true", help="do not write a recording")
     w.add_argument("--viewer", action="store_true",
                    help="also open the rerun viewer (where a display exists)")
+    w.add_argument("--plot", metavar="PATH.png",
+                   help="draw the top view of the walk's path (.png, .svg or .pdf)")
     w.add_argument("--video", metavar="OUT.mp4",
                    help="render a tracking-camera clip with MuJoCo's renderer (.mp4, .mkv, "
                    ".mov or .avi)")

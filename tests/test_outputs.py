@@ -101,3 +101,13 @@ def test_the_filmed_floor_is_wider_than_any_run_can_reach(tmp_path):
     f.frame(walked.sensed.sim)
     f.close()
     assert walked.sensed.robot.model.geom_size[floor, 0] >= 100.0
+
+
+def test_walk_plot_draws_the_path_and_refuses_other_formats(tmp_path, capsys):
+    png = tmp_path / "walk.png"
+    assert cli.main(["walk", "quadruped", "--seconds", "2", "--no-record", "--plot",
+                     str(png)]) == 0
+    assert f"plot: {png}" in capsys.readouterr().out
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+    assert cli.main(["walk", "quadruped", "--no-record", "--plot", str(tmp_path / "w.gif")]) == 2
+    assert "--plot" in capsys.readouterr().err and not (tmp_path / "w.gif").exists()

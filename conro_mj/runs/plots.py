@@ -8,9 +8,60 @@ from pathlib import Path
 from conro_mj.errors import InputError
 from conro_mj.paths import write_files
 
-__all__ = ["FORMATS", "atlas_figure"]
+__all__ = ["FORMATS", "atlas_figure", "walk_figure"]
 
 FORMATS = (".png", ".svg", ".pdf")
+
+
+def _check(path: Path) -> None:
+    if path.suffix.lower() not in FORMATS:
+        raise InputError(f"a plot is one of {', '.join(FORMATS)}, got {path.name!r}")
+
+
+def _save(fig, path: Path) -> Path:
+    buf = io.BytesIO()
+    fig.savefig(buf, format=path.suffix[1:].lower(), bbox_inches="tight")
+    write_files({path: buf.getvalue()}, "the plot")
+    return path
+
+
+def walk_figure(walk, path: str | Path, title: str = "") -> Path:
+    """The top view of a walk: the centre of mass's path (sampled at 10 Hz), its start and
+    end, and the gait's heading from the start, on a 0.1 m grid (about a module's length)."""
+    path = Path(path)
+    _check(path)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    xy = walk.com_path[:, :2] - walk.com_path[0, :2]
+    fig = Figure(figsize=(5.6, 5.0), dpi=120)
+    ax = fig.subplots()
+    ax.plot(xy[:, 0], xy[:, 1], "-", color="tab:blue", lw=1.5, label="centre of mass")
+    ax.plot(0, 0, "o", color="tab:green", label="start")
+    ax.plot(xy[-1, 0], xy[-1, 1], "s", color="tab:red", label="end")
+    reach = max(0.1, float(abs(xy).max()) * 1.1)
+    h = walk.heading[:2] / max(1e-12, float((walk.heading[:2] ** 2).sum()) ** 0.5)
+    ax.annotate("", xy=(h[0] * reach * 0.6, h[1] * reach * 0.6), xytext=(0, 0),
+                arrowprops={"arrowstyle": "->", "color": "k"})
+    ax.text(h[0] * reach * 0.62, h[1] * reach * 0.62, "heading", fontsize=8)
+    ax.set_xlim(-reach, reach)
+    ax.set_ylim(-reach, reach)
+    ax.set_aspect("equal")
+    from matplotlib.ticker import MultipleLocator
+
+    step = 0.1 if reach <= 0.6 else 0.25 if reach <= 1.5 else 1.0
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(MultipleLocator(step))
+        axis.set_minor_locator(MultipleLocator(0.1))  # about one module's length
+    ax.grid(which="major", alpha=0.4)
+    ax.grid(which="minor", alpha=0.12)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or f"{walk.distance_m:.3f} m along the heading in {walk.seconds:g} s")
+    ax.legend(loc="best", fontsize=8)
+    return _save(fig, path)
 
 
 def atlas_figure(rows: list[dict], path: str | Path, title: str = "") -> Path:
@@ -18,8 +69,7 @@ def atlas_figure(rows: list[dict], path: str | Path, title: str = "") -> Path:
     physical told apart, with the line a shape must reach to count as moved; written whole
     (paths.write_files)."""
     path = Path(path)
-    if path.suffix.lower() not in FORMATS:
-        raise InputError(f"a plot is one of {', '.join(FORMATS)}, got {path.name!r}")
+    _check(path)
     import matplotlib
 
     matplotlib.use("Agg")  # no display needed
@@ -50,7 +100,4 @@ def atlas_figure(rows: list[dict], path: str | Path, title: str = "") -> Path:
     ax.set_title(title or f"{moved} of {len(rows)} shapes moved their own length")
     ax.legend(loc="upper left", fontsize=8)
     ax.grid(alpha=0.3)
-    buf = io.BytesIO()
-    fig.savefig(buf, format=path.suffix[1:].lower(), bbox_inches="tight")
-    write_files({path: buf.getvalue()}, "the plot")
-    return path
+    return _save(fig, path)
