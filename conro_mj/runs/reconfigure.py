@@ -5,9 +5,10 @@ physics (through `world.World`: a latch opened, power cut, a guided dock's latch
 IR layer's links and each module's latch sensor go to the firmware (every IR_PERIOD_S), the
 firmware runs up to the same simulated time (watch.Watch), and each completed re-discovery
 is identified. When the robot on the host's cable is another shape than the one walking, the
-host switches to that shape's gait (catalog or synthesized) through a ramp. The host knows only what discovery and the
-change reports tell it; the guided dock hears IR strengths, its latch's switch and those
-reports: neither reads the layout, power or latch state (a test hides them).
+host switches to that shape's gait (catalog or synthesized) through a ramp. The host knows
+only what discovery and the change reports tell it; the guided dock hears IR strengths, its
+latch's switch and those reports: neither reads the layout, power or latch state (a test
+hides them).
 
 Longer than 500 lines, and Run longer than 200, on purpose: the run's loop, its events and
 the host's reactions share one clock and one state (the gait in effect, the open changes,
