@@ -389,9 +389,7 @@ def cmd_atlas(args) -> int:
     if args.plot:
         from conro_mj.runs.plots import FORMATS
 
-        check_output(args.plot, "--plot")
-        if Path(args.plot).suffix.lower() not in FORMATS:
-            raise UsageError(f"--plot must end in {', '.join(FORMATS)}, got {args.plot!r}")
+        check_output(args.plot, "--plot", FORMATS)
     if args.tune < 0:
         raise UsageError(f"--tune must be a non-negative number of evaluations, got {args.tune}")
     rows, info = atlas.atlas(args.modules, args.seconds, tune_evals=args.tune,

@@ -22,7 +22,7 @@ from conro_mj.robot import module as mod
 __all__ = [
     "CONTROL_PERIOD", "MAX_SECONDS", "MONITOR_PERIOD", "TIPPED_DEG", "Gait", "JointWave",
     "WalkResult", "cost_of_transport", "cost_text", "footprint_length", "heading_vector", "moved",
-    "run_gait", "transport_cost",
+    "run_gait", "tilt_deg", "transport_cost",
 ]
 
 TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
@@ -181,6 +181,15 @@ def transport_cost(power_w: float, mass_kg: float, displacement_m: float, second
     if not moved(displacement_m, robot_length_m):
         return None
     return cost_of_transport(power_w, mass_kg, displacement_m, seconds)
+
+
+def tilt_deg(xmat: np.ndarray, rolls: bool = False) -> float:
+    """The largest tilt (degrees) among body orientations `xmat` (rows of 9, MuJoCo's
+    xmat): the angle of a body's up axis from the vertical, or for a rolling ring how far
+    its pitch axis leaves the horizontal plane (its plane from the vertical)."""
+    if rolls:
+        return math.degrees(math.asin(min(1.0, float(np.abs(xmat[:, 7]).max()))))
+    return math.degrees(math.acos(max(-1.0, min(1.0, float(xmat[:, 8].min())))))
 
 
 def heading_vector(sim: Sim, module: int, heading_deg: float, rolls: bool = False

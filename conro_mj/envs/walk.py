@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 
 from conro_mj.control import catalog as cat
-from conro_mj.control.gait import CONTROL_PERIOD, TIPPED_DEG, heading_vector
+from conro_mj.control.gait import CONTROL_PERIOD, TIPPED_DEG, heading_vector, tilt_deg
 from conro_mj.errors import InputError
 from conro_mj.physics.ir import IRSensor
 from conro_mj.physics.sim import PhysicsDiverged
@@ -171,12 +171,7 @@ class WalkEnv(gym.Env):
         return np.clip(np.concatenate([q, v, self._bits]), box.low, box.high)
 
     def _tipped(self) -> bool:
-        x = self.sim.data.xmat[self._bodies]
-        if self.gait.rolls:
-            tilt = math.degrees(math.asin(min(1.0, float(np.abs(x[:, 7]).max()))))
-        else:
-            tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(x[:, 8].min())))))
-        return tilt > TIPPED_DEG
+        return tilt_deg(self.sim.data.xmat[self._bodies], self.gait.rolls) > TIPPED_DEG
 
     def _info(self, speed: float, power: float) -> dict:
         moved = self._com - self._com0

@@ -18,6 +18,14 @@ def _check(path: Path) -> None:
         raise InputError(f"a plot is one of {', '.join(FORMATS)}, got {path.name!r}")
 
 
+def _figure(width: float, height: float):
+    """A matplotlib Figure of its own (no pyplot, so no backend is chosen for the caller's
+    process), which saves to any of FORMATS."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width, height), dpi=120)
+
+
 def _save(fig, path: Path) -> Path:
     buf = io.BytesIO()
     fig.savefig(buf, format=path.suffix[1:].lower(), bbox_inches="tight")
@@ -28,15 +36,12 @@ def _save(fig, path: Path) -> Path:
 def walk_figure(walk, path: str | Path, title: str = "") -> Path:
     """The top view of a walk: the centre of mass's path (sampled at 10 Hz), its start and
     end, and the gait's heading from the start, on a 0.1 m grid (about a module's length)."""
+    from matplotlib.ticker import MultipleLocator
+
     path = Path(path)
     _check(path)
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
     xy = walk.com_path[:, :2] - walk.com_path[0, :2]
-    fig = Figure(figsize=(5.6, 5.0), dpi=120)
+    fig = _figure(5.6, 5.0)
     ax = fig.subplots()
     ax.plot(xy[:, 0], xy[:, 1], "-", color="tab:blue", lw=1.5, label="centre of mass")
     ax.plot(0, 0, "o", color="tab:green", label="start")
@@ -49,8 +54,6 @@ def walk_figure(walk, path: str | Path, title: str = "") -> Path:
     ax.set_xlim(-reach, reach)
     ax.set_ylim(-reach, reach)
     ax.set_aspect("equal")
-    from matplotlib.ticker import MultipleLocator
-
     step = 0.1 if reach <= 0.6 else 0.25 if reach <= 1.5 else 1.0
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_locator(MultipleLocator(step))
@@ -70,11 +73,6 @@ def atlas_figure(rows: list[dict], path: str | Path, title: str = "") -> Path:
     (paths.write_files)."""
     path = Path(path)
     _check(path)
-    import matplotlib
-
-    matplotlib.use("Agg")  # no display needed
-    from matplotlib.figure import Figure
-
     ok = [r for r in rows if r.get("error") == "" and r.get("robot_length_m") not in ("", None)]
     groups = {
         "moved its length": [r for r in ok if r["moved"]],
@@ -84,7 +82,7 @@ def atlas_figure(rows: list[dict], path: str | Path, title: str = "") -> Path:
     }
     style = {"moved its length": ("tab:green", "o"), "did not": ("tab:gray", "o"),
              "tipped": ("tab:red", "x"), "not physical": ("tab:purple", "s")}
-    fig = Figure(figsize=(6.4, 4.4), dpi=120)
+    fig = _figure(6.4, 4.4)
     ax = fig.subplots()
     for name, group in groups.items():
         if group:

@@ -26,7 +26,14 @@ import numpy as np
 
 from conro_mj.control import catalog as cat
 from conro_mj.control import docking
-from conro_mj.control.gait import CONTROL_PERIOD, MONITOR_PERIOD, TIPPED_DEG, Gait, heading_vector
+from conro_mj.control.gait import (
+    CONTROL_PERIOD,
+    MONITOR_PERIOD,
+    TIPPED_DEG,
+    Gait,
+    heading_vector,
+    tilt_deg,
+)
 from conro_mj.errors import InputError
 from conro_mj.physics import latches
 from conro_mj.physics.ir import HOST_ID, HOST_PORT
@@ -438,12 +445,7 @@ class Run:
     def _monitor(self, r: _Running) -> None:
         sim = self.sim
         bodies = [sim.robot.modules[m].body["body"] for m in r.mapping]
-        x = sim.data.xmat[bodies]
-        if r.gait.rolls:
-            tilt = math.degrees(math.asin(min(1.0, float(np.abs(x[:, 7]).max()))))
-        else:
-            tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(x[:, 8].min())))))
-        r.segment.tipped |= tilt > TIPPED_DEG
+        r.segment.tipped |= tilt_deg(sim.data.xmat[bodies], r.gait.rolls) > TIPPED_DEG
 
     def _close_segment(self, r: _Running) -> None:
         moved = self.sim.com(list(r.mapping)) - r.com0

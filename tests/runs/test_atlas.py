@@ -162,4 +162,5 @@ def test_the_atlas_plot_is_written_whole_and_refuses_other_formats(tmp_path, cap
     assert [p.name for p in tmp_path.iterdir()] == ["atlas.png"]  # no temporary left
     capsys.readouterr()
     assert cli.main(["atlas", "--modules", "2", "--plot", str(tmp_path / "a.jpg")]) == 2
-    assert "--plot must end in .png, .svg, .pdf" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--plot" in err and "must end in .png, .svg, .pdf" in err
