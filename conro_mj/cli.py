@@ -72,6 +72,7 @@ def cmd_assemble(args) -> int:
             "mass_kg": round(float(sum(robot.model.body_mass[b] for m in robot.docked_ids
                                        for b in robot.modules[m].body.values())), 6),
             "root_module": robot.root}
+    _decided()
     if args.json:
         print(json.dumps(info))
     else:
@@ -92,6 +93,7 @@ def cmd_discover(args) -> int:
     friction = _friction(args.friction)
     result = pipeline.discover(robot_from_arg(args.robot), loss=args.loss, seed=args.seed,
                                friction=friction)
+    _decided()
     if args.json:
         print(json.dumps(result.to_json()))
         return 0
@@ -199,6 +201,7 @@ def cmd_walk(args) -> int:
 
         walk_figure(run.walk, args.plot, f"{name}: {run.walk.distance_m:.3f} m along the "
                     f"heading in {run.walk.seconds:g} s")
+    _decided()
     if args.json:
         print(json.dumps(run.to_json()))
     else:
@@ -268,6 +271,7 @@ def cmd_tune(args) -> int:
         write_files({spec.path: json.dumps(raw, indent=1) + "\n"}, "the catalog entry")
         written = str(spec.path)
     info = _tune_info(target, best, written)
+    _decided()
     if args.json:
         print(json.dumps(info))
     else:
@@ -362,6 +366,7 @@ def cmd_learn(args) -> int:
         out.unlink()  # nothing half-written
         raise
     info = _tune_info(target, best, str(out))
+    _decided()
     if args.json:
         print(json.dumps(info))
     else:
@@ -403,6 +408,7 @@ def cmd_atlas(args) -> int:
 
         atlas_figure(rows, args.plot, f"{info['moved']} of {info['shapes']} trees of "
                      f"{args.modules} modules moved their own length in {args.seconds:g} s")
+    _decided()
     if args.json:
         print(json.dumps(info))
     else:
@@ -422,6 +428,7 @@ def cmd_enumerate(args) -> int:
     data = en.count_configurations(args.max_modules, args.orientations,
                                    progress=not args.json,
                                    buildable=not args.no_buildable)
+    _decided()
     if args.json:
         print(json.dumps(data))
         return 0
@@ -492,6 +499,7 @@ def cmd_reconfigure(args) -> int:
         from conro_mj.runs.record_scenario import record_scenario
 
         outcome = record_scenario(sc, recording, catalog)
+    _decided()
     if args.json:
         print(json.dumps(outcome.to_json()))
         return 0
@@ -508,6 +516,7 @@ def cmd_sweep(args) -> int:
     rows = sweep.run_spec(args.spec, seed=args.seed, workers=args.workers,
                           address=args.address)
     sweep.write_csv(rows, args.out)
+    _decided()
     if args.json:
         print(json.dumps(rows))
     else:
@@ -806,9 +815,11 @@ def _run(argv: list[str] | None) -> int:
                 engine.stop()
 
 
-def _ignore_sigint() -> None:
-    """No more KeyboardInterrupts in this command: the outcome is decided (a result printed,
-    or the interruption itself reported); only the clean-up is left."""
+def _decided() -> None:
+    """No more KeyboardInterrupts in this command: the outcome is decided (the result about
+    to be printed, or the interruption itself reported); only the clean-up is left. Called
+    before the result's first line, so a Ctrl-C that follows a line the user has seen cannot
+    report the finished run as interrupted (stdout may be unbuffered)."""
     if _in_main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
@@ -821,7 +832,7 @@ def _main(argv: list[str] | None) -> int:
 
             args.catalog = CATALOG_DIR
         code = args.func(args)
-        _ignore_sigint()  # the result is printed: a Ctrl-C from now on changes nothing
+        _decided()  # (again, for commands that print as they go)
         sys.stdout.flush()
         return code
     except InputError as e:  # only input errors; anything else is a bug and shows itself
@@ -831,7 +842,7 @@ def _main(argv: list[str] | None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_DIVERGED
     except KeyboardInterrupt:  # recordings and videos are closed by their `finally`s
-        _ignore_sigint()
+        _decided()
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
 
