@@ -22,7 +22,7 @@ from conro_mj.robot import module as mod
 __all__ = [
     "CONTROL_PERIOD", "MAX_SECONDS", "MONITOR_PERIOD", "TIPPED_DEG", "Gait", "JointWave",
     "WalkResult", "cost_of_transport", "cost_text", "footprint_length", "heading_vector", "moved",
-    "run_gait", "tilt_deg", "transport_cost",
+    "run_controller", "run_gait", "tilt_deg", "transport_cost",
 ]
 
 TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
@@ -215,38 +215,91 @@ def heading_vector(sim: Sim, module: int, heading_deg: float, rolls: bool = Fals
     return v / n
 
 
+class _Meter:
+    """The locomotion measurement of a run (the simulator's truth, never a controller's
+    input): heading, footprint and start at the gait's start; tilt and the centre of
+    mass's path sampled every MONITOR_PERIOD; the WalkResult at the end."""
+
+    def __init__(self, sim: Sim, mapping: dict[int, str], gait_heading: tuple[int, float, bool],
+                 acts: np.ndarray):
+        ref, heading_deg, self.rolls = gait_heading
+        self.sim, self.mapping = sim, mapping
+        self.heading = heading_vector(sim, ref, heading_deg, self.rolls)
+        self.length = footprint_length(sim, mapping, self.heading)
+        self.start_com = sim.com()
+        self.bodies = np.array([sim.robot.modules[m].body["body"] for m in mapping], dtype=int)
+        # tilt: angle of the body's up axis (xmat column z, its world-z entry R[2,2]) from the
+        # vertical; rolling ring: asin |R[2,1]| (pitch axis out of the horizontal plane)
+        self.tilt_entry = 7 if self.rolls else 8
+        self.worst = 0.0 if self.rolls else 1.0  # extreme tilt entry seen (see tilt_entry)
+        sim.meter_power(acts)  # |actuator force * joint velocity|, sampled every command
+        # the report covers the gait: a start state's artefacts (a perturbed ring's weld
+        # pulled shut, the drop onto the floor) were settled before it
+        sim.reset_validity()
+        self.com_path, self.times = [self.start_com], [0.0]
+        self.t0 = sim.time
+
+    def sample(self) -> None:
+        r = self.sim.data.xmat[self.bodies, self.tilt_entry]
+        if self.rolls:
+            self.worst = max(self.worst, float(np.abs(r).max()))
+        else:
+            self.worst = min(self.worst, float(r.min()))
+        self.com_path.append(self.sim.com())
+        self.times.append(self.sim.time - self.t0)
+
+    def result(self) -> WalkResult:
+        sim, mapping, heading = self.sim, self.mapping, self.heading
+        energy = sim.work
+        sim.meter_power()
+        worst = min(1.0, max(-1.0, self.worst))
+        max_tilt = math.degrees(math.asin(worst) if self.rolls else math.acos(worst))
+        start_com, com_path = self.start_com, self.com_path
+        moved = com_path[-1] - start_com
+        moved[2] = 0.0
+        path = np.array(com_path) - start_com
+        lateral = float(np.abs(path[:, :2] @ np.array([-heading[1], heading[0]])).max())
+        along = float(moved @ heading)
+        total = float(np.linalg.norm(moved))
+        err = math.degrees(math.acos(np.clip(along / total, -1, 1))) if total > 1e-9 else 180.0
+        elapsed = sim.time - self.t0
+        power = energy / elapsed if elapsed > 0 else 0.0
+        mass = sum(sim.model.body_mass[b] for m in mapping
+                   for b in sim.robot.modules[m].body.values())
+        speed = along / elapsed if elapsed > 0 else 0.0
+        cot = transport_cost(power, mass, total, elapsed, self.length)
+        return WalkResult(elapsed, along, total, err, speed, max_tilt > TIPPED_DEG, max_tilt,
+                          power, cot, sim.validity(), np.array(com_path), np.array(self.times),
+                          heading, lateral, float(mass), self.length)
+
+
+def _heading_of(gait: Gait, mapping: dict[int, str]) -> tuple[int, float, bool]:
+    ref = next((m for m, r in mapping.items() if r == gait.heading_role), None)
+    if ref is None:
+        raise ValueError(f"no module is mapped to the heading role {gait.heading_role!r}")
+    return ref, gait.heading_deg, gait.rolls
+
+
+def _actuators(sim: Sim, modules) -> np.ndarray:
+    return np.array([sim.robot.modules[m].actuator[j] for m in modules for j in mod.JOINTS],
+                    dtype=int)
+
+
 def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
              on_control=None) -> WalkResult:
     """Drive the mapped modules with the gait for `seconds` and measure the locomotion.
 
     `on_control(sim, t, targets)` is called at every control update (recording hooks).
     """
-    ref = next((m for m, r in mapping.items() if r == gait.heading_role), None)
-    if ref is None:
-        raise ValueError(f"no module is mapped to the heading role {gait.heading_role!r}")
-    heading = heading_vector(sim, ref, gait.heading_deg, gait.rolls)
-    length = footprint_length(sim, mapping, heading)
-    start_com = sim.com()
-    steps_per_control = max(1, round(CONTROL_PERIOD / sim.model.opt.timestep))
+    heading = _heading_of(gait, mapping)
+    steps_per_control = sim.control_steps
     n_controls = int(round(seconds / (steps_per_control * sim.model.opt.timestep)))
-    acts = np.array([h.actuator[j] for m in mapping for h in [sim.robot.modules[m]]
-                     for j in mod.JOINTS], dtype=int)
+    acts = _actuators(sim, mapping)
     amp, off, phase = gait.wave_arrays(mapping)
-    bodies = np.array([sim.robot.modules[m].body["body"] for m in mapping], dtype=int)
-    # tilt: angle of the body's up axis (xmat column z, its world-z entry R[2,2]) from the
-    # vertical; rolling ring: asin |R[2,1]| (pitch axis out of the horizontal plane)
-    tilt_entry = 7 if gait.rolls else 8
-    xmat = sim.data.xmat
-    sim.meter_power(acts)  # |actuator force * joint velocity|, sampled every command
-    # the report covers the gait: a start state's artefacts (a perturbed ring's weld pulled
-    # shut, the drop onto the floor) were settled before it
-    sim.reset_validity()
-    com_path, times = [start_com], [0.0]
-    t0 = sim.time
+    meter = _Meter(sim, mapping, heading, acts)
     control_dt = steps_per_control * sim.model.opt.timestep
     omega = 2 * math.pi / gait.period
     phase_rad = 2 * math.pi * phase
-    worst = 0.0 if gait.rolls else 1.0  # extreme tilt entry seen (see tilt_entry)
     monitor_every = max(1, round(MONITOR_PERIOD / control_dt))
     # The gait is open loop: every command of the run, computed at once, clipped to range.
     ts = np.arange(n_controls) * control_dt
@@ -262,29 +315,44 @@ def run_gait(sim: Sim, gait: Gait, mapping: dict[int, str], seconds: float,
             on_control(sim, times_s[k - 1], _LazyTargets(mapping, row))
         sim.step(steps_per_control)
         if k % monitor_every == 0 or k == n_controls:
-            r = xmat[bodies, tilt_entry]
-            if gait.rolls:
-                worst = max(worst, float(np.abs(r).max()))
-            else:
-                worst = min(worst, float(r.min()))
-            com_path.append(sim.com())
-            times.append(sim.time - t0)
-    energy = sim.work
-    sim.meter_power()
-    worst = min(1.0, max(-1.0, worst))
-    max_tilt = math.degrees(math.asin(worst) if gait.rolls else math.acos(worst))
-    moved = com_path[-1] - start_com
-    moved[2] = 0.0
-    path = np.array(com_path) - start_com
-    lateral = float(np.abs(path[:, :2] @ np.array([-heading[1], heading[0]])).max())
-    along = float(moved @ heading)
-    total = float(np.linalg.norm(moved))
-    err = math.degrees(math.acos(np.clip(along / total, -1, 1))) if total > 1e-9 else 180.0
-    elapsed = sim.time - t0
-    power = energy / elapsed if elapsed > 0 else 0.0
-    mass = sum(sim.model.body_mass[b] for m in mapping for b in sim.robot.modules[m].body.values())
-    speed = along / elapsed if elapsed > 0 else 0.0
-    cot = transport_cost(power, mass, total, elapsed, length)
-    return WalkResult(elapsed, along, total, err, speed, max_tilt > TIPPED_DEG, max_tilt, power,
-                      cot, sim.validity(), np.array(com_path), np.array(times), heading, lateral,
-                      float(mass), length)
+            meter.sample()
+    return meter.result()
+
+
+def run_controller(sim: Sim, controller, observer, mapping: dict[int, str], seconds: float,
+                   heading: tuple[int, float, bool], on_control=None) -> WalkResult:
+    """Drive the modules of `observer` with a closed-loop controller (control/controller.py)
+    for at most `seconds`, or until `controller.done`, and measure the locomotion.
+
+    Each control period the controller gets `observer.observe()` (the reports the host has)
+    and returns joint targets. `heading` is (module, deg, rolls): the direction the run is
+    measured along, as for a gait's heading role. `on_control(sim, t, targets)` as run_gait.
+    """
+    modules = observer.modules
+    steps_per_control = sim.control_steps
+    control_dt = steps_per_control * sim.model.opt.timestep
+    n_controls = int(round(seconds / control_dt))
+    acts = _actuators(sim, modules)
+    meter = _Meter(sim, {m: mapping[m] for m in modules}, heading, acts)
+    index = sim.index(acts)
+    monitor_every = max(1, round(MONITOR_PERIOD / control_dt))
+    obs = observer.observe()
+    controller.start(obs)
+    for k in range(1, n_controls + 1):
+        if k > 1:
+            obs = observer.observe()
+        row = np.asarray(controller.act(obs), dtype=float).reshape(-1)
+        if row.shape != acts.shape or not np.isfinite(row).all():
+            raise ValueError(f"a controller returned targets of shape {row.shape} (or not "
+                             f"finite); expected {len(modules)} x {len(mod.JOINTS)} finite")
+        row = sim.clip_targets(acts, row)
+        sim.set_target_array(index, row, clipped=True)
+        if on_control is not None:
+            on_control(sim, obs.t, _LazyTargets(dict.fromkeys(modules, ""), row))
+        sim.step(steps_per_control)
+        last = k == n_controls or controller.done
+        if k % monitor_every == 0 or last:
+            meter.sample()
+        if last:
+            break
+    return meter.result()

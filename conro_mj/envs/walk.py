@@ -99,7 +99,7 @@ class WalkEnv(gym.Env):
         self._bodies = np.array([x.body["body"] for x in h])
         self._ports = [(m, p) for m in self.modules for p in mod.PORTS]
         self._ref = next(m for m, r in self.mapping.items() if r == self.gait.heading_role)
-        self._steps = max(1, round(CONTROL_PERIOD / self.sim.model.opt.timestep))
+        self._steps = self.sim.control_steps
         n = len(self.modules)
         lo, hi = self.sim.model.actuator_actrange[self._acts].T  # the joint ranges
         self.action_space = gym.spaces.Box(lo, hi, dtype=np.float64)

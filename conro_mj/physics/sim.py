@@ -199,6 +199,11 @@ class Sim:
     def time(self) -> float:
         return float(self.data.time)
 
+    @property
+    def control_steps(self) -> int:
+        """Physics steps per servo command (module.SERVO_COMMAND_PERIOD, rounded)."""
+        return max(1, round(mod.SERVO_COMMAND_PERIOD / self.model.opt.timestep))
+
     def reset(self) -> None:
         """Back to the assembly's initial pose, targets at the initial joint angles."""
         mujoco.mj_resetData(self.model, self.data)

@@ -108,6 +108,27 @@ SERVO_KP = 1.6  # N*m/rad
 JOINT_ARMATURE = 2.0e-5  # kg*m^2
 JOINT_DAMPING = 0.02  # N*m*s/rad
 
+# --- Inertial sensor (closed-loop control, control/steering.py) ---------------------------
+# ASSUMPTION: Conro's modules had no inertial sensor (the paper's sense IR only). Each module
+# is given a 6-axis MEMS part in its body segment, modelled on the InvenSense MPU-6050
+# (product specification PS-MPU-6000A-00 rev. 3.4): gyro rate noise 0.005 deg/s/sqrt(Hz),
+# accelerometer noise 400 ug/sqrt(Hz), its digital low-pass set to about 20 Hz (DLPF_CFG 4).
+# The firmware reads it once per servo command. Its zero-rate offset (datasheet: +-20 deg/s)
+# is removed by an at-rest calibration at power-up; what is left per axis is drawn from
+# GYRO_BIAS_SD (ASSUMPTION, of the order of a consumer gyro's bias instability, 5-10 deg/h).
+IMU_PERIOD = SERVO_COMMAND_PERIOD  # s
+IMU_BANDWIDTH_HZ = 20.0
+GYRO_NOISE_DENSITY = math.radians(0.005)  # rad/s/sqrt(Hz)
+GYRO_BIAS_SD = math.radians(0.01)  # rad/s per axis, after the at-rest calibration
+ACCEL_NOISE_DENSITY = 400e-6 * 9.81  # m/s^2/sqrt(Hz)
+# The part's own 6-axis fusion (its motion processor) gives the attitude: yaw relative to an
+# arbitrary zero, drifting as the z bias and rate noise integrate (physics/imu.py).
+# A module's sensor report to the host (two joint angles, three rates, three forces and the
+# attitude quaternion, 2 bytes each): what the host hears is as old as the reports of all
+# driven modules take over the host cable at IR_BIT_RATE (sense/observe.py; ASSUMPTION: the
+# cable runs the IR protocol).
+SENSOR_REPORT_BYTES = 24
+
 # --- Contact ----------------------------------------------------------------------------
 # Floor friction (sliding), a scene parameter (build_model(friction=...), --friction).
 # Source: Shackelford, "Materials Science and Engineering Handbook" (CRC, 2001), Table 399:

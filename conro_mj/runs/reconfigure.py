@@ -27,7 +27,6 @@ import numpy as np
 from conro_mj.control import catalog as cat
 from conro_mj.control import docking
 from conro_mj.control.gait import (
-    CONTROL_PERIOD,
     MONITOR_PERIOD,
     TIPPED_DEG,
     Gait,
@@ -175,7 +174,7 @@ class Run:
         self.known = None  # the configuration the host walks with
         self.gone: set[int] = set()
         self.missing: set[int] = set()
-        self._steps = max(1, round(CONTROL_PERIOD / self.sim.model.opt.timestep))
+        self._steps = self.sim.control_steps
         self._next_monitor = MONITOR_PERIOD
         self.docking: GuidedDock | None = None
         self._paused = None  # (gait, mapping, source, name) to walk with after a guided dock
