@@ -51,9 +51,15 @@ class GaitController:
         self._omega = 2 * np.pi / self.gait.period
 
     def act(self, obs: Observation) -> np.ndarray:
+        ramp, offset, swing = self.parts(obs.t)
+        return ramp * (offset + swing)
+
+    def parts(self, t: float) -> tuple[float, np.ndarray, np.ndarray]:
+        """(ramp, offsets, the waves' swing about them) at gait time t: targets are
+        ramp * (offsets + swing), (n, 2) each (a steering layer reshapes the parts)."""
         g = self.gait
-        ramp = min(1.0, obs.t / g.ramp_s) if g.ramp_s > 0 else 1.0
-        return ramp * (self._off + self._amp * np.sin(self._omega * obs.t + self._phase))
+        ramp = min(1.0, t / g.ramp_s) if g.ramp_s > 0 else 1.0
+        return ramp, self._off, self._amp * np.sin(self._omega * t + self._phase)
 
     @property
     def done(self) -> bool:

@@ -26,15 +26,18 @@ from conro_mj.control.gait import Gait
 from conro_mj.sense.observe import Observation
 
 __all__ = [
-    "GOAL_RADIUS_M", "TURN_BIAS_DEG", "Calibration", "HeadingEstimate", "Steering", "calibrate",
-    "wrap_deg",
+    "COMMANDS", "GOAL_RADIUS_M", "TURN_BIAS_DEG", "Calibration", "HeadingEstimate", "Steering",
+    "calibrate", "wrap_deg",
 ]
 
 # Control choices, not physical numbers (chosen on the quadruped and snake8 at friction 0.3):
-TURN_BIAS_DEG = {False: 10.0, True: 3.0}  # the yaw bias of a full turn command: walker, ring
+TURN_BIAS_DEG = {False: 20.0, True: 3.0}  # the yaw bias of a full turn command: walker, ring
+SIDE_GAIN = 0.5  # a full turn command scales one side's swing by 1 + this, the other's 1 - it
+SIDE_MIN_M = 0.02  # modules closer than this to the centre line belong to neither side
 HEADING_TAU_S = 2.0  # s to correct a heading error (proportional part)
 INTEGRAL_TAU_S = 8.0  # s, the slower integral part (removes a steady drift)
 GOAL_RADIUS_M = 0.03  # the dead-reckoned goal counts as reached this close
+PASS_RADIUS_M = 0.10  # or passed this close, the goal now behind
 CALIBRATION_S = 8.0  # s of each calibration run (the first gait cycle and ramp not measured)
 
 
@@ -43,23 +46,50 @@ def wrap_deg(a: float) -> float:
     return (a + 180.0) % 360.0 - 180.0
 
 
+COMMANDS = (-1.0, -0.5, 0.0, 0.5, 1.0)  # the turn commands a calibration measures
+_GRID = np.linspace(-1.0, 1.0, 41)  # the commands the controller chooses among
+
+
 @dataclass(frozen=True)
 class Calibration:
-    """How a gait responds to the turn command, measured on a test floor (`calibrate`).
+    """How a gait responds to the turn command, measured on a test floor (`calibrate`):
+    at each of `commands`, the heading rate (deg/s, from the robot's own estimate), the
+    speed along the path (m/s) and the travel direction less the heading estimate (deg).
+    Between commands the figures are interpolated; the response need not be linear, nor
+    even monotonic or the same both ways (a chain may turn one way far more than the other).
+    `mix` weighs the yaw bias and the side swing in a command."""
 
-    speed_mps: along the travel direction at u = 0; turn_speed_mps at |u| = 1.
-    travel_deg: the travel direction less the heading estimate (start frame), at u = 0.
-    turn_dps: heading rate per unit command (signed); drift_dps: the rate at u = 0.
-    """
+    commands: tuple[float, ...]
+    rates_dps: tuple[float, ...]
+    speeds_mps: tuple[float, ...]
+    travel_deg: tuple[float, ...]
+    mix: tuple[float, float] = (1.0, 0.0)
 
-    speed_mps: float
-    turn_speed_mps: float
-    travel_deg: float
-    turn_dps: float
-    drift_dps: float
+    def rate(self, u):
+        return np.interp(u, self.commands, self.rates_dps)
+
+    def speed(self, u: float) -> float:
+        return float(np.interp(u, self.commands, self.speeds_mps))
+
+    def travel(self, u: float) -> float:
+        return float(np.interp(u, self.commands, self.travel_deg))
+
+    def command_for(self, rate_dps: float) -> float:
+        """The command whose heading rate is nearest `rate_dps` (the smallest such)."""
+        miss = np.abs(self.rate(_GRID) - rate_dps) + 1e-3 * np.abs(_GRID)
+        return float(_GRID[int(np.argmin(miss))])
+
+    @property
+    def turn_range_dps(self) -> tuple[float, float]:
+        """The slowest and fastest heading rates a command gives (deg/s, ccw positive)."""
+        return float(min(self.rates_dps)), float(max(self.rates_dps))
 
     def to_json(self) -> dict:
-        return {k: round(v, 4) for k, v in self.__dict__.items()}
+        return {"commands": list(self.commands),
+                "rates_dps": [round(x, 3) for x in self.rates_dps],
+                "speeds_mps": [round(x, 4) for x in self.speeds_mps],
+                "travel_deg": [round(x, 2) for x in self.travel_deg],
+                "mix": [round(x, 4) for x in self.mix]}
 
 
 class HeadingEstimate:
@@ -96,31 +126,45 @@ class HeadingEstimate:
 
 class Steering:
     """A gait steered to `heading_deg` (start frame) or to `goal` (x, y in m, start frame;
-    it steers towards it by dead reckoning and is `done` there). `turn` fixes the command
-    instead (calibration runs)."""
+    it steers towards it by dead reckoning and is `done` there).
+
+    Two modulations turn it, mixed by the calibration: a yaw bias on every module, and a
+    swing larger on one side than the other (`sides`: module -> its offset to the left of
+    the centre line, m, from the structure; None: no side modulation). `turn` and `mix` fix
+    the command instead (calibration runs)."""
 
     def __init__(self, gait: Gait, mapping: dict[int, str], calibration: Calibration | None,
                  heading_deg: float = 0.0, goal: tuple[float, float] | None = None,
-                 turn: float | None = None, dt: float = 0.02):
+                 turn: float | None = None, dt: float = 0.02,
+                 sides: dict[int, float] | None = None, mix: tuple[float, float] | None = None):
         if calibration is None and turn is None:
             raise ValueError("steering needs a calibration (or a fixed turn command)")
         self.gait, self.mapping, self.cal = gait, mapping, calibration
+        self.sides = sides
+        self.mix = mix if mix is not None else (calibration.mix if calibration else (1.0, 0.0))
         self.heading_deg, self.goal, self.fixed, self.dt = heading_deg, goal, turn, dt
         self.bias = math.radians(TURN_BIAS_DEG[gait.rolls])
         self._open = GaitController(gait, mapping)
         self.position = np.zeros(2)
         self.estimate = self.u = self._integral = 0.0
         self.trace: list[tuple[float, float, float, float]] = []  # t, heading, x, y
+        self._recent: deque = deque()
         self._done = False
 
     def start(self, obs: Observation) -> None:
         self._open.start(obs)
         self._heading = HeadingEstimate(obs, self.dt, self.gait.period, self.gait.rolls)
+        self._recent = deque(maxlen=max(1, round(self.gait.period / self.dt)))  # commands
         if self.gait.rolls:
             sense = np.ones(len(obs.modules))
         else:
             sense = np.where(obs.accel[:, 2] >= 0, 1.0, -1.0)  # belly-up turns the other way
         self._sense = sense
+        side = np.zeros(len(obs.modules))
+        if self.sides is not None and not self.gait.rolls:
+            y = np.array([self.sides.get(m, 0.0) for m in obs.modules])
+            side = np.where(np.abs(y) >= SIDE_MIN_M, np.sign(y), 0.0)
+        self._side = side[:, None]
 
     @property
     def done(self) -> bool:
@@ -128,8 +172,11 @@ class Steering:
 
     def travel_deg(self) -> float:
         """The estimated direction of travel (start frame)."""
-        offset = self.cal.travel_deg if self.cal is not None else 0.0
+        offset = self.cal.travel(self._u_mean()) if self.cal is not None else 0.0
         return self.estimate + offset
+
+    def _u_mean(self) -> float:
+        return float(np.mean(self._recent)) if self._recent else 0.0
 
     def act(self, obs: Observation) -> np.ndarray:
         self.estimate = self._heading.update(obs)
@@ -138,62 +185,85 @@ class Steering:
             self.u = self.fixed
         else:
             self.u = self._command(ramp)
-        targets = self._open.act(obs)
-        targets[:, 0] += ramp * self.u * self.bias * self._sense
+        self._recent.append(self.u)
+        _, offset, swing = self._open.parts(obs.t)
+        yaw_u, side_u = self.mix[0] * self.u, self.mix[1] * self.u
+        scale = np.maximum(0.0, 1.0 + SIDE_GAIN * side_u * self._side)
+        targets = ramp * (offset + swing * scale)
+        targets[:, 0] += ramp * yaw_u * self.bias * self._sense
         self.trace.append((obs.t, self.travel_deg(), *self.position))
         return targets
 
     def _command(self, ramp: float) -> float:
         cal, dt = self.cal, self.dt
         theta = self.travel_deg()
-        speed = cal.speed_mps + (cal.turn_speed_mps - cal.speed_mps) * abs(self.u)
+        speed = cal.speed(self._u_mean())
         self.position += ramp * speed * dt * np.array([math.cos(math.radians(theta)),
                                                        math.sin(math.radians(theta))])
         want = self.heading_deg
         if self.goal is not None:
             to = np.asarray(self.goal) - self.position
-            if float(np.hypot(*to)) < GOAL_RADIUS_M:
-                self._done = True
             want = math.degrees(math.atan2(to[1], to[0]))
+            near = float(np.hypot(*to))
+            # there, or at the closest pass (the goal now behind): circling would not help
+            if near < GOAL_RADIUS_M or (near < PASS_RADIUS_M
+                                        and abs(wrap_deg(want - theta)) > 90.0):
+                self._done = True
         err = wrap_deg(want - theta)
-        rate = err / HEADING_TAU_S + self._integral - cal.drift_dps
-        u = rate / cal.turn_dps if abs(cal.turn_dps) > 1e-6 else 0.0
-        if abs(u) < 1.0:  # no wind-up while the command saturates
+        want_rate = err / HEADING_TAU_S + self._integral
+        lo, hi = cal.turn_range_dps
+        if lo < want_rate < hi:  # no wind-up while the command saturates
             self._integral += err / (HEADING_TAU_S * INTEGRAL_TAU_S) * dt
-        return float(np.clip(u, -1.0, 1.0))
+        return cal.command_for(want_rate)
 
 
 def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list]], gait: Gait,
-              mapping: dict[int, str]) -> Calibration:
+              mapping: dict[int, str], sides: dict[int, float] | None = None) -> Calibration:
     """Measure a gait's Calibration on a test floor, as one measures a robot with a tape:
     `run(steering)` drives a fresh copy of the robot with the steering controller for
     CALIBRATION_S and returns (times, start-frame centre-of-mass path (k, 2), the
-    controller's trace). Turn commands 0, +1 and -1; the turn rates come from the robot's
-    own heading estimate, the speed and travel angle from the measured path."""
+    controller's trace). Commands +-1 on each modulation alone, then COMMANDS on their mix
+    (each weighted by how much it turned, signed so they add); the turn rates come from the
+    robot's own heading estimate, the speed and travel angle from the path."""
     skip = gait.ramp_s + gait.period
 
-    def one(u: float):
-        s = Steering(gait, mapping, None, turn=u)
+    def one(u: float, mix: tuple[float, float]):
+        s = Steering(gait, mapping, None, turn=u, sides=sides, mix=mix)
         times, path, trace = run(s)
         tr = np.array(trace)
         keep = tr[:, 0] >= skip
         rate = float(np.polyfit(tr[keep, 0], tr[keep, 1], 1)[0]) if keep.sum() > 2 else 0.0
-        sel = times >= skip
-        t, p = times[sel], path[sel]
-        dist = float(np.hypot(*(p[-1] - p[0]))) if len(p) > 1 else 0.0
-        speed = dist / (t[-1] - t[0]) if len(t) > 1 and t[-1] > t[0] else 0.0
+        # the path sampled once per gait cycle: its sway averages out, its arcs do not
+        t = np.arange(skip, times[-1] + 1e-9, gait.period)
+        p = np.stack([np.interp(t, times, path[:, 0]), np.interp(t, times, path[:, 1])], 1)
         seg = np.diff(p, axis=0)
+        run_s = t[-1] - t[0] if len(t) > 1 else 0.0
+        speed = float(np.hypot(seg[:, 0], seg[:, 1]).sum()) / run_s if run_s > 0 else 0.0
         heading_at = np.interp(t[1:], tr[:, 0], tr[:, 1])
-        travel = np.degrees(np.arctan2(seg[:, 1], seg[:, 0])) - heading_at
+        travel = np.radians(np.degrees(np.arctan2(seg[:, 1], seg[:, 0])) - heading_at)
         weight = np.hypot(seg[:, 0], seg[:, 1])
-        offset = math.degrees(math.atan2(float(np.sum(weight * np.sin(np.radians(travel)))),
-                                         float(np.sum(weight * np.cos(np.radians(travel))))))
+        offset = math.degrees(math.atan2(float(np.sum(weight * np.sin(travel))),
+                                         float(np.sum(weight * np.cos(travel)))))
         return rate, speed, offset
 
-    r0, v0, off0 = one(0.0)
-    rp, vp, _ = one(1.0)
-    rm, vm, _ = one(-1.0)
-    return Calibration(v0, (vp + vm) / 2, off0, (rp - rm) / 2, r0)
+    def gain(mix):
+        return (one(1.0, mix)[0] - one(-1.0, mix)[0]) / 2
+
+    g_yaw = gain((1.0, 0.0))
+    g_side = 0.0 if not sides or gait.rolls else gain((0.0, 1.0))
+    top = max(abs(g_yaw), abs(g_side), 1e-9)
+    mix = (math.copysign(abs(g_yaw) / top, g_yaw), math.copysign(abs(g_side) / top, g_side))
+    rows = [one(u, mix) for u in COMMANDS]
+    rates, speeds, travel = zip(*rows, strict=True)
+    return Calibration(COMMANDS, rates, speeds, _unwrapped(travel), mix)
+
+
+def _unwrapped(degrees) -> tuple[float, ...]:
+    """Travel angles made continuous from command to command (interpolation between them)."""
+    out = [float(degrees[0])]
+    for a in degrees[1:]:
+        out.append(out[-1] + wrap_deg(float(a) - out[-1]))
+    return tuple(out)
 
 
 def with_heading(gait: Gait, deg: float) -> Gait:

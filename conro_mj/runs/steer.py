@@ -21,7 +21,7 @@ from conro_mj.runs import pipeline
 from conro_mj.sense.observe import Observer
 from conro_mj.topology import identification as ident
 
-__all__ = ["Steered", "start_frame", "steer"]
+__all__ = ["Steered", "sides", "start_frame", "steer"]
 
 
 @dataclass
@@ -71,6 +71,28 @@ def start_frame(w: WalkResult, heading: np.ndarray) -> np.ndarray:
     return np.stack([p @ heading[:2], p @ left], axis=1)
 
 
+def sides(found, gait: Gait, mapping: dict[int, str], down) -> dict[int, float]:
+    """Each mapped module's offset to the left of the gait's heading line through the robot's
+    middle, m, from the discovered structure (planar, joints straight) and the heading
+    module's tilt report (a belly-up module's left is the other way)."""
+    from conro_mj.control.synthesis import analyse
+
+    if gait.rolls:
+        return {}  # a ring's modules turn over: it has no fixed sides
+    pose = analyse(found.configuration()).pose
+    ref = next(m for m, r in mapping.items() if r == gait.heading_role)
+    if ref not in pose:
+        return {}
+    flip = -1.0 if down.get(ref, (0.0, 0.0, -1.0))[2] > 0 else 1.0
+    h = pose[ref][2] + flip * math.radians(gait.heading_deg)
+    left = np.array([-math.sin(h), math.cos(h)])
+    xy = {m: np.array(pose[m][:2]) for m in mapping if m in pose}
+    if not xy:
+        return {}
+    middle = np.mean(list(xy.values()), axis=0)
+    return {m: float((p - middle) @ left) * flip for m, p in xy.items()}
+
+
 def _drive(sensed: pipeline.Sensed, gait: Gait, mapping: dict[int, str], steering: Steering,
            seconds: float, measure_deg: float, seed) -> WalkResult:
     ref = next(m for m, r in mapping.items() if r == gait.heading_role)
@@ -115,17 +137,19 @@ def steer(assembly, seconds: float = 60.0, heading_deg: float = 0.0,
     if chosen is None:
         return None
     gait, mapping, source = chosen
+    lateral = sides(found, gait, mapping, sensed.down)
     if calibration is None:
         def bench(s: Steering):
             bench_robot = pipeline.sense(assembly, pipeline.SETTLE_S, None, friction)
             w = _drive(bench_robot, gait, mapping, s, calibration_seconds(gait), 0.0, 0)
             return w.times, start_frame(w, w.heading[:2]), s.trace
 
-        calibration = calibrate(bench, gait, mapping)
+        calibration = calibrate(bench, gait, mapping, lateral)
     measure = heading_deg
     if goal is not None:
         measure = math.degrees(math.atan2(goal[1], goal[0]))
-    steering = Steering(gait, mapping, calibration, heading_deg=heading_deg, goal=goal)
+    steering = Steering(gait, mapping, calibration, heading_deg=heading_deg, goal=goal,
+                        sides=lateral)
     w = _drive(sensed, gait, mapping, steering, seconds, measure,
                0 if seed is None else seed)
     x_axis = _heading_unit(w, measure)
