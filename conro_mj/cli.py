@@ -177,6 +177,12 @@ def cmd_walk(args) -> int:
     progress = not args.json  # drawn only when stderr is a terminal (conro_mj/progress.py)
     options = {"seed": args.seed, "gait_source": "catalog" if args.catalog_only else "auto",
                "friction": friction}
+    if args.to is not None or args.heading is not None:
+        from conro_mj.runs.steer import Command
+
+        if args.to is not None and args.heading is not None:
+            raise UsageError("--to X Y and --heading DEG exclude each other")
+        options["steer"] = Command(heading_deg=args.heading or 0.0, goal=args.to)
     recording = None
     if not args.no_record:
         from conro_mj.runs import record
@@ -199,8 +205,14 @@ def cmd_walk(args) -> int:
     if args.plot and run.walk is not None:
         from conro_mj.runs.plots import walk_figure
 
+        extra = {}
+        if run.steering is not None:
+            st = run.steering
+            extra["estimated"] = st.to_world(st.trace[:, 2:4])
+            if st.command.goal is not None:
+                extra["goal"] = st.to_world(st.command.goal)[0]
         walk_figure(run.walk, args.plot, f"{name}: {run.walk.distance_m:.3f} m along the "
-                    f"heading in {run.walk.seconds:g} s")
+                    f"heading in {run.walk.seconds:g} s", **extra)
     _decided()
     if args.json:
         print(json.dumps(run.to_json()))
@@ -229,6 +241,17 @@ def _seconds(text: str) -> float:
     if not (math.isfinite(value) and 0 < value <= MAX_SECONDS):
         raise argparse.ArgumentTypeError(
             f"must be simulated seconds in (0, {MAX_SECONDS:g}], got {text}")
+    return value
+
+
+def _finite(text: str) -> float:
+    """argparse type of --to and --heading: a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
     return value
 
 
@@ -657,6 +680,13 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--video", metavar="OUT.mp4",
                    help="render a tracking-camera clip with MuJoCo's renderer (.mp4, .mkv, "
                    ".mov or .avi)")
+    w.add_argument("--to", nargs=2, type=_finite, metavar=("X", "Y"), default=None,
+                   help="closed loop: walk to the point X m ahead (along the gait's heading) "
+                   "and Y m to the left of the start, by the modules' inertial sensors, and "
+                   "stop there (docs/steering.md)")
+    w.add_argument("--heading", type=_finite, metavar="DEG", default=None,
+                   help="closed loop: hold this heading (deg counter-clockwise from the "
+                   "gait's heading at the start)")
     w.add_argument("--seed", type=_count, default=None,
                    help="perturb the start pose (each joint up to 0.5 deg) with this seed")
     w.add_argument("--catalog-only", action="store_true",

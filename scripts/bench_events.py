@@ -13,7 +13,6 @@ import time
 
 import numpy as np
 
-from conro_mj.control.gait import CONTROL_PERIOD
 from conro_mj.physics import latches
 from conro_mj.physics.sim import Sim
 from conro_mj.robot import shapes
@@ -54,7 +53,7 @@ def main() -> None:
             closes.append(time.perf_counter() - t)
             jumps.append(max(_jump(before, after), _jump(after, _state(sim))))
         sim = Sim(build_model(shapes.snake(n)))  # plain physics of the same snake, for scale
-        steps = max(1, round(CONTROL_PERIOD / sim.model.opt.timestep))
+        steps = sim.control_steps
         t = time.perf_counter()
         for _ in range(50):
             sim.step(steps)

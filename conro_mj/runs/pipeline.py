@@ -181,6 +181,7 @@ class Walked:
     gait_source: str | None = None
     recording: str | None = None
     video: str | None = None
+    steering: object | None = None  # runs.steer.Steered of a closed-loop walk
 
     @property
     def footprint_m(self) -> float:
@@ -222,7 +223,7 @@ class Walked:
             "heading_error_deg": round(w.heading_error_deg, 2),
             "mean_power_w": round(w.mean_power_w, 4),
             "robot_length_m": round(self.robot_length_m, 4),
-        } | w.validity.to_json()
+        } | w.validity.to_json() | ({} if self.steering is None else self.steering.to_json())
 
 
 # the part of DiscoveryResult.to_json a run's JSON carries (link_time_s rounded)
@@ -266,6 +267,8 @@ def summary_lines(run: Walked) -> list[str]:
                      f"modules {v.max_module_penetration_mm:.2f} mm, joints "
                      f"{v.max_joint_overshoot_deg:.2f} deg past range, welds "
                      f"{v.max_weld_gap_mm:.2f} mm / {v.max_weld_angle_deg:.2f} deg)")
+        if run.steering is not None:
+            lines.extend(run.steering.summary_lines())
     if run.recording is not None:
         what = "" if w is not None else " (discovery only)"
         lines.append(f"recording{what}: {run.recording}  (open with: rerun {run.recording})")
@@ -307,7 +310,7 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
          ir_period_s: float = IR_PERIOD_S, progress: bool = False, *, seed=None,
          gait_source: str = "auto", synth_params=None,
          transform: Callable[[Gait], Gait] | None = None,
-         friction: float | None = None) -> Walked:
+         friction: float | None = None, steer=None, calibration=None) -> Walked:
     """Discover and identify the robot, then run a gait through the mapping: the identified
     entry's, or one synthesized from the discovered structure (see choose_gait). With
     gait_source="catalog" an unknown robot comes back with walk=None; a robot without a
@@ -318,7 +321,9 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     `trace` keeps every discovery frame in the result; `progress` shows a bar on stderr;
     `seed` perturbs the start pose (perturb_start); `transform` rewrites the chosen gait
     (e.g. a sweep's scaling) before it runs; `friction` is the floor's sliding friction
-    (None: module.FLOOR_FRICTION).
+    (None: module.FLOOR_FRICTION). `steer` (a runs.steer.Command) runs the gait closed loop
+    instead, held to a heading or walked to a goal, after a bench calibration (or with the
+    given `calibration`); the result's `steering` says how it went.
 
     Args:
         assembly: the robot (it needs a host cable).
@@ -358,14 +363,24 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
         if bar is not None and t - bar.n >= 0.5:
             bar.update(round(t - bar.n, 1))
 
+    steered = None
     try:
-        result = run_gait(sensed.sim, gait, mapping, seconds, on_control=control)
+        if steer is None:
+            result = run_gait(sensed.sim, gait, mapping, seconds, on_control=control)
+        else:
+            from conro_mj.runs import steer as closed_loop
+
+            result, steered = closed_loop.run(
+                sensed, found, gait, mapping, seconds, steer, assembly,
+                calibration=calibration, friction=friction, settle_s=settle_s, seed=seed,
+                on_control=control)
         if bar is not None:
             bar.update(bar.total - bar.n)  # the last half second; not on an error
     finally:
         if bar is not None:
             bar.close()
-    return Walked(found, who, result, result.robot_length_m, sensed, gait, mapping, source)
+    return Walked(found, who, result, result.robot_length_m, sensed, gait, mapping, source,
+                  steering=steered)
 
 
 def _progress_bar(seconds: float, name: str):

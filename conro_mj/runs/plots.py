@@ -5,6 +5,8 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
+import numpy as np
+
 from conro_mj.errors import InputError
 from conro_mj.paths import write_files
 
@@ -33,9 +35,11 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def walk_figure(walk, path: str | Path, title: str = "") -> Path:
+def walk_figure(walk, path: str | Path, title: str = "", goal=None, estimated=None) -> Path:
     """The top view of a walk: the centre of mass's path (sampled at 10 Hz), its start and
-    end, and the gait's heading from the start, on a 0.1 m grid (about a module's length)."""
+    end, and the gait's heading from the start, on a 0.1 m grid (about a module's length).
+    A closed-loop walk adds its `goal` and the path the controller `estimated` (dead
+    reckoning), both (x, y) from the start in the world frame."""
     from matplotlib.ticker import MultipleLocator
 
     path = Path(path)
@@ -46,7 +50,16 @@ def walk_figure(walk, path: str | Path, title: str = "") -> Path:
     ax.plot(xy[:, 0], xy[:, 1], "-", color="tab:blue", lw=1.5, label="centre of mass")
     ax.plot(0, 0, "o", color="tab:green", label="start")
     ax.plot(xy[-1, 0], xy[-1, 1], "s", color="tab:red", label="end")
-    reach = max(0.1, float(abs(xy).max()) * 1.1)
+    shown = [xy]
+    if estimated is not None and len(estimated):
+        est = np.asarray(estimated)
+        ax.plot(est[:, 0], est[:, 1], "--", color="tab:orange", lw=1.0,
+                label="the controller's estimate")
+        shown.append(est)
+    if goal is not None:
+        ax.plot(goal[0], goal[1], "*", color="tab:purple", ms=12, label="goal")
+        shown.append(np.asarray(goal, dtype=float).reshape(1, 2))
+    reach = max(0.1, float(max(abs(a).max() for a in shown)) * 1.1)
     h = walk.heading[:2] / max(1e-12, float((walk.heading[:2] ** 2).sum()) ** 0.5)
     ax.annotate("", xy=(h[0] * reach * 0.6, h[1] * reach * 0.6), xytext=(0, 0),
                 arrowprops={"arrowstyle": "->", "color": "k"})

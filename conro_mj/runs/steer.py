@@ -15,51 +15,97 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from conro_mj.control.gait import Gait, WalkResult, run_controller
-from conro_mj.control.steering import Calibration, Steering, calibrate
+from conro_mj.control.steering import (
+    CALIBRATION_S,
+    Calibration,
+    Steering,
+    calibrate,
+    wrap_deg,
+)
 from conro_mj.errors import InputError
 from conro_mj.runs import pipeline
 from conro_mj.sense.observe import Observer
-from conro_mj.topology import identification as ident
 
-__all__ = ["Steered", "sides", "start_frame", "steer"]
+__all__ = ["Command", "Steered", "bench_calibration", "run", "sides", "start_frame", "steer"]
+
+
+@dataclass(frozen=True)
+class Command:
+    """What a closed-loop walk is asked: hold `heading_deg` (start frame: 0 is the gait's
+    heading at the start, counter-clockwise), or walk to `goal` (x, y m in the start frame:
+    x along the gait's heading, y to its left, from the centre of mass) and stop there."""
+
+    heading_deg: float = 0.0
+    goal: tuple[float, float] | None = None
+
+    def __post_init__(self):
+        if not math.isfinite(self.heading_deg):
+            raise InputError(f"a heading is a finite number of degrees, got {self.heading_deg}")
+        if self.goal is not None:
+            goal = tuple(float(x) for x in self.goal)
+            if len(goal) != 2 or not all(math.isfinite(x) for x in goal):
+                raise InputError(f"a goal is two finite numbers (x y in m), got {self.goal}")
+            object.__setattr__(self, "goal", goal)
+
+    @property
+    def measure_deg(self) -> float:
+        """The direction the run is measured along (start frame)."""
+        if self.goal is not None:
+            return math.degrees(math.atan2(self.goal[1], self.goal[0]))
+        return self.heading_deg
 
 
 @dataclass
 class Steered:
-    """A closed-loop run: the walk as measured, the calibration it used, the command.
+    """What a closed-loop walk adds to a walk: the calibration it used, the command, and
+    figures measured afterwards.
 
     goal_error_m: how far the centre of mass ended from the goal (None: heading hold);
     reached: the controller stopped at its dead-reckoned goal within the time;
-    path_m: length of the centre of mass's path; trace: (t, estimated travel heading,
-    estimated x, y) per control period, the controller's own view (start frame).
+    path_m: length of the centre of mass's path; final_heading_deg: the direction of the
+    whole displacement (start frame); trace: (t, estimated travel heading, estimated x, y)
+    per control period, the controller's own view; path: the centre of mass's path in the
+    start frame (k, 2).
     """
 
-    walked: pipeline.Walked
+    command: Command
     calibration: Calibration
-    heading_deg: float
-    goal: tuple[float, float] | None
     goal_error_m: float | None
     reached: bool
     path_m: float
-    final_heading_deg: float  # the direction of the whole displacement, start frame
+    final_heading_deg: float
     trace: np.ndarray = field(repr=False)
-    path: np.ndarray = field(repr=False)  # the centre of mass's path, start frame (k, 2)
+    path: np.ndarray = field(repr=False)
+    x_axis: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0]), repr=False)
 
-    @property
-    def walk(self) -> WalkResult:
-        return self.walked.walk
+    def to_world(self, points) -> np.ndarray:
+        """Start-frame points (k, 2) as world (x, y) offsets from the start."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        left = np.array([-self.x_axis[1], self.x_axis[0]])
+        return p[:, :1] * self.x_axis + p[:, 1:] * left
+
+    def summary_lines(self) -> list[str]:
+        c, cal = self.command, self.calibration
+        lo, hi = cal.turn_range_dps
+        lines = [f"closed loop: turn rates {lo:.1f} to {hi:.1f} deg/s on the bench; path "
+                 f"{self.path_m:.2f} m, ended {self.final_heading_deg:.1f} deg (start frame)"]
+        if c.goal is not None:
+            how = "reached (dead reckoning)" if self.reached else "not reached in time"
+            lines.append(f"goal ({c.goal[0]:g}, {c.goal[1]:g}) m: {how}; ended "
+                         f"{self.goal_error_m:.3f} m from it")
+        else:
+            lines.append(f"heading {c.heading_deg:g} deg: ended "
+                         f"{wrap_deg(self.final_heading_deg - c.heading_deg):+.1f} deg off it")
+        return lines
 
     def to_json(self) -> dict:
-        w = self.walk
-        out = self.walked.to_json() | {
-            "command": ({"goal": list(self.goal)} if self.goal is not None
-                        else {"heading_deg": self.heading_deg}),
-            "calibration": self.calibration.to_json(),
-            "final_heading_deg": round(self.final_heading_deg, 2),
-            "path_length_m": round(self.path_m, 4),
-            "time_s": round(w.seconds, 3),
-        }
-        if self.goal is not None:
+        c = self.command
+        out = {"command": ({"goal": list(c.goal)} if c.goal is not None
+                           else {"heading_deg": c.heading_deg}),
+               "calibration": self.calibration.to_json(),
+               "final_heading_deg": round(self.final_heading_deg, 2),
+               "path_length_m": round(self.path_m, 4)}
+        if c.goal is not None:
             out |= {"goal_error_m": round(self.goal_error_m, 4), "reached": self.reached}
         return out
 
@@ -95,6 +141,7 @@ def sides(found, gait: Gait, mapping: dict[int, str], down) -> dict[int, float]:
 
 def _drive(sensed: pipeline.Sensed, gait: Gait, mapping: dict[int, str], steering: Steering,
            seconds: float, measure_deg: float, seed) -> WalkResult:
+    """A calibration run: the steering controller on a bench copy of the robot."""
     ref = next(m for m, r in mapping.items() if r == gait.heading_role)
     observer = Observer(sensed.sim, list(mapping), seed=seed)
     steering.dt = observer.period
@@ -110,61 +157,53 @@ def _heading_unit(w: WalkResult, measure_deg: float) -> np.ndarray:
                      h[0] * math.sin(a) + h[1] * math.cos(a)])
 
 
-def steer(assembly, seconds: float = 60.0, heading_deg: float = 0.0,
-          goal: tuple[float, float] | None = None, catalog: ident.Catalog | None = None,
-          seed=None, friction: float | None = None, gait_source: str = "auto",
-          calibration: Calibration | None = None) -> Steered:
-    """Discover and identify the robot, calibrate its gait (unless `calibration` is given)
-    and run it closed loop for at most `seconds`: held to `heading_deg`, or walked to `goal`
-    (x, y m in the start frame: x along the gait's heading, y to its left), where it stops.
+def bench_calibration(assembly, gait: Gait, mapping: dict[int, str], lateral,
+                      friction: float | None = None, settle_s: float = pipeline.SETTLE_S
+                      ) -> Calibration:
+    """The gait's Calibration, measured on unperturbed copies of the robot on the floor."""
+    def bench(s: Steering):
+        copy = pipeline.sense(assembly, settle_s, None, friction)
+        w = _drive(copy, gait, mapping, s, calibration_seconds(gait), 0.0, 0)
+        return w.times, start_frame(w, w.heading[:2]), s.trace
 
-    Raises:
-        InputError: no host cable, a bad assembly, an unknown robot with
-            gait_source="catalog" (walk=None is not steerable), a goal that is not finite.
-    """
-    if goal is not None:
-        goal = tuple(float(x) for x in goal)
-        if len(goal) != 2 or not all(math.isfinite(x) for x in goal):
-            raise InputError(f"a goal is two finite numbers (x y in m), got {goal}")
-    pipeline.require_host(assembly)
-    from conro_mj.control import catalog as cat
+    return calibrate(bench, gait, mapping, lateral)
 
-    catalog = cat.load_catalog() if catalog is None else catalog
-    sensed = pipeline.sense(assembly, pipeline.SETTLE_S, seed, friction)
-    found = pipeline.discover_links(sensed)
-    who = ident.identify(found, catalog, down=sensed.down)
-    chosen = pipeline.choose_gait(found, who, gait_source)
-    if chosen is None:
-        return None
-    gait, mapping, source = chosen
+
+def run(sensed: pipeline.Sensed, found, gait: Gait, mapping: dict[int, str], seconds: float,
+        command: Command, assembly, *, calibration: Calibration | None = None,
+        friction: float | None = None, settle_s: float = pipeline.SETTLE_S, seed=None,
+        on_control=None) -> tuple[WalkResult, Steered]:
+    """The closed-loop walk of an identified robot (pipeline.walk with a `steer` command):
+    calibrate (unless given), then drive the steering controller for at most `seconds`."""
     lateral = sides(found, gait, mapping, sensed.down)
     if calibration is None:
-        def bench(s: Steering):
-            bench_robot = pipeline.sense(assembly, pipeline.SETTLE_S, None, friction)
-            w = _drive(bench_robot, gait, mapping, s, calibration_seconds(gait), 0.0, 0)
-            return w.times, start_frame(w, w.heading[:2]), s.trace
-
-        calibration = calibrate(bench, gait, mapping, lateral)
-    measure = heading_deg
-    if goal is not None:
-        measure = math.degrees(math.atan2(goal[1], goal[0]))
-    steering = Steering(gait, mapping, calibration, heading_deg=heading_deg, goal=goal,
-                        sides=lateral)
-    w = _drive(sensed, gait, mapping, steering, seconds, measure,
-               0 if seed is None else seed)
-    x_axis = _heading_unit(w, measure)
+        calibration = bench_calibration(assembly, gait, mapping, lateral, friction, settle_s)
+    steering = Steering(gait, mapping, calibration, heading_deg=command.heading_deg,
+                        goal=command.goal, sides=lateral)
+    ref = next(m for m, r in mapping.items() if r == gait.heading_role)
+    observer = Observer(sensed.sim, list(mapping), seed=0 if seed is None else seed)
+    steering.dt = observer.period
+    w = run_controller(sensed.sim, steering, observer, mapping, seconds,
+                       (ref, gait.heading_deg + command.measure_deg, gait.rolls),
+                       on_control=on_control)
+    x_axis = _heading_unit(w, command.measure_deg)
     path = start_frame(w, x_axis)
     seg = np.diff(path, axis=0)
     end = path[-1]
     final = math.degrees(math.atan2(end[1], end[0])) if np.hypot(*end) > 1e-9 else 0.0
-    err = None if goal is None else float(np.hypot(*(np.asarray(goal) - end)))
-    walked = pipeline.Walked(found, who, w, w.robot_length_m, sensed, gait, mapping, source)
-    return Steered(walked, calibration, heading_deg, goal, err, steering.done,
-                   float(np.hypot(seg[:, 0], seg[:, 1]).sum()), final,
-                   np.array(steering.trace), path)
+    err = None if command.goal is None else float(np.hypot(*(np.asarray(command.goal) - end)))
+    return w, Steered(command, calibration, err, steering.done,
+                      float(np.hypot(seg[:, 0], seg[:, 1]).sum()), final,
+                      np.array(steering.trace), path, x_axis)
+
+
+def steer(assembly, seconds: float = 60.0, heading_deg: float = 0.0,
+          goal: tuple[float, float] | None = None, **walk_options) -> pipeline.Walked:
+    """pipeline.walk closed loop: held to `heading_deg` or walked to `goal` (Command);
+    `walk_options` as pipeline.walk's (catalog, seed, friction, gait_source, ...)."""
+    return pipeline.walk(assembly, seconds, steer=Command(heading_deg, goal), **walk_options)
 
 
 def calibration_seconds(gait: Gait) -> float:
-    from conro_mj.control.steering import CALIBRATION_S
-
+    """Seconds of each calibration run: CALIBRATION_S, or four cycles after the ramp."""
     return max(CALIBRATION_S, gait.ramp_s + 4 * gait.period)
