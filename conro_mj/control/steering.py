@@ -97,7 +97,7 @@ class HeadingEstimate:
     module's yaw from its sensor's attitude (the horizontal direction of its x axis, or of
     its y axis for a rolling ring, whose x turns through the vertical), relative to its
     start, averaged over the modules (weighted by how level that axis lies) and over the
-    last gait cycle."""
+    last gait cycle, brought forward to the present (`now`)."""
 
     def __init__(self, obs: Observation, dt: float, period_s: float, rolls: bool):
         self.axis = 1 if rolls else 0
@@ -105,23 +105,28 @@ class HeadingEstimate:
         self.last = np.zeros_like(self.start)
         self.window: deque = deque(maxlen=max(1, round(period_s / dt)))
         self.window.append(0.0)
+        self.averages: deque = deque([0.0], maxlen=self.window.maxlen + 1)  # a cycle of them
+        self.period_s, self.dt, self.now = period_s, dt, 0.0
 
     def _yaws(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
         v = obs.attitude[:, :, self.axis]  # the axis in the level frame
         return np.arctan2(v[:, 1], v[:, 0]), np.hypot(v[:, 0], v[:, 1]) ** 2
 
     def update(self, obs: Observation) -> float:
-        """Fold one report in; returns the cycle-averaged turn (degrees)."""
+        """Fold one report in; returns the turn now (degrees)."""
         yaw, weight = self._yaws(obs)
         # unwrapped per module: each step is the shortest way from the last
         self.last = self.last + (yaw - self.start - self.last + np.pi) % (2 * np.pi) - np.pi
         turn = float(np.sum(weight * self.last) / max(float(weight.sum()), 1e-9))
         self.window.append(math.degrees(turn))
-        return self.average
-
-    @property
-    def average(self) -> float:
-        return float(np.mean(self.window))
+        average = float(np.mean(self.window))
+        self.averages.append(average)
+        # the cycle's average is half a cycle old, and the reports older by their delay:
+        # brought forward at the rate from one cycle's average to the next
+        cycles = (len(self.averages) - 1) * self.dt
+        rate = (average - self.averages[0]) / cycles if cycles > 0 else 0.0
+        self.now = average + rate * (self.period_s / 2 + obs.t - obs.sampled)
+        return self.now
 
 
 class Steering:
@@ -146,7 +151,7 @@ class Steering:
         self.bias = math.radians(TURN_BIAS_DEG[gait.rolls])
         self._open = GaitController(gait, mapping)
         self.position = np.zeros(2)
-        self.estimate = self.u = self._integral = 0.0
+        self.estimate = self.u = self._integral = self._t = 0.0
         self.trace: list[tuple[float, float, float, float]] = []  # t, heading, x, y
         self._recent: deque = deque()
         self._done = False
@@ -171,14 +176,20 @@ class Steering:
         return self._done
 
     def travel_deg(self) -> float:
-        """The estimated direction of travel (start frame)."""
-        offset = self.cal.travel(self._u_mean()) if self.cal is not None else 0.0
-        return self.estimate + offset
+        """The estimated direction of travel (start frame). The calibrated travel angle is a
+        steady gait's: it comes in over the ramp and the first cycle (the cycle's average
+        of the heading takes in the gait's offsets only as they ramp)."""
+        if self.cal is None:
+            return self.estimate
+        g = self.gait
+        grown = min(1.0, self._t / (g.ramp_s + g.period)) if g.ramp_s + g.period > 0 else 1.0
+        return self.estimate + grown * self.cal.travel(self._u_mean())
 
     def _u_mean(self) -> float:
         return float(np.mean(self._recent)) if self._recent else 0.0
 
     def act(self, obs: Observation) -> np.ndarray:
+        self._t = obs.t
         self.estimate = self._heading.update(obs)
         ramp = min(1.0, obs.t / self.gait.ramp_s) if self.gait.ramp_s > 0 else 1.0
         if self.fixed is not None:

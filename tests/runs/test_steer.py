@@ -1,0 +1,120 @@
+"""Closed-loop walks: heading hold, a goal, and a controller that hears only the reports."""
+
+import gc
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from conro_mj.control.gait import run_controller
+from conro_mj.control.steering import Steering
+from conro_mj.physics.sim import Sim
+from conro_mj.robot import shapes
+from conro_mj.runs import pipeline, steer
+from conro_mj.sense.observe import Observer
+from tests.truth import hidden_truth
+
+
+@pytest.fixture(scope="module")
+def quadruped_calibration():
+    """The quadruped's gait measured on the bench (friction 0.3): nine 8 s runs."""
+    asm = shapes.quadruped()
+    sensed = pipeline.sense(asm)
+    found = pipeline.discover_links(sensed)
+    gait, mapping, _ = pipeline.choose_gait(found, pipeline.identify(found))
+    lateral = steer.sides(found, gait, mapping, sensed.down)
+    return steer.bench_calibration(asm, gait, mapping, lateral)
+
+
+def test_the_quadruped_can_turn_both_ways(quadruped_calibration):
+    lo, hi = quadruped_calibration.turn_range_dps
+    assert lo < -5.0 and hi > 5.0  # measured: -24.6 and 15.8 deg/s (mujoco 4.1.0)
+
+
+def test_a_heading_is_held_where_the_open_loop_gait_does_not_go(quadruped_calibration):
+    run = steer.steer(shapes.quadruped(), 30.0, heading_deg=30.0, seed=1,
+                      calibration=quadruped_calibration)
+    off = steer.wrap_deg(run.steering.final_heading_deg - 30.0)
+    assert abs(off) < 5.0, off
+    assert run.walk.distance_m > 2.0 and not run.walk.tipped  # (along the 30 deg heading)
+    loose = pipeline.walk(shapes.quadruped(), 30.0, seed=1).walk  # no steering
+    d, h = loose.com_path[-1, :2] - loose.com_path[0, :2], loose.heading[:2]
+    went = math.degrees(math.atan2(h[0] * d[1] - h[1] * d[0], h @ d))
+    assert abs(steer.wrap_deg(went - 30.0)) > 10.0  # the gait alone goes elsewhere
+
+
+def test_a_goal_is_reached_and_reported(quadruped_calibration):
+    run = steer.steer(shapes.quadruped(), 60.0, goal=(1.5, 0.4), seed=2,
+                      calibration=quadruped_calibration)
+    st = run.steering
+    assert st.reached and st.goal_error_m < 0.15, st.goal_error_m
+    assert run.walk.seconds < 30.0  # it stopped there
+    out = run.to_json()
+    assert out["goal_error_m"] == round(st.goal_error_m, 4) and out["reached"] is True
+    assert out["path_length_m"] >= math.hypot(1.5, 0.4) - 0.15
+
+
+def test_a_goal_out_of_reach_reports_how_far_it_got(quadruped_calibration):
+    run = steer.steer(shapes.quadruped(), 3.0, goal=(5.0, 0.0), seed=2,
+                      calibration=quadruped_calibration)
+    assert not run.steering.reached and run.walk.seconds == pytest.approx(3.0)
+    assert 4.0 < run.steering.goal_error_m < 5.0
+
+
+class Taped:
+    """Steering with every observation and action kept (a tap on the wire)."""
+
+    def __init__(self, inner):
+        self.inner, self.tape = inner, []
+
+    def start(self, obs):
+        self.tape.append(("start", obs))
+        self.inner.start(obs)
+
+    def act(self, obs):
+        out = self.inner.act(obs).copy()
+        self.tape.append((obs, out))
+        return out
+
+    @property
+    def done(self):
+        return self.inner.done
+
+
+def _reachable(root, limit=20000):
+    seen, todo, out = set(), [root], []
+    while todo and len(seen) < limit:
+        x = todo.pop()
+        if id(x) in seen or isinstance(x, type):
+            continue
+        seen.add(id(x))
+        out.append(x)
+        todo.extend(gc.get_referents(x))
+    return out
+
+
+def test_the_steering_hears_only_the_reports(quadruped_calibration):
+    """Its actions are a function of the observations alone (replayed away from any
+    simulation they repeat exactly), it holds nothing of the simulation, and it runs with
+    the plan, layout, power and latches hidden."""
+    sensed = pipeline.sense(shapes.quadruped(), seed=4)
+    found = pipeline.discover_links(sensed)
+    gait, mapping, _ = pipeline.choose_gait(found, pipeline.identify(found))
+    lateral = steer.sides(found, gait, mapping, sensed.down)
+    make = lambda: Steering(gait, mapping, quadruped_calibration, heading_deg=-40.0,  # noqa: E731
+                            sides=lateral)
+    taped = Taped(make())
+    ref = next(m for m, r in mapping.items() if r == gait.heading_role)
+    with hidden_truth():
+        run_controller(sensed.sim, taped, Observer(sensed.sim, list(mapping), seed=4),
+                       mapping, 6.0, (ref, gait.heading_deg, False))
+    held = _reachable(taped.inner)
+    assert not any(isinstance(x, (Sim, mujoco.MjData, mujoco.MjModel)) for x in held)
+    replay = make()
+    for obs, action in taped.tape:
+        if obs == "start":
+            replay.start(action)
+        else:
+            assert np.array_equal(replay.act(obs), action)
+    assert len(taped.tape) == 301 and abs(replay.u) > 0  # (it was steering, not idle)
