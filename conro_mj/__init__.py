@@ -1,7 +1,8 @@
 """conro_mj: a physics-simulated testbed for Conro modular robots.
 
 The pipeline, top to bottom: `load_assembly` -> `build_model` -> `Sim` -> IR links ->
-`discover` -> `identify` -> `walk` (gait through the identified mapping).
+`discover` -> `identify` -> `walk` (gait through the identified mapping, or a controller
+on the modules' reports); `steer` walks it closed loop to a heading or a goal.
 """
 
 import os
@@ -13,11 +14,13 @@ from conro_mj.physics.sim import PhysicsDiverged, Sim  # noqa: E402
 from conro_mj.robot.assembly import Assembly, AssemblyError, load_assembly  # noqa: E402
 from conro_mj.robot.model import Robot, build_model  # noqa: E402
 from conro_mj.runs.pipeline import discover, identify, sense, walk  # noqa: E402
+from conro_mj.runs.steer import steer  # noqa: E402
 from conro_mj.sense.discovery import DiscoveryResult  # noqa: E402
+from conro_mj.sense.observe import Observation  # noqa: E402
 from conro_mj.topology.identification import Identification  # noqa: E402
 
 __all__ = [
-    "Assembly", "AssemblyError", "DiscoveryResult", "Identification", "PhysicsDiverged",
-    "Robot", "Sim", "build_model", "discover", "identify", "load_assembly", "load_catalog",
-    "sense", "walk",
+    "Assembly", "AssemblyError", "DiscoveryResult", "Identification", "Observation",
+    "PhysicsDiverged", "Robot", "Sim", "build_model", "discover", "identify", "load_assembly",
+    "load_catalog", "sense", "steer", "walk",
 ]

@@ -169,3 +169,23 @@ def test_walk_prints_the_runs_json_or_its_summary_lines(monkeypatch, capsys):
     assert json.loads(capsys.readouterr().out) == run.to_json()
     assert cli.main(["walk", "snake6", "--no-record"]) == 0
     assert capsys.readouterr().out.splitlines() == pipeline.summary_lines(run)
+
+
+def test_walk_to_refuses_bad_goals_with_one_line(tmp_path):
+    for args, says in [(["--to", "a", "1"], "argument --to: not a number: 'a'"),
+                       (["--to", "1"], "argument --to: expected 2 arguments"),
+                       (["--to", "nan", "1"], "must be a finite number"),
+                       (["--to", "1", "1", "--heading", "10"], "exclude each other")]:
+        r = subprocess.run([sys.executable, "-m", "conro_mj.cli", "walk", "quadruped",
+                            "--no-record", *args], capture_output=True, text=True, cwd=ROOT)
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: ") and says in lines[0], lines
+
+
+def test_walk_to_an_unknown_shape_with_catalog_only_exits_3(tmp_path, capsys):
+    shapes.snake(5).save(tmp_path / "s5.json")
+    code = cli.main(["walk", "--assembly", str(tmp_path / "s5.json"), "--catalog-only",
+                     "--to", "1", "0", "--no-record", "--json"])
+    assert code == 3
+    assert json.loads(capsys.readouterr().out)["identified"] is None

@@ -310,7 +310,8 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
          ir_period_s: float = IR_PERIOD_S, progress: bool = False, *, seed=None,
          gait_source: str = "auto", synth_params=None,
          transform: Callable[[Gait], Gait] | None = None,
-         friction: float | None = None, steer=None, calibration=None) -> Walked:
+         friction: float | None = None, steer=None, calibration=None,
+         controller=None) -> Walked:
     """Discover and identify the robot, then run a gait through the mapping: the identified
     entry's, or one synthesized from the discovered structure (see choose_gait). With
     gait_source="catalog" an unknown robot comes back with walk=None; a robot without a
@@ -323,7 +324,10 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     (e.g. a sweep's scaling) before it runs; `friction` is the floor's sliding friction
     (None: module.FLOOR_FRICTION). `steer` (a runs.steer.Command) runs the gait closed loop
     instead, held to a heading or walked to a goal, after a bench calibration (or with the
-    given `calibration`); the result's `steering` says how it went.
+    given `calibration`); the result's `steering` says how it went. `controller` (anything
+    with the control/controller.py interface) drives the identified robot's modules
+    instead of its gait, on their sensor reports; the gait still sets the heading the run
+    is measured along.
 
     Args:
         assembly: the robot (it needs a host cable).
@@ -364,8 +368,18 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
             bar.update(round(t - bar.n, 1))
 
     steered = None
+    if steer is not None and controller is not None:
+        raise InputError("a walk is steered or driven by a controller, not both")
     try:
-        if steer is None:
+        if controller is not None:
+            from conro_mj.control.gait import run_controller
+            from conro_mj.sense.observe import Observer
+
+            ref = next(m for m, r in mapping.items() if r == gait.heading_role)
+            observer = Observer(sensed.sim, list(mapping), seed=0 if seed is None else seed)
+            result = run_controller(sensed.sim, controller, observer, mapping, seconds,
+                                    (ref, gait.heading_deg, gait.rolls), on_control=control)
+        elif steer is None:
             result = run_gait(sensed.sim, gait, mapping, seconds, on_control=control)
         else:
             from conro_mj.runs import steer as closed_loop

@@ -5,8 +5,8 @@ import pytest
 
 from conro_mj.control.controller import Controller, GaitController
 from conro_mj.control.gait import run_controller, run_gait
-from conro_mj.runs import pipeline
 from conro_mj.robot import shapes
+from conro_mj.runs import pipeline
 from conro_mj.sense.observe import Observer
 
 
