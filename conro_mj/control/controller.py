@@ -51,13 +51,13 @@ class GaitController:
         self._omega = 2 * np.pi / self.gait.period
 
     def act(self, obs: Observation) -> np.ndarray:
-        ramp, offset, swing = self.parts(obs.t)
+        ramp, offset, swing = self.parts(obs)
         return ramp * (offset + swing)
 
-    def parts(self, t: float) -> tuple[float, np.ndarray, np.ndarray]:
-        """(ramp, offsets, the waves' swing about them) at gait time t: targets are
-        ramp * (offsets + swing), (n, 2) each (a steering layer reshapes the parts)."""
-        g = self.gait
+    def parts(self, obs: Observation) -> tuple[float, np.ndarray, np.ndarray]:
+        """(ramp, offsets, the waves' swing about them) at the observation's time: targets
+        are ramp * (offsets + swing), (n, 2) each (a steering layer reshapes the parts)."""
+        g, t = self.gait, obs.t
         ramp = min(1.0, t / g.ramp_s) if g.ramp_s > 0 else 1.0
         return ramp, self._off, self._amp * np.sin(self._omega * t + self._phase)
 

@@ -136,12 +136,14 @@ class Steering:
     Two modulations turn it, mixed by the calibration: a yaw bias on every module, and a
     swing larger on one side than the other (`sides`: module -> its offset to the left of
     the centre line, m, from the structure; None: no side modulation). `turn` and `mix` fix
-    the command instead (calibration runs)."""
+    the command instead (calibration runs). `base` is the controller steered (anything with
+    GaitController's `parts`, such as a RingRoller); None: the gait, open loop."""
 
     def __init__(self, gait: Gait, mapping: dict[int, str], calibration: Calibration | None,
                  heading_deg: float = 0.0, goal: tuple[float, float] | None = None,
                  turn: float | None = None, dt: float = 0.02,
-                 sides: dict[int, float] | None = None, mix: tuple[float, float] | None = None):
+                 sides: dict[int, float] | None = None, mix: tuple[float, float] | None = None,
+                 base=None):
         if calibration is None and turn is None:
             raise ValueError("steering needs a calibration (or a fixed turn command)")
         self.gait, self.mapping, self.cal = gait, mapping, calibration
@@ -149,7 +151,7 @@ class Steering:
         self.mix = mix if mix is not None else (calibration.mix if calibration else (1.0, 0.0))
         self.heading_deg, self.goal, self.fixed, self.dt = heading_deg, goal, turn, dt
         self.bias = math.radians(TURN_BIAS_DEG[gait.rolls])
-        self._open = GaitController(gait, mapping)
+        self._open = GaitController(gait, mapping) if base is None else base
         self.position = np.zeros(2)
         self.estimate = self.u = self._integral = self._t = 0.0
         self.trace: list[tuple[float, float, float, float]] = []  # t, heading, x, y
@@ -197,7 +199,7 @@ class Steering:
         else:
             self.u = self._command(ramp)
         self._recent.append(self.u)
-        _, offset, swing = self._open.parts(obs.t)
+        _, offset, swing = self._open.parts(obs)
         yaw_u, side_u = self.mix[0] * self.u, self.mix[1] * self.u
         scale = np.maximum(0.0, 1.0 + SIDE_GAIN * side_u * self._side)
         targets = ramp * (offset + swing * scale)
@@ -229,17 +231,20 @@ class Steering:
 
 
 def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list]], gait: Gait,
-              mapping: dict[int, str], sides: dict[int, float] | None = None) -> Calibration:
+              mapping: dict[int, str], sides: dict[int, float] | None = None,
+              base: Callable[[], object] | None = None) -> Calibration:
     """Measure a gait's Calibration on a test floor, as one measures a robot with a tape:
     `run(steering)` drives a fresh copy of the robot with the steering controller for
     CALIBRATION_S and returns (times, start-frame centre-of-mass path (k, 2), the
     controller's trace). Commands +-1 on each modulation alone, then COMMANDS on their mix
     (each weighted by how much it turned, signed so they add); the turn rates come from the
-    robot's own heading estimate, the speed and travel angle from the path."""
+    robot's own heading estimate, the speed and travel angle from the path. `base` makes
+    the controller steered in each run (None: the gait, open loop)."""
     skip = gait.ramp_s + gait.period
 
     def one(u: float, mix: tuple[float, float]):
-        s = Steering(gait, mapping, None, turn=u, sides=sides, mix=mix)
+        s = Steering(gait, mapping, None, turn=u, sides=sides, mix=mix,
+                     base=None if base is None else base())
         times, path, trace = run(s)
         tr = np.array(trace)
         keep = tr[:, 0] >= skip

@@ -33,9 +33,9 @@ from conro_mj.topology import identification as ident
 
 __all__ = [
     "GAIT_SOURCES", "IR_PERIOD_S", "SETTLE_S", "START_JITTER_DEG", "Sensed",
-    "WALK_DISCOVERY_KEYS", "Walked", "choose_gait", "discover", "discover_links", "identify",
-    "perturb_start", "require_host", "robot_extent", "robot_length", "sense", "summary_lines",
-    "walk",
+    "WALK_DISCOVERY_KEYS", "Walked", "base_controller", "choose_gait", "discover",
+    "discover_links", "identify", "perturb_start", "require_host", "robot_extent",
+    "robot_length", "sense", "summary_lines", "walk",
 ]
 
 SETTLE_S = 1.0  # simulated seconds the robot lies still before sensing
@@ -371,6 +371,8 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     if steer is not None and controller is not None:
         raise InputError("a walk is steered or driven by a controller, not both")
     try:
+        if controller is None and steer is None:
+            controller = base_controller(gait, mapping, source)
         if controller is not None:
             from conro_mj.control.gait import run_controller
             from conro_mj.sense.observe import Observer
@@ -387,7 +389,7 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
             result, steered = closed_loop.run(
                 sensed, found, gait, mapping, seconds, steer, assembly,
                 calibration=calibration, friction=friction, settle_s=settle_s, seed=seed,
-                on_control=control)
+                on_control=control, source=source)
         if bar is not None:
             bar.update(bar.total - bar.n)  # the last half second; not on an error
     finally:
@@ -395,6 +397,17 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
             bar.close()
     return Walked(found, who, result, result.robot_length_m, sensed, gait, mapping, source,
                   steering=steered)
+
+
+def base_controller(gait: Gait, mapping: dict[int, str], source: str | None):
+    """The closed-loop controller a walk uses in place of the open-loop gait, or None: a
+    synthesized ring rolls by its modules' attitudes (control/rolling.py); catalog gaits,
+    loop6's and loop8's included, run as written."""
+    if source == "synthesized" and gait.rolls:
+        from conro_mj.control.rolling import roller_for
+
+        return roller_for(gait, mapping)
+    return None
 
 
 def _progress_bar(seconds: float, name: str):

@@ -158,28 +158,32 @@ def _heading_unit(w: WalkResult, measure_deg: float) -> np.ndarray:
 
 
 def bench_calibration(assembly, gait: Gait, mapping: dict[int, str], lateral,
-                      friction: float | None = None, settle_s: float = pipeline.SETTLE_S
-                      ) -> Calibration:
-    """The gait's Calibration, measured on unperturbed copies of the robot on the floor."""
+                      friction: float | None = None, settle_s: float = pipeline.SETTLE_S,
+                      source: str = "catalog") -> Calibration:
+    """The gait's Calibration, measured on unperturbed copies of the robot on the floor
+    (`source`: the gait's, which decides the controller steered, pipeline.base_controller)."""
     def bench(s: Steering):
         copy = pipeline.sense(assembly, settle_s, None, friction)
         w = _drive(copy, gait, mapping, s, calibration_seconds(gait), 0.0, 0)
         return w.times, start_frame(w, w.heading[:2]), s.trace
 
-    return calibrate(bench, gait, mapping, lateral)
+    return calibrate(bench, gait, mapping, lateral,
+                     lambda: pipeline.base_controller(gait, mapping, source))
 
 
 def run(sensed: pipeline.Sensed, found, gait: Gait, mapping: dict[int, str], seconds: float,
         command: Command, assembly, *, calibration: Calibration | None = None,
         friction: float | None = None, settle_s: float = pipeline.SETTLE_S, seed=None,
-        on_control=None) -> tuple[WalkResult, Steered]:
+        on_control=None, source: str = "catalog") -> tuple[WalkResult, Steered]:
     """The closed-loop walk of an identified robot (pipeline.walk with a `steer` command):
     calibrate (unless given), then drive the steering controller for at most `seconds`."""
     lateral = sides(found, gait, mapping, sensed.down)
     if calibration is None:
-        calibration = bench_calibration(assembly, gait, mapping, lateral, friction, settle_s)
+        calibration = bench_calibration(assembly, gait, mapping, lateral, friction, settle_s,
+                                        source)
     steering = Steering(gait, mapping, calibration, heading_deg=command.heading_deg,
-                        goal=command.goal, sides=lateral)
+                        goal=command.goal, sides=lateral,
+                        base=pipeline.base_controller(gait, mapping, source))
     ref = next(m for m, r in mapping.items() if r == gait.heading_role)
     observer = Observer(sensed.sim, list(mapping), seed=0 if seed is None else seed)
     steering.dt = observer.period

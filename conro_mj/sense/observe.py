@@ -27,6 +27,9 @@ class Observation:
 
     Rows follow `modules`; columns of `angles` and `speeds` follow module.JOINTS.
     `sampled` is the gait time the reports were taken at (t less the report delay).
+    `own_attitude` is each module's attitude as its own firmware has it, without the cable's
+    delay: a controller that runs in the modules (control/rolling.py) uses row i for
+    module i's joints only.
     """
 
     t: float
@@ -37,6 +40,7 @@ class Observation:
     gyro: np.ndarray  # (n, 3) rad/s, module frame
     accel: np.ndarray  # (n, 3) m/s^2, specific force in the module frame
     attitude: np.ndarray  # (n, 3, 3) module frame -> the sensor's level frame (yaw drifts)
+    own_attitude: np.ndarray  # (n, 3, 3) the same, now: what each module reads of its own
 
 
 def report_delay(n_modules: int, period: float = mod.IMU_PERIOD) -> int:
@@ -76,4 +80,4 @@ class Observer:
             self._queue.popleft()
         sampled, angles, speeds, g, a, r = self._queue[0]
         return Observation(sample[0], sampled, self.modules, angles.copy(), speeds.copy(), g, a,
-                           r)
+                           r, attitude)
