@@ -23,6 +23,7 @@ import numpy as np
 
 from conro_mj.control.controller import GaitController
 from conro_mj.control.gait import Gait
+from conro_mj.robot import module as mod
 from conro_mj.sense.observe import Observation
 
 __all__ = [
@@ -172,6 +173,7 @@ class Steering:
             y = np.array([self.sides.get(m, 0.0) for m in obs.modules])
             side = np.where(np.abs(y) >= SIDE_MIN_M, np.sign(y), 0.0)
         self._side = side[:, None]
+        self._radius = len(obs.modules) * mod.LENGTH / (2 * math.pi)  # a rolling ring's
 
     @property
     def done(self) -> bool:
@@ -191,7 +193,7 @@ class Steering:
         return float(np.mean(self._recent)) if self._recent else 0.0
 
     def act(self, obs: Observation) -> np.ndarray:
-        self._t = obs.t
+        self._t, self._obs = obs.t, obs
         self.estimate = self._heading.update(obs)
         ramp = min(1.0, obs.t / self.gait.ramp_s) if self.gait.ramp_s > 0 else 1.0
         if self.fixed is not None:
@@ -211,6 +213,9 @@ class Steering:
         cal, dt = self.cal, self.dt
         theta = self.travel_deg()
         speed = cal.speed(self._u_mean())
+        if self.gait.rolls:  # a wheel's odometry: how fast the ring turns over, times its
+            # radius; rolling along y x up turns it about +y (no slip at the floor)
+            speed = float(np.mean(self._obs.gyro[:, 1])) * self._radius
         self.position += ramp * speed * dt * np.array([math.cos(math.radians(theta)),
                                                        math.sin(math.radians(theta))])
         want = self.heading_deg
@@ -222,12 +227,29 @@ class Steering:
             if near < GOAL_RADIUS_M or (near < PASS_RADIUS_M
                                         and abs(wrap_deg(want - theta)) > 90.0):
                 self._done = True
+            if self._inside_turn(to, wrap_deg(want - theta), theta):
+                want = theta  # straight on until the goal is out of the tightest circle
         err = wrap_deg(want - theta)
         want_rate = err / HEADING_TAU_S + self._integral
         lo, hi = cal.turn_range_dps
         if lo < want_rate < hi:  # no wind-up while the command saturates
             self._integral += err / (HEADING_TAU_S * INTEGRAL_TAU_S) * dt
         return cal.command_for(want_rate)
+
+
+    def _inside_turn(self, to: np.ndarray, err: float, theta: float) -> bool:
+        """Whether the goal lies inside the tightest circle the robot can turn on towards
+        it (radius: the calibrated speed over the fastest rate that way), so that turning
+        at once would orbit it."""
+        lo, hi = self.cal.turn_range_dps
+        rate = hi if err > 0 else lo
+        if rate * err <= 0 or abs(rate) < 1e-6:
+            return False
+        u = self.cal.command_for(rate)
+        radius = self.cal.speed(u) / math.radians(abs(rate))
+        a = math.radians(theta + (90.0 if err > 0 else -90.0))
+        centre = radius * np.array([math.cos(a), math.sin(a)])  # from the robot
+        return float(np.hypot(*(to - centre))) < radius
 
 
 def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list]], gait: Gait,
