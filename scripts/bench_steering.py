@@ -14,6 +14,9 @@ Sections:
             under a quarter of its straight speed)
   goals     every catalog robot to a goal 2 m away in each of 8 directions, 120 s, friction
             0.3 (target: within 0.15 m)
+  rings     rings of 4-12 modules rolled by RingRoller (control/rolling.py), 5 perturbed
+            starts, 20 s, friction 0.3 (target: at least 3 diameters forwards, none tipped);
+            6 and 8 chose its amplitude and phase, the other sizes are held out
   trees     held-out trees of 5-7 modules (a seeded sample, not the ones defaults were chosen
             on) that move zero-shot (their own length in 20 s, upright): each to a goal 1 m
             away in a seeded direction, 120 s (target: at least 70% within 0.15 m)
@@ -148,11 +151,27 @@ def trees(per_size, sizes=(5, 6, 7), seed=7):
     print(f"all: {reached} of {tried} ({reached / max(tried, 1):.0%})")
 
 
+def rings(sizes, seeds, seconds=20.0):
+    from conro_mj.control.rolling import RingRoller
+    from conro_mj.robot import module as mod
+
+    print(f"\n## Rings rolled by feedback: {len(seeds)} perturbed starts, {seconds:g} s, "
+          f"friction 0.3 (target: at least 3 diameters forwards, none tipped)")
+    print(f"{'modules':>7} {'diameters':>17} {'m/s':>5} {'tipped':>6} {'physical':>8}")
+    for n in sizes:
+        runs = [pipeline.walk(shapes.loop(n), seconds, seed=s, controller=RingRoller(n)).walk
+                for s in seeds]
+        d = [w.distance_m / (n * mod.LENGTH / math.pi) for w in runs]
+        speed = sum(w.speed_mps for w in runs) / len(runs)
+        print(f"{n:>7} {min(d):>8.1f}-{max(d):<8.1f} {speed:>5.2f} "
+              f"{sum(w.tipped for w in runs):>6} {sum(w.validity.physical for w in runs):>5}/"
+              f"{len(runs)}", flush=True)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--only", nargs="+", default=["heading", "chains", "turning", "goals",
-                                                 "trees"],
-                   choices=["heading", "chains", "turning", "goals", "trees"])
+    sections = ["heading", "chains", "turning", "goals", "rings", "trees"]
+    p.add_argument("--only", nargs="+", default=sections, choices=sections)
     p.add_argument("--quick", action="store_true")
     args = p.parse_args()
     print(f"mujoco {mujoco.__version__}")
@@ -171,6 +190,8 @@ def main() -> None:
     if "goals" in args.only:
         goals(robots, [0, 90, 180, 270] if args.quick else [45 * k for k in range(8)], 2.0,
               120.0)
+    if "rings" in args.only:
+        rings(range(4, 13), seeds[:2] if args.quick else seeds[:5])
     if "trees" in args.only:
         trees(4 if args.quick else 12)
 

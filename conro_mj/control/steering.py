@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -58,13 +58,15 @@ class Calibration:
     speed along the path (m/s) and the travel direction less the heading estimate (deg).
     Between commands the figures are interpolated; the response need not be linear, nor
     even monotonic or the same both ways (a chain may turn one way far more than the other).
-    `mix` weighs the yaw bias and the side swing in a command."""
+    `mix` weighs the yaw bias and the side swing in a command; `limits` are the commands
+    ever sent: the widest range about 0 none of whose bench runs tipped the robot over."""
 
     commands: tuple[float, ...]
     rates_dps: tuple[float, ...]
     speeds_mps: tuple[float, ...]
     travel_deg: tuple[float, ...]
     mix: tuple[float, float] = (1.0, 0.0)
+    limits: tuple[float, float] = (-1.0, 1.0)
 
     def rate(self, u):
         return np.interp(u, self.commands, self.rates_dps)
@@ -75,22 +77,30 @@ class Calibration:
     def travel(self, u: float) -> float:
         return float(np.interp(u, self.commands, self.travel_deg))
 
+    def _grid(self) -> np.ndarray:
+        lo, hi = self.limits
+        return _GRID[(_GRID >= lo - 1e-9) & (_GRID <= hi + 1e-9)]
+
     def command_for(self, rate_dps: float) -> float:
-        """The command whose heading rate is nearest `rate_dps` (the smallest such)."""
-        miss = np.abs(self.rate(_GRID) - rate_dps) + 1e-3 * np.abs(_GRID)
-        return float(_GRID[int(np.argmin(miss))])
+        """The command within `limits` whose heading rate is nearest `rate_dps` (the
+        smallest such)."""
+        grid = self._grid()
+        miss = np.abs(self.rate(grid) - rate_dps) + 1e-3 * np.abs(grid)
+        return float(grid[int(np.argmin(miss))])
 
     @property
     def turn_range_dps(self) -> tuple[float, float]:
-        """The slowest and fastest heading rates a command gives (deg/s, ccw positive)."""
-        return float(min(self.rates_dps)), float(max(self.rates_dps))
+        """The slowest and fastest heading rates a command within `limits` gives (deg/s,
+        counter-clockwise positive)."""
+        rates = self.rate(self._grid())
+        return float(rates.min()), float(rates.max())
 
     def to_json(self) -> dict:
         return {"commands": list(self.commands),
                 "rates_dps": [round(x, 3) for x in self.rates_dps],
                 "speeds_mps": [round(x, 4) for x in self.speeds_mps],
                 "travel_deg": [round(x, 2) for x in self.travel_deg],
-                "mix": [round(x, 4) for x in self.mix]}
+                "mix": [round(x, 4) for x in self.mix], "limits": list(self.limits)}
 
 
 class HeadingEstimate:
@@ -138,7 +148,8 @@ class Steering:
     swing larger on one side than the other (`sides`: module -> its offset to the left of
     the centre line, m, from the structure; None: no side modulation). `turn` and `mix` fix
     the command instead (calibration runs). `base` is the controller steered (anything with
-    GaitController's `parts`, such as a RingRoller); None: the gait, open loop."""
+    GaitController's `parts`, such as a RingRoller); None: the gait, open loop. `dt` is the
+    control period the observations come at (Observer.period)."""
 
     def __init__(self, gait: Gait, mapping: dict[int, str], calibration: Calibration | None,
                  heading_deg: float = 0.0, goal: tuple[float, float] | None = None,
@@ -236,7 +247,6 @@ class Steering:
             self._integral += err / (HEADING_TAU_S * INTEGRAL_TAU_S) * dt
         return cal.command_for(want_rate)
 
-
     def _inside_turn(self, to: np.ndarray, err: float, theta: float) -> bool:
         """Whether the goal lies inside the tightest circle the robot can turn on towards
         it (radius: the calibrated speed over the fastest rate that way), so that turning
@@ -252,22 +262,22 @@ class Steering:
         return float(np.hypot(*(to - centre))) < radius
 
 
-def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list]], gait: Gait,
+def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool]], gait: Gait,
               mapping: dict[int, str], sides: dict[int, float] | None = None,
               base: Callable[[], object] | None = None) -> Calibration:
     """Measure a gait's Calibration on a test floor, as one measures a robot with a tape:
     `run(steering)` drives a fresh copy of the robot with the steering controller for
     CALIBRATION_S and returns (times, start-frame centre-of-mass path (k, 2), the
-    controller's trace). Commands +-1 on each modulation alone, then COMMANDS on their mix
-    (each weighted by how much it turned, signed so they add); the turn rates come from the
-    robot's own heading estimate, the speed and travel angle from the path. `base` makes
-    the controller steered in each run (None: the gait, open loop)."""
+    controller's trace, whether it tipped over). Commands +-1 on each modulation alone, then
+    COMMANDS on their mix (each weighted by how much it turned, signed so they add); the
+    turn rates come from the robot's own heading estimate, the speed and travel angle from
+    the path. `base` makes the controller steered in each run (None: the gait, open loop)."""
     skip = gait.ramp_s + gait.period
 
     def one(u: float, mix: tuple[float, float]):
         s = Steering(gait, mapping, None, turn=u, sides=sides, mix=mix,
                      base=None if base is None else base())
-        times, path, trace = run(s)
+        times, path, trace, tipped = run(s)
         tr = np.array(trace)
         keep = tr[:, 0] >= skip
         rate = float(np.polyfit(tr[keep, 0], tr[keep, 1], 1)[0]) if keep.sum() > 2 else 0.0
@@ -282,7 +292,7 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list]], ga
         weight = np.hypot(seg[:, 0], seg[:, 1])
         offset = math.degrees(math.atan2(float(np.sum(weight * np.sin(travel))),
                                          float(np.sum(weight * np.cos(travel)))))
-        return rate, speed, offset
+        return rate, speed, offset, tipped
 
     def gain(mix):
         return (one(1.0, mix)[0] - one(-1.0, mix)[0]) / 2
@@ -292,8 +302,22 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list]], ga
     top = max(abs(g_yaw), abs(g_side), 1e-9)
     mix = (math.copysign(abs(g_yaw) / top, g_yaw), math.copysign(abs(g_side) / top, g_side))
     rows = [one(u, mix) for u in COMMANDS]
-    rates, speeds, travel = zip(*rows, strict=True)
-    return Calibration(COMMANDS, rates, speeds, _unwrapped(travel), mix)
+    rates, speeds, travel, tipped = zip(*rows, strict=True)
+    return Calibration(COMMANDS, rates, speeds, _unwrapped(travel), mix,
+                       _untipped(COMMANDS, tipped))
+
+
+def _untipped(commands, tipped) -> tuple[float, float]:
+    """The widest range of commands about 0 whose bench runs all stayed upright."""
+    zero = commands.index(0.0)
+    if tipped[zero]:
+        return (0.0, 0.0)
+    lo = hi = zero
+    while lo > 0 and not tipped[lo - 1]:
+        lo -= 1
+    while hi < len(commands) - 1 and not tipped[hi + 1]:
+        hi += 1
+    return (commands[lo], commands[hi])
 
 
 def _unwrapped(degrees) -> tuple[float, ...]:
@@ -302,8 +326,3 @@ def _unwrapped(degrees) -> tuple[float, ...]:
     for a in degrees[1:]:
         out.append(out[-1] + wrap_deg(float(a) - out[-1]))
     return tuple(out)
-
-
-def with_heading(gait: Gait, deg: float) -> Gait:
-    """The gait with its declared heading turned by `deg` (the measurement's direction)."""
-    return replace(gait, heading_deg=gait.heading_deg + deg)

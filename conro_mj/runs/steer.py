@@ -165,7 +165,7 @@ def bench_calibration(assembly, gait: Gait, mapping: dict[int, str], lateral,
     def bench(s: Steering):
         copy = pipeline.sense(assembly, settle_s, None, friction)
         w = _drive(copy, gait, mapping, s, calibration_seconds(gait), 0.0, 0)
-        return w.times, start_frame(w, w.heading[:2]), s.trace
+        return w.times, start_frame(w, w.heading[:2]), s.trace, w.tipped
 
     return calibrate(bench, gait, mapping, lateral,
                      lambda: pipeline.base_controller(gait, mapping, source))
