@@ -24,7 +24,7 @@ from conro_mj.errors import InputError
 from conro_mj.paths import VIDEO_SUFFIXES, check_output, write_files
 from conro_mj.physics.sim import PhysicsDiverged
 from conro_mj.robot import shapes
-from conro_mj.robot.assembly import Assembly, load_assembly, robots
+from conro_mj.robot.assembly import Assembly, robots
 
 __all__ = [
     "EXIT_BAD_INPUT", "EXIT_DIVERGED", "EXIT_INTERRUPTED", "EXIT_UNKNOWN", "UsageError",
@@ -43,11 +43,9 @@ class UsageError(InputError):
 
 def robot_from_arg(name_or_file: str) -> Assembly:
     """A builder name (quadruped, snake6, ...) or a path to an assembly JSON file."""
-    if name_or_file in shapes.BUILDERS:
-        return shapes.BUILDERS[name_or_file]()
-    path = Path(name_or_file)
-    if path.suffix.lower() == ".json" or path.exists():
-        return load_assembly(path)
+    robot = shapes.builder_or_file(name_or_file)
+    if robot is not None:
+        return robot
     raise UsageError(
         f"{name_or_file!r} is neither a robot name ({', '.join(shapes.BUILDERS)}) nor a file"
     )

@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import os
 import sys
-from pathlib import Path
 
 import gymnasium as gym
 import mujoco
@@ -27,7 +26,7 @@ from conro_mj.physics.ir import IRSensor
 from conro_mj.physics.sim import PhysicsDiverged
 from conro_mj.robot import module as mod
 from conro_mj.robot import shapes
-from conro_mj.robot.assembly import Assembly, load_assembly
+from conro_mj.robot.assembly import Assembly
 from conro_mj.runs import pipeline
 
 __all__ = ["ENERGY_WEIGHT", "WalkEnv", "resolve_robot"]
@@ -46,10 +45,9 @@ def resolve_robot(robot: str | Assembly, catalog=None) -> Assembly:
     entry = next((e for e in catalog if e.name == robot), None)
     if entry is not None:
         return entry.data.assembly
-    if robot in shapes.BUILDERS:
-        return shapes.BUILDERS[robot]()
-    if str(robot).lower().endswith(".json") or Path(robot).exists():
-        return load_assembly(robot)
+    made = shapes.builder_or_file(robot)
+    if made is not None:
+        return made
     raise InputError(f"{robot!r} is neither a catalog robot, a builder "
                      f"({', '.join(shapes.BUILDERS)}) nor an assembly file")
 

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from conro_mj.robot.assembly import Assembly, Dock, Host, ModuleSpec, validate
 from conro_mj.robot.configuration import BELLY_DOWN
 
-__all__ = ["BUILDERS", "HostSpec", "hexapod", "loop", "quadruped", "snake"]
+__all__ = ["BUILDERS", "HostSpec", "builder_or_file", "hexapod", "loop", "quadruped", "snake"]
 
 HostSpec = tuple[int, int] | None  # (module id, port) or no host
 
@@ -112,3 +112,19 @@ BUILDERS = {
     "loop6": lambda: loop(6),
     "loop8": lambda: loop(8),
 }
+
+
+def builder_or_file(name_or_file) -> Assembly | None:
+    """The robot a builder's name makes (BUILDERS), or the assembly file at that path (one
+    ending in .json, or one that exists); None when it is neither (callers say so in their
+    own words)."""
+    from pathlib import Path
+
+    from conro_mj.robot.assembly import load_assembly
+
+    if name_or_file in BUILDERS:
+        return BUILDERS[name_or_file]()
+    path = Path(name_or_file)
+    if path.suffix.lower() == ".json" or path.exists():
+        return load_assembly(path)
+    return None
