@@ -107,29 +107,38 @@ def digest(path) -> dict[str, dict[str, list]]:
     return out
 
 
-def assert_same_digest(got: dict, want: dict) -> None:
-    """Equal entities, columns, rows and exact leaves; float sums within 1e-9 relative."""
+def assert_same_digest(got: dict, want: dict, floats: bool = True) -> None:
+    """Equal entities, columns, rows and exact leaves; float sums within 1e-9 relative
+    (unless `floats` is False: another MuJoCo's numerics move every float of a run)."""
     assert sorted(got) == sorted(want)
     for entity, cols in want.items():
         assert sorted(got[entity]) == sorted(cols), entity
         for key, (n, sha, total, size) in cols.items():
             g = got[entity][key]
             assert g[:2] == [n, sha], (entity, key, g, (n, sha))
-            assert g[2] == pytest.approx(total, rel=1e-9, abs=1e-9), (entity, key)
-            assert g[3] == pytest.approx(size, rel=1e-9, abs=1e-9), (entity, key)
+            if floats:
+                assert g[2] == pytest.approx(total, rel=1e-9, abs=1e-9), (entity, key)
+                assert g[3] == pytest.approx(size, rel=1e-9, abs=1e-9), (entity, key)
 
 
 def check_digest(path, key: str) -> None:
-    """The digest of the recording at `path` equals the snapshot's entry `key`; with
-    CONRO_RETAKE_DIGEST=1 in the environment, the entry is re-taken from it instead."""
+    """The digest of the recording at `path` equals the snapshot's entry `key`: all of it
+    under the MuJoCo the snapshot was taken with (its "mujoco" entry), all but the float
+    sums under another (a new release moves them; entities, columns, rows and every exact
+    leaf must still agree). With CONRO_RETAKE_DIGEST=1 in the environment, the entry is
+    re-taken instead (every entry must then be re-taken with the same MuJoCo)."""
+    import mujoco
+
     got = digest(path)
+    snapshot = json.loads(DIGEST.read_text()) if DIGEST.exists() else {}
     if os.environ.get("CONRO_RETAKE_DIGEST") == "1":
-        snapshot = json.loads(DIGEST.read_text()) if DIGEST.exists() else {}
         snapshot[key] = got
-        DIGEST.write_text("{\n" + ",\n".join(
+        snapshot["mujoco"] = mujoco.__version__
+        runs = sorted(k for k in snapshot if k != "mujoco")
+        DIGEST.write_text("{\n" + f" \"mujoco\": {json.dumps(snapshot['mujoco'])},\n" + ",\n".join(
             f" {json.dumps(k)}: {{\n" + ",\n".join(
                 f"  {json.dumps(e)}: {json.dumps(cols, sort_keys=True)}"
                 for e, cols in sorted(snapshot[k].items())) + "\n }"
-            for k in sorted(snapshot)) + "\n}\n")
+            for k in runs) + "\n}\n")
         return
-    assert_same_digest(got, json.loads(DIGEST.read_text())[key])
+    assert_same_digest(got, snapshot[key], floats=snapshot.get("mujoco") == mujoco.__version__)
