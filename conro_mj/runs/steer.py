@@ -2,9 +2,10 @@
 a goal with the steering controller (control/steering.py).
 
 The calibration is a test-bench measurement, as a user would make it with a tape on the
-floor: three short runs of an unperturbed copy of the robot (turn commands 0, +1, -1) on the
-run's floor, whose paths are measured. The run itself is closed loop on the modules' reports
-alone; its figures (the final error, the path) are measured afterwards, like every walk's.
+floor: nine 8 s runs of an unperturbed copy of the robot on the run's floor at fixed turn
+commands (control/steering.calibrate), whose paths are measured. The controller gets only
+the numbers. The run itself is closed loop on the modules' reports alone; its figures (the
+final error, the path) are measured afterwards, like every walk's.
 """
 
 from __future__ import annotations
