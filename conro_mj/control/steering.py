@@ -230,6 +230,7 @@ class Steering:
         self.position += ramp * speed * dt * np.array([math.cos(math.radians(theta)),
                                                        math.sin(math.radians(theta))])
         want = self.heading_deg
+        turn = None  # the way to turn to the goal (degrees, + counter-clockwise)
         if self.goal is not None:
             to = np.asarray(self.goal) - self.position
             want = math.degrees(math.atan2(to[1], to[0]))
@@ -238,26 +239,32 @@ class Steering:
             if near < GOAL_RADIUS_M or (near < PASS_RADIUS_M
                                         and abs(wrap_deg(want - theta)) > 90.0):
                 self._done = True
-            if self._inside_turn(to, wrap_deg(want - theta), theta):
-                want = theta  # straight on until the goal is out of the tightest circle
+            turn = self._way_round(to, want, theta)
         err = wrap_deg(want - theta)
-        want_rate = err / HEADING_TAU_S + self._integral
+        want_rate = (err if turn is None else turn) / HEADING_TAU_S + self._integral
         lo, hi = cal.turn_range_dps
         if lo < want_rate < hi:  # no wind-up while the command saturates
             self._integral += err / (HEADING_TAU_S * INTEGRAL_TAU_S) * dt
         return cal.command_for(want_rate)
 
-    def _inside_turn(self, to: np.ndarray, err: float, theta: float) -> bool:
-        """Whether the goal lies inside the tightest circle the robot can turn on towards
-        it (radius: the calibrated speed over the fastest rate that way), so that turning
-        at once would orbit it."""
+    def _way_round(self, to: np.ndarray, want: float, theta: float) -> float:
+        """The turn (degrees, + counter-clockwise) to make towards a goal: the quicker of
+        left and right at the calibrated fastest rates each way, leaving out a way the robot
+        cannot turn and one whose tightest circle holds the goal (turning would orbit it);
+        0 (straight on) when neither will do."""
         lo, hi = self.cal.turn_range_dps
-        rate = hi if err > 0 else lo
-        if rate * err <= 0 or abs(rate) < 1e-6:
-            return False
-        u = self.cal.command_for(rate)
-        radius = self.cal.speed(u) / math.radians(abs(rate))
-        a = math.radians(theta + (90.0 if err > 0 else -90.0))
+        left = (want - theta) % 360.0
+        ways = []
+        for angle, rate in ((left, hi), (left - 360.0, lo)):
+            if rate * angle > 0 and not self._inside(to, rate, theta):
+                ways.append((angle / rate, angle))
+        return min(ways)[1] if ways else 0.0
+
+    def _inside(self, to: np.ndarray, rate: float, theta: float) -> bool:
+        """Whether the goal lies inside the circle the robot turns on at `rate` (deg/s;
+        radius: the calibrated speed there over the rate)."""
+        radius = self.cal.speed(self.cal.command_for(rate)) / math.radians(abs(rate))
+        a = math.radians(theta + (90.0 if rate > 0 else -90.0))
         centre = radius * np.array([math.cos(a), math.sin(a)])  # from the robot
         return float(np.hypot(*(to - centre))) < radius
 
