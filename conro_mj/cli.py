@@ -180,7 +180,10 @@ def cmd_walk(args) -> int:
 
         if args.to is not None and args.heading is not None:
             raise UsageError("--to X Y and --heading DEG exclude each other")
-        options["steer"] = Command(heading_deg=args.heading or 0.0, goal=args.to)
+        try:
+            options["steer"] = Command(heading_deg=args.heading or 0.0, goal=args.to)
+        except InputError as e:
+            raise UsageError(f"--to/--heading: {e}") from None
     recording = None
     if not args.no_record:
         from conro_mj.runs import record

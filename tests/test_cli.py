@@ -189,3 +189,12 @@ def test_walk_to_an_unknown_shape_with_catalog_only_exits_3(tmp_path, capsys):
                      "--to", "1", "0", "--no-record", "--json"])
     assert code == 3
     assert json.loads(capsys.readouterr().out)["identified"] is None
+
+
+def test_walk_to_the_start_or_a_huge_heading_is_refused():
+    for args, says in [(["--to", "0", "0"], "nothing to walk to"),
+                       (["--heading", "1e300"], "a heading is degrees in [-360, 360]")]:
+        r = subprocess.run([sys.executable, "-m", "conro_mj.cli", "walk", "quadruped",
+                            "--no-record", *args], capture_output=True, text=True, cwd=ROOT)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and says in lines[0], r.stderr

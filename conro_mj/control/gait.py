@@ -341,10 +341,16 @@ def run_controller(sim: Sim, controller, observer, mapping: dict[int, str], seco
     for k in range(1, n_controls + 1):
         if k > 1:
             obs = observer.observe()
-        row = np.asarray(controller.act(obs), dtype=float).reshape(-1)
-        if row.shape != acts.shape or not np.isfinite(row).all():
-            raise ValueError(f"a controller returned targets of shape {row.shape} (or not "
-                             f"finite); expected {len(modules)} x {len(mod.JOINTS)} finite")
+        out = np.asarray(controller.act(obs), dtype=float)
+        want = (len(modules), len(mod.JOINTS))
+        if out.shape != want:
+            raise ValueError(f"a controller returned targets of shape {out.shape} at "
+                             f"t = {obs.t:.2f} s; expected {want} (modules x {mod.JOINTS})")
+        if not np.isfinite(out).all():
+            bad = sorted({modules[i] for i in np.argwhere(~np.isfinite(out))[:, 0]})
+            raise ValueError(f"a controller returned targets that are not finite at "
+                             f"t = {obs.t:.2f} s, for modules {bad}")
+        row = out.reshape(-1)
         row = sim.clip_targets(acts, row)
         sim.set_target_array(index, row, clipped=True)
         if on_control is not None:

@@ -3,10 +3,11 @@
 The heading estimate is the robot's turn since the start: every module's yaw from its
 inertial sensor's attitude, relative to its start, averaged over the modules and over one
 gait cycle so the gait's own sway cancels (HeadingEstimate). A turn command u in [-1, 1]
-adds u * bias to every yaw joint's offset, the sign per module from the structure: a module
-lying belly-up (its accelerometer at the start) turns the other way; the modules of a rolling
-ring all one way. How much a command turns the robot, how fast it walks and at what angle to
-its estimate it travels are a gait's `Calibration`.
+mixes two modulations: u * bias added to every yaw joint's offset (a module whose
+accelerometer says it lies belly-up turns the other way; the modules of a rolling ring all
+one way), and one side's swing scaled up and the other's down (the sides from the discovered
+structure). How much a command turns the robot, how fast it walks and at what angle to its
+estimate it travels are a gait's `Calibration`, measured on the bench.
 
 Angles and positions are in the start frame: x along the gait's declared heading when the
 gait starts, y to its left; degrees counter-clockwise.
@@ -212,10 +213,10 @@ class Steering:
         else:
             self.u = self._command(ramp)
         self._recent.append(self.u)
-        _, offset, swing = self._open.parts(obs)
+        base_ramp, offset, swing = self._open.parts(obs)  # the base's own ramp (a ring's: 1)
         yaw_u, side_u = self.mix[0] * self.u, self.mix[1] * self.u
         scale = np.maximum(0.0, 1.0 + SIDE_GAIN * side_u * self._side)
-        targets = ramp * (offset + swing * scale)
+        targets = base_ramp * (offset + swing * scale)
         targets[:, 0] += ramp * yaw_u * self.bias * self._sense
         self.trace.append((obs.t, self.travel_deg(), *self.position))
         return targets

@@ -120,13 +120,15 @@ IMU_PERIOD = SERVO_COMMAND_PERIOD  # s
 IMU_BANDWIDTH_HZ = 20.0
 GYRO_NOISE_DENSITY = math.radians(0.005)  # rad/s/sqrt(Hz)
 GYRO_BIAS_SD = math.radians(0.01)  # rad/s per axis, after the at-rest calibration
-ACCEL_NOISE_DENSITY = 400e-6 * 9.81  # m/s^2/sqrt(Hz)
+ACCEL_NOISE_DENSITY = 400e-6 * 9.80665  # m/s^2/sqrt(Hz): 400 ug, g the standard gravity
+# The rates' noise is that of the 20 Hz bandwidth; the rate itself is sampled, not filtered.
 # The part's own 6-axis fusion (its motion processor) gives the attitude: yaw relative to an
-# arbitrary zero, drifting as the z bias and rate noise integrate (physics/imu.py).
+# arbitrary zero, drifting as the z bias and rate noise integrate (physics/imu.py); its tilt
+# is taken as exact (ASSUMPTION: the fusion holds tilt to a fraction of a degree).
 # A module's sensor report to the host (two joint angles, three rates, three forces and the
-# attitude quaternion, 2 bytes each): what the host hears is as old as the reports of all
-# driven modules take over the host cable at IR_BIT_RATE (sense/observe.py; ASSUMPTION: the
-# cable runs the IR protocol).
+# attitude quaternion, 2 bytes each; the host differences the angles for their rates): what
+# the host hears is as old as the reports of all driven modules take over the host cable at
+# IR_BIT_RATE (sense/observe.py; ASSUMPTION: the cable runs the IR protocol).
 SENSOR_REPORT_BYTES = 24
 
 # --- Contact ----------------------------------------------------------------------------

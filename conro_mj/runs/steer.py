@@ -18,6 +18,7 @@ import numpy as np
 from conro_mj.control.gait import Gait, WalkResult, run_controller
 from conro_mj.control.steering import (
     CALIBRATION_S,
+    GOAL_RADIUS_M,
     Calibration,
     Steering,
     calibrate,
@@ -40,13 +41,27 @@ class Command:
     goal: tuple[float, float] | None = None
 
     def __post_init__(self):
-        if not math.isfinite(self.heading_deg):
-            raise InputError(f"a heading is a finite number of degrees, got {self.heading_deg}")
-        if self.goal is not None:
+        try:
+            heading = float(self.heading_deg)
+        except (TypeError, ValueError):
+            heading = math.nan
+        if not (math.isfinite(heading) and abs(heading) <= 360.0):
+            raise InputError(f"a heading is degrees in [-360, 360], got {self.heading_deg!r}")
+        object.__setattr__(self, "heading_deg", heading)
+        if self.goal is None:
+            return
+        try:
             goal = tuple(float(x) for x in self.goal)
-            if len(goal) != 2 or not all(math.isfinite(x) for x in goal):
-                raise InputError(f"a goal is two finite numbers (x y in m), got {self.goal}")
-            object.__setattr__(self, "goal", goal)
+        except (TypeError, ValueError):
+            goal = ()
+        if len(goal) != 2 or not all(math.isfinite(x) for x in goal):
+            raise InputError(f"a goal is two finite numbers (x y in m), got {self.goal!r}")
+        if heading != 0.0:
+            raise InputError("a walk holds a heading or goes to a goal, not both")
+        if math.hypot(*goal) < GOAL_RADIUS_M:
+            raise InputError(f"the goal {goal} is where the robot starts (within "
+                             f"{GOAL_RADIUS_M} m): nothing to walk to")
+        object.__setattr__(self, "goal", goal)
 
     @property
     def measure_deg(self) -> float:
@@ -90,6 +105,9 @@ class Steered:
         lo, hi = cal.turn_range_dps
         lines = [f"closed loop: turn rates {lo:.1f} to {hi:.1f} deg/s on the bench; path "
                  f"{self.path_m:.2f} m, ended {self.final_heading_deg:.1f} deg (start frame)"]
+        if cal.limits == (0.0, 0.0):
+            lines.append("no turn command kept the bench copy upright: the gait ran as it is, "
+                         "unsteered")
         if c.goal is not None:
             how = "reached (dead reckoning)" if self.reached else "not reached in time"
             lines.append(f"goal ({c.goal[0]:g}, {c.goal[1]:g}) m: {how}; ended "

@@ -36,7 +36,7 @@ class Observation:
     sampled: float
     modules: tuple[int, ...]
     angles: np.ndarray  # (n, 2) rad
-    speeds: np.ndarray  # (n, 2) rad/s
+    speeds: np.ndarray  # (n, 2) rad/s: the host's difference of the last two reported angles
     gyro: np.ndarray  # (n, 3) rad/s, module frame
     accel: np.ndarray  # (n, 3) m/s^2, specific force in the module frame
     attitude: np.ndarray  # (n, 3, 3) module frame -> the sensor's level frame (yaw drifts)
@@ -61,23 +61,27 @@ class Observer:
         self._sim = sim
         handles = [sim.robot.modules[m] for m in self.modules]
         self._qpos = np.array([h.qpos[j] for h in handles for j in mod.JOINTS], dtype=int)
-        self._dof = np.array([h.dof[j] for h in handles for j in mod.JOINTS], dtype=int)
         self._imu = Imu(sim, self.modules, seed)
-        self.delay = report_delay(len(self.modules))
-        self._queue: deque = deque()
         self.period = sim.control_steps * sim.model.opt.timestep
+        self.delay = report_delay(len(self.modules), self.period)
+        self._queue: deque = deque()
         self._count = 0  # samples taken: the gait clock counts control periods
 
     def observe(self) -> Observation:
         """Take this period's sample and return what the host has now."""
         d, n = self._sim.data, len(self.modules)
         gyro, accel, attitude = self._imu.read()
-        sample = (self._count * self.period, d.qpos[self._qpos].reshape(n, 2),
-                  d.qvel[self._dof].reshape(n, 2), gyro, accel, attitude)
+        sample = (self._count * self.period, d.qpos[self._qpos].reshape(n, 2), gyro, accel,
+                  attitude)
         self._count += 1
         self._queue.append(sample)
-        if len(self._queue) > self.delay + 1:
+        if len(self._queue) > self.delay + 2:
             self._queue.popleft()
-        sampled, angles, speeds, g, a, r = self._queue[0]
-        return Observation(sample[0], sampled, self.modules, angles.copy(), speeds.copy(), g, a,
-                           r, attitude)
+        sampled, angles, g, a, r = self._queue[-self.delay - 1] if len(
+            self._queue) > self.delay else self._queue[0]
+        # the host differences successive reported angles (speeds are not sent)
+        older = self._queue[-self.delay - 2] if len(self._queue) > self.delay + 1 else None
+        speeds = (np.zeros_like(angles) if older is None
+                  else (angles - older[1]) / self.period)
+        return Observation(sample[0], sampled, self.modules, angles.copy(), speeds, g.copy(),
+                           a.copy(), r.copy(), attitude.copy())

@@ -58,6 +58,18 @@ class Wrong(HoldStill):
         return np.zeros(3)
 
 
+class Transposed(HoldStill):
+    def act(self, obs):
+        return self.hold.T  # (2, n): the right size, the wrong shape
+
+
+class NotFinite(HoldStill):
+    def act(self, obs):
+        out = self.hold.copy()
+        out[1, 0] = np.nan
+        return out
+
+
 class Stops(HoldStill):
     def __init__(self):
         self.calls = 0
@@ -72,9 +84,11 @@ class Stops(HoldStill):
 
 
 def test_targets_of_the_wrong_shape_are_refused_and_done_ends_the_run():
-    sim, _, mapping, heading = _ready(shapes.snake(3))
-    with pytest.raises(ValueError, match="shape"):
-        run_controller(sim, Wrong(), Observer(sim, list(mapping)), mapping, 1.0, heading)
+    for bad, says in ((Wrong(), "shape"), (Transposed(), r"shape \(2, 3\)"),
+                      (NotFinite(), r"not finite at t = 0.00 s, for modules \[\d\]")):
+        sim, _, mapping, heading = _ready(shapes.snake(3))
+        with pytest.raises(ValueError, match=says):
+            run_controller(sim, bad, Observer(sim, list(mapping)), mapping, 1.0, heading)
     sim, _, mapping, heading = _ready(shapes.snake(3))
     w = run_controller(sim, Stops(), Observer(sim, list(mapping)), mapping, 10.0, heading)
     assert w.seconds == pytest.approx(5 * sim.control_steps * sim.model.opt.timestep)

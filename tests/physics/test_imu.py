@@ -78,3 +78,22 @@ def test_the_host_sees_each_sample_report_delay_periods_late():
     t, sampled = seen[-1]
     assert t - sampled == pytest.approx(obs.delay * obs.period)
     assert seen[0] == (0.0, 0.0)  # before any report arrived: the first sample
+
+
+def test_observations_are_the_hosts_own_copies_and_speeds_are_differences():
+    sim = _settled(3)
+    obs = Observer(sim, [1, 2, 3], seed=0)
+    sim.set_targets({m: {"yaw": 0.3, "pitch": 0.0} for m in (1, 2, 3)})
+    got = []
+    for k in range(obs.delay + 6):
+        o = obs.observe()
+        got.append((o.angles.copy(), o))
+        if k < obs.delay + 5:
+            o.gyro[:] = 99.0  # a controller scribbling on what it was handed
+            o.attitude[:] = 0.0
+            o.angles[:] = 5.0
+        sim.step(sim.control_steps)
+    (_, last), (before, _) = got[-1], got[-2]
+    assert np.abs(last.gyro).max() < 50 and last.attitude[:, 2, 2].min() > 0.5
+    assert last.speeds == pytest.approx((last.angles - before) / obs.period)
+    assert np.abs(last.speeds[:, 0]).max() > 0.1  # (the yaws were moving)

@@ -118,3 +118,18 @@ def test_the_steering_hears_only_the_reports(quadruped_calibration):
         else:
             assert np.array_equal(replay.act(obs), action)
     assert len(taped.tape) == 301 and abs(replay.u) > 0  # (it was steering, not idle)
+
+
+@pytest.mark.parametrize("kwargs,says", [
+    ({"goal": ("a", 0)}, "a goal is two finite numbers"),
+    ({"goal": 5}, "a goal is two finite numbers"),
+    ({"heading_deg": "abc"}, "a heading is degrees"),
+    ({"heading_deg": 1e300}, "a heading is degrees"),
+    ({"heading_deg": 30.0, "goal": (1.0, 0.0)}, "not both"),
+    ({"goal": (0.0, 0.0)}, "nothing to walk to"),
+])
+def test_a_bad_command_is_an_input_error(kwargs, says):
+    from conro_mj.errors import InputError
+
+    with pytest.raises(InputError, match=says):
+        steer.Command(**kwargs)
