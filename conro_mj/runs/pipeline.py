@@ -347,6 +347,8 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
         PhysicsDiverged: the simulation went NaN or unstable.
     """
     require_host(assembly)
+    if steer is not None and controller is not None:
+        raise InputError("a walk is steered or driven by a controller, not both")
     catalog = cat.load_catalog() if catalog is None else catalog
     sensed = sense(assembly, settle_s, seed, friction)
     found = discover_links(sensed, trace=trace)
@@ -368,8 +370,6 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
             bar.update(round(t - bar.n, 1))
 
     steered = None
-    if steer is not None and controller is not None:
-        raise InputError("a walk is steered or driven by a controller, not both")
     try:
         if controller is None and steer is None:
             controller = base_controller(gait, mapping, source)

@@ -92,3 +92,11 @@ def test_targets_of_the_wrong_shape_are_refused_and_done_ends_the_run():
     sim, _, mapping, heading = _ready(shapes.snake(3))
     w = run_controller(sim, Stops(), Observer(sim, list(mapping)), mapping, 10.0, heading)
     assert w.seconds == pytest.approx(5 * sim.control_steps * sim.model.opt.timestep)
+
+
+def test_a_walk_is_steered_or_driven_by_a_controller_not_both():
+    from conro_mj.errors import InputError
+    from conro_mj.runs.steer import Command
+
+    with pytest.raises(InputError, match="not both"):
+        pipeline.walk(shapes.quadruped(), 1.0, steer=Command(10.0), controller=HoldStill())
