@@ -111,7 +111,8 @@ class HeadingEstimate:
     start, averaged over the modules (weighted by how level that axis lies) and over the
     last gait cycle, brought forward to the present (`now`)."""
 
-    def __init__(self, obs: Observation, dt: float, period_s: float, rolls: bool):
+    def __init__(self, obs: Observation, period_s: float, rolls: bool):
+        dt = obs.period
         self.axis = 1 if rolls else 0
         self.start = self._yaws(obs)[0]
         self.last = np.zeros_like(self.start)
@@ -149,12 +150,11 @@ class Steering:
     swing larger on one side than the other (`sides`: module -> its offset to the left of
     the centre line, m, from the structure; None: no side modulation). `turn` and `mix` fix
     the command instead (calibration runs). `base` is the controller steered (anything with
-    GaitController's `parts`, such as a RingRoller); None: the gait, open loop. `dt` is the
-    control period the observations come at (Observer.period)."""
+    GaitController's `parts`, such as a RingRoller); None: the gait, open loop."""
 
     def __init__(self, gait: Gait, mapping: dict[int, str], calibration: Calibration | None,
                  heading_deg: float = 0.0, goal: tuple[float, float] | None = None,
-                 turn: float | None = None, dt: float = 0.02,
+                 turn: float | None = None,
                  sides: dict[int, float] | None = None, mix: tuple[float, float] | None = None,
                  base=None):
         if calibration is None and turn is None:
@@ -162,7 +162,7 @@ class Steering:
         self.gait, self.mapping, self.cal = gait, mapping, calibration
         self.sides = sides
         self.mix = mix if mix is not None else (calibration.mix if calibration else (1.0, 0.0))
-        self.heading_deg, self.goal, self.fixed, self.dt = heading_deg, goal, turn, dt
+        self.heading_deg, self.goal, self.fixed = heading_deg, goal, turn
         self.bias = math.radians(TURN_BIAS_DEG[gait.rolls])
         self._open = GaitController(gait, mapping) if base is None else base
         self.position = np.zeros(2)
@@ -173,7 +173,8 @@ class Steering:
 
     def start(self, obs: Observation) -> None:
         self._open.start(obs)
-        self._heading = HeadingEstimate(obs, self.dt, self.gait.period, self.gait.rolls)
+        self.dt = obs.period
+        self._heading = HeadingEstimate(obs, self.gait.period, self.gait.rolls)
         self._recent = deque(maxlen=max(1, round(self.gait.period / self.dt)))  # commands
         if self.gait.rolls:
             sense = np.ones(len(obs.modules))

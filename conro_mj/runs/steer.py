@@ -163,7 +163,6 @@ def _drive(sensed: pipeline.Sensed, gait: Gait, mapping: dict[int, str], steerin
     """A calibration run: the steering controller on a bench copy of the robot."""
     ref = next(m for m, r in mapping.items() if r == gait.heading_role)
     observer = Observer(sensed.sim, list(mapping), seed=seed)
-    steering.dt = observer.period
     return run_controller(sensed.sim, steering, observer, mapping, seconds,
                           (ref, gait.heading_deg + measure_deg, gait.rolls))
 
@@ -205,7 +204,6 @@ def run(sensed: pipeline.Sensed, found, gait: Gait, mapping: dict[int, str], sec
                         base=pipeline.base_controller(gait, mapping, source))
     ref = next(m for m, r in mapping.items() if r == gait.heading_role)
     observer = Observer(sensed.sim, list(mapping), seed=0 if seed is None else seed)
-    steering.dt = observer.period
     w = run_controller(sensed.sim, steering, observer, mapping, seconds,
                        (ref, gait.heading_deg + command.measure_deg, gait.rolls),
                        on_control=on_control)

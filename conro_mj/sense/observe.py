@@ -34,6 +34,7 @@ class Observation:
 
     t: float
     sampled: float
+    period: float  # s between observations (the servo command period)
     modules: tuple[int, ...]
     angles: np.ndarray  # (n, 2) rad
     speeds: np.ndarray  # (n, 2) rad/s: the host's difference of the last two reported angles
@@ -77,11 +78,10 @@ class Observer:
         self._queue.append(sample)
         if len(self._queue) > self.delay + 2:
             self._queue.popleft()
-        sampled, angles, g, a, r = self._queue[-self.delay - 1] if len(
-            self._queue) > self.delay else self._queue[0]
+        k = max(0, len(self._queue) - 1 - self.delay)  # the report that has arrived
+        sampled, angles, g, a, r = self._queue[k]
         # the host differences successive reported angles (speeds are not sent)
-        older = self._queue[-self.delay - 2] if len(self._queue) > self.delay + 1 else None
-        speeds = (np.zeros_like(angles) if older is None
-                  else (angles - older[1]) / self.period)
-        return Observation(sample[0], sampled, self.modules, angles.copy(), speeds, g.copy(),
-                           a.copy(), r.copy(), attitude.copy())
+        speeds = ((angles - self._queue[k - 1][1]) / self.period if k > 0
+                  else np.zeros_like(angles))
+        return Observation(sample[0], sampled, self.period, self.modules, angles.copy(),
+                           speeds, g.copy(), a.copy(), r.copy(), attitude.copy())
