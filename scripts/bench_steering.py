@@ -49,15 +49,15 @@ CHAINS = (12, 20, 40, 60)
 
 
 def calibrated(assembly, friction):
-    """(calibration, gait, mapping) of a robot on a floor, or None (nothing to walk)."""
+    """A robot's bench calibration on a floor (runs/steer.py), or None (nothing to walk)."""
     sensed = pipeline.sense(assembly, friction=friction)
     found = pipeline.discover_links(sensed)
     chosen = pipeline.choose_gait(found, pipeline.identify(found))
     if chosen is None:
         return None
-    gait, mapping, _ = chosen
+    gait, mapping, source = chosen
     lateral = steer.sides(found, gait, mapping, sensed.down)
-    return steer.bench_calibration(assembly, gait, mapping, lateral, friction), gait, mapping
+    return steer.bench_calibration(assembly, gait, mapping, lateral, friction, source=source)
 
 
 def heading_hold(robots, seeds, seconds, limit_deg, label):
@@ -69,7 +69,7 @@ def heading_hold(robots, seeds, seconds, limit_deg, label):
     for name, asm in robots:
         for fr in FLOORS:
             t0 = time.perf_counter()
-            cal = calibrated(asm, fr)[0]
+            cal = calibrated(asm, fr)
             offs, dist = [], []
             for s in seeds:
                 run = steer.steer(asm, seconds, seed=s, friction=fr, calibration=cal)
@@ -91,7 +91,7 @@ def turning(robots):
     print(f"{'robot':<12} {'right deg/s':>11} {'left deg/s':>10} {'straight m/s':>12} "
           f"{'in place':>9}")
     for name, asm in robots:
-        cal = calibrated(asm, 0.3)[0]
+        cal = calibrated(asm, 0.3)
         lo, hi = cal.turn_range_dps
         v0 = cal.speed(0.0)
         in_place = [(r, u) for u, r, v in zip(cal.commands, cal.rates_dps, cal.speeds_mps,
@@ -107,7 +107,7 @@ def goals(robots, directions, metres, seconds, friction=0.3):
     print(f"{'robot':<12} {'worst m':>7} {'mean m':>6} {'within':>7} {'mean s':>6}")
     misses = []
     for name, asm in robots:
-        cal = calibrated(asm, friction)[0]
+        cal = calibrated(asm, friction)
         errs, secs = [], []
         for k, deg in enumerate(directions):
             a = math.radians(deg)
@@ -140,7 +140,7 @@ def trees(per_size, sizes=(5, 6, 7), seed=7):
             if w is None or not w.moved or w.tipped or not w.validity.physical:
                 continue
             moving += 1
-            cal = calibrated(asm, None)[0]
+            cal = calibrated(asm, None)
             a = math.radians(rng.uniform(0, 360))
             run = steer.steer(asm, 120.0, goal=(math.cos(a), math.sin(a)), seed=i,
                               calibration=cal)

@@ -17,7 +17,6 @@ import math
 
 import numpy as np
 
-from conro_mj.control.gait import Gait
 from conro_mj.sense.observe import Observation
 
 __all__ = ["AMPLITUDE_DEG", "PHASE_DEG", "RingRoller"]
@@ -64,7 +63,3 @@ class RingRoller:
         ramp, closed, bend = self.parts(obs)
         return ramp * (closed + bend)
 
-
-def roller_for(gait: Gait, mapping: dict[int, str]) -> RingRoller:
-    """The feedback controller of a rolling gait's ring (as many modules as it maps)."""
-    return RingRoller(len(mapping))

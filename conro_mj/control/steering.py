@@ -225,10 +225,11 @@ class Steering:
     def _command(self, ramp: float) -> float:
         cal, dt = self.cal, self.dt
         theta = self.travel_deg()
-        speed = cal.speed(self._u_mean())
         if self.gait.rolls:  # a wheel's odometry: how fast the ring turns over, times its
             # radius; rolling along y x up turns it about +y (no slip at the floor)
             speed = float(np.mean(self._obs.gyro[:, 1])) * self._radius
+        else:
+            speed = cal.speed(self._u_mean())
         self.position += ramp * speed * dt * np.array([math.cos(math.radians(theta)),
                                                        math.sin(math.radians(theta))])
         want = self.heading_deg

@@ -33,7 +33,7 @@ from conro_mj.topology import identification as ident
 
 __all__ = [
     "GAIT_SOURCES", "IR_PERIOD_S", "SETTLE_S", "START_JITTER_DEG", "Sensed",
-    "WALK_DISCOVERY_KEYS", "Walked", "base_controller", "choose_gait", "discover",
+    "WALK_DISCOVERY_KEYS", "Walked", "base_controller", "choose_gait", "discover", "drive",
     "discover_links", "identify", "perturb_start", "require_host", "robot_extent",
     "robot_length", "sense", "summary_lines", "walk",
 ]
@@ -374,13 +374,8 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
         if controller is None and steer is None:
             controller = base_controller(gait, mapping, source)
         if controller is not None:
-            from conro_mj.control.gait import run_controller
-            from conro_mj.sense.observe import Observer
-
-            ref = next(m for m, r in mapping.items() if r == gait.heading_role)
-            observer = Observer(sensed.sim, list(mapping), seed=0 if seed is None else seed)
-            result = run_controller(sensed.sim, controller, observer, mapping, seconds,
-                                    (ref, gait.heading_deg, gait.rolls), on_control=control)
+            result = drive(sensed, gait, mapping, controller, seconds, seed=seed,
+                           on_control=control)
         elif steer is None:
             result = run_gait(sensed.sim, gait, mapping, seconds, on_control=control)
         else:
@@ -399,14 +394,29 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
                   steering=steered)
 
 
+def drive(sensed: Sensed, gait: Gait, mapping: dict[int, str], controller, seconds: float,
+          measure_deg: float = 0.0, seed=None, on_control=None) -> WalkResult:
+    """A closed-loop controller on the mapped modules' sensor reports (gait.run_controller),
+    the run measured along the gait's heading turned by `measure_deg`; `seed` draws the
+    sensors' noise and bias (None: 0)."""
+    from conro_mj.control.gait import run_controller
+    from conro_mj.sense.observe import Observer
+
+    ref = next(m for m, r in mapping.items() if r == gait.heading_role)
+    observer = Observer(sensed.sim, list(mapping), seed=0 if seed is None else seed)
+    return run_controller(sensed.sim, controller, observer, mapping, seconds,
+                          (ref, gait.heading_deg + measure_deg, gait.rolls),
+                          on_control=on_control)
+
+
 def base_controller(gait: Gait, mapping: dict[int, str], source: str | None):
     """The closed-loop controller a walk uses in place of the open-loop gait, or None: a
     synthesized ring rolls by its modules' attitudes (control/rolling.py); catalog gaits,
     loop6's and loop8's included, run as written."""
     if source == "synthesized" and gait.rolls:
-        from conro_mj.control.rolling import roller_for
+        from conro_mj.control.rolling import RingRoller
 
-        return roller_for(gait, mapping)
+        return RingRoller(len(mapping))
     return None
 
 

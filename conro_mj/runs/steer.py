@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from conro_mj.control.gait import Gait, WalkResult, run_controller
+from conro_mj.control.gait import Gait, WalkResult
 from conro_mj.control.steering import (
     CALIBRATION_S,
     GOAL_RADIUS_M,
@@ -26,7 +26,6 @@ from conro_mj.control.steering import (
 )
 from conro_mj.errors import InputError
 from conro_mj.runs import pipeline
-from conro_mj.sense.observe import Observer
 
 __all__ = ["Command", "Steered", "bench_calibration", "run", "sides", "start_frame", "steer"]
 
@@ -158,15 +157,6 @@ def sides(found, gait: Gait, mapping: dict[int, str], down) -> dict[int, float]:
     return {m: float((p - middle) @ left) * flip for m, p in xy.items()}
 
 
-def _drive(sensed: pipeline.Sensed, gait: Gait, mapping: dict[int, str], steering: Steering,
-           seconds: float, measure_deg: float, seed) -> WalkResult:
-    """A calibration run: the steering controller on a bench copy of the robot."""
-    ref = next(m for m, r in mapping.items() if r == gait.heading_role)
-    observer = Observer(sensed.sim, list(mapping), seed=seed)
-    return run_controller(sensed.sim, steering, observer, mapping, seconds,
-                          (ref, gait.heading_deg + measure_deg, gait.rolls))
-
-
 def _heading_unit(w: WalkResult, measure_deg: float) -> np.ndarray:
     """The start frame's x axis from a run measured `measure_deg` off it."""
     a = -math.radians(measure_deg)
@@ -182,7 +172,7 @@ def bench_calibration(assembly, gait: Gait, mapping: dict[int, str], lateral,
     (`source`: the gait's, which decides the controller steered, pipeline.base_controller)."""
     def bench(s: Steering):
         copy = pipeline.sense(assembly, settle_s, None, friction)
-        w = _drive(copy, gait, mapping, s, calibration_seconds(gait), 0.0, 0)
+        w = pipeline.drive(copy, gait, mapping, s, calibration_seconds(gait))
         return w.times, start_frame(w, w.heading[:2]), s.trace, w.tipped
 
     return calibrate(bench, gait, mapping, lateral,
@@ -202,11 +192,8 @@ def run(sensed: pipeline.Sensed, found, gait: Gait, mapping: dict[int, str], sec
     steering = Steering(gait, mapping, calibration, heading_deg=command.heading_deg,
                         goal=command.goal, sides=lateral,
                         base=pipeline.base_controller(gait, mapping, source))
-    ref = next(m for m, r in mapping.items() if r == gait.heading_role)
-    observer = Observer(sensed.sim, list(mapping), seed=0 if seed is None else seed)
-    w = run_controller(sensed.sim, steering, observer, mapping, seconds,
-                       (ref, gait.heading_deg + command.measure_deg, gait.rolls),
-                       on_control=on_control)
+    w = pipeline.drive(sensed, gait, mapping, steering, seconds, command.measure_deg, seed,
+                       on_control)
     x_axis = _heading_unit(w, command.measure_deg)
     path = start_frame(w, x_axis)
     seg = np.diff(path, axis=0)
