@@ -220,19 +220,37 @@ def _scene(name: str, timestep: float = mod.TIMESTEP,
     root.option.timestep = timestep
     root.option.gravity = mod.GRAVITY
     root.option.integrator = "implicitfast"
-    root.visual.headlight.ambient = (0.4, 0.4, 0.4)
-    root.asset.add("texture", name="grid", type="2d", builtin="checker", width=256,
-                   height=256, rgb1=(0.75, 0.75, 0.72), rgb2=(0.65, 0.65, 0.62))
-    # texuniform: the checker repeats every 1.25 m of floor, whatever the floor's drawn size
-    root.asset.add("material", name="grid", texture="grid", texrepeat=(0.8, 0.8),
-                   texuniform=True, reflectance=0)
+    _look(root)
     # A plane collides everywhere; `size` is only the drawn part (10 m x 10 m here, widened
     # for videos from the run's length: record.filmed_floor_half_size).
     root.worldbody.add("geom", name="floor", type="plane", size=(5, 5, 0.05),
                        material="grid", friction=mod.floor_friction(friction), priority=1,
                        solref=mod.CONTACT_SOLREF, solimp=mod.CONTACT_SOLIMP)
-    root.worldbody.add("light", pos=(0, 0, 2), dir=(0, 0, -1), directional=True)
     return root
+
+
+def _look(root: mjcf.RootElement) -> None:
+    """What the renderer draws and nothing the physics reads: a sky, a floor whose 0.1 m
+    squares (about a module's length) show module-scale motion, and a key light at an angle
+    (with shadows) plus a dim headlight, so faces turned up keep their colour."""
+    root.visual.headlight.ambient = (0.25, 0.25, 0.25)
+    root.visual.headlight.diffuse = (0.35, 0.35, 0.35)
+    root.visual.headlight.specular = (0.05, 0.05, 0.05)
+    root.visual.quality.shadowsize = 4096
+    root.asset.add("texture", name="sky", type="skybox", builtin="gradient", width=64,
+                   height=384, rgb1=(0.55, 0.7, 0.9), rgb2=(0.95, 0.97, 1.0))
+    root.asset.add("texture", name="grid", type="2d", builtin="checker", mark="edge",
+                   width=256, height=256, rgb1=(0.78, 0.78, 0.75), rgb2=(0.70, 0.70, 0.67),
+                   markrgb=(0.55, 0.55, 0.52))
+    # texuniform: the texture (2 x 2 squares) repeats every 0.2 m of floor, whatever the
+    # floor's drawn size
+    root.asset.add("material", name="grid", texture="grid", texrepeat=(5, 5),
+                   texuniform=True, reflectance=0)
+    # trackcom: the light (and its shadow map) follows the robot; steep, as shadow maps
+    # on a CPU renderer (llvmpipe) speckle a floor lit at a grazing angle
+    root.worldbody.add("light", name="key", pos=(0, 0, 1), dir=(0.12, 0.08, -1.0),
+                       mode="trackcom", directional=True, castshadow=True,
+                       diffuse=(0.55, 0.55, 0.55), specular=(0.1, 0.1, 0.1))
 
 
 def _placement(assembly: Assembly, root: int, root_pose: np.ndarray

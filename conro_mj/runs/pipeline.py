@@ -311,14 +311,16 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
          gait_source: str = "auto", synth_params=None,
          transform: Callable[[Gait], Gait] | None = None,
          friction: float | None = None, steer=None, calibration=None,
-         controller=None) -> Walked:
+         controller=None, on_gait: Callable[[Walked], None] | None = None) -> Walked:
     """Discover and identify the robot, then run a gait through the mapping: the identified
     entry's, or one synthesized from the discovered structure (see choose_gait). With
     gait_source="catalog" an unknown robot comes back with walk=None; a robot without a
     host cable is an InputError (nothing can be discovered).
 
     During the gait the IR layer recomputes the links every `ir_period_s` of simulated time;
-    `on_control(sim, t, targets, links)` sees them at every control update (recording).
+    `on_control(sim, t, targets, links)` sees them at every control update (recording);
+    `on_gait(walked)` once, before the gait runs, with what was identified and chosen (the
+    Walked of the end, its `walk` still None: a film's captions).
     `trace` keeps every discovery frame in the result; `progress` shows a bar on stderr;
     `seed` perturbs the start pose (perturb_start); `transform` rewrites the chosen gait
     (e.g. a sweep's scaling) before it runs; `friction` is the floor's sliding friction
@@ -359,6 +361,9 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     gait, mapping, source = chosen
     if transform is not None:
         gait = transform(gait)
+    if on_gait is not None:
+        on_gait(Walked(found, who, None, sensed=sensed, gait=gait, mapping=mapping,
+                       gait_source=source))
     ir = IRSensor(sensed.robot, period=ir_period_s)
     bar = _progress_bar(seconds, who.match or "(synthesized gait)") if progress else None
 

@@ -121,6 +121,7 @@ class Outcome:
     missing: list[int] = field(default_factory=list)
     recording: str | None = None
     validity: Validity = field(default_factory=Validity)  # over the whole run after settling
+    video: str | None = None
 
     @property
     def tipped(self) -> bool:
@@ -130,7 +131,7 @@ class Outcome:
         return {"scenario": self.scenario.name, "events": [e.to_json() for e in self.events],
                 "segments": [s.to_json() for s in self.segments], "tipped": self.tipped,
                 "gone": self.gone, "missing": self.missing, "recording": self.recording,
-                "validity": self.validity.to_json()}
+                "video": self.video, "validity": self.validity.to_json()}
 
 
 @dataclass

@@ -358,7 +358,8 @@ def record_walk(assembly: Assembly, path: str | Path, seconds: float, *, catalog
           if video is not None else nullcontext() as film):
         walked = pipeline.walk(assembly, seconds, catalog, trace=True, progress=progress,
                                friction=friction,
-                               on_control=chain(rec.on_control, film and film.on_control), **kw)
+                               on_control=chain(rec.on_control, film and film.on_control),
+                               on_gait=film and film.on_gait, **kw)
         sensed = walked.sensed
         if not rec.started:  # unknown robot: no gait, the settled pose only
             rec.start(sensed.sim, sensed.links)

@@ -150,19 +150,26 @@ def _frame(e) -> str:
     return f"{kind} m{e.sender[0]}.p{e.sender[1]} -> {far}{lost}"
 
 
-def record_scenario(scenario: Scenario, path: str | Path, catalog=None) -> Outcome:
+def record_scenario(scenario: Scenario, path: str | Path, catalog=None,
+                    on_control=None) -> Outcome:
     """Run a scenario with its recording.
 
     Args:
         scenario: what to run.
         path: the .rrd to write.
         catalog: the catalog to identify against (None: the built-in one).
+        on_control: another `Run` hook called after the recorder's (a ScenarioFilm's).
 
     Returns:
         The run's Outcome, its `recording` the path of the .rrd.
     """
     with ScenarioRecorder(path, scenario) as recorder:
-        run = Run(scenario, catalog, on_control=recorder.on_control, trace=True)
+        def hook(run, t):
+            recorder.on_control(run, t)
+            if on_control is not None:
+                on_control(run, t)
+
+        run = Run(scenario, catalog, on_control=hook, trace=True)
         outcome = run.run()
         recorder.log_outcome(run, outcome)
     outcome.recording = str(recorder.base.path)
