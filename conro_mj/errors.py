@@ -3,8 +3,8 @@
 
 Its kinds, each beside what it checks: AssemblyError (robot/assembly.py), CatalogError
 (control/catalog.py), LatchError (physics/latches.py), ScenarioError (runs/scenario.py),
-SpecError (runs/sweep.py), UsageError (cli.py) and WriteError (paths.py: an output that
-could not be written, disk full or no permission, is reported as bad input is).
+SpecError (runs/sweep.py), UsageError (cli/__init__.py) and WriteError (paths.py: an
+output that could not be written, disk full or no permission, is reported as bad input is).
 """
 
 from __future__ import annotations
