@@ -106,10 +106,29 @@ class WalkEnv(gym.Env):
         high = np.concatenate([hi + 0.2, np.full(2 * n, speed), np.ones(4 * n)])
         self.observation_space = gym.spaces.Box(low, high, dtype=np.float64)
         self._ir = IRSensor(self.sim.robot, unpowered=self.sim.unpowered)
+        self._low, self._high = lo, hi
+        self._dt = self._steps * self.sim.model.opt.timestep
+        bodies = np.array(sorted(b for x in h for b in x.body.values()))
+        self._com_bodies, self._com_mass = bodies, self.sim.model.body_mass[bodies]
+        self._com_mass = self._com_mass / self._com_mass.sum()
+        self._obs_buf = np.empty(self.observation_space.shape)
+        self._bits = np.zeros(4 * n)
+        self._views()
         self._renderer = self._viewer = None
         self._k, self._t0 = 0, self.sim.time
-        self._com = self._com0 = self.sim.com(self.modules)
+        self._com = self._com0 = self._centre()
         self._heading = np.zeros(3)
+
+    def _views(self) -> None:
+        """Numpy views of the MjData buffers every step reads (each attribute access would
+        make a new one)."""
+        d = self.sim.data
+        self._xipos, self._xmat, self._d_qpos, self._d_qvel = d.xipos, d.xmat, d.qpos, d.qvel
+        self._force, self._velocity = d.actuator_force, d.actuator_velocity
+
+    def _centre(self) -> np.ndarray:
+        """The driven modules' centre of mass."""
+        return self._com_mass @ self._xipos[self._com_bodies]
 
     # --- the loop -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -120,17 +139,17 @@ class WalkEnv(gym.Env):
         pipeline.perturb_start(sim, int(self.np_random.integers(2**31)))
         sim.settle(pipeline.SETTLE_S)
         sim.reset_validity()
+        self._views()
         self._heading = heading_vector(sim, self._ref, self.gait.heading_deg, self.gait.rolls)
-        self._com = self._com0 = sim.com(self.modules)
+        self._com = self._com0 = self._centre()
         self._t0, self._k = sim.time, 0
         self._bits = self._ir_bits()
         return self._obs(), self._info(0.0, 0.0)
 
     def step(self, action):
         sim = self.sim
-        a = np.clip(np.asarray(action, dtype=float), self.action_space.low,
-                    self.action_space.high)
-        sim.set_target_array(self._acts, a)
+        a = np.minimum(np.maximum(np.asarray(action, dtype=float), self._low), self._high)
+        sim.set_target_array(self._acts, a, clipped=True)
         try:
             sim.step(self._steps)
         except PhysicsDiverged as err:
@@ -139,12 +158,11 @@ class WalkEnv(gym.Env):
         self._k += 1
         if self._k % _IR_EVERY == 0:
             self._bits = self._ir_bits()
-        com = sim.com(self.modules)
-        dt = self._steps * sim.model.opt.timestep
-        speed = float((com - self._com) @ self._heading) / dt
+        com = self._centre()
+        speed = float((com - self._com) @ self._heading) / self._dt
         self._com = com
-        d = sim.data
-        power = float(np.abs(d.actuator_force[self._acts] * d.actuator_velocity[self._acts]).sum())
+        acts = self._acts
+        power = float(np.abs(self._force[acts] * self._velocity[acts]).sum())
         reward = speed - self.energy_weight * power
         terminated = self._tipped()
         truncated = sim.time - self._t0 >= self.seconds - 1e-9
@@ -161,15 +179,18 @@ class WalkEnv(gym.Env):
         return np.array([links.across(*p) is not None for p in self._ports], dtype=float)
 
     def _obs(self, safe: bool = False) -> np.ndarray:
-        d = self.sim.data
-        q, v = d.qpos[self._qpos], d.qvel[self._qvel]
+        n = len(self._qpos)
+        out = self._obs_buf
+        np.take(self._d_qpos, self._qpos, out=out[:n])
+        np.take(self._d_qvel, self._qvel, out=out[n:2 * n])
+        out[2 * n:] = self._bits
         if safe:  # a diverged state: NaN is not an observation
-            q, v = np.nan_to_num(q), np.nan_to_num(v)
+            np.nan_to_num(out, copy=False)
         box = self.observation_space
-        return np.clip(np.concatenate([q, v, self._bits]), box.low, box.high)
+        return np.clip(out, box.low, box.high)  # a new array: the agent may keep it
 
     def _tipped(self) -> bool:
-        return tilt_deg(self.sim.data.xmat[self._bodies], self.gait.rolls) > TIPPED_DEG
+        return tilt_deg(self._xmat[self._bodies], self.gait.rolls) > TIPPED_DEG
 
     def _info(self, speed: float, power: float) -> dict:
         moved = self._com - self._com0

@@ -123,6 +123,7 @@ class Sim:
         self._vsd = self.data.sensordata[lo:hi]  # a view: MuJoCo writes it every step
         self._low = np.zeros(hi - lo)  # the lowest reading of each since the report began
         self._vat = {k: np.array(v, dtype=int) - lo for k, v in kinds.items()}
+        self._bind_history(sorted(i for i in range(m.nsensor) if lo <= m.sensor_adr[i] < hi))
         welds = self.robot.layout.welds if self.robot.layout is not None else ()
         if len(welds) != m.neq or np.any(m.eq_type != mujoco.mjtEq.mjEQ_WELD):
             raise ValueError("the validity report knows the layout's welds only")
@@ -316,6 +317,23 @@ class Sim:
             self._scales.append(n * self._dt)
         self.check(start)
 
+    def _bind_history(self, sensors: list[int]) -> None:
+        """A (sensor x reading) view of the validity sensors' histories (model.py gives each
+        the same number of readings, stored one block per sensor: a cursor, the readings'
+        times, then the readings), or None if they keep none."""
+        m = self.model
+        self._history = None
+        ns = int(m.sensor_history[sensors[0], 0])
+        if ns < 1 or any(int(m.sensor_history[i, 0]) != ns for i in sensors):
+            return
+        stride = 2 + 2 * ns  # MuJoCo's layout for a scalar sensor
+        a0 = int(m.sensor_historyadr[sensors[0]])
+        if any(int(m.sensor_historyadr[i]) != a0 + k * stride for k, i in enumerate(sensors)):
+            return
+        block = self.data.history[a0:a0 + stride * len(sensors)].reshape(len(sensors), stride)
+        self._history, self._readings = block, block[:, 2 + ns:]
+        self._back = np.arange(ns)  # readings back from the newest
+
     def _step_metered(self, n: int) -> None:
         """n single steps, each folding the validity sensors into the worst cases, and for
         welds the gap between their faces and the norm of their rotation rows (the vector
@@ -323,9 +341,19 @@ class Sim:
         m, d, low, vsd = self.model, self.data, self._low, self._vsd
         step, minimum = mujoco.mj_step, np.minimum
         if not self._weld_gap.size:
-            for _ in range(n):
-                step(m, d)
-                minimum(low, vsd, out=low)
+            if self._history is None:
+                for _ in range(n):
+                    step(m, d)
+                    minimum(low, vsd, out=low)
+                return
+            # whole stretches in C: the sensors' histories keep each step's reading
+            ns, back, history, readings = len(self._back), self._back, self._history, self._readings
+            while n > 0:
+                k = min(n, ns)
+                step(m, d, k)
+                newest = int(history[0, 1])
+                minimum(low, readings[:, (newest - back[:k]) % ns].min(axis=1), out=low)
+                n -= k
             return
         su, sv = self._weld_faces
         gap, turn, rows = self._weld_gap, self._weld_turn, 6 * len(self._weld_gap)

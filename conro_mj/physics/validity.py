@@ -10,7 +10,7 @@ that is not physical scores as failed: no search can win by exploiting the solve
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 
 from conro_mj.robot import module as mod
 
@@ -41,13 +41,20 @@ class Validity:
 
     def worst(self, other: Validity) -> Validity:
         """The figure-by-figure worst of two reports (two stretches of one run)."""
-        return Validity(*(max(a, b) for a, b in zip(asdict(self).values(),
-                                                    asdict(other).values(), strict=True)))
+        return Validity(*(max(a, b) for a, b in zip(self._figures(), other._figures(),
+                                                    strict=True)))
 
     def to_json(self) -> dict:
         """The figures rounded to 1/1000 of their unit, and `physical`."""
         return {k: round(v, 3) if math.isfinite(v) else None
-                for k, v in asdict(self).items()} | {"physical": self.physical}
+                for k, v in zip(_NAMES, self._figures(), strict=True)} | {
+                    "physical": self.physical}
+
+    def _figures(self) -> tuple[float, ...]:
+        """The figures in field order (without asdict's deep copies: an env reads them
+        at every step of a tipped episode)."""
+        return tuple(getattr(self, k) for k in _NAMES)
 
 
-VALIDITY_KEYS = (*Validity.__dataclass_fields__, "physical")  # the JSON keys, in order
+_NAMES = tuple(f.name for f in fields(Validity))
+VALIDITY_KEYS = (*_NAMES, "physical")  # the JSON keys, in order

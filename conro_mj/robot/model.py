@@ -392,7 +392,7 @@ def compose(lay: Layout, timestep: float = mod.TIMESTEP, friction: float = mod.F
                            relpose=attrs["pos"] + attrs["quat"], solref=mod.LOOP_WELD_SOLREF,
                            solimp=mod.LOOP_WELD_SOLIMP)
         _exclude(scene, models, e)
-    _validity_sensors(scene, frames, models)
+    _validity_sensors(scene, frames, models, history_samples(timestep))
     prefixes = {m: mm.find("body", "body").full_identifier[: -len("body")]
                 for m, mm in models.items()}
     return scene, prefixes
@@ -401,13 +401,21 @@ def compose(lay: Layout, timestep: float = mod.TIMESTEP, friction: float = mod.F
 VALIDITY_SENSOR = "validity_"  # name prefix of the sensors the validity report reads
 
 
-def _validity_sensors(scene, frames, models) -> None:
+def history_samples(timestep: float) -> int:
+    """Readings each validity sensor keeps (MuJoCo's sensor history): one per physics step
+    of a servo command period, so Sim can step a whole period in C and still fold in every
+    step's reading."""
+    return max(1, round(mod.SERVO_COMMAND_PERIOD / timestep))
+
+
+def _validity_sensors(scene, frames, models, nsample: int) -> None:
     """Sensors MuJoCo evaluates every step for the validity report (physics/validity.py):
     the deepest floor contact, the deepest contact within and between the trees (segments
-    of modules), and each joint's violation of its range (negative beyond it, else 0)."""
+    of modules), and each joint's violation of its range (negative beyond it, else 0). Each
+    keeps its last `nsample` readings (history_samples)."""
     def deepest(name, **match):
         scene.sensor.add("contact", name=VALIDITY_SENSOR + name, data="dist",
-                         reduce="mindist", num=1, **match)
+                         reduce="mindist", num=1, nsample=nsample, interp="zoh", **match)
 
     deepest("floor", geom1=scene.worldbody.find("geom", "floor"))
     for i, a in enumerate(frames):
@@ -416,7 +424,7 @@ def _validity_sensors(scene, frames, models) -> None:
     for m, model in models.items():
         for joint in mod.JOINTS:
             scene.sensor.add("jointlimitpos", name=f"{VALIDITY_SENSOR}limit_m{m}_{joint}",
-                             joint=model.find("joint", joint))
+                             joint=model.find("joint", joint), nsample=nsample, interp="zoh")
 
 
 def build_mjcf(assembly: Assembly, timestep: float | None = None,

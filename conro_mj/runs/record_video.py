@@ -13,7 +13,6 @@ import mujoco
 import numpy as np
 
 from conro_mj.paths import Staged
-from conro_mj.robot import module as mod
 from conro_mj.robot.assembly import Assembly
 from conro_mj.runs import annotate, pipeline
 

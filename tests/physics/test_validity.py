@@ -63,6 +63,24 @@ def test_joint_overshoot_is_the_worst_excursion_past_the_range():
     assert v.max_joint_overshoot_deg == pytest.approx(worst["limit"], rel=1e-6, abs=1e-9)
 
 
+@pytest.mark.parametrize("stretch", [7, 40, 97])
+def test_stretches_stepped_in_c_miss_no_step(stretch):
+    """The oracle steps one at a time; Sim steps whole stretches (longer or shorter than the
+    sensors' history) in C and reads each step back from the history."""
+    a = dataclasses.replace(shapes.snake(3), spare=(Spare(9, (0.0, 0.0, 0.05)),))
+    by_one, whole = Sim(build_model(a)), Sim(build_model(a))
+    assert whole._history is not None  # the fast path is the one under test
+    times = -(-320 // stretch)  # the spare has landed by 300 steps
+    worst = _run_with_oracle(by_one, times * stretch)
+    for _ in range(times):
+        whole.step(stretch)
+    v = whole.validity()
+    assert worst["modules"] > 0.1
+    assert v == by_one.validity()
+    assert v.max_module_penetration_mm == pytest.approx(worst["modules"], abs=1e-9)
+    assert np.array_equal(whole.data.qpos, by_one.data.qpos)  # the same steps
+
+
 def test_weld_figures_are_the_welded_faces_gap_and_turn():
     a = shapes.loop(6)
     sim = Sim(build_model(a))

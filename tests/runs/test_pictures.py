@@ -12,8 +12,14 @@ import pytest
 
 from conro_mj.robot import shapes
 from conro_mj.runs import annotate, pipeline, reconfigure
-from conro_mj.runs.record_video import (EVENT_SHOWN_S, Filmer, ScenarioFilm, framing,
-                                        gait_title, picture)
+from conro_mj.runs.record_video import (
+    EVENT_SHOWN_S,
+    Filmer,
+    ScenarioFilm,
+    framing,
+    gait_title,
+    picture,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 W, H = 320, 200
