@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 from pathlib import Path
 
 from conro_mj.cli import UsageError, _decided
 from conro_mj.cli.arguments import CATALOG_HELP, _count, _seconds
-from conro_mj.paths import check_output
+from conro_mj.paths import VIDEO_SUFFIXES, check_output
 
 
 def register(subparsers) -> None:
@@ -28,6 +29,10 @@ def register(subparsers) -> None:
     rc.add_argument("--record", metavar="PATH", help="rerun recording path "
                     "(default runs/<time>_<scenario>.rrd)")
     rc.add_argument("--no-record", action="store_true", help="do not write a recording")
+    rc.add_argument("--video", metavar="OUT.mp4",
+                    help="film the run with MuJoCo's renderer (.mp4, .mkv, .mov or .avi), "
+                    "labelled with the time, the gait in effect, each module's role and the "
+                    "events as they happen and as the host hears of them")
     rc.set_defaults(func=cmd_reconfigure)
 
 
@@ -47,16 +52,35 @@ def cmd_reconfigure(args) -> int:
 
         recording = Path(args.record) if args.record else record.default_path(sc.name)
         check_output(recording, "--record" if args.record else "the recording")
-    if recording is None:
-        outcome = reconfigure.run_scenario(sc, catalog)
-    else:
-        from conro_mj.runs.record_scenario import record_scenario
+    if args.video:
+        check_output(args.video, "--video", VIDEO_SUFFIXES)
+    with _film(args.video, sc.seconds) as shot:
+        hook = None if shot is None else shot.on_control
+        if recording is None:
+            outcome = reconfigure.run_scenario(sc, catalog, on_control=hook)
+        else:
+            from conro_mj.runs.record_scenario import record_scenario
 
-        outcome = record_scenario(sc, recording, catalog)
+            outcome = record_scenario(sc, recording, catalog, on_control=hook)
+    outcome.video = None if args.video is None else str(args.video)
     _decided()
     if args.json:
         print(json.dumps(outcome.to_json()))
         return 0
     for line in reconfigure.summary_lines(outcome):
         print(line)
+    if outcome.video:
+        print(f"video: {outcome.video}")
     return 0
+
+
+@contextmanager
+def _film(path, seconds: float):
+    """A ScenarioFilm writing `path` (None: no film), finished when the block ends."""
+    if path is None:
+        yield None
+        return
+    from conro_mj.runs.record_video import Filmer, ScenarioFilm
+
+    with Filmer(path, seconds=seconds) as film:
+        yield ScenarioFilm(film)

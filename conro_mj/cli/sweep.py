@@ -20,6 +20,9 @@ def register(subparsers) -> None:
     sw.add_argument("--out", required=True, help="results CSV path")
     _engine_args(sw)
     sw.add_argument("--seed", type=_count, default=None, help="overrides the spec's seed")
+    sw.add_argument("--plot", metavar="PATH.png", help="draw distance against the period "
+                    "scale per robot, a line per amplitude scale and friction (.png, .svg or "
+                    ".pdf)")
     sw.add_argument("--json", action="store_true", help="also print the rows as JSON")
     sw.set_defaults(func=cmd_sweep)
 
@@ -28,13 +31,23 @@ def cmd_sweep(args) -> int:
     from conro_mj.runs import sweep
 
     check_output(args.out, "--out")
+    if args.plot:
+        from conro_mj.runs.plots import FORMATS
+
+        check_output(args.plot, "--plot", FORMATS)
     _probe_address(args)
     rows = sweep.run_spec(args.spec, seed=args.seed, workers=args.workers,
                           address=args.address)
     sweep.write_csv(rows, args.out)
+    if args.plot:
+        from conro_mj.runs.plots import sweep_figure
+
+        sweep_figure(rows, args.plot)
     _decided()
     if args.json:
         print(json.dumps(rows))
     else:
         print(f"{len(rows)} runs -> {args.out}")
+        if args.plot:
+            print(f"plot: {args.plot}")
     return 0

@@ -10,7 +10,7 @@ import numpy as np
 from conro_mj.errors import InputError
 from conro_mj.paths import write_files
 
-__all__ = ["FORMATS", "atlas_figure", "walk_figure"]
+__all__ = ["FORMATS", "atlas_figure", "sweep_figure", "walk_figure"]
 
 FORMATS = (".png", ".svg", ".pdf")
 
@@ -111,4 +111,54 @@ def atlas_figure(rows: list[dict], path: str | Path, title: str = "") -> Path:
     ax.set_title(title or f"{moved} of {len(rows)} shapes moved their own length")
     ax.legend(loc="upper left", fontsize=8)
     ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def sweep_figure(rows: list[dict], path: str | Path, title: str = "") -> Path:
+    """A sweep at a glance: a panel per robot, distance along the heading against the
+    gait's period scale, a line per amplitude scale and floor friction; tipped runs drawn
+    as crosses, runs that were not physical as hollow squares, failed runs left out (and
+    counted in the title). Written whole (paths.write_files)."""
+    path = Path(path)
+    _check(path)
+    ok = [r for r in rows if r.get("error") in ("", None) and r.get("distance_m") not in ("", None)]
+    robots = list(dict.fromkeys(r["robot"] for r in rows))
+    if not robots:
+        raise InputError("a sweep plot needs at least one row")
+    cols = min(3, len(robots))
+    fig = _figure(4.2 * cols, 3.4 * (-(-len(robots) // cols)))
+    axes = np.atleast_1d(fig.subplots(-(-len(robots) // cols), cols, squeeze=False)).ravel()
+    frictions = sorted({r["friction"] for r in ok})
+    amplitudes = sorted({r["amplitude_scale"] for r in ok})
+    colours = {a: f"C{i % 10}" for i, a in enumerate(amplitudes)}
+    dashes = {f: ("-", "--", ":", "-.")[i % 4] for i, f in enumerate(frictions)}
+    for ax, robot in zip(axes, robots, strict=False):
+        mine = [r for r in ok if r["robot"] == robot]
+        for a in amplitudes:
+            for f in frictions:
+                line = sorted((r for r in mine if r["amplitude_scale"] == a
+                               and r["friction"] == f), key=lambda r: r["period_scale"])
+                if not line:
+                    continue
+                label = f"amplitude x{a:g}" + (f", friction {f:g}" if len(frictions) > 1 else "")
+                ax.plot([r["period_scale"] for r in line], [r["distance_m"] for r in line],
+                        dashes[f], marker="o", ms=3, color=colours[a], label=label)
+                for r in line:
+                    if r["tipped"]:
+                        ax.plot(r["period_scale"], r["distance_m"], "x", color="k", ms=8)
+                    elif not r.get("physical", True):
+                        ax.plot(r["period_scale"], r["distance_m"], "s", mfc="none",
+                                color="tab:purple", ms=8)
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_title(robot, fontsize=10)
+        ax.set_xlabel("period scale")
+        ax.set_ylabel("distance along the heading (m)")
+        ax.grid(alpha=0.3)
+        if mine:
+            ax.legend(fontsize=7, loc="best")
+    for ax in axes[len(robots):]:
+        ax.set_visible(False)
+    failed = len(rows) - len(ok)
+    fig.suptitle(title or f"{len(ok)} runs" + (f", {failed} failed" if failed else "")
+                 + " (x: tipped, hollow square: not physical)", fontsize=10)
     return _save(fig, path)

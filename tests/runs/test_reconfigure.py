@@ -165,6 +165,24 @@ def test_the_command_prints_one_json_object():
     assert np.isclose(out["segments"][-1]["to_s"], 30.0)
 
 
+def test_the_film_of_a_scenario_has_every_frame_and_is_named_in_the_json(tmp_path, capsys):
+    from conro_mj import cli
+    from conro_mj.runs.record_video import frames_in
+
+    plan = tmp_path / "drop.json"
+    plan.write_text(json.dumps({"robot": "quadruped", "seconds": 2.5, "seed": 0,
+                                "events": [{"at": 2.0, "undock": {"module": 9}}]}))
+    film = tmp_path / "drop.mp4"
+    assert cli.main(["reconfigure", str(plan), "--no-record", "--video", str(film),
+                     "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["video"] == str(film) and out["events"][0]["detected_s"] is not None
+    assert frames_in(film) == 75  # 2.5 s at 30 frames per second
+    assert cli.main(["reconfigure", str(plan), "--no-record", "--video",
+                     str(tmp_path / "x.gif")]) == 2
+    assert "--video" in capsys.readouterr().err and not (tmp_path / "x.gif").exists()
+
+
 def test_the_snake_closes_its_loop_guided_by_ir_without_the_truth():
     """With the plan, the layout, power and latch state hidden from all but the physics and
     the firmware (tests/truth.py)."""

@@ -95,3 +95,41 @@ def test_a_failed_run_is_a_row_with_its_error(tmp_path):
     assert rows[0]["error"] == "" and rows[0]["identified"] == "snake6"
     assert rows[1]["robot"] == str(plan) and "no host cable" in rows[1]["error"]
     assert rows[1]["distance_m"] == ""
+
+
+def _row(robot, p, a, f, d, tipped=False, physical=True, error=""):
+    return {"robot": robot, "period_scale": p, "amplitude_scale": a, "friction": f,
+            "distance_m": d if not error else "", "tipped": tipped, "physical": physical,
+            "error": error}
+
+
+def test_the_sweep_plot_draws_a_panel_per_robot_and_counts_failures(tmp_path):
+    from conro_mj.errors import InputError
+    from conro_mj.runs.plots import sweep_figure
+
+    rows = [_row(r, p, a, 0.3, 0.1 * p * a) for r in ("a", "b") for p in (0.8, 1.2)
+            for a in (1.0, 1.5)] + [_row("b", 1.0, 1.0, 0.3, 0.0, tipped=True),
+                                     _row("c", 1.0, 1.0, 0.3, 0, error="no host cable")]
+    png = sweep_figure(rows, tmp_path / "s.png")
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    svg = sweep_figure(rows, tmp_path / "s.svg").read_text()
+    assert "9 runs, 1 failed" in svg  # matplotlib keeps each text as a comment
+    with pytest.raises(InputError):
+        sweep_figure([], tmp_path / "e.png")
+    with pytest.raises(InputError):
+        sweep_figure(rows, tmp_path / "s.jpg")
+    assert not (tmp_path / "e.png").exists() and not (tmp_path / "s.jpg").exists()
+
+
+def test_sweep_plot_option_writes_the_figure_and_refuses_a_bad_name_first(tmp_path, capsys):
+    spec = {"robots": ["snake6"], "seconds": 0.3, "settle_s": 0.1, "seed": 0,
+            "grid": {"period_scale": [0.9, 1.1]}}
+    (tmp_path / "spec.json").write_text(json.dumps(spec))
+    out, png = tmp_path / "r.csv", tmp_path / "r.png"
+    assert cli.main(["sweep", str(tmp_path / "spec.json"), "--out", str(out), "--plot",
+                     str(png), "--workers", "1"]) == 0
+    assert f"plot: {png}" in capsys.readouterr().out and png.stat().st_size > 1000
+    bad = tmp_path / "r2.csv"
+    assert cli.main(["sweep", str(tmp_path / "spec.json"), "--out", str(bad), "--plot",
+                     str(tmp_path / "r.gif")]) == 2
+    assert "--plot" in capsys.readouterr().err and not bad.exists()
