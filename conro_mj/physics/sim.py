@@ -14,7 +14,7 @@ import numpy as np
 from conro_mj.physics.validity import Validity
 from conro_mj.robot import module as mod
 from conro_mj.robot.geometry import box_corners, rotation_to_quat
-from conro_mj.robot.model import VALIDITY_SENSOR, Robot
+from conro_mj.robot.model import VALIDITY_SENSOR, WELD_SENSOR, Robot
 
 __all__ = ["PhysicsDiverged", "Sim"]
 
@@ -32,6 +32,15 @@ _INSTABILITY_WARNINGS = (
 
 _SUM = np.add.reduce  # without ndarray.sum's Python wrapper: the checks run every step
 _METER_ROWS = 256  # metered samples kept before they are folded into the work sum
+
+
+def _right_product(r: np.ndarray) -> np.ndarray:
+    """The 4x4 matrix M with q M = q r (Hamilton product, rows w, x, y, z), as mju_mulQuat."""
+    rw, rx, ry, rz = r
+    return np.array([[rw, rx, ry, rz],
+                     [-rx, rw, -rz, ry],
+                     [-ry, rz, rw, -rx],
+                     [-rz, -ry, rx, rw]])
 
 
 def _as_index(idx) -> slice | np.ndarray:
@@ -133,6 +142,7 @@ class Sim:
             np.array([self.robot.modules[e.v].port_site[e.port_v] for e in welds], dtype=int))
         self._weld_gap = np.zeros(len(welds))  # m
         self._weld_turn = np.zeros(len(welds))  # sin of half the angle
+        self._bind_weld_history(len(welds))
 
     def rebuild(self, robot: Robot) -> None:
         """Go on with another compiled scene of the same modules (a latch opened or closed),
@@ -334,26 +344,65 @@ class Sim:
         self._history, self._readings = block, block[:, 2 + ns:]
         self._back = np.arange(ns)  # readings back from the newest
 
+    def _bind_weld_history(self, count: int) -> None:
+        """(reading x dim) views of each weld's face positions and body orientations
+        (model.py's weld sensors) and the welds' relative poses, or None without them."""
+        m = self.model
+        self._weld_history = None
+        if self._history is None or not count:
+            return
+        ns = len(self._back)
+        views = []
+        for k in range(count):
+            four = []
+            for what in ("face_u", "face_v", "body_u", "body_v"):
+                i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{WELD_SENSOR}{k}_{what}")
+                if i < 0 or int(m.sensor_history[i, 0]) != ns:
+                    return
+                a, dim = int(m.sensor_historyadr[i]), int(m.sensor_dim[i])
+                four.append(self.data.history[a + 2 + ns:a + 2 + ns + ns * dim].reshape(ns, dim))
+            views.append(four)
+        self._weld_history = views
+        self._weld_right = [_right_product(r) for r in m.eq_data[:count, 6:10]]
+
+    def _fold_welds(self, at: np.ndarray | slice) -> None:
+        """Fold the welds' readings at history positions `at` into their worst gap and turn;
+        the turn is the vector part's norm of MuJoCo's rotational weld residual neg(q_v) q_u
+        relpose (the sine of half the angle), sqrt(1 - w^2) from its scalar part w = q_v .
+        (q_u relpose), while every weld is active."""
+        active = bool(self.data.eq_active.all())
+        gap, turn = self._weld_gap, self._weld_turn
+        for k, (pu, pv, qu, qv) in enumerate(self._weld_history):
+            d = pu[at] - pv[at]
+            gap[k] = max(gap[k], math.sqrt(float(np.einsum("ij,ij->i", d, d).max())))
+            if active:
+                w = np.einsum("ij,ij->i", qv[at], qu[at] @ self._weld_right[k])
+                turn[k] = max(turn[k], math.sqrt(max(0.0, 1.0 - float(np.min(w * w)))))
+
     def _step_metered(self, n: int) -> None:
         """n single steps, each folding the validity sensors into the worst cases, and for
         welds the gap between their faces and the norm of their rotation rows (the vector
         part of the quaternion error; equality rows come first among the constraint rows)."""
         m, d, low, vsd = self.model, self.data, self._low, self._vsd
         step, minimum = mujoco.mj_step, np.minimum
-        if not self._weld_gap.size:
-            if self._history is None:
-                for _ in range(n):
-                    step(m, d)
-                    minimum(low, vsd, out=low)
-                return
+        if self._history is not None and (self._weld_history is not None
+                                          or not self._weld_gap.size):
             # whole stretches in C: the sensors' histories keep each step's reading
             ns, back, history, readings = len(self._back), self._back, self._history, self._readings
             while n > 0:
                 k = min(n, ns)
                 step(m, d, k)
-                newest = int(history[0, 1])
-                minimum(low, readings[:, (newest - back[:k]) % ns].min(axis=1), out=low)
+                # a full history holds exactly these k steps (worst cases need no order)
+                at = slice(None) if k == ns else (int(history[0, 1]) - back[:k]) % ns
+                minimum(low, readings[:, at].min(axis=1), out=low)
+                if self._weld_history is not None:
+                    self._fold_welds(at)
                 n -= k
+            return
+        if not self._weld_gap.size:
+            for _ in range(n):
+                step(m, d)
+                minimum(low, vsd, out=low)
             return
         su, sv = self._weld_faces
         gap, turn, rows = self._weld_gap, self._weld_turn, 6 * len(self._weld_gap)

@@ -393,6 +393,7 @@ def compose(lay: Layout, timestep: float = mod.TIMESTEP, friction: float = mod.F
                            solimp=mod.LOOP_WELD_SOLIMP)
         _exclude(scene, models, e)
     _validity_sensors(scene, frames, models, history_samples(timestep))
+    _weld_sensors(scene, models, lay.welds, history_samples(timestep))
     prefixes = {m: mm.find("body", "body").full_identifier[: -len("body")]
                 for m, mm in models.items()}
     return scene, prefixes
@@ -425,6 +426,25 @@ def _validity_sensors(scene, frames, models, nsample: int) -> None:
         for joint in mod.JOINTS:
             scene.sensor.add("jointlimitpos", name=f"{VALIDITY_SENSOR}limit_m{m}_{joint}",
                              joint=model.find("joint", joint), nsample=nsample, interp="zoh")
+
+
+WELD_SENSOR = "weldcheck_"  # name prefix of the sensors that measure each weld's opening
+
+
+def _weld_sensors(scene, models, welds, nsample: int) -> None:
+    """Per weld k (in the layout's order): the world positions of its two port faces and
+    the world orientations of its two bodies, each keeping `nsample` readings, from which
+    Sim measures every step's gap and turn without Python between the steps."""
+    for k, e in enumerate(welds):
+        seg_u, seg_v = geometry.SEGMENT_OF_PORT[e.port_u], geometry.SEGMENT_OF_PORT[e.port_v]
+        for what, kind, obj in (
+                ("face_u", "framepos", models[e.u].find("site", f"port{e.port_u}")),
+                ("face_v", "framepos", models[e.v].find("site", f"port{e.port_v}")),
+                ("body_u", "framequat", models[e.u].find("body", seg_u)),
+                ("body_v", "framequat", models[e.v].find("body", seg_v))):
+            scene.sensor.add(kind, name=f"{WELD_SENSOR}{k}_{what}", objtype=(
+                "site" if kind == "framepos" else "body"), objname=obj, nsample=nsample,
+                interp="zoh")
 
 
 def build_mjcf(assembly: Assembly, timestep: float | None = None,

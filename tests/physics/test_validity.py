@@ -102,6 +102,36 @@ def test_weld_figures_are_the_welded_faces_gap_and_turn():
     assert v.max_weld_angle_deg == pytest.approx(angle, rel=0.02, abs=1e-3)
 
 
+@pytest.mark.parametrize("stretch", [7, 40, 97])
+def test_a_welds_figures_stepped_in_stretches_are_those_of_single_steps(stretch):
+    """Single steps fold MjData's own figures (the faces' sites, the weld's constraint rows)
+    after each step; stretches read the weld sensors' histories."""
+    one, whole = Sim(build_model(shapes.loop(6))), Sim(build_model(shapes.loop(6)))
+    one._weld_history = None  # the step-by-step path
+    assert whole._weld_history is not None
+    times = -(-400 // stretch)
+    for _ in range(times * stretch):
+        one.step(1)
+    for _ in range(times):
+        whole.step(stretch)
+    a, b = one.validity(), whole.validity()
+    assert a.max_weld_gap_mm > 1e-3 and a.max_weld_angle_deg > 1e-3
+    assert b.max_weld_gap_mm == pytest.approx(a.max_weld_gap_mm, rel=1e-9)
+    assert b.max_weld_angle_deg == pytest.approx(a.max_weld_angle_deg, rel=1e-6)
+    assert np.array_equal(one.data.qpos, whole.data.qpos)
+
+
+def test_the_right_product_matrix_is_mujocos_quaternion_product():
+    from conro_mj.physics.sim import _right_product
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q, r = rng.normal(size=4), rng.normal(size=4)
+        want = np.empty(4)
+        mujoco.mju_mulQuat(want, q, r)
+        assert np.allclose(q @ _right_product(r), want, atol=1e-12)
+
+
 def test_the_report_starts_afresh_and_carries_across_a_rebuild():
     a = dataclasses.replace(shapes.snake(3), spare=(Spare(9, (0.0, 0.0, 0.05)),))
     sim = Sim(build_model(a))
