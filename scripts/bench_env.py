@@ -8,6 +8,7 @@ the steps are timed. The ratio is the median over rounds of neighbouring passes 
 since the machine's speed drifts.
 
     python scripts/bench_env.py [--robots quadruped snake8] [--seconds 3] [--rounds 7]
+                                [--clock cpu|wall]
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import numpy as np
 import conro_mj.envs  # noqa: F401
 
 
-def _env_pass(env, actions, spec):
+def _env_pass(env, actions, spec, clock):
     """Step the env through `actions`, resetting when an episode ends; returns the
     episodes (start state, the controls of each step) and the seconds spent in `step`."""
     m, d = env.sim.model, env.sim.data
@@ -38,9 +39,9 @@ def _env_pass(env, actions, spec):
 
     start()
     for a in actions:
-        t = time.perf_counter()
+        t = clock()
         _, _, terminated, truncated, _ = env.step(a)
-        spent += time.perf_counter() - t
+        spent += clock() - t
         episodes[-1][1].append(d.ctrl.copy())
         if terminated or truncated:
             seed += 1
@@ -53,7 +54,11 @@ def main(argv=None) -> int:
     p.add_argument("--robots", nargs="*", default=["snake6", "quadruped", "hexapod"])
     p.add_argument("--seconds", type=float, default=3.0)
     p.add_argument("--rounds", type=int, default=7)
+    p.add_argument("--clock", choices=["wall", "cpu"], default="cpu",
+                   help="time by wall clock or by the process's CPU time (default), which a "
+                   "shared machine's preemption does not inflate")
     args = p.parse_args(argv)
+    clock = time.perf_counter if args.clock == "wall" else time.process_time
     print(f"{'robot':>10} {'env RTF':>9} {'bare RTF':>9} {'env/bare':>9}  (target >= 0.8)")
     for name in args.robots:
         env = gymnasium.make("conro_mj/Walk-v0", robot=name, seconds=args.seconds).unwrapped
@@ -65,15 +70,15 @@ def main(argv=None) -> int:
         ratios, env_rtf, bare_rtf = [], [], []
         bare_d = mujoco.MjData(m)
         for _ in range(args.rounds):
-            episodes, env_s = _env_pass(env, actions, spec)
+            episodes, env_s = _env_pass(env, actions, spec, clock)
             t_bare = 0.0
             for state, controls in episodes:
                 mujoco.mj_setState(m, bare_d, state, spec)
-                t = time.perf_counter()
+                t = clock()
                 for c in controls:
                     bare_d.ctrl[:] = c
                     mujoco.mj_step(m, bare_d, env._steps)
-                t_bare += time.perf_counter() - t
+                t_bare += clock() - t
             sim_s = n * env._steps * m.opt.timestep
             ratios.append(t_bare / env_s)
             env_rtf.append(sim_s / env_s)

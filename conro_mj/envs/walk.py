@@ -23,7 +23,7 @@ from conro_mj.control import catalog as cat
 from conro_mj.control.gait import CONTROL_PERIOD, TIPPED_DEG, heading_vector, tilt_deg
 from conro_mj.errors import InputError
 from conro_mj.physics.ir import IRSensor
-from conro_mj.physics.sim import PhysicsDiverged
+from conro_mj.physics.sim import PhysicsDiverged, Sim
 from conro_mj.robot import module as mod
 from conro_mj.robot import shapes
 from conro_mj.robot.assembly import Assembly
@@ -109,9 +109,14 @@ class WalkEnv(gym.Env):
         self._low, self._high = lo, hi
         self._dt = self._steps * self.sim.model.opt.timestep
         bodies = np.array(sorted(b for x in h for b in x.body.values()))
-        self._com_bodies, self._com_mass = bodies, self.sim.model.body_mass[bodies]
-        self._com_mass = self._com_mass / self._com_mass.sum()
+        # mass fractions over every body (0 off the driven modules): one product, no gather
+        self._com_weight = np.zeros(self.sim.model.nbody)
+        self._com_weight[bodies] = self.sim.model.body_mass[bodies]
+        self._com_weight /= self._com_weight.sum()
         self._obs_buf = np.empty(self.observation_space.shape)
+        # the same indices as slices where they are contiguous (views, not copies)
+        self._qpos_i, self._qvel_i, self._acts_i, self._bodies_i = (
+            Sim.index(i) for i in (self._qpos, self._qvel, self._acts, self._bodies))
         self._bits = np.zeros(4 * n)
         self._views()
         self._renderer = self._viewer = None
@@ -128,7 +133,7 @@ class WalkEnv(gym.Env):
 
     def _centre(self) -> np.ndarray:
         """The driven modules' centre of mass."""
-        return self._com_mass @ self._xipos[self._com_bodies]
+        return self._com_weight @ self._xipos
 
     # --- the loop -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -149,7 +154,7 @@ class WalkEnv(gym.Env):
     def step(self, action):
         sim = self.sim
         a = np.minimum(np.maximum(np.asarray(action, dtype=float), self._low), self._high)
-        sim.set_target_array(self._acts, a, clipped=True)
+        sim.set_target_array(self._acts_i, a, clipped=True)
         try:
             sim.step(self._steps)
         except PhysicsDiverged as err:
@@ -161,7 +166,7 @@ class WalkEnv(gym.Env):
         com = self._centre()
         speed = float((com - self._com) @ self._heading) / self._dt
         self._com = com
-        acts = self._acts
+        acts = self._acts_i
         power = float(np.abs(self._force[acts] * self._velocity[acts]).sum())
         reward = speed - self.energy_weight * power
         terminated = self._tipped()
@@ -181,8 +186,8 @@ class WalkEnv(gym.Env):
     def _obs(self, safe: bool = False) -> np.ndarray:
         n = len(self._qpos)
         out = self._obs_buf
-        np.take(self._d_qpos, self._qpos, out=out[:n])
-        np.take(self._d_qvel, self._qvel, out=out[n:2 * n])
+        out[:n] = self._d_qpos[self._qpos_i]
+        out[n:2 * n] = self._d_qvel[self._qvel_i]
         out[2 * n:] = self._bits
         if safe:  # a diverged state: NaN is not an observation
             np.nan_to_num(out, copy=False)
@@ -190,7 +195,7 @@ class WalkEnv(gym.Env):
         return np.clip(out, box.low, box.high)  # a new array: the agent may keep it
 
     def _tipped(self) -> bool:
-        return tilt_deg(self._xmat[self._bodies], self.gait.rolls) > TIPPED_DEG
+        return tilt_deg(self._xmat[self._bodies_i], self.gait.rolls) > TIPPED_DEG
 
     def _info(self, speed: float, power: float) -> dict:
         moved = self._com - self._com0

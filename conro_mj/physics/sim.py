@@ -34,13 +34,13 @@ _SUM = np.add.reduce  # without ndarray.sum's Python wrapper: the checks run eve
 _METER_ROWS = 256  # metered samples kept before they are folded into the work sum
 
 
-def _right_product(r: np.ndarray) -> np.ndarray:
-    """The 4x4 matrix M with q M = q r (Hamilton product, rows w, x, y, z), as mju_mulQuat."""
-    rw, rx, ry, rz = r
-    return np.array([[rw, rx, ry, rz],
-                     [-rx, rw, -rz, ry],
-                     [-ry, rz, rw, -rx],
-                     [-rz, -ry, rx, rw]])
+def weld_turn(relative: np.ndarray, relpose: np.ndarray) -> np.ndarray:
+    """The sine of half the angle of MuJoCo's rotational weld residual, per row of
+    `relative` (unit quaternions w, x, y, z: the second body's orientation in the first's)
+    for a weld whose relative pose turns by `relpose`: the norm of the residual's vector
+    part, sqrt(1 - w^2), w = relative . relpose its scalar part."""
+    w = relative @ relpose
+    return np.sqrt(np.maximum(0.0, 1.0 - w * w))
 
 
 def _as_index(idx) -> slice | np.ndarray:
@@ -345,8 +345,9 @@ class Sim:
         self._back = np.arange(ns)  # readings back from the newest
 
     def _bind_weld_history(self, count: int) -> None:
-        """(reading x dim) views of each weld's face positions and body orientations
-        (model.py's weld sensors) and the welds' relative poses, or None without them."""
+        """(reading x dim) views of each weld's sensors (model.py: the passive face's
+        position in the active face's frame, the passive body's orientation in the active
+        body's) and the welds' relative orientations, or None without them."""
         m = self.model
         self._weld_history = None
         if self._history is None or not count:
@@ -354,30 +355,31 @@ class Sim:
         ns = len(self._back)
         views = []
         for k in range(count):
-            four = []
-            for what in ("face_u", "face_v", "body_u", "body_v"):
+            pair = []
+            for what in ("gap", "turn"):
                 i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{WELD_SENSOR}{k}_{what}")
                 if i < 0 or int(m.sensor_history[i, 0]) != ns:
                     return
                 a, dim = int(m.sensor_historyadr[i]), int(m.sensor_dim[i])
-                four.append(self.data.history[a + 2 + ns:a + 2 + ns + ns * dim].reshape(ns, dim))
-            views.append(four)
+                pair.append(self.data.history[a + 2 + ns:a + 2 + ns + ns * dim].reshape(ns, dim))
+            views.append(pair)
         self._weld_history = views
-        self._weld_right = [_right_product(r) for r in m.eq_data[:count, 6:10]]
+        self._weld_relquat = m.eq_data[:count, 6:10].copy()
+        self._eq_active = self.data.eq_active
 
     def _fold_welds(self, at: np.ndarray | slice) -> None:
-        """Fold the welds' readings at history positions `at` into their worst gap and turn;
-        the turn is the vector part's norm of MuJoCo's rotational weld residual neg(q_v) q_u
-        relpose (the sine of half the angle), sqrt(1 - w^2) from its scalar part w = q_v .
-        (q_u relpose), while every weld is active."""
-        active = bool(self.data.eq_active.all())
+        """Fold the welds' readings at history positions `at` into their worst gap and turn.
+        The turn is the vector part's norm of MuJoCo's rotational weld residual (the sine
+        of half the angle between the bodies' relative orientation q and the weld's
+        relpose r): sqrt(1 - w^2), w = q . r its scalar part; counted while every weld is
+        active."""
+        active = bool(self._eq_active.all())
         gap, turn = self._weld_gap, self._weld_turn
-        for k, (pu, pv, qu, qv) in enumerate(self._weld_history):
-            d = pu[at] - pv[at]
-            gap[k] = max(gap[k], math.sqrt(float(np.einsum("ij,ij->i", d, d).max())))
+        for k, (offset, relative) in enumerate(self._weld_history):
+            d = offset[at]
+            gap[k] = max(gap[k], math.sqrt(float((d * d).sum(axis=1).max())))
             if active:
-                w = np.einsum("ij,ij->i", qv[at], qu[at] @ self._weld_right[k])
-                turn[k] = max(turn[k], math.sqrt(max(0.0, 1.0 - float(np.min(w * w)))))
+                turn[k] = max(turn[k], float(weld_turn(relative[at], self._weld_relquat[k]).max()))
 
     def _step_metered(self, n: int) -> None:
         """n single steps, each folding the validity sensors into the worst cases, and for

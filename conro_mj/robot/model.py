@@ -432,19 +432,21 @@ WELD_SENSOR = "weldcheck_"  # name prefix of the sensors that measure each weld'
 
 
 def _weld_sensors(scene, models, welds, nsample: int) -> None:
-    """Per weld k (in the layout's order): the world positions of its two port faces and
-    the world orientations of its two bodies, each keeping `nsample` readings, from which
-    Sim measures every step's gap and turn without Python between the steps."""
+    """Per weld k (in the layout's order): where its passive face is in its active face's
+    frame, and how its passive body is turned in its active body's frame, each keeping
+    `nsample` readings, from which Sim measures every step's gap and turn without Python
+    between the steps."""
     for k, e in enumerate(welds):
         seg_u, seg_v = geometry.SEGMENT_OF_PORT[e.port_u], geometry.SEGMENT_OF_PORT[e.port_v]
-        for what, kind, obj in (
-                ("face_u", "framepos", models[e.u].find("site", f"port{e.port_u}")),
-                ("face_v", "framepos", models[e.v].find("site", f"port{e.port_v}")),
-                ("body_u", "framequat", models[e.u].find("body", seg_u)),
-                ("body_v", "framequat", models[e.v].find("body", seg_v))):
-            scene.sensor.add(kind, name=f"{WELD_SENSOR}{k}_{what}", objtype=(
-                "site" if kind == "framepos" else "body"), objname=obj, nsample=nsample,
-                interp="zoh")
+        face_u = models[e.u].find("site", f"port{e.port_u}")
+        face_v = models[e.v].find("site", f"port{e.port_v}")
+        scene.sensor.add("framepos", name=f"{WELD_SENSOR}{k}_gap", objtype="site",
+                         objname=face_v, reftype="site", refname=face_u, nsample=nsample,
+                         interp="zoh")
+        scene.sensor.add("framequat", name=f"{WELD_SENSOR}{k}_turn", objtype="body",
+                         objname=models[e.v].find("body", seg_v), reftype="body",
+                         refname=models[e.u].find("body", seg_u), nsample=nsample,
+                         interp="zoh")
 
 
 def build_mjcf(assembly: Assembly, timestep: float | None = None,

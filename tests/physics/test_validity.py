@@ -121,15 +121,22 @@ def test_a_welds_figures_stepped_in_stretches_are_those_of_single_steps(stretch)
     assert np.array_equal(one.data.qpos, whole.data.qpos)
 
 
-def test_the_right_product_matrix_is_mujocos_quaternion_product():
-    from conro_mj.physics.sim import _right_product
+def test_the_weld_turn_is_mujocos_rotational_residual():
+    """MuJoCo's weld residual is neg(q2) q1 relpose (its vector part in efc_pos); for the
+    second body's orientation q = neg(q1) q2 in the first's, that is neg(q) relpose."""
+    from conro_mj.physics.sim import weld_turn
 
     rng = np.random.default_rng(0)
     for _ in range(20):
-        q, r = rng.normal(size=4), rng.normal(size=4)
-        want = np.empty(4)
-        mujoco.mju_mulQuat(want, q, r)
-        assert np.allclose(q @ _right_product(r), want, atol=1e-12)
+        q1, q2, rel = (v / np.linalg.norm(v) for v in rng.normal(size=(3, 4)))
+        n1, n2, q, residual, tmp = (np.empty(4) for _ in range(5))
+        mujoco.mju_negQuat(n1, q1)
+        mujoco.mju_negQuat(n2, q2)
+        mujoco.mju_mulQuat(q, n1, q2)
+        mujoco.mju_mulQuat(tmp, n2, q1)
+        mujoco.mju_mulQuat(residual, tmp, rel)
+        assert weld_turn(q[None], rel)[0] == pytest.approx(np.linalg.norm(residual[1:]),
+                                                           abs=1e-9)
 
 
 def test_the_report_starts_afresh_and_carries_across_a_rebuild():
