@@ -207,9 +207,15 @@ class WalkEnv(gym.Env):
     def render(self):
         if self.render_mode == "rgb_array":
             if self._renderer is None:
-                self._renderer = mujoco.Renderer(self.sim.model, *self._size)
+                from conro_mj.runs.record_video import framing
+
+                h, w = self._size
+                vis = self.sim.model.vis.global_
+                vis.offwidth, vis.offheight = max(vis.offwidth, w), max(vis.offheight, h)
+                self._renderer = mujoco.Renderer(self.sim.model, h, w)
                 self._camera = mujoco.MjvCamera()
-                self._camera.distance, self._camera.elevation = 0.9, -25.0
+                self._camera.azimuth, self._camera.elevation = 135.0, -25.0
+                self._camera.distance = framing(self.sim, 135.0, -25.0, w / h)[1]
             self._camera.lookat[:] = self.sim.com(self.modules)
             self._renderer.update_scene(self.sim.data, self._camera)
             return self._renderer.render()
