@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
-from conro_mj.cli import _decided
+from conro_mj.cli import UsageError, _decided
 from conro_mj.cli.arguments import _count, _engine_args, _probe_address
 from conro_mj.paths import check_output
 
@@ -15,7 +16,7 @@ def register(subparsers) -> None:
         description="Run robots through the whole pipeline with their gaits' period and "
         "amplitude scaled over a grid (and the floor friction over a list), on Ray (all local "
         "cores, or a cluster); spec keys robots, seconds, settle_s, seed, friction, grid: see "
-        "conro_mj/runs/sweep.py and docs/commands.md.")
+        "docs/commands.md, \"Sweep specs\".")
     sw.add_argument("spec", help="sweep spec JSON")
     sw.add_argument("--out", required=True, help="results CSV path")
     _engine_args(sw)
@@ -35,6 +36,8 @@ def cmd_sweep(args) -> int:
         from conro_mj.runs.plots import FORMATS
 
         check_output(args.plot, "--plot", FORMATS)
+        if Path(args.plot).resolve() == Path(args.out).resolve():
+            raise UsageError(f"--out and --plot are the same file ({args.out})")
     _probe_address(args)
     rows = sweep.run_spec(args.spec, seed=args.seed, workers=args.workers,
                           address=args.address)

@@ -36,7 +36,8 @@ def register(subparsers) -> None:
                    help="draw the top view of the walk's path (.png, .svg or .pdf)")
     w.add_argument("--video", metavar="OUT.mp4",
                    help="render a tracking-camera clip with MuJoCo's renderer (.mp4, .mkv, "
-                   ".mov or .avi)")
+                   ".mov or .avi), labelled with the time, what was identified and each "
+                   "module's role")
     w.add_argument("--to", nargs=2, type=_finite, metavar=("X", "Y"), default=None,
                    help="closed loop: walk to the point X m ahead (along the gait's heading) "
                    "and Y m to the left of the start, by the modules' inertial sensors, and "

@@ -153,7 +153,11 @@ class WalkEnv(gym.Env):
 
     def step(self, action):
         sim = self.sim
-        a = np.minimum(np.maximum(np.asarray(action, dtype=float), self._low), self._high)
+        a = np.asarray(action, dtype=float)
+        if a.shape != self._low.shape:
+            raise ValueError(f"an action is {self._low.shape[0]} joint targets (yaw, pitch per "
+                             f"module), got shape {a.shape}")
+        a = np.minimum(np.maximum(a, self._low), self._high)
         sim.set_target_array(self._acts_i, a, clipped=True)
         try:
             sim.step(self._steps)

@@ -60,7 +60,8 @@ def _font(size: int):
 def draw(frame: np.ndarray, caption: list[str] = (), tags: list[Tag] = (),
          size: int = 14) -> np.ndarray:
     """A copy of the RGB `frame` (h x w x 3, uint8) with the `caption` lines top left and
-    each tag centred on its point (tags off the frame are left out)."""
+    each tag centred on its point (tags off the frame are left out; one that would cover an
+    earlier tag is cut to its first word, or left out)."""
     from PIL import Image, ImageDraw
 
     image = Image.fromarray(frame).convert("RGBA")
@@ -74,10 +75,23 @@ def draw(frame: np.ndarray, caption: list[str] = (), tags: list[Tag] = (),
         pen.rectangle((box[0] - pad, box[1] - pad, box[2] + pad, box[3] + pad), fill=_PAPER)
         pen.multiline_text((pad * 2, pad * 2), text, font=font, fill=_INK, spacing=3)
     w, h = image.size
+    placed: list[tuple[float, float, float, float]] = []
     for tag in tags:
         if not (np.isfinite(tag.x) and np.isfinite(tag.y) and 0 <= tag.x < w and 0 <= tag.y < h):
             continue
-        box = pen.textbbox((tag.x, tag.y), tag.text, font=small, anchor="mm")
-        pen.rectangle((box[0] - 2, box[1] - 1, box[2] + 2, box[3] + 1), fill=_PAPER)
-        pen.text((tag.x, tag.y), tag.text, font=small, fill=_INK, anchor="mm")
+        # a tag that would cover one already drawn shortens to its first word (a module's
+        # ID), or is left out
+        for text in dict.fromkeys((tag.text, tag.text.split(":")[0].split()[0])):
+            box = pen.textbbox((tag.x, tag.y), text, font=small, anchor="mm")
+            box = (box[0] - 2, box[1] - 1, box[2] + 2, box[3] + 1)
+            if not any(_overlap(box, other) for other in placed):
+                placed.append(box)
+                pen.rectangle(box, fill=_PAPER)
+                pen.text((tag.x, tag.y), text, font=small, fill=_INK, anchor="mm")
+                break
     return np.asarray(Image.alpha_composite(image, layer).convert("RGB"))
+
+
+def _overlap(a, b) -> bool:
+    """Whether two boxes (left, top, right, bottom) share any pixel."""
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]

@@ -149,6 +149,9 @@ def sweep_figure(rows: list[dict], path: str | Path, title: str = "") -> Path:
                     elif not r.get("physical", True):
                         ax.plot(r["period_scale"], r["distance_m"], "s", mfc="none",
                                 color="tab:purple", ms=8)
+        if not mine:
+            ax.text(0.5, 0.5, "no run succeeded\n(see the CSV's error column)",
+                    ha="center", va="center", transform=ax.transAxes, fontsize=9)
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set_title(robot, fontsize=10)
         ax.set_xlabel("period scale")
@@ -159,6 +162,11 @@ def sweep_figure(rows: list[dict], path: str | Path, title: str = "") -> Path:
     for ax in axes[len(robots):]:
         ax.set_visible(False)
     failed = len(rows) - len(ok)
-    fig.suptitle(title or f"{len(ok)} runs" + (f", {failed} failed" if failed else "")
+    fig.suptitle(title or f"{_count(len(ok), 'run')}" + (f", {failed} failed" if failed else "")
                  + " (x: tipped, hollow square: not physical)", fontsize=10)
+    fig.tight_layout()
     return _save(fig, path)
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")

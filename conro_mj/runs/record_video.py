@@ -26,6 +26,7 @@ MAX_PLAUSIBLE_SPEED = 1.0  # m/s
 FLOOR_MARGIN = 2.0  # m of drawn floor beyond the farthest point the robot can reach
 _EPS = 1e-9  # s: two gait times closer than this are the same instant
 EVENT_SHOWN_S = 4.0  # s an event stays in a frame's caption
+PICTURE_FLOOR_HALF_SIZE = 40.0  # m of floor drawn in a still: it reaches the horizon
 FRAMING_FILL = 0.8  # the share of a frame's half-width or half-height the robot fills
 
 
@@ -73,6 +74,10 @@ def picture(sim, width: int = 800, height: int = 500, *, azimuth: float = 120.0,
     is given, each module's ID and role on it."""
     vis = sim.model.vis.global_
     vis.offwidth, vis.offheight = max(vis.offwidth, width), max(vis.offheight, height)
+    floor = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    if floor >= 0:  # drawn to the horizon (a plane collides everywhere whatever its size)
+        sim.model.geom_size[floor, :2] = np.maximum(sim.model.geom_size[floor, :2],
+                                                    PICTURE_FLOOR_HALF_SIZE)
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
     camera.lookat[:], camera.distance = framing(sim, azimuth, elevation, width / height)

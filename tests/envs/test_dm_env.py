@@ -52,3 +52,12 @@ def test_same_seed_same_episode_and_the_specs_are_the_gym_spaces():
     box = env.gym.observation_space
     assert np.array_equal(env.observation_spec().minimum, box.low)
     assert env.action_spec().shape == env.gym.action_space.shape == (12,)
+
+
+def test_an_action_of_the_wrong_shape_is_refused_by_name():
+    import pytest
+
+    env = DmWalkEnv(robot="snake6", seconds=0.2, seed=0)
+    env.reset()
+    with pytest.raises(ValueError, match="12 joint targets"):
+        env.step(np.zeros(5))

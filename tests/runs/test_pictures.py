@@ -72,6 +72,19 @@ def test_draw_writes_the_caption_and_tags_and_skips_tags_off_the_frame():
     assert (annotate.draw(frame) == frame).all()
 
 
+def test_a_tag_that_would_cover_another_is_cut_to_its_id_or_left_out():
+    frame = np.full((H, W, 3), 90, dtype=np.uint8)
+    first = annotate.Tag(100, 100, "1: a_long_role_name")
+    alone = annotate.draw(frame, tags=[first])
+    # on top of the first: even its ID would cover it, so it is left out
+    assert (annotate.draw(frame, tags=[first, annotate.Tag(104, 100, "2: other")]) == alone).all()
+    # beside the first, close enough for the whole tag to cover it but not its ID
+    near = annotate.Tag(180, 100, "3: another_long_role")
+    cut = annotate.draw(frame, tags=[first, near])
+    assert (cut == annotate.draw(frame, tags=[first, annotate.Tag(180, 100, "3")])).all()
+    assert (cut != alone).any()
+
+
 @pytest.fixture(scope="module", params=["quadruped", "snake8", "loop6"])
 def settled(request):
     return pipeline.sense(shapes.builder_or_file(request.param), 0.5)
@@ -203,3 +216,17 @@ def test_render_picture_writes_a_framed_labelled_still(tmp_path):
                          capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "WIDTHxHEIGHT" in bad.stderr
     assert not (tmp_path / "b.png").exists()
+
+
+@pytest.mark.parametrize("robot, out, says", [
+    ("snake6", "p.jpg", "must end in .png"),
+    ("missing.json", "p.png", "cannot read"),
+    ("snake6 --at -1", "p.png", "between 0 and 600"),
+])
+def test_render_picture_refuses_bad_input_in_one_line(tmp_path, robot, out, says):
+    words = robot.split()
+    run = subprocess.run([sys.executable, str(ROOT / "scripts/render_picture.py"), words[0],
+                          str(tmp_path / out), *words[1:]], capture_output=True, text=True,
+                         cwd=tmp_path)
+    assert run.returncode == 2 and says in run.stderr and "Traceback" not in run.stderr
+    assert not list(tmp_path.iterdir())

@@ -133,3 +133,7 @@ def test_sweep_plot_option_writes_the_figure_and_refuses_a_bad_name_first(tmp_pa
     assert cli.main(["sweep", str(tmp_path / "spec.json"), "--out", str(bad), "--plot",
                      str(tmp_path / "r.gif")]) == 2
     assert "--plot" in capsys.readouterr().err and not bad.exists()
+    same = tmp_path / "same.png"
+    assert cli.main(["sweep", str(tmp_path / "spec.json"), "--out", str(same), "--plot",
+                     str(same)]) == 2
+    assert "the same file" in capsys.readouterr().err and not same.exists()
