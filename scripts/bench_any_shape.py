@@ -15,6 +15,7 @@ Sections:
   long        synthesized gait on snake30, snake60, snake100 for 20 s
   robust      every catalog gait from 10 seeded perturbed starts, and at friction 0.3 and 1.0
   throughput  atlas simulations per second on all cores vs cores x bare single-core MuJoCo
+              replaying the same runs
 
 All runs go through the whole pipeline (IR links, discovery, identification) on Ray.
 """
@@ -174,18 +175,41 @@ def robustness(workers, starts):
 
 
 def _bare_steps_per_s(task) -> float:
-    """Bare MuJoCo on one core: the same model, stepped with its servos held, steps/s."""
-    from conro_mj.robot.assembly import from_dict
-    from conro_mj.robot.model import build_model
+    """Bare MuJoCo on one core replaying one atlas run: the shape's walk (settling and the
+    synthesized gait, as the atlas runs it) is run once untimed with every physics step's
+    control recorded, then `mujoco.rollout` replays exactly those controls from the same
+    start state on the same model, timed: steps/s of the same motion without Python."""
+    import numpy as np
+    from mujoco import rollout
 
-    robot = build_model(from_dict(task))
-    m = robot.model
-    d = mujoco.MjData(m)
-    d.qpos[:] = robot.init_qpos
-    n = int(5.0 / m.opt.timestep)
+    from conro_mj.robot.assembly import from_dict
+    from conro_mj.topology.identification import Catalog
+
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    controls, start = [], {}
+    real = mujoco.mj_step
+
+    def recording(m, d, nstep=1):
+        if not start:
+            state = np.empty(mujoco.mj_stateSize(m, spec))
+            mujoco.mj_getState(m, d, state, spec)
+            start.update(model=m, state=state, warm=d.qacc_warmstart.copy())
+        controls.extend([d.ctrl.copy()] * nstep)
+        real(m, d, nstep)
+
+    mujoco.mj_step = recording
+    try:
+        pipeline.walk(from_dict(task), SECONDS, Catalog(), settle_s=1.0,
+                      gait_source="synthesized")
+    finally:
+        mujoco.mj_step = real
+    m = start["model"]
+    control = np.array(controls)[None]
     t0 = time.perf_counter()
-    mujoco.mj_step(m, d, n)
-    return n / (time.perf_counter() - t0)
+    rollout.rollout([m], [mujoco.MjData(m)], start["state"][None], control,
+                    nstep=control.shape[1], initial_warmstart=start["warm"][None],
+                    skip_checks=True)
+    return control.shape[1] / (time.perf_counter() - t0)
 
 
 def throughput(workers, limit):
@@ -203,7 +227,7 @@ def throughput(workers, limit):
     got = len(rows) / wall
     print(f"Ray start-up {info.startup_s:.1f} s (not counted); {len(rows)} shapes in "
           f"{wall:.1f} s on {cores} cores: {got:.3f} sims/s; bare limit {limit_sims_s:.3f} "
-          f"sims/s; ratio {got / limit_sims_s:.3f} (target >= 0.8); "
+          f"sims/s; ratio {got / limit_sims_s:.3f} (target >= 0.9); "
           f"bare timing {time.perf_counter() - t0 - wall:.1f} s")
 
 
