@@ -382,9 +382,12 @@ class Sim:
                 turn[k] = max(turn[k], float(weld_turn(relative[at], self._weld_relquat[k]).max()))
 
     def _step_metered(self, n: int) -> None:
-        """n single steps, each folding the validity sensors into the worst cases, and for
-        welds the gap between their faces and the norm of their rotation rows (the vector
-        part of the quaternion error; equality rows come first among the constraint rows)."""
+        """n steps, every step's validity readings folded into the worst cases: with the
+        sensors' histories (model.py), stretches of up to a history's length in one
+        mj_step call, read back afterwards (welds from their own sensors); without them one
+        step at a time, welds from MjData (the gap between their faces' sites and the norm
+        of their rotation rows, the vector part of the quaternion error; equality rows come
+        first among the constraint rows)."""
         m, d, low, vsd = self.model, self.data, self._low, self._vsd
         step, minimum = mujoco.mj_step, np.minimum
         if self._history is not None and (self._weld_history is not None

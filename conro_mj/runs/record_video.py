@@ -221,7 +221,7 @@ class Filmer:
         self.frames += 1
 
     def tags(self, sim) -> list[annotate.Tag]:
-        """Each module's "ID role" (or ID) at its body's centre in the last rendered view."""
+        """Each module's "ID: role" (or ID) at its body's centre in the last rendered view."""
         return _module_tags(sim, self._renderer.scene, self.width, self.height, self.roles)
 
     def _abandon(self) -> None:
@@ -262,7 +262,7 @@ class Filmer:
 
 def _module_tags(sim, scene, width: int, height: int, roles: dict[int, str]
                  ) -> list[annotate.Tag]:
-    """Each module's "ID role" (just the ID without a role) at its body's centre, in pixels
+    """Each module's "ID: role" (just the ID without a role) at its body's centre, in pixels
     of a frame of `scene`."""
     ids = sorted(sim.robot.modules)
     points = np.array([sim.data.xpos[sim.robot.modules[m].body["body"]] for m in ids])
@@ -283,7 +283,9 @@ _DONE = {"dock": "latched", "undock": "latch opened", "kill": "power cut"}  # by
 class ScenarioFilm:
     """Films a scenario run (runs/reconfigure.Run): its `on_control(run, t)` hook renders
     through a `Filmer`, captions each frame with the gait in effect and marks each event
-    when it happens, when the host hears of it and when it re-identified the robot."""
+    when it happens, when the host hears of it and when it re-identified the robot. Like a
+    recording it may show the simulator's truth (when a latch really opened) beside what
+    the host knew; nothing here feeds back into the run."""
 
     def __init__(self, film: Filmer):
         self.film = film
