@@ -3,7 +3,10 @@ stray links over every catalog gait.
 
 - quadruped-drops-leg: detection latency (first report at the host - the undock) against two
   probe periods plus the re-discovery's link time; the 5-module robot's displacement and
-  distance along its heading in the 20 s after the event, in robot lengths.
+  distance along its heading in the 20 s after the event, in robot lengths; and the dropped
+  leg: how much further from the robot's centre of mass it is at the end of those 20 s
+  (the target of the shape-change issue: at least 0.3 m) and how far it was pushed along
+  (target: not at all).
 - snake-closes-loop: docked runs of SEEDS, simulated seconds from the request to the latch,
   what it was identified as, and the rolling distance of the ring after it.
 - module-dies: detection latency of a power loss, the module reported missing, distance after.
@@ -11,7 +14,7 @@ stray links over every catalog gait.
   gait switches (must be 0) and the re-discoveries a change report started.
 The latch event's cost is in scripts/bench_events.py, the watch's cost in scripts/bench.py.
 
-    python scripts/bench_reconfigure.py [--seeds N] [--json]
+    python scripts/bench_reconfigure.py [--seeds N] [--only NAME ...] [--json]
 """
 
 from __future__ import annotations
@@ -39,14 +42,25 @@ def _after(run: reconfigure.Run, since: float, seconds: float):
         return None
     mods = list(r.mapping)
     com0 = run.sim.com(mods)
+    part = sorted(run.gone)  # modules that left the host's robot (measured, not controlled)
+    part0 = run.sim.com(part) if part else None
+    carried = 0.0
     end = since + seconds
     while run.time < end - 1e-9:
         run.step()
+        if part:
+            carried = max(carried, float(np.linalg.norm((run.sim.com(part) - part0)[:2])))
     if run.running is not r:
         return None
-    moved = run.sim.com(mods) - com0
+    com1 = run.sim.com(mods)
+    moved = com1 - com0
     moved[2] = 0.0
-    return float(np.linalg.norm(moved)), float(moved @ r.heading), r.segment.robot_length_m
+    apart = None
+    if part:
+        apart = (float(np.linalg.norm((run.sim.com(part) - com1)[:2]))
+                 - float(np.linalg.norm((part0 - com0)[:2])))
+    return (float(np.linalg.norm(moved)), float(moved @ r.heading), r.segment.robot_length_m,
+            apart, carried if part else None)
 
 
 def _event_row(name: str, sc: scenario.Scenario, catalog, window: float) -> dict:
@@ -68,13 +82,16 @@ def _event_row(name: str, sc: scenario.Scenario, catalog, window: float) -> dict
            "missing": sorted(run.missing), "reason": out.reason}
     if moved is not None:
         row.update(displacement_m=moved[0], distance_m=moved[1], robot_length_m=moved[2],
-                   tipped=run.running.segment.tipped)
+                   tipped=run.running.segment.tipped, part_apart_m=moved[3],
+                   part_carried_m=moved[4])
     return row
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=10)
+    names = ("quadruped-drops-leg", "module-dies", "snake-closes-loop", "stray")
+    p.add_argument("--only", nargs="+", default=list(names), choices=names)
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
@@ -82,12 +99,14 @@ def main(argv=None) -> int:
     rows = []
     for name, window in (("quadruped-drops-leg", 20.0), ("module-dies", 10.0),
                          ("snake-closes-loop", 20.0)):
+        if name not in args.only:
+            continue
         base = scenario.load_scenario(name, catalog)
         for seed in range(args.seeds):
             sc = dataclasses.replace(base, seed=seed, seconds=1e9)
             rows.append(_event_row(name, sc, catalog, window))
     stray = {}
-    for entry in sorted(e.name for e in catalog):
+    for entry in sorted(e.name for e in catalog) if "stray" in args.only else ():
         sc = scenario.from_dict({"robot": entry, "seconds": 20.0}, catalog=catalog)
         out = reconfigure.run_scenario(sc, catalog)
         stray[entry] = {"gait_switches": len(out.segments) - 1, "rediscoveries": sum(
@@ -100,10 +119,13 @@ def main(argv=None) -> int:
     bound = 2 * mod.WATCH_PERIOD
     for name in ("quadruped-drops-leg", "module-dies", "snake-closes-loop"):
         rs = [r for r in rows if r["scenario"] == name]
+        if not rs:
+            continue
         ok = [r for r in rs if r["ok"]]
         print(f"\n{name}: {len(ok)}/{len(rs)} events done")
         print(f"{'seed':>4} {'done s':>7} {'latency s':>9} {'<= 2P+link':>10} {'identified':>12} "
-              f"{'disp m':>7} {'dist m':>7} {'lengths':>7} {'tipped':>6}  reason")
+              f"{'disp m':>7} {'dist m':>7} {'lengths':>7} {'tipped':>6} {'part +m':>7} "
+              f"{'pushed m':>8}  reason")
         for r in rs:
             lat, link = r["latency_s"], r["rediscovery_link_s"]
             within = (lat is not None and link is not None and lat <= bound + link + 1e-9)
@@ -111,13 +133,22 @@ def main(argv=None) -> int:
             lengths = disp / r["robot_length_m"] if disp is not None else None
             print(f"{r['seed']:>4} {_f(r['done_s'], 2):>7} {_f(lat, 3):>9} {str(within):>10} "
                   f"{str(r['identified']):>12} {_f(disp, 3):>7} {_f(r.get('distance_m'), 3):>7}"
-                  f" {_f(lengths, 1):>7} {str(r.get('tipped')):>6}  {r['reason'] or ''}")
+                  f" {_f(lengths, 1):>7} {str(r.get('tipped')):>6} "
+                  f"{_f(r.get('part_apart_m'), 3):>7} {_f(r.get('part_carried_m'), 3):>8}  "
+                  f"{r['reason'] or ''}")
         lat = [r["latency_s"] for r in ok if r["latency_s"] is not None]
         if lat:
             print(f"latency median {statistics.median(lat):.3f} s, max {max(lat):.3f} s "
                   f"(two probe periods: {bound:.2f} s)")
-    print("\n20 s of each catalog gait with the watch and no event: gait switches, and "
-          "re-discoveries a change report started")
+        apart = [r["part_apart_m"] for r in rs if r.get("part_apart_m") is not None]
+        if apart:
+            left = sum(a >= 0.3 and r["part_carried_m"] < 0.02 for a, r in zip(
+                apart, [r for r in rs if r.get("part_apart_m") is not None], strict=True))
+            print(f"the dropped part left behind (>= 0.3 m further, pushed < 0.02 m): "
+                  f"{left} of {len(apart)}")
+    if stray:
+        print("\n20 s of each catalog gait with the watch and no event: gait switches, and "
+              "re-discoveries a change report started")
     for entry, r in stray.items():
         print(f"{entry:>10}: {r['gait_switches']} switches, {r['rediscoveries']} re-discoveries")
     print(f"wall {wall:.0f} s")
