@@ -42,6 +42,7 @@ from conro_mj.robot import module as mod
 from conro_mj.runs import pipeline
 from conro_mj.runs.scenario import Event, Scenario
 from conro_mj.runs.world import IR_PERIOD_S, World
+from conro_mj.sense.observe import Observer
 from conro_mj.topology import graphs
 from conro_mj.topology import identification as ident
 
@@ -149,6 +150,8 @@ class _Running:
     com0: np.ndarray
     acts: np.ndarray | None = None  # the mapping's actuators in the scene `acts_of` had
     acts_of: object = None
+    steering: object = None  # a Steering controller driving the gait closed loop, if any
+    observer: object = None  # what the host hears of the mapped modules' sensors
 
 
 class Run:
@@ -376,7 +379,7 @@ class Run:
         for out in answered:
             out.rediscovered_s = found.finished_s
             self._open.remove(out)
-        self.known = config
+        before, self.known = self.known, config
         if self.running is not None:
             self._close_segment(self.running)
             self.running = None
@@ -391,6 +394,9 @@ class Run:
         if self.docking is None:  # a guided dock holds the joints until it ends
             self.running = self._begin(gait, mapping, source, who.match, t)
             self._paused = None
+            left = (set(before.modules) - set(config.modules)) & self.gone if before else set()
+            if left and not gait.rolls:
+                self._steer_away(self.running, result, before, left)
         else:  # the gait to walk with once the dock ends
             self._paused = (gait, mapping, source, who.match)
 
@@ -432,15 +438,45 @@ class Run:
                         sim.com(mods))
 
     def _drive(self, r: _Running, t: float) -> None:
-        g = r.gait.targets(t - r.since, r.mapping)
-        want = np.array([g[m][j] for m in r.mapping for j in mod.JOINTS])
         if r.acts_of is not self.sim.robot:  # a rebuilt scene keeps modules, not indices
             r.acts = np.array([self.sim.robot.modules[m].actuator[j] for m in r.mapping
                                for j in mod.JOINTS])
+            if r.steering is not None and r.acts_of is not None:
+                r.observer = Observer(self.sim, list(r.mapping))  # its sensors' new bodies
             r.acts_of = self.sim.robot
+        if r.steering is not None:
+            want = np.asarray(r.steering.act(r.observer.observe()), dtype=float).reshape(-1)
+        else:
+            g = r.gait.targets(t - r.since, r.mapping)
+            want = np.array([g[m][j] for m in r.mapping for j in mod.JOINTS])
         acts = r.acts
         a = min(1.0, (t - r.since) / SWITCH_RAMP_S)
         self.sim.set_target_array(acts, (1 - a) * r.start + a * want)
+
+    def _steer_away(self, r: _Running, result, before, left: set[int]) -> None:
+        """Drive the new gait closed loop (runs/steer.py: the bench calibration of the new
+        shape, then heading hold on the modules' sensors) towards the heading that points
+        away from the modules that `left`, from where they were on the robot `before` (the
+        host's last discovered structure): it walks away from what it dropped instead of
+        pushing it."""
+        from conro_mj.control.steering import Steering
+        from conro_mj.runs import steer
+        from conro_mj.topology.enumerate import from_configuration
+
+        gait, mapping = r.gait, r.mapping
+        down = self.sim.tilt()
+        lateral = steer.sides(result, gait, mapping, down)
+        r.observer = Observer(self.sim, list(mapping))
+        first = r.observer.observe()
+        angles = {m: tuple(first.angles[k]) for k, m in enumerate(first.modules)}
+        heading = away_heading(before, gait, mapping, left, down, angles)
+        calibration = steer.bench_calibration(
+            from_configuration(result.configuration(), host=None), gait, mapping, lateral,
+            self.scenario.friction, source=r.source)
+        r.steering = Steering(gait, mapping, calibration, heading_deg=heading,
+                              sides=lateral, base=pipeline.base_controller(gait, mapping,
+                                                                           r.source))
+        r.steering.start(first)
 
     def _monitor(self, r: _Running) -> None:
         sim = self.sim
@@ -574,6 +610,30 @@ class GuidedDock:
                                                            end - self.world.time))
         result = docking.dock(_Clocked(self.world), joints, self._read, self._latched, params)
         return result.ok, result.reason
+
+
+def away_heading(before, gait: Gait, mapping: dict[int, str], left: set[int], down,
+                 angles: dict[int, tuple[float, float]] | None = None) -> float:
+    """The heading (degrees counter-clockwise from `gait`'s) that points from the modules
+    that `left` through the remaining robot's centre: away from what it dropped. Where they
+    were comes from the robot `before` they left (its discovered structure) bent by the
+    joint `angles` the modules report ((yaw, pitch) rad per module; the part's own as
+    straight), seen in the heading module's x-y plane (`down`: the tilt reports, a belly-up
+    heading module turns the other way). 0 when the structure does not say."""
+    from conro_mj.robot import geometry
+
+    ref = next(m for m, role in mapping.items() if role == gait.heading_role)
+    poses, _ = geometry.module_poses(before, angles or {})
+    stay = [m for m in mapping if m in poses]
+    gone = [m for m in left if m in poses]
+    if ref not in poses or not stay or not gone:
+        return 0.0
+    away = (np.mean([poses[m][:3, 3] for m in stay], axis=0)
+            - np.mean([poses[m][:3, 3] for m in gone], axis=0))
+    x, y, _ = poses[ref][:3, :3].T @ away  # in the heading module's frame
+    flip = -1.0 if down.get(ref, (0.0, 0.0, -1.0))[2] > 0 else 1.0
+    bearing = math.atan2(y, x) - flip * math.radians(gait.heading_deg)
+    return math.degrees(math.atan2(math.sin(bearing), math.cos(bearing))) * flip
 
 
 def _neighbours(config, module: int) -> set[int]:

@@ -59,11 +59,18 @@ def test_a_dropped_leg_is_detected_rediscovered_and_walked_without(dropped):
 def test_the_gait_switch_is_ramped(dropped):
     out, seen = dropped
     switch = out.segments[1].from_s
-    steps = [max(abs(b[k] - a[k]) for k in a if k[0] != 9)
-             for (ta, a), (tb, b) in zip(seen, seen[1:], strict=False) if ta >= switch - 0.1]
-    # the synthesized gait's targets reached over SWITCH_RAMP_S, not in one step: no control
-    # step changes a target by more than the gaits themselves do (about 0.12 rad per 20 ms)
-    assert max(steps) < 0.15
+    ramp = switch + reconfigure.SWITCH_RAMP_S
+
+    def steps(lo, hi):
+        return [max(abs(b[k] - a[k]) for k in a if k[0] != 9)
+                for (ta, a), (tb, b) in zip(seen, seen[1:], strict=False) if lo <= ta <= hi]
+
+    # the new gait's targets reached over SWITCH_RAMP_S, not in one step: no control step
+    # of the ramp changes a target by more than the new gait itself does once it runs
+    # (about 0.12 rad per 20 ms, up to 0.17 where the steering swings one side's limbs wider)
+    # and the ramp's own share, 1/50 of the difference per step (a jump would be all of it)
+    assert max(steps(switch - 0.1, ramp)) <= max(steps(ramp, ramp + 2.0)) + 0.02
+    assert max(steps(switch - 0.1, switch + 0.2)) < 0.1
     # and the switch did change the targets (the test would be empty otherwise)
     before = seen[[t for t, _ in seen].index(min(t for t, _ in seen if t >= switch))][1]
     later = [b for t, b in seen if t >= switch + reconfigure.SWITCH_RAMP_S][0]
@@ -163,6 +170,30 @@ def test_the_command_prints_one_json_object():
     assert all(set(s) >= {"from_s", "to_s", "identified", "distance_m"}
                for s in out["segments"])
     assert np.isclose(out["segments"][-1]["to_s"], 30.0)
+
+
+def test_the_robot_walks_away_from_the_leg_it_dropped():
+    """The host knows where the leg was on its last discovered structure: it steers its new
+    gait away from there (open loop, from this drop at 8 s it pushed the leg 0.48-0.68 m
+    in 8 of 10 seeds and ended 0.02-0.03 m further from it; scripts/bench_reconfigure.py)."""
+    sc = _scenario("quadruped", 28.5, [{"at": 8.0, "undock": {"module": 9}}])
+    track = {}
+
+    def hook(run, t):
+        r = run.running
+        if r is not None and 9 not in r.mapping and "start" not in track:
+            track["start"] = (run.sim.com([9]).copy(), run.sim.com(list(r.mapping)))
+        if "start" in track:
+            track["end"] = (run.sim.com([9]).copy(), run.sim.com(list(r.mapping)))
+            track["pushed"] = max(track.get("pushed", 0.0), float(np.linalg.norm(
+                (track["end"][0] - track["start"][0])[:2])))
+
+    out = reconfigure.run_scenario(sc, on_control=hook)
+    (p0, c0), (p1, c1) = track["start"], track["end"]
+    assert out.segments[1].to_s - out.segments[1].from_s >= 20.0
+    apart = np.linalg.norm((p1 - c1)[:2]) - np.linalg.norm((p0 - c0)[:2])
+    assert apart >= 0.3 and track["pushed"] < 0.1
+    assert not out.tipped
 
 
 def test_the_film_of_a_scenario_has_every_frame_and_is_named_in_the_json(tmp_path, capsys):
