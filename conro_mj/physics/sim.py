@@ -32,6 +32,7 @@ _INSTABILITY_WARNINGS = (
 
 _SUM = np.add.reduce  # without ndarray.sum's Python wrapper: the checks run every step
 _METER_ROWS = 256  # metered samples kept before they are folded into the work sum
+_HISTORY_HEAD = 2  # values before the readings' times in a sensor's history (MuJoCo's layout)
 
 
 def weld_turn(relative: np.ndarray, relpose: np.ndarray) -> np.ndarray:
@@ -124,22 +125,18 @@ class Sim:
         adrs = sorted(a for v in kinds.values() for a in v)
         self._validity_before = Validity()
         if not adrs:
-            self._vsd = None
+            self._metered = False
             return
         lo, hi = adrs[0], adrs[-1] + 1
         if adrs != list(range(lo, hi)):
             raise ValueError("the validity sensors must be one contiguous block of scalars")
-        self._vsd = self.data.sensordata[lo:hi]  # a view: MuJoCo writes it every step
+        self._metered = True  # the readings are in the sensors' histories (_bind_history)
         self._low = np.zeros(hi - lo)  # the lowest reading of each since the report began
         self._vat = {k: np.array(v, dtype=int) - lo for k, v in kinds.items()}
         self._bind_history(sorted(i for i in range(m.nsensor) if lo <= m.sensor_adr[i] < hi))
         welds = self.robot.layout.welds if self.robot.layout is not None else ()
         if len(welds) != m.neq or np.any(m.eq_type != mujoco.mjtEq.mjEQ_WELD):
             raise ValueError("the validity report knows the layout's welds only")
-        # a weld's two port faces (they coincide when latched), and its worst gap and angle
-        self._weld_faces = (
-            np.array([self.robot.modules[e.u].port_site[e.port_u] for e in welds], dtype=int),
-            np.array([self.robot.modules[e.v].port_site[e.port_v] for e in welds], dtype=int))
         self._weld_gap = np.zeros(len(welds))  # m
         self._weld_turn = np.zeros(len(welds))  # sin of half the angle
         self._bind_weld_history(len(welds))
@@ -313,7 +310,7 @@ class Sim:
         np.multiply(np.subtract(self._targets, self._act, out=self._slew), 1.0 / (n * self._dt),
                     out=self._ctrl)
         start = self.data.time
-        if self._vsd is None:
+        if not self._metered:
             mujoco.mj_step(self.model, self.data, n)
         else:
             self._step_metered(n)
@@ -327,43 +324,45 @@ class Sim:
             self._scales.append(n * self._dt)
         self.check(start)
 
+    def _readings_of(self, sensor: int) -> np.ndarray:
+        """A (reading x dim) view of one sensor's history, in MuJoCo's layout for a sensor
+        keeping ns readings: a cursor pair, the ns readings' times, then the readings."""
+        m = self.model
+        ns, dim = int(m.sensor_history[sensor, 0]), int(m.sensor_dim[sensor])
+        if ns != len(self._back):
+            raise ValueError("every validity sensor must keep one servo period's readings")
+        a = int(m.sensor_historyadr[sensor]) + _HISTORY_HEAD + ns
+        return self.data.history[a:a + ns * dim].reshape(ns, dim)
+
     def _bind_history(self, sensors: list[int]) -> None:
         """A (sensor x reading) view of the validity sensors' histories (model.py gives each
-        the same number of readings, stored one block per sensor: a cursor, the readings'
-        times, then the readings), or None if they keep none."""
+        the same number of readings, history_samples; scalars, one block after another) and
+        the newest reading's cursor."""
         m = self.model
-        self._history = None
         ns = int(m.sensor_history[sensors[0], 0])
-        if ns < 1 or any(int(m.sensor_history[i, 0]) != ns for i in sensors):
-            return
-        stride = 2 + 2 * ns  # MuJoCo's layout for a scalar sensor
-        a0 = int(m.sensor_historyadr[sensors[0]])
-        if any(int(m.sensor_historyadr[i]) != a0 + k * stride for k, i in enumerate(sensors)):
-            return
-        block = self.data.history[a0:a0 + stride * len(sensors)].reshape(len(sensors), stride)
-        self._history, self._readings = block, block[:, 2 + ns:]
         self._back = np.arange(ns)  # readings back from the newest
+        stride = _HISTORY_HEAD + 2 * ns
+        a0 = int(m.sensor_historyadr[sensors[0]])
+        if ns < 1 or any(int(m.sensor_history[i, 0]) != ns or int(m.sensor_historyadr[i])
+                         != a0 + k * stride for k, i in enumerate(sensors)):
+            raise ValueError("the validity sensors must keep one servo period's readings each, "
+                             "in one block (model.history_samples)")
+        block = self.data.history[a0:a0 + stride * len(sensors)].reshape(len(sensors), stride)
+        self._readings = block[:, _HISTORY_HEAD + ns:]
+        self._cursor = block[0, 1:2]  # the newest reading's index
 
     def _bind_weld_history(self, count: int) -> None:
         """(reading x dim) views of each weld's sensors (model.py: the passive face's
         position in the active face's frame, the passive body's orientation in the active
-        body's) and the welds' relative orientations, or None without them."""
+        body's) and the welds' relative orientations."""
         m = self.model
-        self._weld_history = None
-        if self._history is None or not count:
-            return
-        ns = len(self._back)
-        views = []
+        self._weld_history = []
         for k in range(count):
-            pair = []
-            for what in ("gap", "turn"):
-                i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{WELD_SENSOR}{k}_{what}")
-                if i < 0 or int(m.sensor_history[i, 0]) != ns:
-                    return
-                a, dim = int(m.sensor_historyadr[i]), int(m.sensor_dim[i])
-                pair.append(self.data.history[a + 2 + ns:a + 2 + ns + ns * dim].reshape(ns, dim))
-            views.append(pair)
-        self._weld_history = views
+            ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{WELD_SENSOR}{k}_{what}")
+                   for what in ("gap", "turn")]
+            if min(ids) < 0:
+                raise ValueError(f"weld {k} has no {WELD_SENSOR} sensors (model.py adds them)")
+            self._weld_history.append([self._readings_of(i) for i in ids])
         self._weld_relquat = m.eq_data[:count, 6:10].copy()
         self._eq_active = self.data.eq_active
 
@@ -382,47 +381,26 @@ class Sim:
                 turn[k] = max(turn[k], float(weld_turn(relative[at], self._weld_relquat[k]).max()))
 
     def _step_metered(self, n: int) -> None:
-        """n steps, every step's validity readings folded into the worst cases: with the
-        sensors' histories (model.py), stretches of up to a history's length in one
-        mj_step call, read back afterwards (welds from their own sensors); without them one
-        step at a time, welds from MjData (the gap between their faces' sites and the norm
-        of their rotation rows, the vector part of the quaternion error; equality rows come
-        first among the constraint rows)."""
-        m, d, low, vsd = self.model, self.data, self._low, self._vsd
-        step, minimum = mujoco.mj_step, np.minimum
-        if self._history is not None and (self._weld_history is not None
-                                          or not self._weld_gap.size):
-            # whole stretches in C: the sensors' histories keep each step's reading
-            ns, back, history, readings = len(self._back), self._back, self._history, self._readings
-            while n > 0:
-                k = min(n, ns)
-                step(m, d, k)
-                # a full history holds exactly these k steps (worst cases need no order)
-                at = slice(None) if k == ns else (int(history[0, 1]) - back[:k]) % ns
-                minimum(low, readings[:, at].min(axis=1), out=low)
-                if self._weld_history is not None:
-                    self._fold_welds(at)
-                n -= k
-            return
-        if not self._weld_gap.size:
-            for _ in range(n):
-                step(m, d)
-                minimum(low, vsd, out=low)
-            return
-        su, sv = self._weld_faces
-        gap, turn, rows = self._weld_gap, self._weld_turn, 6 * len(self._weld_gap)
-        xpos, norm, maximum = d.site_xpos, np.linalg.norm, np.maximum
-        for _ in range(n):
-            step(m, d)
-            minimum(low, vsd, out=low)
-            maximum(gap, norm(xpos[su] - xpos[sv], axis=1), out=gap)
-            if d.ne == rows:
-                maximum(turn, norm(d.efc_pos[:rows].reshape(-1, 6)[:, 3:], axis=1), out=turn)
+        """n steps, every step's validity readings folded into the worst cases: stretches
+        of up to a history's length (a servo period) in one mj_step call, the readings of
+        each step read back from the sensors' histories afterwards (welds from their own
+        sensors)."""
+        m, d, low, back, readings = self.model, self.data, self._low, self._back, self._readings
+        ns = len(back)
+        while n > 0:
+            k = min(n, ns)
+            mujoco.mj_step(m, d, k)
+            # a full history holds exactly these k steps (worst cases need no order)
+            at = slice(None) if k == ns else (int(self._cursor[0]) - back[:k]) % ns
+            np.minimum(low, readings[:, at].min(axis=1), out=low)
+            if self._weld_history:
+                self._fold_welds(at)
+            n -= k
 
     def validity(self) -> Validity:
         """The worst cases over every step since the last reset_validity (or reset), across
         rebuilds (each step's figures are of the state it started from)."""
-        if self._vsd is None:
+        if not self._metered:
             return self._validity_before
         def deepest(kind: str) -> float:  # the sensors read negative past the surface
             return max(0.0, -float(self._low[self._vat[kind]].min(initial=0)))
@@ -439,7 +417,7 @@ class Sim:
     def reset_validity(self) -> None:
         """Start the validity report afresh from now."""
         self._validity_before = Validity()
-        if self._vsd is not None:
+        if self._metered:
             self._low[:] = 0.0
             self._weld_gap[:] = 0.0
             self._weld_turn[:] = 0.0

@@ -69,7 +69,6 @@ def test_stretches_stepped_in_c_miss_no_step(stretch):
     sensors' history) in C and reads each step back from the history."""
     a = dataclasses.replace(shapes.snake(3), spare=(Spare(9, (0.0, 0.0, 0.05)),))
     by_one, whole = Sim(build_model(a)), Sim(build_model(a))
-    assert whole._history is not None  # the fast path is the one under test
     times = -(-320 // stretch)  # the spare has landed by 300 steps
     worst = _run_with_oracle(by_one, times * stretch)
     for _ in range(times):
@@ -104,20 +103,28 @@ def test_weld_figures_are_the_welded_faces_gap_and_turn():
 
 @pytest.mark.parametrize("stretch", [7, 40, 97])
 def test_a_welds_figures_stepped_in_stretches_are_those_of_single_steps(stretch):
-    """Single steps fold MjData's own figures (the faces' sites, the weld's constraint rows)
-    after each step; stretches read the weld sensors' histories."""
+    """The oracle folds MjData's own figures after each single step (the faces' sites, the
+    weld's constraint rows: after mj_step both are of the step's start state, as the
+    sensors' readings are); the report steps stretches and reads the weld sensors'
+    histories."""
     one, whole = Sim(build_model(shapes.loop(6))), Sim(build_model(shapes.loop(6)))
-    one._weld_history = None  # the step-by-step path
-    assert whole._weld_history is not None
+    e = one.robot.layout.welds[0]
+    su = one.robot.modules[e.u].port_site[e.port_u]
+    sv = one.robot.modules[e.v].port_site[e.port_v]
     times = -(-400 // stretch)
+    gap = turn = 0.0
     for _ in range(times * stretch):
         one.step(1)
+        d = one.data
+        gap = max(gap, float(np.linalg.norm(d.site_xpos[su] - d.site_xpos[sv])))
+        assert d.ne == 6  # the weld's rows come first among the constraint rows
+        turn = max(turn, float(np.linalg.norm(d.efc_pos[3:6])))
     for _ in range(times):
         whole.step(stretch)
-    a, b = one.validity(), whole.validity()
-    assert a.max_weld_gap_mm > 1e-3 and a.max_weld_angle_deg > 1e-3
-    assert b.max_weld_gap_mm == pytest.approx(a.max_weld_gap_mm, rel=1e-9)
-    assert b.max_weld_angle_deg == pytest.approx(a.max_weld_angle_deg, rel=1e-6)
+    b = whole.validity()
+    assert 1000.0 * gap > 1e-3 and math.degrees(2.0 * math.asin(turn)) > 1e-3
+    assert b.max_weld_gap_mm == pytest.approx(1000.0 * gap, rel=1e-9)
+    assert b.max_weld_angle_deg == pytest.approx(math.degrees(2.0 * math.asin(turn)), rel=1e-6)
     assert np.array_equal(one.data.qpos, whole.data.qpos)
 
 
