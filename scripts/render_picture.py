@@ -13,7 +13,8 @@ import sys
 
 import imageio.v3 as iio
 
-from conro_mj.control import catalog as cat  # first: conro_mj sets MUJOCO_GL=egl for mujoco
+from conro_mj.cli.arguments import _finite  # first: conro_mj sets MUJOCO_GL=egl for mujoco
+from conro_mj.control import catalog as cat
 from conro_mj.errors import InputError
 from conro_mj.paths import check_output, write_files
 from conro_mj.robot import shapes
@@ -41,24 +42,14 @@ def _gait_time(text: str) -> float:
     return value
 
 
-def _degrees(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r}: a finite angle in degrees")
-    return value
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("robot", help="robot name or assembly file (catalog or synthesized gait)")
     p.add_argument("out", help="PNG path (its folder is made)")
     p.add_argument("--at", type=_gait_time, default=2.0, help="gait time of the still, s")
     p.add_argument("--size", type=_size, default=(800, 500), help="WIDTHxHEIGHT")
-    p.add_argument("--azimuth", type=_degrees, default=120.0, help="camera azimuth, deg")
-    p.add_argument("--elevation", type=_degrees, default=-28.0,
+    p.add_argument("--azimuth", type=_finite, default=120.0, help="camera azimuth, deg")
+    p.add_argument("--elevation", type=_finite, default=-28.0,
                    help="camera elevation, deg (the sky shows from about -10)")
     p.add_argument("--label", action="store_true",
                    help="caption: what was identified, the gait's source and the time")

@@ -211,11 +211,10 @@ class WalkEnv(gym.Env):
     def render(self):
         if self.render_mode == "rgb_array":
             if self._renderer is None:
-                from conro_mj.runs.record_video import framing
+                from conro_mj.runs.record_video import fit_offscreen, framing
 
                 h, w = self._size
-                vis = self.sim.model.vis.global_
-                vis.offwidth, vis.offheight = max(vis.offwidth, w), max(vis.offheight, h)
+                fit_offscreen(self.sim.model, w, h)
                 self._renderer = mujoco.Renderer(self.sim.model, h, w)
                 self._camera = mujoco.MjvCamera()
                 self._camera.azimuth, self._camera.elevation = 135.0, -25.0

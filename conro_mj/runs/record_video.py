@@ -17,7 +17,8 @@ from conro_mj.robot.assembly import Assembly
 from conro_mj.runs import annotate, pipeline
 
 __all__ = ["EVENT_SHOWN_S", "FLOOR_MARGIN", "MAX_PLAUSIBLE_SPEED", "Filmer", "ScenarioFilm",
-           "filmed_floor_half_size", "framing", "picture", "render_video"]
+           "draw_floor_to", "filmed_floor_half_size", "fit_offscreen", "framing", "picture",
+           "render_video"]
 
 # The fastest a Conro robot can plausibly travel, for sizing the filmed floor: 2.5x the
 # fastest catalog gait (loop8, 0.39 m/s at any tested friction). Not physics: the floor
@@ -66,18 +67,29 @@ def filmed_floor_half_size(seconds: float, current: float = 0.0) -> float:
     return max(current, FLOOR_MARGIN + MAX_PLAUSIBLE_SPEED * max(0.0, seconds))
 
 
+def draw_floor_to(model: mujoco.MjModel, half: float) -> None:
+    """Draw the floor at least `half` m from the origin each way (its drawn size only: a
+    plane collides everywhere whatever its size); never shrinks it."""
+    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    if floor >= 0:
+        model.geom_size[floor, :2] = np.maximum(model.geom_size[floor, :2], half)
+
+
+def fit_offscreen(model: mujoco.MjModel, width: int, height: int) -> None:
+    """Grow the model's offscreen framebuffer to hold width x height frames
+    (mujoco.Renderer refuses larger ones)."""
+    vis = model.vis.global_
+    vis.offwidth, vis.offheight = max(vis.offwidth, width), max(vis.offheight, height)
+
+
 def picture(sim, width: int = 800, height: int = 500, *, azimuth: float = 120.0,
             elevation: float = -28.0, shadows: bool = True, caption: list[str] = (),
             roles: dict[int, str] | None = None) -> np.ndarray:
     """A still (height x width x 3 uint8) of the robot as it stands in `sim`, the whole
     robot framed (`framing`), with shadows, the `caption` lines top left and, if `roles`
     is given, each module's ID and role on it."""
-    vis = sim.model.vis.global_
-    vis.offwidth, vis.offheight = max(vis.offwidth, width), max(vis.offheight, height)
-    floor = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-    if floor >= 0:  # drawn to the horizon (a plane collides everywhere whatever its size)
-        sim.model.geom_size[floor, :2] = np.maximum(sim.model.geom_size[floor, :2],
-                                                    PICTURE_FLOOR_HALF_SIZE)
+    fit_offscreen(sim.model, width, height)
+    draw_floor_to(sim.model, PICTURE_FLOOR_HALF_SIZE)  # to the horizon
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
     camera.lookat[:], camera.distance = framing(sim, azimuth, elevation, width / height)
@@ -146,13 +158,8 @@ class Filmer:
         import imageio.v2 as imageio  # only a video needs it (and its ffmpeg)
 
         if self.seconds is not None:
-            floor = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-            if floor >= 0:  # drawn size only: a plane collides everywhere
-                half = filmed_floor_half_size(self.seconds + 1.0, sim.model.geom_size[floor, 0])
-                sim.model.geom_size[floor, :2] = half
-        vis = sim.model.vis.global_
-        vis.offwidth, vis.offheight = max(vis.offwidth, self.width), max(vis.offheight,
-                                                                         self.height)
+            draw_floor_to(sim.model, filmed_floor_half_size(self.seconds + 1.0))
+        fit_offscreen(sim.model, self.width, self.height)
         try:
             self._renderer = mujoco.Renderer(sim.model, self.height, self.width)
         except mujoco.FatalError as exc:
