@@ -2,10 +2,11 @@
 from), the layout of docks and welds, which modules have power and whose latch is closed.
 
 Inside `hidden_truth()` reading any of these raises AssertionError, naming the reader, unless
-the code reading it is the physics, the firmware, the model builder or the World of a run
-(`conro_mj.runs.world`) that feeds the firmware, or the recorder (which only reports). So a
-test that passes inside it shows that control, discovery, identification and the run's
-reactions use only what modules sense.
+the code reading it is the physics, the model builder, the World of a run
+(`conro_mj.runs.world`) that feeds the firmware what its hardware senses, or the recorder
+(which only reports). The firmware and discovery (`conro_mj.sense`) are not let through:
+they hear only what the world hands them. So a test that passes inside it shows that
+control, discovery, identification and the run's reactions use only what modules sense.
 """
 
 from __future__ import annotations
@@ -17,8 +18,7 @@ from conro_mj.physics import latches
 from conro_mj.physics.sim import Sim
 from conro_mj.robot.model import Robot
 
-ALLOWED = ("conro_mj.physics.", "conro_mj.sense.", "conro_mj.robot.", "conro_mj.runs.world",
-           "conro_mj.runs.record")
+ALLOWED = ("conro_mj.physics.", "conro_mj.robot.", "conro_mj.runs.world", "conro_mj.runs.record")
 # building and settling the scene is the world's too (pipeline.sense, which World calls)
 WORLD_FUNCTIONS = {"conro_mj.runs.pipeline": {"sense", "perturb_start"}}
 

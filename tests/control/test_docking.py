@@ -1,5 +1,6 @@
 """IR received strength, the latch tolerance and the IR-guided docking controller."""
 
+import contextlib
 import dataclasses
 import math
 
@@ -16,6 +17,7 @@ from conro_mj.robot.assembly import Spare
 from conro_mj.robot.model import build_model
 from conro_mj.runs.pipeline import perturb_start
 from tests.scenes import hold_spare, spare_snake, with_plate
+from tests.truth import hidden_truth
 
 
 def heard(ir, sim):
@@ -87,13 +89,6 @@ def test_latch_tolerance_centre_angle_and_link():
     assert not latches.latch_tolerance(sim, 2, 12, 2, ir)[0]  # another face of the spare
 
 
-class NoPlan:
-    """Stands in for the assembly: any look at the plan fails the test."""
-
-    def __getattr__(self, name):
-        raise AssertionError(f"the docking controller read the plan (assembly.{name})")
-
-
 def curled_snake(n, seed):
     """A belly-down n-snake (host on the tail's side port 4), seeded start, curled."""
     robot = build_model(shapes.snake(n, host=(1, 4)))
@@ -106,11 +101,24 @@ def curled_snake(n, seed):
     return sim, IRSensor(robot), chain
 
 
+@contextlib.contextmanager
 def blind(sim):
-    """Take the plan and the poses away from the sim the controller gets."""
-    sim.robot = dataclasses.replace(sim.robot, assembly=NoPlan())
+    """The controller's view: no poses on the sim it gets, and the plan, layout, power and
+    latch state hidden from all but the physics and the firmware (tests/truth.py)."""
+
+    def no_pose(name):
+        def read(*_):
+            raise AssertionError(f"the docking controller read the pose (sim.{name})")
+        return read
+
     for name in ("module_pose", "com", "box_corners", "tilt"):
-        setattr(sim, name, NoPlan().__getattr__)
+        setattr(sim, name, no_pose(name))
+    try:
+        with hidden_truth():
+            yield
+    finally:
+        for name in ("module_pose", "com", "box_corners", "tilt"):
+            delattr(sim, name)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -119,10 +127,10 @@ def test_controller_docks_a_curled_six_snake_without_the_plan(seed):
     head, tail = chain[-1], chain[0]
     ok, centre, angle = latches.latch_tolerance(sim, head, tail, 3, ir)
     assert not ok and centre > 50  # the curl alone leaves the head short
-    blind(sim)
-    result = docking.dock(sim, [(6, "yaw"), (5, "yaw"), (4, "yaw")],
-                          docking.ir_reader(ir, sim, head, tail, 3),
-                          lambda: latches.latch_tolerance(sim, head, tail, 3, ir)[0])
+    with blind(sim):
+        result = docking.dock(sim, [(6, "yaw"), (5, "yaw"), (4, "yaw")],
+                              docking.ir_reader(ir, sim, head, tail, 3),
+                              lambda: latches.latch_tolerance(sim, head, tail, 3, ir)[0])
     assert result.ok, result.reason
     assert result.time_s < 8.0 and result.reason == ""
     ok, centre, angle = latches.latch_tolerance(sim, head, tail, 3, ir)
@@ -135,11 +143,11 @@ def test_target_out_of_reach_times_out_with_a_reason():
     sim = Sim(robot)
     sim.settle(0.3)
     ir = IRSensor(robot)
-    blind(sim)
-    result = docking.dock(sim, [(6, "yaw"), (5, "yaw"), (4, "yaw")],
-                          docking.ir_reader(ir, sim, 6, 12, 3),
-                          lambda: latches.latch_tolerance(sim, 6, 12, 3, ir)[0],
-                          docking.DockParams(timeout_s=3.0))
+    with blind(sim):
+        result = docking.dock(sim, [(6, "yaw"), (5, "yaw"), (4, "yaw")],
+                              docking.ir_reader(ir, sim, 6, 12, 3),
+                              lambda: latches.latch_tolerance(sim, 6, 12, 3, ir)[0],
+                              docking.DockParams(timeout_s=3.0))
     assert not result.ok
     assert result.time_s == pytest.approx(3.0, abs=0.2)
     assert "no IR signal" in result.reason
@@ -163,11 +171,11 @@ def test_standing_curl_then_ir_dock_on_pitch_joints_closes_a_standing_ring():
     normal = np.linalg.svd(centres - centres.mean(axis=0))[2][2]
     assert abs(normal[2]) < 0.2  # the ring's plane is vertical: it stands
     assert sim.com()[2] > 0.05
-    blind(sim)
-    result = docking.dock(sim, [(6, "pitch"), (5, "pitch"), (4, "pitch")],
-                          docking.ir_reader(ir, sim, 6, 1, 3),
-                          lambda: latches.latch_tolerance(sim, 6, 1, 3, ir)[0],
-                          docking.DockParams(scan_deg=1.0, step_deg=1.0, timeout_s=8.0))
+    with blind(sim):
+        result = docking.dock(sim, [(6, "pitch"), (5, "pitch"), (4, "pitch")],
+                              docking.ir_reader(ir, sim, 6, 1, 3),
+                              lambda: latches.latch_tolerance(sim, 6, 1, 3, ir)[0],
+                              docking.DockParams(scan_deg=1.0, step_deg=1.0, timeout_s=8.0))
     assert result.ok, result.reason
 
 

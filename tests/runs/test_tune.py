@@ -69,9 +69,10 @@ def test_target_of_a_catalog_robot_is_found_through_discovery():
 
 
 def test_a_seeded_search_improves_and_is_the_same_with_1_and_2_workers():
-    """Measured once (mujoco 4.1.0, numpy 2.4.6): the weakened snake6 scores 0.073 m at the
-    start and 0.112 m after 13 candidates (x1.54); a search that stopped learning stays at
-    the start."""
+    """Measured (mujoco 4.1.0 and 4.2.0, numpy 2.4.6): the weakened snake6 scores 0.073 m at
+    the start and 0.112 m after 13 candidates (x1.54). A tuner that hands back its start
+    fails here; whether CMA-ES learns is tested on known optima (test_search.py: 13 samples
+    about this start beat it by 1.3x even unguided)."""
     target = weak_snake_target()
     runs = [tune.tune(target, evals=13, seconds=2.0, seeds=2, seed=4, popsize=6, workers=w)
             for w in (2, 1)]
