@@ -3,11 +3,15 @@
 Each run: a belly-down snake of n modules (host cable on the tail's side port 4, so the
 tail's end face is free), a seeded start (pipeline.perturb_start), 0.3 s settling, the
 open-loop curl (docking.curl_targets: every yaw 360/n deg, the three nearest the head
-CURL_STANDOFF_DEG short) for CURL_SECONDS, then docking.dock on the yaws of the head and
-the two modules behind it, reading IR strengths only, until the latch tolerance holds or
-DOCK_TIMEOUT_S. "sloppy" adds a seeded +-5 deg error to every curl target.
+CURL_STANDOFF_DEG short) for CURL_SECONDS, then docking.dock: aimed by the kinematics of the
+structure discovery found on the IR links and the joints' reported angles (control/aim.py,
+every yaw of the chain), then climbing the IR strengths with the yaws of the head and the
+two modules behind it, until the latch tolerance holds or DOCK_TIMEOUT_S. "sloppy" adds a
+seeded +-5 deg error to every curl target. `--no-aim` runs the IR search alone (as before
+the aim). The defaults were chosen on seeds 0-9; `--first-seed 10` reports held-out seeds.
 
-    python scripts/bench_docking.py [--seeds 10] [--sizes 6 8] [--json]
+    python scripts/bench_docking.py [--seeds 10] [--first-seed 0] [--sizes 6 8] [--no-aim]
+                                    [--json]
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import time
 import numpy as np
 
 from conro_mj.control import docking
+from conro_mj.control.aim import Aim
 from conro_mj.physics import latches
 from conro_mj.physics.ir import IRSensor
 from conro_mj.physics.sim import Sim
@@ -28,6 +33,7 @@ from conro_mj.robot import module as mod
 from conro_mj.robot import shapes
 from conro_mj.robot.model import build_model
 from conro_mj.runs.pipeline import perturb_start
+from conro_mj.sense.discovery import run_discovery
 
 SETTLE_S = 0.3
 SLOPPY_DEG = 5.0
@@ -51,13 +57,19 @@ def curled_snake(n: int, seed: int, sloppy: bool = False, welded=None):
     return sim, IRSensor(robot), chain
 
 
-def one_run(n: int, seed: int, sloppy: bool = False) -> dict:
+def one_run(n: int, seed: int, sloppy: bool = False, aim: bool = True) -> dict:
     sim, ir, chain = curled_snake(n, seed, sloppy)
     head, tail = chain[-1], chain[0]
     start = latches.latch_tolerance(sim, head, tail, 3, ir)
+    aiming = None
+    if aim:  # the host's view: the structure discovered on the links, the reported angles
+        found = run_discovery(ir.links(sim.data), chain)
+        aiming = Aim(found.configuration(), head, tail, 3, tuple((m, "yaw") for m in chain),
+                     docking.angle_reader(sim, chain))
     result = docking.dock(sim, [(m, "yaw") for m in chain[::-1][:3]],
                           docking.ir_reader(ir, sim, head, tail, 3),
-                          lambda: latches.latch_tolerance(sim, head, tail, 3, ir)[0])
+                          lambda: latches.latch_tolerance(sim, head, tail, 3, ir)[0],
+                          aim=aiming)
     ok, centre, angle = latches.latch_tolerance(sim, head, tail, 3, ir)
     return {"n": n, "seed": seed, "sloppy": sloppy, "ok": result.ok, "time_s": result.time_s,
             "start_centre_mm": start[1], "start_angle_deg": start[2], "centre_mm": centre,
@@ -67,12 +79,17 @@ def one_run(n: int, seed: int, sloppy: bool = False) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--first-seed", type=int, default=0)
     p.add_argument("--sizes", type=int, nargs="+", default=[6, 8])
+    p.add_argument("--no-aim", action="store_true")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
+    if min(args.sizes) < 4 or args.seeds < 1:
+        p.error("--sizes must be 4 or more modules and --seeds at least 1")
     t0 = time.perf_counter()
-    runs = [one_run(n, s, sloppy) for n in args.sizes for sloppy in (False, True)
-            for s in range(args.seeds)]
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    runs = [one_run(n, s, sloppy, not args.no_aim) for n in args.sizes
+            for sloppy in (False, True) for s in seeds]
     if args.json:
         json.dump(runs, sys.stdout, indent=1)
         print()

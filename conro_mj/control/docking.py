@@ -4,9 +4,10 @@ Two halves with different rights:
 - `latches.latch_tolerance` is the latch's mechanics: it reads the simulated geometry of the
   two faces (centres, frames) and the IR link, as pins entering holes would "read" them.
 - `dock` here is the module's controller: it reads only IR strengths (through a `read`
-  callable) and the latch's yes/no (through `latched`), and writes only the joint targets
-  it was given. It never sees the plan (the assembly's docks) nor any pose: a test deletes
-  the plan and it still docks.
+  callable), the latch's yes/no (through `latched`) and, to aim first, the discovered
+  structure and the joints' reported angles (an `aim.Aim`), and writes only the joint
+  targets it was given. It never sees the plan (the assembly's docks) nor any pose: the
+  tests hide them and it still docks.
 
 What the controller hears (ASSUMPTION): before a link exists, only M's own receiver on its
 active face (port 1) reading T's port-p emitter; once the IR pair is linked, T can tell M
@@ -21,12 +22,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from conro_mj.control.aim import Aim
 from conro_mj.physics.ir import IRSensor
 from conro_mj.robot import module as mod
 
 __all__ = [
-    "DockParams", "DockResult", "Joint", "Reading", "curl_targets", "dock", "ir_reader",
-    "standing_curl_stages",
+    "DockParams", "DockResult", "Joint", "Reading", "angle_reader", "curl_targets", "dock",
+    "ir_reader", "standing_curl_stages",
 ]
 
 Reading = tuple[float, float | None]  # (M hears T, T hears M or None before a link)
@@ -47,6 +49,18 @@ def ir_reader(sensor: IRSensor, sim, active: int, target: int, port: int
     return read
 
 
+def angle_reader(sim, modules) -> Callable[[], dict[int, tuple[float, float]]]:
+    """The modules' servo potentiometers: (yaw, pitch) rad of each of `modules`, for an
+    `aim.Aim`."""
+    index = {m: [sim.robot.modules[m].qpos[j] for j in mod.JOINTS] for m in modules}
+
+    def read() -> dict[int, tuple[float, float]]:
+        q = sim.data.qpos
+        return {m: (float(q[i]), float(q[k])) for m, (i, k) in index.items()}
+
+    return read
+
+
 @dataclass
 class DockParams:
     step_deg: float = mod.DOCK_STEP_DEG
@@ -57,6 +71,9 @@ class DockParams:
     scan_points: int = mod.DOCK_SCAN_POINTS
     pairs: bool = False  # also probe adjacent joints in opposition (measured: no better)
     wiggle_deg: tuple[float, ...] = mod.DOCK_WIGGLE_DEG  # () for none
+    aim_standoffs_m: tuple[float, ...] = mod.DOCK_AIM_STANDOFFS_M
+    aim_rounds: int = mod.DOCK_AIM_ROUNDS
+    aim_hold_s: float = mod.DOCK_AIM_HOLD_S
 
 
 @dataclass
@@ -91,9 +108,10 @@ def _score(a: Reading, b: Reading) -> tuple[float, float]:
 
 
 def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callable[[], bool],
-         params: DockParams | None = None) -> DockResult:
+         params: DockParams | None = None, aim: Aim | None = None) -> DockResult:
     """Climb the IR strength with `joints` until `latched()` says the latch can close, or
-    time out.
+    time out; with an `aim`, first bring the face there by the robot's kinematics
+    (control/aim.py: a standoff, then contact, each re-read and corrected).
 
     A pattern search: for each joint in turn, step its target by +-step (kept if the
     reading improves; then adjacent pairs in opposition likewise), halving the step after
@@ -101,12 +119,14 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
     first two joints until something is. Heard, then lost: back through the kept targets,
     newest first, until heard again. Stalled at the smallest step: a wiggle along each
     direction through DOCK_WIGGLE_DEG offsets, then the search goes on. Touches
-    only `sim.set_targets`, `sim.step`, `sim.time` and the servo targets of `joints`.
+    only `sim.set_targets`, `sim.step`, `sim.time` and the servo targets of `joints` (and
+    of the aim's joints).
     """
     p = params or DockParams()
     dt = sim.model.opt.timestep
     per_tick = max(1, int(round(mod.SERVO_COMMAND_PERIOD / dt)))
-    act = {j: sim.robot.modules[j[0]].actuator[j[1]] for j in joints}
+    moved = list(dict.fromkeys(list(joints) + list(aim.joints if aim else ())))
+    act = {j: sim.robot.modules[j[0]].actuator[j[1]] for j in moved}
     lo = {j: sim.model.actuator_actrange[a][0] for j, a in act.items()}
     hi = {j: sim.model.actuator_actrange[a][1] for j, a in act.items()}
     now = sim.targets()
@@ -138,6 +158,23 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
     base = hold(0.0) if not latched() else None
     if base is None:
         return result(True, "", read())
+    for standoff in (p.aim_standoffs_m if aim is not None else ()):
+        for _ in range(p.aim_rounds):
+            if sim.time - start >= p.timeout_s:
+                break
+            goal, _ = aim.targets(x, standoff)
+            was = {j: x[j] for j in goal}
+            x.update({j: min(max(v, lo[j]), hi[j]) for j, v in goal.items()})
+            # ramped over half the hold: a chain flung at the servos' full speed slides
+            ticks = max(1, int(round(p.aim_hold_s / 2 / mod.SERVO_COMMAND_PERIOD)))
+            for k in range(1, ticks + 1):
+                sim.set_targets({m: {j: was[(m, j)] + k / ticks * (x[(m, j)] - was[(m, j)])}
+                                 for m, j in goal})
+                if hold(mod.SERVO_COMMAND_PERIOD) is None:
+                    return result(True, "", read())
+            base = hold(p.aim_hold_s / 2)
+            if base is None:
+                return result(True, "", read())
     heard_any = base[0] > 0
     if not heard_any:  # nothing heard: scan the first two joints outwards until something is
         for offsets in _scan(p.scan_deg, p.scan_points):

@@ -18,6 +18,7 @@ __all__ = [
     "DEFAULT_TYPE", "PortRef", "ACTIVE_CENTER_X", "ACTIVE_MASS", "ACTIVE_PORT", "ACTIVE_SIZE",
     "BODY_CENTER_X", "BODY_MASS", "BODY_SIZE", "BODY_X",
     "CONTACT_SOLIMP", "CONTACT_SOLREF", "CURL_SECONDS", "CURL_STANDOFF_DEG",
+    "DOCK_AIM_HOLD_S", "DOCK_AIM_ROUNDS", "DOCK_AIM_STANDOFFS_M",
     "DOCK_DWELL_S", "DOCK_MIN_STEP_DEG", "DOCK_SCAN_POINTS", "DOCK_SCAN_STEP_DEG", "DOCK_STEP_DEG",
     "DOCK_TIMEOUT_S", "DOCK_WIGGLE_DEG", "DROP_HEIGHT", "E2E_RETRIES", "FLOOR_FRICTION",
     "FRAME_OVERHEAD_BYTES", "GRAVITY", "HALF_LENGTH", "HOP_LATENCY", "ID_BYTES",
@@ -294,6 +295,15 @@ DOCK_TIMEOUT_S = 20.0  # simulated seconds before a dock event fails
 # points, 8 s at the dwell) until the target's emitter is heard. ASSUMPTION, tuned.
 DOCK_SCAN_STEP_DEG = 8.0
 DOCK_SCAN_POINTS = 4
+# Aiming by the robot's kinematics before the IR search (control/aim.py): the face is
+# brought first DOCK_AIM_STANDOFFS_M[0] out along the target's normal, then onto it; each
+# stage re-read and corrected DOCK_AIM_ROUNDS times, DOCK_AIM_HOLD_S each (the servos slew
+# 60 deg in 0.1 s; the targets are ramped over the first half, the rest lets the chain
+# settle). ASSUMPTION, chosen on seeds 0-9 of scripts/bench_docking.py at 5-10 modules
+# (two standoffs, 3 rounds; four standoffs and 2 rounds, or the pair twice, docked fewer).
+DOCK_AIM_STANDOFFS_M = (0.02, 0.0)
+DOCK_AIM_ROUNDS = 3
+DOCK_AIM_HOLD_S = 0.4
 # The snake's curl (docking.curl_targets) leaves the head this far short per controlled
 # joint: 8 deg on three yaws puts the head ~95 mm and ~38 deg off the tail's face, outside
 # the receiver's cone, so the approach starts with the scan. ASSUMPTION, a choice.

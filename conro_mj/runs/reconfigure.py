@@ -26,6 +26,7 @@ import numpy as np
 
 from conro_mj.control import catalog as cat
 from conro_mj.control import docking
+from conro_mj.control.aim import Aim
 from conro_mj.control.gait import (
     MONITOR_PERIOD,
     TIPPED_DEG,
@@ -522,9 +523,11 @@ class GuidedDock:
     known configuration), never from the plan. A 6-module chain curls in pitch into a
     standing 2L x L rectangle (docking.standing_curl_stages: it stands, the flat curl cannot
     with 0.22 N*m servos) and the approach moves the pitch joints of M and the two modules
-    behind it; a longer chain curls flat (docking.curl_targets) and the approach moves
-    their yaws; anything else approaches with M's neighbours' yaws only. The controller
-    reads IR strengths only."""
+    behind it; a longer chain curls flat (docking.curl_targets), is aimed by the known
+    configuration's kinematics on the angles its modules report (control/aim.py, every yaw
+    of the chain), and the approach moves the three yaws nearest M; anything else
+    approaches with M's neighbours' yaws only. Beyond the aim, the controller reads IR
+    strengths only."""
 
     def __init__(self, run: Run, e: Event):
         self.world, self.event = run, e
@@ -591,6 +594,7 @@ class GuidedDock:
         end = self.world.scenario.seconds
         limit = self.world.scenario.dock_timeout_s
         params = docking.DockParams(timeout_s=limit)
+        aim = None
         if len(chain) == 6:
             for seconds, pitch in docking.standing_curl_stages(chain):
                 self._ramp(seconds, {m: {"yaw": 0.0, "pitch": v} for m, v in pitch.items()}
@@ -600,6 +604,7 @@ class GuidedDock:
         elif len(chain) > 2:
             self._ramp(mod.CURL_SECONDS, docking.curl_targets(chain))
             joints = [(m, "yaw") for m in chain[::-1][:3]]
+            aim = self._aim([(m, "yaw") for m in chain])
         else:
             near = [e.module] + sorted(_neighbours(self.world.known, e.module))[:2]
             joints = [(m, "yaw") for m in near if m in self.world.sim.robot.modules]
@@ -608,8 +613,16 @@ class GuidedDock:
         # no longer than the run has left
         params = dataclasses.replace(params, timeout_s=min(params.timeout_s,
                                                            end - self.world.time))
-        result = docking.dock(_Clocked(self.world), joints, self._read, self._latched, params)
+        result = docking.dock(_Clocked(self.world), joints, self._read, self._latched, params,
+                              aim)
         return result.ok, result.reason
+
+    def _aim(self, joints) -> Aim:
+        """Aiming by the kinematics of the host's known configuration, on the angles the
+        chain's modules report."""
+        e = self.event
+        return Aim(self.world.known, e.module, e.passive, e.port, tuple(joints),
+                   lambda: self.world.world.joint_angles(self.chain))
 
 
 def away_heading(before, gait: Gait, mapping: dict[int, str], left: set[int], down,

@@ -5,7 +5,8 @@ It is the one place outside the physics and the firmware that touches the simula
 (the layout of docks, latch and power state): an event acts on the physics here, and the
 firmware hears of it here, through each module's IR links and latch sensor. The run's control
 (the host's reactions, the guided dock) asks the World only what modules can sense: IR
-strengths, its own latch's switch, and what the firmware reports to the host.
+strengths, its own latch's switch, its joints' angles, and what the firmware reports to the
+host.
 """
 
 from __future__ import annotations
@@ -96,6 +97,16 @@ class World:
     def heard(self, active: int, passive: int, port: int) -> float:
         """What the active face's receiver hears of (passive, port)'s emitter now."""
         return self.ir.strength(self.sim.data, (active, mod.ACTIVE_PORT), (passive, port))
+
+    def joint_angles(self, modules) -> dict[int, tuple[float, float]]:
+        """(yaw, pitch) rad of each of `modules` as its servo potentiometers report them; a
+        module without power reports nothing (it is left out)."""
+        d, out = self.sim.data, {}
+        for m in modules:
+            h = self.sim.robot.modules.get(m)
+            if h is not None and m not in self.sim.unpowered:
+                out[m] = tuple(float(d.qpos[h.qpos[j]]) for j in mod.JOINTS)
+        return out
 
     def latch_sensor(self, module: int) -> bool:
         """What the module's own latch sensor reads (closed: True), as its firmware has it;

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from conro_mj.control import docking
+from conro_mj.control.aim import Aim
 from conro_mj.physics import latches
 from conro_mj.physics.ir import IRSensor, strength_model
 from conro_mj.physics.sim import Sim
@@ -16,6 +17,7 @@ from conro_mj.robot import shapes
 from conro_mj.robot.assembly import Spare
 from conro_mj.robot.model import build_model
 from conro_mj.runs.pipeline import perturb_start
+from conro_mj.sense.discovery import run_discovery
 from tests.scenes import hold_spare, spare_snake, with_plate
 from tests.truth import hidden_truth
 
@@ -89,14 +91,17 @@ def test_latch_tolerance_centre_angle_and_link():
     assert not latches.latch_tolerance(sim, 2, 12, 2, ir)[0]  # another face of the spare
 
 
-def curled_snake(n, seed):
-    """A belly-down n-snake (host on the tail's side port 4), seeded start, curled."""
+def curled_snake(n, seed, sloppy_deg=0.0):
+    """A belly-down n-snake (host on the tail's side port 4), seeded start, curled; each
+    curl target off by a seeded error of up to `sloppy_deg` either way."""
     robot = build_model(shapes.snake(n, host=(1, 4)))
     sim = Sim(robot)
     perturb_start(sim, seed)
     sim.settle(0.3)
     chain = list(range(1, n + 1))
-    sim.set_targets(docking.curl_targets(chain))
+    rng = np.random.default_rng([seed, 2])
+    error = {m: float(rng.uniform(-sloppy_deg, sloppy_deg)) for m in chain}
+    sim.set_targets(docking.curl_targets(chain, error_deg=error))
     sim.run(mod.CURL_SECONDS)
     return sim, IRSensor(robot), chain
 
@@ -133,6 +138,32 @@ def test_controller_docks_a_curled_six_snake_without_the_plan(seed):
                               lambda: latches.latch_tolerance(sim, head, tail, 3, ir)[0])
     assert result.ok, result.reason
     assert result.time_s < 8.0 and result.reason == ""
+    ok, centre, angle = latches.latch_tolerance(sim, head, tail, 3, ir)
+    assert ok and centre <= 3.0 and angle <= 5.0
+
+
+@pytest.mark.parametrize("n, seed", [(7, 3), (8, 6)])
+def test_a_sloppy_curl_is_aimed_by_the_discovered_kinematics_and_docks(n, seed):
+    """Every curl target off by up to 5 deg: the head ends far from the tail and turned. The
+    controller aims by the structure discovery found and the joints' reported angles, then
+    climbs the IR strength: latched, within the tolerance, in about the aim's own time (a
+    second more). A controller that holds still stays where the curl left it (asserted
+    first); the IR search alone took 6.7 s here and failed in 20 s (measured once)."""
+    sim, ir, chain = curled_snake(n, seed, sloppy_deg=5.0)
+    head, tail = chain[-1], chain[0]
+    ok, centre, angle = latches.latch_tolerance(sim, head, tail, 3, ir)
+    assert not ok and centre > 50
+    with blind(sim):
+        found = run_discovery(ir.links(sim.data), chain)
+        aiming = Aim(found.configuration(), head, tail, 3, tuple((m, "yaw") for m in chain),
+                     docking.angle_reader(sim, chain))
+        result = docking.dock(sim, [(m, "yaw") for m in chain[::-1][:3]],
+                              docking.ir_reader(ir, sim, head, tail, 3),
+                              lambda: latches.latch_tolerance(sim, head, tail, 3, ir)[0],
+                              aim=aiming)
+    assert result.ok, result.reason
+    aiming_s = len(mod.DOCK_AIM_STANDOFFS_M) * mod.DOCK_AIM_ROUNDS * mod.DOCK_AIM_HOLD_S
+    assert result.time_s < aiming_s + 1.0
     ok, centre, angle = latches.latch_tolerance(sim, head, tail, 3, ir)
     assert ok and centre <= 3.0 and angle <= 5.0
 

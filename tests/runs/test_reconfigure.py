@@ -232,6 +232,23 @@ def test_the_snake_closes_its_loop_guided_by_ir_without_the_truth():
     assert not out.tipped
 
 
+def test_a_seven_snake_curls_flat_and_closes_its_loop_aimed_by_what_the_host_knows():
+    """A chain length no code names: the flat curl, the aim by the discovered structure and
+    the reported angles, the IR search; latched with the truth hidden, then re-discovered
+    as a ring of seven."""
+    from conro_mj.robot import shapes
+
+    sc = _scenario(shapes.snake(7, host=(1, 4)).to_json(), 6.0,
+                   [{"at": 1.0, "dock": {"active": 7, "passive": 1, "port": 3}}])
+    with hidden_truth():
+        out = reconfigure.Run(sc).run()
+    (e,) = out.events
+    assert e.ok, e.reason
+    assert e.done_s < 1.0 + mod.CURL_SECONDS + 6.0  # the curl, then a few seconds' approach
+    assert e.rediscovered_s is not None and sorted(out.segments[-1].modules) == list(
+        range(1, 8))
+
+
 def test_a_dock_out_of_reach_fails_with_a_reason_and_the_robot_walks_on():
     sc = _scenario("quadruped", 8.0, [{"at": 2.0, "undock": {"module": 9}},
                                       {"at": 3.0, "dock": {"active": 9, "passive": 3,

@@ -1,0 +1,130 @@
+"""Aiming a dock by the robot's own kinematics: joint targets that bring module M's active
+face onto port p of module T, from the discovered structure and the joints' reported angles.
+
+The host knows how its modules are docked (discovery) and every joint's angle (the servo
+potentiometers' reports); with the module's dimensions that gives where M's face is relative
+to T's, whatever the robot's pose on the floor. Solving for the approach joints that close
+that gap (scipy's least squares over the joints' ranges) aims the face; re-reading the angles
+and correcting the targets by what the servos missed (they sag under load) tightens it.
+The IR search (docking.dock) does the rest: the latch needs the IR link and the tolerance,
+which only the faces themselves can tell.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from conro_mj.robot import geometry
+from conro_mj.robot import module as mod
+from conro_mj.robot.configuration import BELLY_DOWN, Configuration
+
+__all__ = ["ANGLE_WEIGHT_M", "Aim", "face_gap", "solve"]
+
+Joint = tuple[int, str]  # (module id, "yaw" | "pitch")
+Angles = dict[int, tuple[float, float]]  # module -> (yaw, pitch) rad, as reported
+
+# Control choices: a radian of turn counts as much as this many metres of offset (the
+# latch's 5 deg angle tolerance weighs like its 3 mm centre tolerance).
+ANGLE_WEIGHT_M = mod.LATCH_CENTRE_TOL / math.radians(mod.LATCH_ANGLE_TOL_DEG)
+STAY_WEIGHT_M = 1e-3  # per rad moved: of the joint sets that close the gap, the nearest
+
+
+def face_gap(config: Configuration, angles: Angles, active: int, target: int, port: int,
+             standoff_m: float = 0.0) -> np.ndarray:
+    """The 6-vector from where `active`'s port-1 face is to where docking into (`target`,
+    `port`) belly-down would put it, `standoff_m` out along the target face's normal: the
+    offset (m) and the turn (rotation vector, rad, times ANGLE_WEIGHT_M), in the target
+    face's frame. Zero when the faces meet as a latch closes them."""
+    poses, _ = geometry.module_poses(config, angles)
+    a = _face(poses[active], mod.ACTIVE_PORT, angles.get(active, (0.0, 0.0)))
+    b = _face(poses[target], port, angles.get(target, (0.0, 0.0)))
+    # where M's face frame would be were it docked: the dock pose, face to face
+    want = b @ np.linalg.inv(geometry.face_pose(port)) @ np.linalg.inv(geometry.dock_pose(
+        mod.ACTIVE_PORT, BELLY_DOWN, port)) @ geometry.face_pose(mod.ACTIVE_PORT)
+    want = want @ geometry.transform(None, [-standoff_m, 0.0, 0.0])  # back along M's normal
+    rel = np.linalg.inv(b) @ a
+    goal = np.linalg.inv(b) @ want
+    turn = _rotvec(goal[:3, :3].T @ rel[:3, :3])
+    return np.concatenate([rel[:3, 3] - goal[:3, 3], ANGLE_WEIGHT_M * turn])
+
+
+def solve(config: Configuration, angles: Angles, joints: list[Joint], active: int, target: int,
+          port: int, standoff_m: float = 0.0) -> tuple[dict[Joint, float], float]:
+    """The angles of `joints` (the others as reported) that bring the faces to `standoff_m`
+    of each other, aligned: ({joint: rad}, the weighted gap left, m). From the reported
+    angles, within each joint's range."""
+    from scipy.optimize import least_squares
+
+    index = {"yaw": 0, "pitch": 1}
+    x0 = np.array([angles.get(m, (0.0, 0.0))[index[j]] for m, j in joints])
+    lo, hi = np.radians([mod.JOINT_RANGE_DEG[j] for _, j in joints]).T
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        gap = face_gap(config, _with(angles, joints, x), active, target, port, standoff_m)
+        return np.concatenate([gap, STAY_WEIGHT_M * (x - x0)])
+
+    fit = least_squares(residual, np.clip(x0, lo, hi), bounds=(lo, hi), x_scale=0.1)
+    return ({j: float(v) for j, v in zip(joints, fit.x, strict=True)},
+            float(np.linalg.norm(fit.fun[:6])))
+
+
+@dataclass(frozen=True)
+class Aim:
+    """What the approach needs to aim M's face at (T, port): the host's configuration (its
+    discovered structure), the joints it may move and where it reads the joints' angles
+    (the modules' reports)."""
+
+    config: Configuration
+    active: int
+    target: int
+    port: int
+    joints: tuple[Joint, ...]
+    angles: Callable[[], Angles]
+
+    def path(self) -> list[int]:
+        """The modules from T to M through the configuration's docks: the joints whose
+        angles place one face relative to the other."""
+        import networkx as nx
+
+        from conro_mj.topology.graphs import connectivity_graph
+
+        return nx.shortest_path(connectivity_graph(self.config), self.target, self.active)
+
+    def targets(self, commanded: dict[Joint, float], standoff_m: float
+                ) -> tuple[dict[Joint, float], float]:
+        """Servo targets for `joints` that bring the face to `standoff_m`: the solved angles
+        plus what each servo now misses of its `commanded` target (held short by its load
+        and the floor's friction); and the gap the solution leaves (m, weighted). No targets
+        when a module between the two faces did not report."""
+        reported = self.angles()
+        if any(m not in reported for m in self.path()):
+            return {}, math.inf  # a module between the faces fell silent: nothing to aim by
+        want, gap = solve(self.config, reported, list(self.joints), self.active, self.target,
+                          self.port, standoff_m)
+        index = {"yaw": 0, "pitch": 1}
+        return ({j: commanded[j] + v - reported[j[0]][index[j[1]]] for j, v in want.items()},
+                gap)
+
+
+def _with(angles: Angles, joints: list[Joint], x) -> Angles:
+    out = dict(angles)
+    for (m, j), v in zip(joints, x, strict=True):
+        yaw, pitch = out.get(m, (0.0, 0.0))
+        out[m] = (float(v), pitch) if j == "yaw" else (yaw, float(v))
+    return out
+
+
+def _face(pose: np.ndarray, port: int, joint: tuple[float, float]) -> np.ndarray:
+    return pose @ geometry.segment_pose(geometry.SEGMENT_OF_PORT[port], *joint) @ \
+        geometry.face_pose(port)
+
+
+def _rotvec(r: np.ndarray) -> np.ndarray:
+    """The rotation vector (axis * angle, rad) of a rotation matrix."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(r).as_rotvec()
