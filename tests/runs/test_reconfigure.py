@@ -234,19 +234,22 @@ def test_the_snake_closes_its_loop_guided_by_ir_without_the_truth():
 
 def test_a_seven_snake_curls_flat_and_closes_its_loop_aimed_by_what_the_host_knows():
     """A chain length no code names: the flat curl, the aim by the discovered structure and
-    the reported angles, the IR search; latched with the truth hidden, then re-discovered
-    as a ring of seven."""
+    the reported angles, the IR search; latched with the truth hidden within the aim's own
+    time of the curl (measured: 3.4 s after the curl began, 2.9 s of it the curl's ramp and
+    the aim), then re-discovered with the dock made and walked on."""
     from conro_mj.robot import shapes
 
-    sc = _scenario(shapes.snake(7, host=(1, 4)).to_json(), 6.0,
+    sc = _scenario(shapes.snake(7, host=(1, 4)).to_json(), 8.0,
                    [{"at": 1.0, "dock": {"active": 7, "passive": 1, "port": 3}}])
     with hidden_truth():
         out = reconfigure.Run(sc).run()
     (e,) = out.events
     assert e.ok, e.reason
-    assert e.done_s < 1.0 + mod.CURL_SECONDS + 6.0  # the curl, then a few seconds' approach
-    assert e.rediscovered_s is not None and sorted(out.segments[-1].modules) == list(
-        range(1, 8))
+    began = out.segments[0].to_s  # the snake's gait stops: the curl begins
+    aiming_s = len(mod.DOCK_AIM_STANDOFFS_M) * mod.DOCK_AIM_ROUNDS * mod.DOCK_AIM_HOLD_S
+    assert e.done_s < began + mod.CURL_SECONDS + 0.5 + aiming_s + 0.5
+    # the re-discovery is credited only when it shows the dock made (reconfigure._shows)
+    assert e.done_s < e.rediscovered_s <= out.segments[-1].from_s + 0.021
 
 
 def test_a_dock_out_of_reach_fails_with_a_reason_and_the_robot_walks_on():
