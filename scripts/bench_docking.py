@@ -8,10 +8,12 @@ structure discovery found on the IR links and the joints' reported angles (contr
 every yaw of the chain), then climbing the IR strengths with the yaws of the head and the
 two modules behind it, until the latch tolerance holds or DOCK_TIMEOUT_S. "sloppy" adds a
 seeded +-5 deg error to every curl target. `--no-aim` runs the IR search alone (as before
-the aim). The defaults were chosen on seeds 0-9; `--first-seed 10` reports held-out seeds.
+the aim); `--angle-bias-deg B` biases every potentiometer the aim reads by a seeded +-B deg
+(a calibration error it cannot see). The defaults were chosen on seeds 0-9;
+`--first-seed 10` reports held-out seeds.
 
     python scripts/bench_docking.py [--seeds 10] [--first-seed 0] [--sizes 6 8] [--no-aim]
-                                    [--json]
+                                    [--angle-bias-deg B] [--json]
 """
 
 from __future__ import annotations
@@ -57,15 +59,20 @@ def curled_snake(n: int, seed: int, sloppy: bool = False, welded=None):
     return sim, IRSensor(robot), chain
 
 
-def one_run(n: int, seed: int, sloppy: bool = False, aim: bool = True) -> dict:
+def one_run(n: int, seed: int, sloppy: bool = False, aim: bool = True,
+            bias_deg: float = 0.0) -> dict:
     sim, ir, chain = curled_snake(n, seed, sloppy)
     head, tail = chain[-1], chain[0]
     start = latches.latch_tolerance(sim, head, tail, 3, ir)
     aiming = None
     if aim:  # the host's view: the structure discovered on the links, the reported angles
         found = run_discovery(ir.links(sim.data), chain)
+        read = docking.angle_reader(sim, chain)
+        rng = np.random.default_rng([seed, 7])
+        bias = {m: np.radians(rng.uniform(-bias_deg, bias_deg, 2)) for m in chain}
         aiming = Aim(found.configuration(), head, tail, 3, tuple((m, "yaw") for m in chain),
-                     docking.angle_reader(sim, chain))
+                     lambda: {m: (y + bias[m][0], p + bias[m][1])
+                              for m, (y, p) in read().items()})
     result = docking.dock(sim, [(m, "yaw") for m in chain[::-1][:3]],
                           docking.ir_reader(ir, sim, head, tail, 3),
                           lambda: latches.latch_tolerance(sim, head, tail, 3, ir)[0],
@@ -82,13 +89,16 @@ def main(argv=None) -> int:
     p.add_argument("--first-seed", type=int, default=0)
     p.add_argument("--sizes", type=int, nargs="+", default=[6, 8])
     p.add_argument("--no-aim", action="store_true")
+    p.add_argument("--angle-bias-deg", type=float, default=0.0)
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    if min(args.sizes) < 4 or args.seeds < 1:
-        p.error("--sizes must be 4 or more modules and --seeds at least 1")
+    if min(args.sizes) < 4 or args.seeds < 1 or args.first_seed < 0:
+        p.error("--sizes must be 4 or more modules, --seeds at least 1, --first-seed >= 0")
+    if not 0.0 <= args.angle_bias_deg <= 45.0:
+        p.error(f"--angle-bias-deg must be in [0, 45], got {args.angle_bias_deg}")
     t0 = time.perf_counter()
     seeds = range(args.first_seed, args.first_seed + args.seeds)
-    runs = [one_run(n, s, sloppy, not args.no_aim) for n in args.sizes
+    runs = [one_run(n, s, sloppy, not args.no_aim, args.angle_bias_deg) for n in args.sizes
             for sloppy in (False, True) for s in seeds]
     if args.json:
         json.dump(runs, sys.stdout, indent=1)

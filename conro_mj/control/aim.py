@@ -20,9 +20,9 @@ import numpy as np
 
 from conro_mj.robot import geometry
 from conro_mj.robot import module as mod
-from conro_mj.robot.configuration import BELLY_DOWN, Configuration
+from conro_mj.robot.configuration import ORIENTATIONS, Configuration
 
-__all__ = ["ANGLE_WEIGHT_M", "Aim", "face_gap", "solve"]
+__all__ = ["ANGLE_WEIGHT_M", "Aim", "chain_between", "face_gap", "nearer_orientation", "solve"]
 
 Joint = tuple[int, str]  # (module id, "yaw" | "pitch")
 Angles = dict[int, tuple[float, float]]  # module -> (yaw, pitch) rad, as reported
@@ -34,22 +34,51 @@ STAY_WEIGHT_M = 1e-3  # per rad moved: of the joint sets that close the gap, the
 
 
 def face_gap(config: Configuration, angles: Angles, active: int, target: int, port: int,
-             standoff_m: float = 0.0) -> np.ndarray:
+             standoff_m: float = 0.0, orientation: str | None = None) -> np.ndarray:
     """The 6-vector from where `active`'s port-1 face is to where docking into (`target`,
-    `port`) belly-down would put it, `standoff_m` out along the target face's normal: the
-    offset (m) and the turn (rotation vector, rad, times ANGLE_WEIGHT_M), in the target
-    face's frame. Zero when the faces meet as a latch closes them."""
-    poses, _ = geometry.module_poses(config, angles)
+    `port`) in `orientation` would put it (None: belly-down or belly-up, the nearer, as the
+    latch takes either), `standoff_m` out along the target face's normal: the offset (m) and
+    the turn (rotation vector, rad, times ANGLE_WEIGHT_M), in the target face's frame. Zero
+    when the faces meet as a latch closes them. The faces are placed along the chain of docks
+    between them (`chain_between`), so only those modules' angles are needed."""
+    path = chain_between(config, target, active)
+    if not path:
+        raise ValueError(f"modules {target} and {active} are not joined by docks")
+    poses, _ = geometry.module_poses(_chain_config(config, path), angles, root=target)
     a = _face(poses[active], mod.ACTIVE_PORT, angles.get(active, (0.0, 0.0)))
     b = _face(poses[target], port, angles.get(target, (0.0, 0.0)))
-    # where M's face frame would be were it docked: the dock pose, face to face
-    want = b @ np.linalg.inv(geometry.face_pose(port)) @ np.linalg.inv(geometry.dock_pose(
-        mod.ACTIVE_PORT, BELLY_DOWN, port)) @ geometry.face_pose(mod.ACTIVE_PORT)
-    want = want @ geometry.transform(None, [-standoff_m, 0.0, 0.0])  # back along M's normal
     rel = np.linalg.inv(b) @ a
-    goal = np.linalg.inv(b) @ want
-    turn = _rotvec(goal[:3, :3].T @ rel[:3, :3])
-    return np.concatenate([rel[:3, 3] - goal[:3, 3], ANGLE_WEIGHT_M * turn])
+    gaps = []
+    for way in ORIENTATIONS if orientation is None else (orientation,):
+        # where M's face frame would be were it docked: the dock pose, face to face, then
+        # backed off along M's normal
+        want = np.linalg.inv(geometry.face_pose(port)) @ np.linalg.inv(geometry.dock_pose(
+            mod.ACTIVE_PORT, way, port)) @ geometry.face_pose(mod.ACTIVE_PORT) @ \
+            geometry.transform(None, [-standoff_m, 0.0, 0.0])
+        turn = _rotvec(want[:3, :3].T @ rel[:3, :3])
+        gaps.append(np.concatenate([rel[:3, 3] - want[:3, 3], ANGLE_WEIGHT_M * turn]))
+    return min(gaps, key=lambda g: float(np.linalg.norm(g[3:])))
+
+
+def nearer_orientation(config: Configuration, angles: Angles, active: int, target: int,
+                       port: int) -> str:
+    """The dock orientation (belly-down or belly-up) the faces are nearer to now."""
+    turns = {way: float(np.linalg.norm(face_gap(config, angles, active, target, port, 0.0,
+                                                way)[3:])) for way in ORIENTATIONS}
+    return min(ORIENTATIONS, key=turns.__getitem__)
+
+
+def chain_between(config: Configuration, start: int, end: int) -> list[int]:
+    """The modules on a shortest chain of docks from `start` to `end`, both included; []
+    when none joins them."""
+    import networkx as nx
+
+    from conro_mj.topology.graphs import connectivity_graph
+
+    try:
+        return nx.shortest_path(connectivity_graph(config), start, end)
+    except (nx.NetworkXNoPath, nx.NodeNotFound):
+        return []
 
 
 def solve(config: Configuration, angles: Angles, joints: list[Joint], active: int, target: int,
@@ -62,9 +91,11 @@ def solve(config: Configuration, angles: Angles, joints: list[Joint], active: in
     index = {"yaw": 0, "pitch": 1}
     x0 = np.array([angles.get(m, (0.0, 0.0))[index[j]] for m, j in joints])
     lo, hi = np.radians([mod.JOINT_RANGE_DEG[j] for _, j in joints]).T
+    way = nearer_orientation(config, angles, active, target, port)  # fixed: a smooth goal
 
     def residual(x: np.ndarray) -> np.ndarray:
-        gap = face_gap(config, _with(angles, joints, x), active, target, port, standoff_m)
+        gap = face_gap(config, _with(angles, joints, x), active, target, port, standoff_m,
+                       way)
         return np.concatenate([gap, STAY_WEIGHT_M * (x - x0)])
 
     fit = least_squares(residual, np.clip(x0, lo, hi), bounds=(lo, hi), x_scale=0.1)
@@ -85,29 +116,35 @@ class Aim:
     joints: tuple[Joint, ...]
     angles: Callable[[], Angles]
 
-    def path(self) -> list[int]:
-        """The modules from T to M through the configuration's docks: the joints whose
-        angles place one face relative to the other."""
-        import networkx as nx
-
-        from conro_mj.topology.graphs import connectivity_graph
-
-        return nx.shortest_path(connectivity_graph(self.config), self.target, self.active)
-
     def targets(self, commanded: dict[Joint, float], standoff_m: float
                 ) -> tuple[dict[Joint, float], float]:
         """Servo targets for `joints` that bring the face to `standoff_m`: the solved angles
         plus what each servo now misses of its `commanded` target (held short by its load
         and the floor's friction); and the gap the solution leaves (m, weighted). No targets
-        when a module between the two faces did not report."""
+        (and an infinite gap) when no docks join T to M or a module between them or of
+        `joints` did not report."""
         reported = self.angles()
-        if any(m not in reported for m in self.path()):
-            return {}, math.inf  # a module between the faces fell silent: nothing to aim by
+        path = chain_between(self.config, self.target, self.active)
+        if not path or any(m not in reported for m in {*path, *(m for m, _ in self.joints)}):
+            return {}, math.inf  # not joined, or a module fell silent: nothing to aim by
         want, gap = solve(self.config, reported, list(self.joints), self.active, self.target,
                           self.port, standoff_m)
         index = {"yaw": 0, "pitch": 1}
         return ({j: commanded[j] + v - reported[j[0]][index[j[1]]] for j, v in want.items()},
                 gap)
+
+
+def _chain_config(config: Configuration, path: list[int]) -> Configuration:
+    """The configuration cut down to the chain `path`: its modules and the docks between
+    neighbours on it (a loop elsewhere, or a dock across it, does not bend the chain)."""
+    pairs = {frozenset(p) for p in zip(path, path[1:], strict=False)}
+    links, seen = [], set()
+    for c in config.connections:
+        pair = frozenset((c.a, c.b))
+        if pair in pairs and pair not in seen:
+            seen.add(pair)
+            links.append(c)
+    return Configuration({m: config.modules[m] for m in path}, tuple(links))
 
 
 def _with(angles: Angles, joints: list[Joint], x) -> Angles:

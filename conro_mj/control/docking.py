@@ -79,7 +79,8 @@ class DockParams:
 @dataclass
 class DockResult:
     """ok; simulated seconds the approach took; why it failed ("" on success); the best
-    and last readings; the probe trace (t, M hears, T hears or None)."""
+    and last readings; the IR readings taken (`probes`, the aim's included) and their trace
+    (t, M hears, T hears or None)."""
 
     ok: bool
     time_s: float
@@ -88,6 +89,14 @@ class DockResult:
     last: Reading
     probes: int
     trace: list[tuple[float, float, float | None]] = field(default_factory=list, repr=False)
+
+
+def _by_module(values: dict[Joint, float]) -> dict[int, dict[str, float]]:
+    """{(module, joint): v} as Sim.set_targets takes it, {module: {joint: v}}."""
+    out: dict[int, dict[str, float]] = {}
+    for (m, j), v in values.items():
+        out.setdefault(m, {})[j] = v
+    return out
 
 
 def _scan(step_deg: float, points: int) -> list[tuple[float, float]]:
@@ -148,7 +157,7 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
         return r
 
     def go(values: dict[Joint, float]) -> Reading | None:
-        sim.set_targets({m: {j: v} for (m, j), v in values.items()})
+        sim.set_targets(_by_module(values))
         return hold(p.dwell_s)
 
     def result(ok: bool, reason: str, last: Reading) -> DockResult:
@@ -158,23 +167,26 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
     base = hold(0.0) if not latched() else None
     if base is None:
         return result(True, "", read())
-    for standoff in (p.aim_standoffs_m if aim is not None else ()):
-        for _ in range(p.aim_rounds):
+    rounds = [s for s in (p.aim_standoffs_m if aim is not None else ())
+              for _ in range(p.aim_rounds)]
+    for standoff in rounds:
+        goal, gap = aim.targets(x, standoff)
+        if not goal or not math.isfinite(gap) or sim.time - start >= p.timeout_s:
+            break  # nothing to aim by (a module fell silent, no docks join them): search
+        was = {j: x[j] for j in goal}
+        x.update({j: min(max(v, lo[j]), hi[j]) for j, v in goal.items()})
+        # ramped over half the hold: a chain flung at the servos' full speed slides
+        ticks = max(1, int(round(p.aim_hold_s / 2 / mod.SERVO_COMMAND_PERIOD)))
+        for k in range(1, ticks + 1):
+            sim.set_targets(_by_module({j: was[j] + k / ticks * (x[j] - was[j])
+                                        for j in goal}))
+            if hold(mod.SERVO_COMMAND_PERIOD) is None:
+                return result(True, "", read())
             if sim.time - start >= p.timeout_s:
                 break
-            goal, _ = aim.targets(x, standoff)
-            was = {j: x[j] for j in goal}
-            x.update({j: min(max(v, lo[j]), hi[j]) for j, v in goal.items()})
-            # ramped over half the hold: a chain flung at the servos' full speed slides
-            ticks = max(1, int(round(p.aim_hold_s / 2 / mod.SERVO_COMMAND_PERIOD)))
-            for k in range(1, ticks + 1):
-                sim.set_targets({m: {j: was[(m, j)] + k / ticks * (x[(m, j)] - was[(m, j)])}
-                                 for m, j in goal})
-                if hold(mod.SERVO_COMMAND_PERIOD) is None:
-                    return result(True, "", read())
-            base = hold(p.aim_hold_s / 2)
-            if base is None:
-                return result(True, "", read())
+        base = hold(p.aim_hold_s / 2)
+        if base is None:
+            return result(True, "", read())
     heard_any = base[0] > 0
     if not heard_any:  # nothing heard: scan the first two joints outwards until something is
         for offsets in _scan(p.scan_deg, p.scan_points):

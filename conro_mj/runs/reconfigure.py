@@ -523,9 +523,9 @@ class GuidedDock:
     known configuration), never from the plan. A 6-module chain curls in pitch into a
     standing 2L x L rectangle (docking.standing_curl_stages: it stands, the flat curl cannot
     with 0.22 N*m servos) and the approach moves the pitch joints of M and the two modules
-    behind it; a longer chain curls flat (docking.curl_targets), is aimed by the known
-    configuration's kinematics on the angles its modules report (control/aim.py, every yaw
-    of the chain), and the approach moves the three yaws nearest M; anything else
+    behind it; any other chain of 3 or more curls flat (docking.curl_targets), is aimed by
+    the known configuration's kinematics on the angles its modules report (control/aim.py,
+    every yaw of the chain), and the approach moves the three yaws nearest M; anything else
     approaches with M's neighbours' yaws only. Beyond the aim, the controller reads IR
     strengths only."""
 
