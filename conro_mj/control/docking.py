@@ -120,7 +120,7 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
          params: DockParams | None = None, aim: Aim | None = None) -> DockResult:
     """Climb the IR strength with `joints` until `latched()` says the latch can close, or
     time out; with an `aim`, first bring the face there by the robot's kinematics
-    (control/aim.py: a standoff, then contact, each re-read and corrected).
+    (control/aim.py: a standoff, contact, a slight press, each re-read and corrected).
 
     A pattern search: for each joint in turn, step its target by +-step (kept if the
     reading improves; then adjacent pairs in opposition likewise), halving the step after
