@@ -234,9 +234,9 @@ def test_the_snake_closes_its_loop_guided_by_ir_without_the_truth():
 
 def test_a_seven_snake_curls_flat_and_closes_its_loop_aimed_by_what_the_host_knows():
     """A chain length no code names: the flat curl, the aim by the discovered structure and
-    the reported angles, the IR search; latched with the truth hidden within the aim's own
-    time of the curl (measured: 3.4 s after the curl began, 2.9 s of it the curl's ramp and
-    the aim), then re-discovered with the dock made and walked on."""
+    the reported angles, the IR search; latched with the truth hidden by the end of the
+    aim's contact stage (measured: 3.4 s after the curl began; the IR search alone 5.1 s),
+    then re-discovered with the dock made and walked on."""
     from conro_mj.robot import shapes
 
     sc = _scenario(shapes.snake(7, host=(1, 4)).to_json(), 8.0,
@@ -246,8 +246,8 @@ def test_a_seven_snake_curls_flat_and_closes_its_loop_aimed_by_what_the_host_kno
     (e,) = out.events
     assert e.ok, e.reason
     began = out.segments[0].to_s  # the snake's gait stops: the curl begins
-    aiming_s = len(mod.DOCK_AIM_STANDOFFS_M) * mod.DOCK_AIM_ROUNDS * mod.DOCK_AIM_HOLD_S
-    assert e.done_s < began + mod.CURL_SECONDS + 0.5 + aiming_s + 0.5
+    to_contact_s = 2 * mod.DOCK_AIM_ROUNDS * mod.DOCK_AIM_HOLD_S  # the standoff, contact
+    assert e.done_s < began + mod.CURL_SECONDS + 0.5 + to_contact_s + 0.5
     # the re-discovery is credited only when it shows the dock made (reconfigure._shows)
     assert e.done_s < e.rediscovered_s <= out.segments[-1].from_s + 0.021
 
