@@ -41,31 +41,16 @@ def face_gap(config: Configuration, angles: Angles, active: int, target: int, po
     the turn (rotation vector, rad, times ANGLE_WEIGHT_M), in the target face's frame. Zero
     when the faces meet as a latch closes them. The faces are placed along the chain of docks
     between them (`chain_between`), so only those modules' angles are needed."""
-    path = chain_between(config, target, active)
-    if not path:
-        raise ValueError(f"modules {target} and {active} are not joined by docks")
-    poses, _ = geometry.module_poses(_chain_config(config, path), angles, root=target)
-    a = _face(poses[active], mod.ACTIVE_PORT, angles.get(active, (0.0, 0.0)))
-    b = _face(poses[target], port, angles.get(target, (0.0, 0.0)))
-    rel = np.linalg.inv(b) @ a
-    gaps = []
-    for way in ORIENTATIONS if orientation is None else (orientation,):
-        # where M's face frame would be were it docked: the dock pose, face to face, then
-        # backed off along M's normal
-        want = np.linalg.inv(geometry.face_pose(port)) @ np.linalg.inv(geometry.dock_pose(
-            mod.ACTIVE_PORT, way, port)) @ geometry.face_pose(mod.ACTIVE_PORT) @ \
-            geometry.transform(None, [-standoff_m, 0.0, 0.0])
-        turn = _rotvec(want[:3, :3].T @ rel[:3, :3])
-        gaps.append(np.concatenate([rel[:3, 3] - want[:3, 3], ANGLE_WEIGHT_M * turn]))
-    return min(gaps, key=lambda g: float(np.linalg.norm(g[3:])))
+    gaps = _gaps(_chain(config, target, active), angles, active, target, port, standoff_m,
+                 ORIENTATIONS if orientation is None else (orientation,))
+    return gaps[_least_turned(gaps)]
 
 
 def nearer_orientation(config: Configuration, angles: Angles, active: int, target: int,
                        port: int) -> str:
     """The dock orientation (belly-down or belly-up) the faces are nearer to now."""
-    turns = {way: float(np.linalg.norm(face_gap(config, angles, active, target, port, 0.0,
-                                                way)[3:])) for way in ORIENTATIONS}
-    return min(ORIENTATIONS, key=turns.__getitem__)
+    return _least_turned(_gaps(_chain(config, target, active), angles, active, target, port,
+                               0.0, ORIENTATIONS))
 
 
 def chain_between(config: Configuration, start: int, end: int) -> list[int]:
@@ -88,14 +73,15 @@ def solve(config: Configuration, angles: Angles, joints: list[Joint], active: in
     angles, within each joint's range."""
     from scipy.optimize import least_squares
 
-    index = {"yaw": 0, "pitch": 1}
-    x0 = np.array([angles.get(m, (0.0, 0.0))[index[j]] for m, j in joints])
+    x0 = np.array([_angle(angles.get(m, (0.0, 0.0)), j) for m, j in joints])
     lo, hi = np.radians([mod.JOINT_RANGE_DEG[j] for _, j in joints]).T
-    way = nearer_orientation(config, angles, active, target, port)  # fixed: a smooth goal
+    chain = _chain(config, target, active)  # once: the residual is evaluated many times
+    # the orientation fixed for the solve: a smooth goal
+    way = _least_turned(_gaps(chain, angles, active, target, port, 0.0, ORIENTATIONS))
 
     def residual(x: np.ndarray) -> np.ndarray:
-        gap = face_gap(config, _with(angles, joints, x), active, target, port, standoff_m,
-                       way)
+        (gap,) = _gaps(chain, _with(angles, joints, x), active, target, port, standoff_m,
+                       (way,)).values()
         return np.concatenate([gap, STAY_WEIGHT_M * (x - x0)])
 
     fit = least_squares(residual, np.clip(x0, lo, hi), bounds=(lo, hi), x_scale=0.1)
@@ -129,14 +115,17 @@ class Aim:
             return {}, math.inf  # not joined, or a module fell silent: nothing to aim by
         want, gap = solve(self.config, reported, list(self.joints), self.active, self.target,
                           self.port, standoff_m)
-        index = {"yaw": 0, "pitch": 1}
-        return ({j: commanded[j] + v - reported[j[0]][index[j[1]]] for j, v in want.items()},
+        return ({j: commanded[j] + v - _angle(reported[j[0]], j[1]) for j, v in want.items()},
                 gap)
 
 
-def _chain_config(config: Configuration, path: list[int]) -> Configuration:
-    """The configuration cut down to the chain `path`: its modules and the docks between
-    neighbours on it (a loop elsewhere, or a dock across it, does not bend the chain)."""
+def _chain(config: Configuration, target: int, active: int) -> Configuration:
+    """The configuration cut down to the chain of docks from `target` to `active`: its
+    modules and the docks between neighbours on it (a loop elsewhere, or a dock across it,
+    does not bend the chain). ValueError when no docks join them."""
+    path = chain_between(config, target, active)
+    if not path:
+        raise ValueError(f"modules {target} and {active} are not joined by docks")
     pairs = {frozenset(p) for p in zip(path, path[1:], strict=False)}
     links, seen = [], set()
     for c in config.connections:
@@ -145,6 +134,35 @@ def _chain_config(config: Configuration, path: list[int]) -> Configuration:
             seen.add(pair)
             links.append(c)
     return Configuration({m: config.modules[m] for m in path}, tuple(links))
+
+
+def _gaps(chain: Configuration, angles: Angles, active: int, target: int, port: int,
+          standoff_m: float, ways) -> dict[str, np.ndarray]:
+    """face_gap's 6-vector for each dock orientation of `ways`, the chain placed once."""
+    poses, _ = geometry.module_poses(chain, angles, root=target)
+    a = _face(poses[active], mod.ACTIVE_PORT, angles.get(active, (0.0, 0.0)))
+    b = _face(poses[target], port, angles.get(target, (0.0, 0.0)))
+    rel = np.linalg.inv(b) @ a
+    out = {}
+    for way in ways:
+        # where M's face frame would be were it docked: the dock pose, face to face, then
+        # backed off along M's normal
+        want = np.linalg.inv(geometry.face_pose(port)) @ np.linalg.inv(geometry.dock_pose(
+            mod.ACTIVE_PORT, way, port)) @ geometry.face_pose(mod.ACTIVE_PORT) @ \
+            geometry.transform(None, [-standoff_m, 0.0, 0.0])
+        turn = _rotvec(want[:3, :3].T @ rel[:3, :3])
+        out[way] = np.concatenate([rel[:3, 3] - want[:3, 3], ANGLE_WEIGHT_M * turn])
+    return out
+
+
+def _least_turned(gaps: dict[str, np.ndarray]) -> str:
+    """The orientation whose gap turns least (the latch takes the nearer)."""
+    return min(gaps, key=lambda way: float(np.linalg.norm(gaps[way][3:])))
+
+
+def _angle(joint_angles: tuple[float, float], joint: str) -> float:
+    """The `joint` ("yaw" or "pitch") of a module's (yaw, pitch) report."""
+    return joint_angles[mod.JOINTS.index(joint)]
 
 
 def _with(angles: Angles, joints: list[Joint], x) -> Angles:

@@ -169,6 +169,7 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
         return result(True, "", read())
     rounds = [s for s in (p.aim_standoffs_m if aim is not None else ())
               for _ in range(p.aim_rounds)]
+    ticks = max(1, int(round(p.aim_hold_s / 2 / mod.SERVO_COMMAND_PERIOD)))
     for standoff in rounds:
         goal, gap = aim.targets(x, standoff)
         if not goal or not math.isfinite(gap) or sim.time - start >= p.timeout_s:
@@ -176,7 +177,6 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
         was = {j: x[j] for j in goal}
         x.update({j: min(max(v, lo[j]), hi[j]) for j, v in goal.items()})
         # ramped over half the hold: a chain flung at the servos' full speed slides
-        ticks = max(1, int(round(p.aim_hold_s / 2 / mod.SERVO_COMMAND_PERIOD)))
         for k in range(1, ticks + 1):
             sim.set_targets(_by_module({j: was[j] + k / ticks * (x[j] - was[j])
                                         for j in goal}))

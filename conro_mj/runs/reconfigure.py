@@ -26,7 +26,7 @@ import numpy as np
 
 from conro_mj.control import catalog as cat
 from conro_mj.control import docking
-from conro_mj.control.aim import Aim
+from conro_mj.control.aim import Aim, chain_between
 from conro_mj.control.gait import (
     MONITOR_PERIOD,
     TIPPED_DEG,
@@ -531,7 +531,7 @@ class GuidedDock:
 
     def __init__(self, run: Run, e: Event):
         self.world, self.event = run, e
-        self.chain = _chain(run.known, e.passive, e.module) if run.known is not None else []
+        self.chain = chain_between(run.known, e.passive, e.module) if run.known is not None else []
         self._since = run.time
 
     def broken(self) -> str | None:
@@ -653,15 +653,6 @@ def _neighbours(config, module: int) -> set[int]:
     if config is None or module not in config.modules:
         return set()
     return set(graphs.connectivity_graph(config).neighbors(module))
-
-
-def _chain(config, start: int, end: int) -> list[int]:
-    """The modules on a shortest path from `start` to `end` through the configuration's
-    docks, both ends included; [] if there is none."""
-    try:
-        return nx.shortest_path(graphs.connectivity_graph(config), start, end)
-    except (nx.NetworkXNoPath, nx.NodeNotFound):
-        return []
 
 
 def _shows(before, config, out: EventOutcome) -> bool:

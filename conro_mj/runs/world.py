@@ -101,12 +101,11 @@ class World:
     def joint_angles(self, modules) -> dict[int, tuple[float, float]]:
         """(yaw, pitch) rad of each of `modules` as its servo potentiometers report them; a
         module without power reports nothing (it is left out)."""
-        d, out = self.sim.data, {}
-        for m in modules:
-            h = self.sim.robot.modules.get(m)
-            if h is not None and m not in self.sim.unpowered:
-                out[m] = tuple(float(d.qpos[h.qpos[j]]) for j in mod.JOINTS)
-        return out
+        from conro_mj.control import docking
+
+        powered = [m for m in modules
+                   if m in self.sim.robot.modules and m not in self.sim.unpowered]
+        return docking.angle_reader(self.sim, powered)()
 
     def latch_sensor(self, module: int) -> bool:
         """What the module's own latch sensor reads (closed: True), as its firmware has it;
