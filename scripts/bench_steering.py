@@ -10,8 +10,8 @@ Sections:
             (target: within 5 degrees of the command)
   chains    straight chains of 12-60 modules, the same (target: within 10 degrees)
   turning   every catalog robot's bench calibration: the heading rates the turn command
-            reaches each way, and whether it turns in place (a rate of at least 5 deg/s at
-            under a quarter of its straight speed)
+            reaches each way, the two spins' rates and circles, and whether it turns in place
+            (at least 5 deg/s, the centre of mass on a circle of at most a module's length)
   goals     every catalog robot to a goal 2 m away in each of 8 directions, 120 s, friction
             0.3 (target: within 0.15 m)
   rings     rings of 4-12 modules rolled by RingRoller (control/rolling.py), 5 perturbed
@@ -39,6 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import mujoco  # noqa: E402
 
 from conro_mj.control import catalog as cat  # noqa: E402
+from conro_mj.control.steering import IN_PLACE_RADIUS_M, IN_PLACE_RATE_DPS, SPINS  # noqa: E402
 from conro_mj.robot import shapes  # noqa: E402
 from conro_mj.runs import pipeline, steer  # noqa: E402
 from conro_mj.runs.atlas import shapes_of  # noqa: E402
@@ -87,18 +88,22 @@ def heading_hold(robots, seeds, seconds, limit_deg, label):
 
 
 def turning(robots):
-    print("\n## Turning (bench calibration, friction 0.3): heading rate at each command")
+    print("\n## Turning (bench calibration, friction 0.3): heading rates of the walking turn "
+          "commands, and of the two spins (one side's swing reversed); in place: at least "
+          f"{IN_PLACE_RATE_DPS:g} deg/s, the centre of mass on a circle of at most "
+          f"{IN_PLACE_RADIUS_M:g} m, upright")
     print(f"{'robot':<12} {'right deg/s':>11} {'left deg/s':>10} {'straight m/s':>12} "
-          f"{'in place':>9}")
+          f"{'spin deg/s':>15} {'radius m':>13} {'in place deg/s':>15}")
     for name, asm in robots:
         cal = calibrated(asm, 0.3)
         lo, hi = cal.turn_range_dps
         v0 = cal.speed(0.0)
-        in_place = [(r, u) for u, r, v in zip(cal.commands, cal.rates_dps, cal.speeds_mps,
-                                               strict=True)
-                    if abs(r) >= 5.0 and v < 0.25 * v0]
-        where = (f"{max(abs(r) for r, _ in in_place):.1f} deg/s" if in_place else "no")
-        print(f"{name:<12} {lo:>11.2f} {hi:>10.2f} {v0:>12.3f} {where:>9}", flush=True)
+        spun = cal.in_place()
+        where = " / ".join(f"{r:+.1f}" for r in sorted(spun.values())) if spun else "no"
+        rates = " / ".join(f"{r:+.1f}" for r in cal.spin_rates_dps)
+        speeds = " / ".join(f"{cal.spin_radius_m(s):.3f}" for s in SPINS)
+        print(f"{name:<12} {lo:>11.2f} {hi:>10.2f} {v0:>12.3f} {rates:>15} {speeds:>13} "
+              f"{where:>15}", flush=True)
 
 
 def goals(robots, directions, metres, seconds, friction=0.3):

@@ -7,7 +7,11 @@ mixes two modulations: u * bias added to every yaw joint's offset (a module whos
 accelerometer says it lies belly-up turns the other way; the modules of a rolling ring all
 one way), and one side's swing scaled up and the other's down (the sides from the discovered
 structure). How much a command turns the robot, how fast it walks and at what angle to its
-estimate it travels are a gait's `Calibration`, measured on the bench.
+estimate it travels are a gait's `Calibration`, measured on the bench. A robot with limbs on
+both sides can also turn in place: a spin reverses one side's swing (that side's feet sweep
+forwards while the other side's sweep back, as a tank turns); the calibration measures both
+spins, and the controller turns in place first where a heading or goal lies far off and a
+spin turns that way in place.
 
 Angles and positions are in the start frame: x along the gait's declared heading when the
 gait starts, y to its left; degrees counter-clockwise.
@@ -28,8 +32,8 @@ from conro_mj.robot import module as mod
 from conro_mj.sense.observe import Observation
 
 __all__ = [
-    "COMMANDS", "GOAL_RADIUS_M", "TURN_BIAS_DEG", "Calibration", "HeadingEstimate", "Steering",
-    "calibrate", "wrap_deg",
+    "COMMANDS", "GOAL_RADIUS_M", "IN_PLACE_RADIUS_M", "IN_PLACE_RATE_DPS", "SPINS",
+    "TURN_BIAS_DEG", "Calibration", "HeadingEstimate", "Steering", "calibrate", "wrap_deg",
 ]
 
 # Control choices, not physical numbers (chosen on the quadruped and snake8 at friction 0.3):
@@ -41,6 +45,14 @@ INTEGRAL_TAU_S = 8.0  # s, the slower integral part (removes a steady drift)
 GOAL_RADIUS_M = 0.03  # the dead-reckoned goal counts as reached this close
 PASS_RADIUS_M = 0.10  # or passed this close, the goal now behind
 CALIBRATION_S = 8.0  # s of each calibration run (the first gait cycle and ramp not measured)
+# Turning in place: a spin counts as one when it turns at least IN_PLACE_RATE_DPS with its
+# centre of mass on a circle of at most IN_PLACE_RADIUS_M (path speed / heading rate: a
+# turn about a point within one module's length of the centre of mass)
+IN_PLACE_RATE_DPS = 5.0
+IN_PLACE_RADIUS_M = mod.LENGTH
+SPIN_ABOVE_DEG = 60.0  # control choice: a heading this far off is turned to in place ...
+SPIN_UNTIL_DEG = 10.0  # ... until it is this near (then the walking controller takes over)
+SPINS = (-1.0, 1.0)  # reverse the right side's swing, the left side's
 
 
 def wrap_deg(a: float) -> float:
@@ -60,7 +72,9 @@ class Calibration:
     Between commands the figures are interpolated; the response need not be linear, nor
     even monotonic or the same both ways (a chain may turn one way far more than the other).
     `mix` weighs the yaw bias and the side swing in a command; `limits` are the commands
-    ever sent: the widest range about 0 none of whose bench runs tipped the robot over."""
+    ever sent: the widest range about 0 none of whose bench runs tipped the robot over.
+    The `spin_*` figures are the same three of each of SPINS (zeros: not measured, a gait
+    without sides), `spin_tipped` whether its run tipped."""
 
     commands: tuple[float, ...]
     rates_dps: tuple[float, ...]
@@ -68,6 +82,10 @@ class Calibration:
     travel_deg: tuple[float, ...]
     mix: tuple[float, float] = (1.0, 0.0)
     limits: tuple[float, float] = (-1.0, 1.0)
+    spin_rates_dps: tuple[float, float] = (0.0, 0.0)
+    spin_speeds_mps: tuple[float, float] = (0.0, 0.0)
+    spin_travel_deg: tuple[float, float] = (0.0, 0.0)
+    spin_tipped: tuple[bool, bool] = (False, False)
 
     def rate(self, u):
         return np.interp(u, self.commands, self.rates_dps)
@@ -96,12 +114,39 @@ class Calibration:
         rates = self.rate(self._grid())
         return float(rates.min()), float(rates.max())
 
+    def spin_radius_m(self, spin: float) -> float:
+        """The radius of the circle the centre of mass runs on during a spin (m; inf when it
+        does not turn)."""
+        rate = math.radians(abs(self.spin_figure(spin, self.spin_rates_dps)))
+        return self.spin_figure(spin, self.spin_speeds_mps) / rate if rate > 0 else math.inf
+
+    def in_place(self) -> dict[float, float]:
+        """The spins that turn the robot in place (at least IN_PLACE_RATE_DPS on a circle of
+        at most IN_PLACE_RADIUS_M, upright): spin -> its rate (deg/s)."""
+        return {s: r for s, r, tipped in zip(SPINS, self.spin_rates_dps, self.spin_tipped,
+                                             strict=True)
+                if abs(r) >= IN_PLACE_RATE_DPS and self.spin_radius_m(s) <= IN_PLACE_RADIUS_M
+                and not tipped}
+
+    def spin_towards(self, turn_deg: float) -> float | None:
+        """The spin that turns in place the way of `turn_deg` (+ counter-clockwise), the
+        faster if both do; None if none does."""
+        ways = [(abs(r), s) for s, r in self.in_place().items() if r * turn_deg > 0]
+        return max(ways)[1] if ways else None
+
+    def spin_figure(self, spin: float, figures: tuple[float, float]) -> float:
+        return figures[SPINS.index(spin)]
+
     def to_json(self) -> dict:
         return {"commands": list(self.commands),
                 "rates_dps": [round(x, 3) for x in self.rates_dps],
                 "speeds_mps": [round(x, 4) for x in self.speeds_mps],
                 "travel_deg": [round(x, 2) for x in self.travel_deg],
-                "mix": [round(x, 4) for x in self.mix], "limits": list(self.limits)}
+                "mix": [round(x, 4) for x in self.mix], "limits": list(self.limits),
+                "spin_rates_dps": [round(x, 3) for x in self.spin_rates_dps],
+                "spin_speeds_mps": [round(x, 4) for x in self.spin_speeds_mps],
+                "spin_travel_deg": [round(x, 2) for x in self.spin_travel_deg],
+                "spin_tipped": list(self.spin_tipped)}
 
 
 class HeadingEstimate:
@@ -149,20 +194,26 @@ class Steering:
     Two modulations turn it, mixed by the calibration: a yaw bias on every module, and a
     swing larger on one side than the other (`sides`: module -> its offset to the left of
     the centre line, m, from the structure; None: no side modulation). `turn` and `mix` fix
-    the command instead (calibration runs). `base` is the controller steered (anything with
-    GaitController's `parts`, such as a RingRoller); None: the gait, open loop."""
+    the command instead (calibration runs), `spin` (one of SPINS) a turn in place. `base` is
+    the controller steered (anything with GaitController's `parts`, such as a RingRoller);
+    None: the gait, open loop. `spinning` is the spin now under way (None: walking), `spins`
+    the turns in place made: [start s, end s or None while under way, spin]."""
 
     def __init__(self, gait: Gait, mapping: dict[int, str], calibration: Calibration | None,
                  heading_deg: float = 0.0, goal: tuple[float, float] | None = None,
                  turn: float | None = None,
                  sides: dict[int, float] | None = None, mix: tuple[float, float] | None = None,
-                 base=None):
+                 base=None, spin: float | None = None):
         if calibration is None and turn is None:
             raise ValueError("steering needs a calibration (or a fixed turn command)")
+        if spin is not None and spin not in SPINS:
+            raise ValueError(f"a spin is one of {SPINS}, got {spin!r}")
         self.gait, self.mapping, self.cal = gait, mapping, calibration
         self.sides = sides
         self.mix = mix if mix is not None else (calibration.mix if calibration else (1.0, 0.0))
         self.heading_deg, self.goal, self.fixed = heading_deg, goal, turn
+        self.fixed_spin, self.spinning = spin, spin
+        self.spins: list[list] = []
         self.bias = math.radians(TURN_BIAS_DEG[gait.rolls])
         self._open = GaitController(gait, mapping) if base is None else base
         self.position = np.zeros(2)
@@ -198,6 +249,8 @@ class Steering:
         of the heading takes in the gait's offsets only as they ramp)."""
         if self.cal is None:
             return self.estimate
+        if self.spinning is not None:
+            return self.estimate + self.cal.spin_figure(self.spinning, self.cal.spin_travel_deg)
         g = self.gait
         grown = min(1.0, self._t / (g.ramp_s + g.period)) if g.ramp_s + g.period > 0 else 1.0
         return self.estimate + grown * self.cal.travel(self._u_mean())
@@ -215,6 +268,11 @@ class Steering:
             self.u = self._command(ramp)
         self._recent.append(self.u)
         base_ramp, offset, swing = self._open.parts(obs)  # the base's own ramp (a ring's: 1)
+        if self.spinning is not None:  # one side's feet sweep forwards: a turn in place
+            swing = swing.copy()
+            swing[:, 0] *= np.where(self._side[:, 0] * self.spinning > 0, -1.0, 1.0)
+            self.trace.append((obs.t, self.travel_deg(), *self.position))
+            return base_ramp * (offset + swing)
         yaw_u, side_u = self.mix[0] * self.u, self.mix[1] * self.u
         scale = np.maximum(0.0, 1.0 + SIDE_GAIN * side_u * self._side)
         targets = base_ramp * (offset + swing * scale)
@@ -228,6 +286,8 @@ class Steering:
         if self.gait.rolls:  # a wheel's odometry: how fast the ring turns over, times its
             # radius; rolling along y x up turns it about +y (no slip at the floor)
             speed = float(np.mean(self._obs.gyro[:, 1])) * self._radius
+        elif self.spinning is not None:  # the spin's own drift, as the bench measured it
+            speed = cal.spin_figure(self.spinning, cal.spin_speeds_mps)
         else:
             speed = cal.speed(self._u_mean())
         self.position += ramp * speed * dt * np.array([math.cos(math.radians(theta)),
@@ -243,12 +303,35 @@ class Steering:
                                         and abs(wrap_deg(want - theta)) > 90.0):
                 self._done = True
             turn = self._way_round(to, want, theta)
+        if self.spinning is not None:  # where it walks once the spin ends
+            theta = self.estimate + cal.travel(0.0)
         err = wrap_deg(want - theta)
+        if self._spin_to(err if turn is None else turn, err):
+            return 0.0
         want_rate = (err if turn is None else turn) / HEADING_TAU_S + self._integral
         lo, hi = cal.turn_range_dps
         if lo < want_rate < hi:  # no wind-up while the command saturates
             self._integral += err / (HEADING_TAU_S * INTEGRAL_TAU_S) * dt
         return cal.command_for(want_rate)
+
+    def _spin_to(self, turn: float, err: float) -> bool:
+        """Whether to turn in place now (setting `spinning`): from SPIN_ABOVE_DEG off, with a
+        spin that turns that way in place, until SPIN_UNTIL_DEG off; never for a ring or a
+        controller with a fixed command."""
+        if self.fixed is not None or self.gait.rolls:
+            return False
+        if self.spinning is not None:
+            rate = self.cal.spin_figure(self.spinning, self.cal.spin_rates_dps)
+            if abs(err) > SPIN_UNTIL_DEG and rate * err > 0:
+                return True
+            self.spinning = None  # there (or past it): walk on
+            self.spins[-1][1] = self._t
+            return False
+        if abs(turn) > SPIN_ABOVE_DEG:
+            self.spinning = self.cal.spin_towards(err)
+            if self.spinning is not None:
+                self.spins.append([self._t, None, self.spinning])
+        return self.spinning is not None
 
     def _way_round(self, to: np.ndarray, want: float, theta: float) -> float:
         """The turn (degrees, + counter-clockwise) to make towards a goal: the quicker of
@@ -281,12 +364,13 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool
     controller's trace, whether it tipped over). Commands +-1 on each modulation alone, then
     COMMANDS on their mix (each weighted by how much it turned, signed so they add); the
     turn rates come from the robot's own heading estimate, the speed and travel angle from
-    the path. `base` makes the controller steered in each run (None: the gait, open loop)."""
+    the path; then each of SPINS where the robot has modules off its centre line. `base`
+    makes the controller steered in each run (None: the gait, open loop)."""
     skip = gait.ramp_s + gait.period
 
-    def one(u: float, mix: tuple[float, float]):
+    def one(u: float, mix: tuple[float, float], spin: float | None = None):
         s = Steering(gait, mapping, None, turn=u, sides=sides, mix=mix,
-                     base=None if base is None else base())
+                     base=None if base is None else base(), spin=spin)
         times, path, trace, tipped = run(s)
         tr = np.array(trace)
         keep = tr[:, 0] >= skip
@@ -313,8 +397,13 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool
     mix = (math.copysign(abs(g_yaw) / top, g_yaw), math.copysign(abs(g_side) / top, g_side))
     rows = [one(u, mix) for u in COMMANDS]
     rates, speeds, travel, tipped = zip(*rows, strict=True)
+    spun = ([one(0.0, mix, spin) for spin in SPINS]
+            if sides and not gait.rolls and any(abs(y) >= SIDE_MIN_M for y in sides.values())
+            else [(0.0, 0.0, 0.0, False)] * len(SPINS))
+    s_rates, s_speeds, s_travel, s_tipped = zip(*spun, strict=True)
     return Calibration(COMMANDS, rates, speeds, _unwrapped(travel), mix,
-                       _untipped(COMMANDS, tipped))
+                       _untipped(COMMANDS, tipped), s_rates, s_speeds, s_travel,
+                       tuple(bool(t) for t in s_tipped))
 
 
 def _untipped(commands, tipped) -> tuple[float, float]:

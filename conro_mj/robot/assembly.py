@@ -20,7 +20,8 @@ from conro_mj.robot.configuration import BELLY_DOWN, ORIENTATIONS, Configuration
 
 __all__ = [
     "DEFAULT_TYPE", "LOOP_ANGLE_TOLERANCE_DEG", "LOOP_POSITION_TOLERANCE", "MODULE_TYPES",
-    "SPARE_RANGE", "Assembly", "AssemblyError", "Dock", "Host", "ModuleSpec", "Spare", "from_dict",
+    "SPARE_RANGE", "Assembly", "AssemblyError", "Dock", "Host", "ModuleSpec", "Placement", "Spare",
+    "from_dict",
     "load_assembly", "robot_of", "robots", "validate",
 ]
 
@@ -70,6 +71,18 @@ class Spare:
 
 
 @dataclass(frozen=True)
+class Placement:
+    """Where a separate robot of a scene lies: the robot holding `module`, resting as it
+    would alone, turned `heading_deg` counter-clockwise about the vertical through its centre
+    (the mean of its modules' positions), that centre at `position` (x, y in m; the host's
+    robot is centred on the origin). Robots not placed lie beside the host's (model.layout)."""
+
+    module: int
+    position: tuple[float, float]
+    heading_deg: float = 0.0
+
+
+@dataclass(frozen=True)
 class Assembly:
     """A robot plan: which module's active port is docked into which passive port.
 
@@ -80,6 +93,7 @@ class Assembly:
         joints: module id -> {"yaw": deg, "pitch": deg} initial angles.
         spare: free modules lying in the scene (id, position).
         euler_deg: turns the whole robot (e.g. [180, 0, 0] lays it on its back).
+        place: where separate robots of the scene lie (Placement; not the host's robot).
 
     Made by `load_assembly`, `from_dict` or the builders in `shapes`, which validate it;
     AssemblyError names the entry when they cannot.
@@ -91,6 +105,7 @@ class Assembly:
     joints: dict[int, dict[str, float]] = field(default_factory=dict)
     spare: tuple[Spare, ...] = ()
     euler_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    place: tuple[Placement, ...] = ()
 
     @property
     def ids(self) -> list[int]:
@@ -139,6 +154,9 @@ class Assembly:
             ]
         if any(self.euler_deg):
             d["euler_deg"] = list(self.euler_deg)
+        if self.place:
+            d["place"] = [{"module": p.module, "position": list(p.position),
+                           "heading_deg": p.heading_deg} for p in self.place]
         return d
 
     def to_dict(self) -> dict:
@@ -154,7 +172,7 @@ class Assembly:
 
 # --- Parsing ----------------------------------------------------------------------------
 
-TOP_KEYS = {"modules", "docks", "host", "joints", "spare", "euler_deg"}
+TOP_KEYS = {"modules", "docks", "host", "joints", "spare", "euler_deg", "place"}
 
 
 def _int(value, where: str) -> int:
@@ -238,7 +256,22 @@ def from_dict(data) -> Assembly:
                             _vec3(s.get("euler_deg", [0, 0, 0]), f"spare[{i}].euler_deg"),
                             _type(s.get("type", DEFAULT_TYPE), f"spare[{i}].type")))
     euler = _vec3(data.get("euler_deg", [0, 0, 0]), "euler_deg")
-    assembly = Assembly(tuple(modules), tuple(docks), host, joints, tuple(spares), euler)
+    place_raw = data.get("place", [])
+    if not isinstance(place_raw, list):
+        raise AssemblyError("place must be a list")
+    place = []
+    for i, p in enumerate(place_raw):
+        p = check_object(p, f"place[{i}]", {"module", "position"}, {"heading_deg"},
+                         error=AssemblyError)
+        xy = p["position"]
+        if not isinstance(xy, list) or len(xy) != 2:
+            raise AssemblyError(f"place[{i}].position must be [x, y] (m), got {show(xy)}")
+        place.append(Placement(_int(p["module"], f"place[{i}].module"),
+                               (_num(xy[0], f"place[{i}].position[0]"),
+                                _num(xy[1], f"place[{i}].position[1]")),
+                               _num(p.get("heading_deg", 0.0), f"place[{i}].heading_deg")))
+    assembly = Assembly(tuple(modules), tuple(docks), host, joints, tuple(spares), euler,
+                        tuple(place))
     validate(assembly)
     return assembly
 
@@ -309,6 +342,7 @@ def validate(a: Assembly) -> None:
         if not 1 <= a.host.port <= 4:
             raise AssemblyError(f"host.port {a.host.port} is outside 1-4")
         use(a.host.module, a.host.port, "host")
+    _check_place(a)
     for m, angles in a.joints.items():
         if m not in ids:
             raise AssemblyError(f"joints[{m}]: module {m} is not in modules")
@@ -319,6 +353,31 @@ def validate(a: Assembly) -> None:
                     f"joints[{m}].{j} = {deg} deg is outside the joint range [{lo}, {hi}]"
                 )
     _check_geometry(a)
+
+
+def _check_place(a: Assembly) -> None:
+    """Each placement names a module of a separate robot (not the host's), one per robot,
+    within SPARE_RANGE of the origin."""
+    if not a.place:
+        return
+    parts = robots(a)
+    robot_of_module = {m: k for k, ids in enumerate(parts) for m in ids}
+    placed: dict[int, int] = {}
+    for i, p in enumerate(a.place):
+        where = f"place[{i}]"
+        if p.module not in robot_of_module:
+            raise AssemblyError(f"{where}.module: module {p.module} is not in modules")
+        k = robot_of_module[p.module]
+        if k == 0:
+            raise AssemblyError(f"{where}.module: module {p.module} is on the first robot "
+                                f"(the host's), which lies at the origin; place the others")
+        if k in placed:
+            raise AssemblyError(f"{where}: module {p.module}'s robot is already placed by "
+                                f"place[{placed[k]}]")
+        placed[k] = i
+        if max(abs(x) for x in p.position) > SPARE_RANGE:
+            raise AssemblyError(f"{where}.position {list(p.position)} must lie within "
+                                f"{SPARE_RANGE:g} m of the origin")
 
 
 def _check_id(mid: int, where: str, seen: set[int]) -> None:
@@ -368,7 +427,7 @@ def robot_of(a: Assembly, ids: list[int]) -> Assembly:
         docks=tuple(d for d in a.docks if d.active in keep),
         host=a.host if a.host is not None and a.host.module in keep else None,
         joints={m: j for m, j in a.joints.items() if m in keep},
-        euler_deg=a.euler_deg)
+        euler_deg=a.euler_deg)  # no placement: a robot alone lies at the origin
 
 
 def _check_geometry(a: Assembly) -> None:

@@ -12,6 +12,7 @@ equality, in the same structural order. A scene is a `Layout`: one tree per sepa
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -318,39 +319,80 @@ class Layout:
 SCENE_GAP = 0.1  # m between the boxes of separate robots laid out side by side (along +y)
 
 
-def _robot_tree(a: Assembly, joint: str) -> tuple[Tree, list[geometry.Edge], np.ndarray]:
+def _robot_tree(a: Assembly, joint: str
+                ) -> tuple[Tree, list[geometry.Edge], list[geometry.Box]]:
     """One robot of a scene: its body tree from the resting centre (see the module docstring),
-    its loop-closing docks in structural order, and its box corners (k x 3) as placed."""
+    its loop-closing docks in structural order, and its collision boxes as placed."""
     config = a.configuration()
+    joints = a.joint_angles()
     turn = geometry.transform(geometry.euler_xyz_deg(a.euler_deg))
-    root, root_pose = geometry.resting_root(config, a.joint_angles(), turn)
-    poses, corners = _placement(a, root, root_pose)
+    root, root_pose = geometry.resting_root(config, joints, turn)
+    poses, _ = _placement(a, root, root_pose)
+    boxes = [b for m, pose in poses.items()
+             for b in geometry.module_boxes(pose, *joints.get(m, (0.0, 0.0))).values()]
     order, tree = geometry.port_order_bfs(geometry.port_adjacency(config), root)
     tree_ports = {p for e in tree for p in ((e.u, e.port_u), (e.v, e.port_v))}
     label = {m: i for i, m in enumerate(order)}
     closing = [c for c in config.connections if (c.a, c.port_a) not in tree_ports]
     welds = [geometry.Edge(c.a, c.port_a, c.b, c.port_b, c.orientation)
              for c in sorted(closing, key=lambda c: (label[c.a], c.port_a))]  # not file order
-    return Tree(root, "body", poses[root], tuple(tree), joint), welds, corners
+    return Tree(root, "body", poses[root], tuple(tree), joint), welds, boxes
+
+
+def _moved(tree: Tree, boxes: list[geometry.Box], t: np.ndarray
+           ) -> tuple[Tree, list[geometry.Box]]:
+    """A tree and its boxes carried by the world transform `t` (4x4)."""
+    boxes = [geometry.Box(t[:3, :3] @ b.center + t[:3, 3], t[:3, :3] @ b.rotation, b.half)
+             for b in boxes]
+    return Tree(tree.root, tree.entry, t @ tree.pose, tree.edges, tree.joint), boxes
+
+
+def _corners(boxes: list[geometry.Box]) -> np.ndarray:
+    return np.vstack([geometry.box_corners(b.center, b.rotation, b.half) for b in boxes])
+
+
+def _overlap(a: list[geometry.Box], b: list[geometry.Box]) -> bool:
+    """Whether any box of `a` overlaps one of `b` (beyond geometry.OVERLAP_TOLERANCE); only
+    pairs whose axis-aligned bounds meet are tested exactly."""
+    ca = _corners(a).reshape(len(a), 8, 3)
+    cb = _corners(b).reshape(len(b), 8, 3)
+    lo_a, hi_a, lo_b, hi_b = ca.min(1), ca.max(1), cb.min(1), cb.max(1)
+    meet = np.all((lo_a[:, None] <= hi_b[None]) & (lo_b[None] <= hi_a[:, None]), axis=2)
+    return any(geometry.box_penetration(a[i], b[j]) > geometry.OVERLAP_TOLERANCE
+               for i, j in zip(*np.nonzero(meet), strict=True))
 
 
 def layout(assembly: Assembly) -> Layout:
     """The scene an assembly plans: the host's robot centred at the origin, resting on the
-    floor; other robots beside it along +y, SCENE_GAP apart; each spare where it is given."""
+    floor; each placed robot where its `place` entry puts it, the others beside the robots
+    before them along +y, SCENE_GAP apart; each spare where it is given. AssemblyError when
+    placed robots overlap another robot."""
     validate(assembly)
-    trees, welds, edge_y = [], [], None
+    placed = {p.module: p for p in assembly.place}
+    trees, welds, edge_y, kept = [], [], None, []
     for k, ids in enumerate(robots(assembly)):
         part = robot_of(assembly, ids) if k or len(ids) < len(assembly.modules) else assembly
-        tree, loops, corners = _robot_tree(part, ROOT_JOINT)
+        tree, loops, boxes = _robot_tree(part, ROOT_JOINT)
         if k:  # a free joint per tree, named by the module at its top (one tree each)
             tree = Tree(tree.root, tree.entry, tree.pose, tree.edges, f"free{tree.root}")
-        if edge_y is not None:  # beside the robots before it
-            shift = edge_y + SCENE_GAP - corners[:, 1].min()
-            pose = tree.pose.copy()
-            pose[1, 3] += shift
-            tree = Tree(tree.root, tree.entry, pose, tree.edges, tree.joint)
-            corners = corners + (0.0, shift, 0.0)
-        edge_y = corners[:, 1].max()
+        where = next((placed[m] for m in ids if m in placed), None)
+        if where is not None:
+            t = geometry.transform(geometry.rot_z(math.radians(where.heading_deg)),
+                                   [*where.position, 0.0])
+            tree, boxes = _moved(tree, boxes, t)
+        elif edge_y is not None:  # beside the robots before it
+            corners = _corners(boxes)
+            tree, boxes = _moved(tree, boxes, geometry.transform(
+                None, [0.0, edge_y + SCENE_GAP - corners[:, 1].min(), 0.0]))
+        if where is None:
+            edge_y = max(edge_y if edge_y is not None else -np.inf,
+                         float(_corners(boxes)[:, 1].max()))
+        if assembly.place:
+            for other, others in kept:
+                if _overlap(boxes, others):
+                    raise AssemblyError(f"the robot of module {ids[0]} overlaps the robot of "
+                                        f"module {other} (see its place entry)")
+            kept.append((ids[0], boxes))
         trees.append(tree)
         welds += loops
     for sp in assembly.spare:

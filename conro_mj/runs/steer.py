@@ -80,7 +80,7 @@ class Steered:
     path_m: length of the centre of mass's path; final_heading_deg: the direction of the
     whole displacement (start frame); trace: (t, estimated travel heading, estimated x, y)
     per control period, the controller's own view; path: the centre of mass's path in the
-    start frame (k, 2).
+    start frame (k, 2); spins: the turns in place made, (from s, to s or None, spin).
     """
 
     command: Command
@@ -92,6 +92,7 @@ class Steered:
     trace: np.ndarray = field(repr=False)
     path: np.ndarray = field(repr=False)
     x_axis: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0]), repr=False)
+    spins: tuple[tuple[float, float | None, float], ...] = ()
 
     def to_world(self, points) -> np.ndarray:
         """Start-frame points (k, 2) as world (x, y) offsets from the start."""
@@ -114,6 +115,10 @@ class Steered:
         else:
             lines.append(f"heading {c.heading_deg:g} deg: ended "
                          f"{wrap_deg(self.final_heading_deg - c.heading_deg):+.1f} deg off it")
+        if self.spins:
+            end = float(self.trace[-1, 0]) if len(self.trace) else 0.0
+            spun = sum((end if b is None else b) - a for a, b, _ in self.spins)
+            lines.append(f"turned in place {len(self.spins)} time(s), for {spun:.1f} s")
         return lines
 
     def to_json(self) -> dict:
@@ -122,7 +127,10 @@ class Steered:
                            else {"heading_deg": c.heading_deg}),
                "calibration": self.calibration.to_json(),
                "final_heading_deg": round(self.final_heading_deg, 2),
-               "path_length_m": round(self.path_m, 4)}
+               "path_length_m": round(self.path_m, 4),
+               "turns_in_place": [{"from_s": round(a, 3),
+                                   "to_s": None if b is None else round(b, 3), "spin": sp}
+                                  for a, b, sp in self.spins]}
         if c.goal is not None:
             out |= {"goal_error_m": round(self.goal_error_m, 4), "reached": self.reached}
         return out
@@ -202,7 +210,8 @@ def run(sensed: pipeline.Sensed, found, gait: Gait, mapping: dict[int, str], sec
     err = None if command.goal is None else float(np.hypot(*(np.asarray(command.goal) - end)))
     return w, Steered(command, calibration, err, steering.done,
                       float(np.hypot(seg[:, 0], seg[:, 1]).sum()), final,
-                      np.array(steering.trace), path, x_axis)
+                      np.array(steering.trace), path, x_axis,
+                      tuple(tuple(x) for x in steering.spins))
 
 
 def steer(assembly, seconds: float = 60.0, heading_deg: float = 0.0,

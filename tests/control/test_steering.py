@@ -1,10 +1,13 @@
 """The steering controller's decisions on a calibration written by hand (no simulation)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from conro_mj.control.gait import Gait, JointWave
 from conro_mj.control.steering import Calibration, Steering, wrap_deg
+from conro_mj.sense.observe import Observation
 
 
 def _steering(rates, speed=0.1, limits=(-1.0, 1.0)):
@@ -44,3 +47,65 @@ def test_a_goal_is_turned_to_the_quicker_way_and_straight_on_from_inside_the_cir
     assert left_only._way_round(np.array([0.0, 0.1]), 90.0, 0.0) == 0.0
     assert left_only._way_round(np.array([0.0, 1.0]), 90.0, 0.0) == pytest.approx(90.0)
     assert wrap_deg(270.0) == -90.0
+
+
+def _spinning(spin_rates, spin_speeds=(0.02, 0.02), tipped=(False, False), goal=None,
+              heading_deg=0.0):
+    cal = Calibration((-1.0, -0.5, 0.0, 0.5, 1.0), (-10.0, -5.0, 0.0, 5.0, 10.0), (0.1,) * 5,
+                      (0.0,) * 5, spin_rates_dps=spin_rates, spin_speeds_mps=spin_speeds,
+                      spin_tipped=tipped)
+    gait = Gait(1.0, {"l": {"yaw": JointWave(0.2)}, "r": {"yaw": JointWave(0.2)}}, "l")
+    steering = Steering(gait, {1: "l", 2: "r"}, cal, heading_deg=heading_deg, goal=goal,
+                        sides={1: 0.1, 2: -0.1})
+    return steering, cal
+
+
+def _observation(t: float) -> Observation:
+    level = np.repeat(np.eye(3)[None], 2, axis=0)
+    return Observation(t, t, 0.02, (1, 2), np.zeros((2, 2)), np.zeros((2, 2)), np.zeros((2, 3)),
+                       np.tile([0.0, 0.0, -9.81], (2, 1)), level, level)
+
+
+def test_a_spin_turns_in_place_only_fast_enough_on_a_small_enough_circle_upright():
+    _, cal = _spinning((-20.0, 25.0), (0.02, 0.03))
+    assert cal.in_place() == {-1.0: -20.0, 1.0: 25.0}
+    assert cal.spin_radius_m(1.0) == pytest.approx(0.03 / np.radians(25.0))
+    assert cal.spin_towards(-90.0) == -1.0 and cal.spin_towards(40.0) == 1.0
+    _, slow = _spinning((-3.0, 25.0))  # below IN_PLACE_RATE_DPS
+    assert slow.in_place() == {1.0: 25.0} and slow.spin_towards(-90.0) is None
+    _, wide = _spinning((-20.0, 25.0), (0.02, 0.2))  # a 0.46 m circle: a pivot, not in place
+    assert wide.in_place() == {-1.0: -20.0}
+    _, fell = _spinning((-20.0, 25.0), tipped=(True, False))
+    assert fell.in_place() == {1.0: 25.0}
+    _, same_way = _spinning((15.0, 25.0))  # both spins turn left: the faster is taken
+    assert same_way.spin_towards(90.0) == 1.0 and same_way.spin_towards(-90.0) is None
+    _, none = _spinning((0.0, 0.0), (0.0, 0.0))  # not measured (no sides)
+    assert none.in_place() == {}
+
+
+def test_far_off_headings_are_turned_to_in_place_until_near_then_walked():
+    s, _ = _spinning((-20.0, 25.0))
+    assert s._spin_to(90.0, 90.0) and s.spinning == 1.0  # beyond SPIN_ABOVE_DEG: spin left
+    assert s._spin_to(30.0, 30.0)  # still spinning until SPIN_UNTIL_DEG
+    assert not s._spin_to(5.0, 5.0) and s.spinning is None  # near: walk on
+    assert not s._spin_to(30.0, 30.0)  # within SPIN_ABOVE_DEG: the walking turn
+    assert s._spin_to(-120.0, -120.0) and s.spinning == -1.0
+    assert not s._spin_to(20.0, 20.0) and s.spinning is None  # overshot: stop
+    ring = Steering(dataclasses.replace(s.gait, rolls=True), s.mapping, s.cal)
+    assert not ring._spin_to(120.0, 120.0)  # a ring never spins
+    one_way, _ = _spinning((-20.0, 2.0))  # no left spin: a left turn is walked
+    assert not one_way._spin_to(120.0, 120.0) and one_way.spinning is None
+
+
+def test_a_spin_reverses_the_swing_of_one_side_only():
+    s, _ = _spinning((-20.0, 25.0), heading_deg=150.0)
+    s.start(_observation(0.0))
+    walked = s.act(_observation(1.25))  # a quarter cycle in: the swing at its peak
+    assert s.spinning == 1.0  # 150 deg to the left: spin left (the left side reversed)
+    assert walked[0, 0] == pytest.approx(-0.2) and walked[1, 0] == pytest.approx(0.2)
+    fixed = Steering(s.gait, s.mapping, None, turn=0.0, sides=s.sides, spin=-1.0)
+    fixed.start(_observation(0.0))
+    spun = fixed.act(_observation(1.25))
+    assert spun[0, 0] == pytest.approx(0.2) and spun[1, 0] == pytest.approx(-0.2)
+    with pytest.raises(ValueError, match="a spin is one of"):
+        Steering(s.gait, s.mapping, None, turn=0.0, spin=0.5)

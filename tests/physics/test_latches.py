@@ -8,7 +8,15 @@ from conro_mj.physics.ir import IRLinks
 from conro_mj.physics.sim import Sim
 from conro_mj.robot import module as mod
 from conro_mj.robot import shapes
-from conro_mj.robot.assembly import Assembly, Dock, ModuleSpec, robots
+from conro_mj.robot.assembly import (
+    Assembly,
+    AssemblyError,
+    Dock,
+    ModuleSpec,
+    Placement,
+    from_dict,
+    robots,
+)
 from conro_mj.robot.model import SCENE_GAP, build_model
 
 
@@ -159,3 +167,50 @@ def test_only_one_robot_of_a_scene_takes_the_host_and_a_split_validates():
     assert robots(split) == [[2, 7, 3, 1, 5], [9]]
     extra = Assembly(q.modules + (ModuleSpec(30),), q.docks + (Dock(30, 9, 3),), q.host)
     assert robots(extra)[0][-1] == 30
+
+
+def _body_xy_heading(sim: Sim, modules) -> tuple[np.ndarray, float]:
+    """Mean body position (x, y) of `modules` and the first one's x-axis heading (deg)."""
+    b = [sim.robot.modules[m].body["body"] for m in modules]
+    x = sim.data.xmat[b[0]].reshape(3, 3)[:, 0]
+    return sim.data.xpos[b][:, :2].mean(axis=0), float(np.degrees(np.arctan2(x[1], x[0])))
+
+
+@pytest.mark.parametrize("position, heading", [((0.3, 0.45), 90.0), ((-0.6, -0.2), -135.0)])
+def test_a_placed_robot_lies_where_its_place_entry_puts_it(position, heading):
+    q = shapes.quadruped()
+    s = shapes.snake(3, ids=[11, 12, 13], host=None)
+    alone = Sim(build_model(s))
+    _, heading0 = _body_xy_heading(alone, [11, 12, 13])
+    scene = Assembly(q.modules + s.modules, q.docks + s.docks, q.host,
+                     place=(Placement(12, position, heading),))
+    sim = Sim(build_model(scene))
+    centre, turned = _body_xy_heading(sim, [11, 12, 13])
+    np.testing.assert_allclose(centre, position, atol=1e-9)
+    assert (turned - heading0 - heading + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=1e-6)
+    host_centre, _ = _body_xy_heading(sim, q.ids)
+    np.testing.assert_allclose(host_centre, (0.0, 0.0), atol=1e-9)  # the host's stays put
+    sim.settle(1.0)
+    assert sim.max_interpenetration() < 0.002
+    np.testing.assert_allclose(_body_xy_heading(sim, [11, 12, 13])[0], position, atol=0.005)
+
+
+def test_placed_robots_that_overlap_another_are_refused_and_bad_entries_named():
+    q = shapes.quadruped()
+    s = shapes.snake(3, ids=[11, 12, 13], host=None)
+    base = Assembly(q.modules + s.modules, q.docks + s.docks, q.host).to_json()
+    with pytest.raises(AssemblyError, match="robot of module 11 overlaps the robot of module 2"):
+        build_model(from_dict(base | {"place": [{"module": 13, "position": [0.05, 0.0]}]}))
+    for place, what in [
+            ([{"module": 7, "position": [1, 1]}], "place.0..module: module 7 is on the first"),
+            ([{"module": 99, "position": [1, 1]}], "module 99 is not in modules"),
+            ([{"module": 11, "position": [1, 1]}, {"module": 13, "position": [2, 2]}],
+             r"module 13's robot is already placed by place\[0\]"),
+            ([{"module": 11, "position": [1, 1, 0]}], r"position must be \[x, y\]"),
+            ([{"module": 11, "position": [1e3, 1]}], "must lie within 100 m"),
+            ([{"module": 11, "position": [1, 1], "turn": 3}], "turn")]:
+        with pytest.raises(AssemblyError, match=what):
+            from_dict(base | {"place": place})
+    placed = from_dict(base | {"place": [{"module": 11, "position": [0.4, 0.5],
+                                          "heading_deg": 30}]})
+    assert from_dict(placed.to_json()) == placed

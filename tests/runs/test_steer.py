@@ -133,3 +133,39 @@ def test_a_bad_command_is_an_input_error(kwargs, says):
 
     with pytest.raises(InputError, match=says):
         steer.Command(**kwargs)
+
+
+@pytest.fixture(scope="module")
+def hexapod_calibration():
+    """The hexapod's gait measured on the bench (friction 0.3): nine runs and two spins."""
+    asm = shapes.hexapod()
+    sensed = pipeline.sense(asm)
+    found = pipeline.discover_links(sensed)
+    gait, mapping, _ = pipeline.choose_gait(found, pipeline.identify(found))
+    lateral = steer.sides(found, gait, mapping, sensed.down)
+    return steer.bench_calibration(asm, gait, mapping, lateral)
+
+
+def test_the_hexapod_turns_in_place_both_ways(hexapod_calibration):
+    """Reversing one side's swing spins it (measured: -24.8 and +28.6 deg/s on circles of
+    0.055 and 0.067 m, mujoco 4.2.0); its walking turns reach only -6.7 and 9.5 deg/s."""
+    spins = hexapod_calibration.in_place()
+    assert spins[-1.0] < -15.0 and spins[1.0] > 15.0, spins
+    lo, hi = hexapod_calibration.turn_range_dps
+    assert max(-lo, hi) < 15.0  # a spin turns faster than any walking command
+
+
+def test_a_heading_behind_is_turned_to_in_place_then_walked(hexapod_calibration):
+    run = steer.steer(shapes.hexapod(), 12.0, heading_deg=150.0, seed=1,
+                      calibration=hexapod_calibration)
+    st = run.steering
+    assert len(st.spins) == 1 and st.spins[0][2] == 1.0, st.spins  # left, the shorter way
+    start, end, _ = st.spins[0]
+    assert end is not None and end - start < 8.0  # the walking turn (9.5 deg/s) takes 16 s
+    at = st.trace[np.searchsorted(st.trace[:, 0], end), 1]
+    assert abs(steer.wrap_deg(at - 150.0)) < 15.0, at  # (the controller's own estimate)
+    w = run.walk
+    k = np.searchsorted(w.times, end)
+    assert np.linalg.norm(w.com_path[k, :2] - w.com_path[0, :2]) < 0.15  # in place
+    assert np.linalg.norm(w.com_path[-1, :2] - w.com_path[k, :2]) > 0.15  # then it walked
+    assert run.to_json()["turns_in_place"][0]["spin"] == 1.0
