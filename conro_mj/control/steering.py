@@ -196,14 +196,16 @@ class Steering:
     the centre line, m, from the structure; None: no side modulation). `turn` and `mix` fix
     the command instead (calibration runs), `spin` (one of SPINS) a turn in place. `base` is
     the controller steered (anything with GaitController's `parts`, such as a RingRoller);
-    None: the gait, open loop. `spinning` is the spin now under way (None: walking), `spins`
-    the turns in place made: [start s, end s or None while under way, spin]."""
+    None: the gait, open loop. `in_place=False` never turns in place (a spin sweeps the
+    robot's whole footprint: not next to something it must not push). `spinning` is the spin
+    now under way (None: walking), `spins` the turns in place made: [start s, end s or None
+    while under way, spin]."""
 
     def __init__(self, gait: Gait, mapping: dict[int, str], calibration: Calibration | None,
                  heading_deg: float = 0.0, goal: tuple[float, float] | None = None,
                  turn: float | None = None,
                  sides: dict[int, float] | None = None, mix: tuple[float, float] | None = None,
-                 base=None, spin: float | None = None):
+                 base=None, spin: float | None = None, in_place: bool = True):
         if calibration is None and turn is None:
             raise ValueError("steering needs a calibration (or a fixed turn command)")
         if spin is not None and spin not in SPINS:
@@ -212,7 +214,7 @@ class Steering:
         self.sides = sides
         self.mix = mix if mix is not None else (calibration.mix if calibration else (1.0, 0.0))
         self.heading_deg, self.goal, self.fixed = heading_deg, goal, turn
-        self.fixed_spin, self.spinning = spin, spin
+        self.fixed_spin, self.spinning, self.in_place = spin, spin, in_place
         self.spins: list[list] = []
         self.bias = math.radians(TURN_BIAS_DEG[gait.rolls])
         self._open = GaitController(gait, mapping) if base is None else base
@@ -317,8 +319,8 @@ class Steering:
     def _spin_to(self, turn: float, err: float) -> bool:
         """Whether to turn in place now (setting `spinning`): from SPIN_ABOVE_DEG off, with a
         spin that turns that way in place, until SPIN_UNTIL_DEG off; never for a ring or a
-        controller with a fixed command."""
-        if self.fixed is not None or self.gait.rolls:
+        controller with a fixed command or told not to."""
+        if self.fixed is not None or self.gait.rolls or not self.in_place:
             return False
         if self.spinning is not None:
             rate = self.cal.spin_figure(self.spinning, self.cal.spin_rates_dps)
@@ -357,15 +359,16 @@ class Steering:
 
 def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool]], gait: Gait,
               mapping: dict[int, str], sides: dict[int, float] | None = None,
-              base: Callable[[], object] | None = None) -> Calibration:
+              base: Callable[[], object] | None = None, spins: bool = True) -> Calibration:
     """Measure a gait's Calibration on a test floor, as one measures a robot with a tape:
     `run(steering)` drives a fresh copy of the robot with the steering controller for
     CALIBRATION_S and returns (times, start-frame centre-of-mass path (k, 2), the
     controller's trace, whether it tipped over). Commands +-1 on each modulation alone, then
     COMMANDS on their mix (each weighted by how much it turned, signed so they add); the
     turn rates come from the robot's own heading estimate, the speed and travel angle from
-    the path; then each of SPINS where the robot has modules off its centre line. `base`
-    makes the controller steered in each run (None: the gait, open loop)."""
+    the path; then (unless `spins` is False) each of SPINS where the robot has modules off
+    its centre line. `base` makes the controller steered in each run (None: the gait, open
+    loop)."""
     skip = gait.ramp_s + gait.period
 
     def one(u: float, mix: tuple[float, float], spin: float | None = None):
@@ -397,8 +400,8 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool
     mix = (math.copysign(abs(g_yaw) / top, g_yaw), math.copysign(abs(g_side) / top, g_side))
     rows = [one(u, mix) for u in COMMANDS]
     rates, speeds, travel, tipped = zip(*rows, strict=True)
-    spun = ([one(0.0, mix, spin) for spin in SPINS]
-            if sides and not gait.rolls and any(abs(y) >= SIDE_MIN_M for y in sides.values())
+    sided = bool(sides) and any(abs(y) >= SIDE_MIN_M for y in sides.values())
+    spun = ([one(0.0, mix, spin) for spin in SPINS] if spins and sided and not gait.rolls
             else [(0.0, 0.0, 0.0, False)] * len(SPINS))
     s_rates, s_speeds, s_travel, s_tipped = zip(*spun, strict=True)
     return Calibration(COMMANDS, rates, speeds, _unwrapped(travel), mix,

@@ -459,7 +459,7 @@ class Run:
         shape, then heading hold on the modules' sensors) towards the heading that points
         away from the modules that `left`, from where they were on the robot `before` (the
         host's last discovered structure): it walks away from what it dropped instead of
-        pushing it."""
+        pushing it, turning as it walks (never in place: the part lies beside it)."""
         from conro_mj.control.steering import Steering
         from conro_mj.runs import steer
         from conro_mj.topology.enumerate import from_configuration
@@ -473,10 +473,11 @@ class Run:
         heading = away_heading(before, gait, mapping, left, down, angles)
         calibration = steer.bench_calibration(
             from_configuration(result.configuration(), host=None), gait, mapping, lateral,
-            self.scenario.friction, source=r.source)
+            self.scenario.friction, source=r.source, spins=False)
         r.steering = Steering(gait, mapping, calibration, heading_deg=heading,
                               sides=lateral, base=pipeline.base_controller(gait, mapping,
-                                                                           r.source))
+                                                                           r.source),
+                              in_place=False)  # a spin would sweep the part beside it
         r.steering.start(first)
 
     def _monitor(self, r: _Running) -> None:

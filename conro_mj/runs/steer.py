@@ -175,16 +175,18 @@ def _heading_unit(w: WalkResult, measure_deg: float) -> np.ndarray:
 
 def bench_calibration(assembly, gait: Gait, mapping: dict[int, str], lateral,
                       friction: float | None = None, settle_s: float = pipeline.SETTLE_S,
-                      source: str = "catalog") -> Calibration:
+                      source: str = "catalog", spins: bool = True) -> Calibration:
     """The gait's Calibration, measured on unperturbed copies of the robot on the floor
-    (`source`: the gait's, which decides the controller steered, pipeline.base_controller)."""
+    (`source`: the gait's, which decides the controller steered, pipeline.base_controller;
+    `spins=False` leaves the turns in place unmeasured, for a controller that will not
+    make them)."""
     def bench(s: Steering):
         copy = pipeline.sense(assembly, settle_s, None, friction)
         w = pipeline.drive(copy, gait, mapping, s, calibration_seconds(gait))
         return w.times, start_frame(w, w.heading[:2]), s.trace, w.tipped
 
     return calibrate(bench, gait, mapping, lateral,
-                     lambda: pipeline.base_controller(gait, mapping, source))
+                     lambda: pipeline.base_controller(gait, mapping, source), spins)
 
 
 def run(sensed: pipeline.Sensed, found, gait: Gait, mapping: dict[int, str], seconds: float,
