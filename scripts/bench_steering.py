@@ -11,7 +11,8 @@ Sections:
   chains    straight chains of 12-60 modules, the same (target: within 10 degrees)
   turning   every catalog robot's bench calibration: the heading rates the turn command
             reaches each way, the two spins' rates and circles, and whether it turns in place
-            (at least 5 deg/s, the centre of mass on a circle of at most a module's length)
+            (at least 5 deg/s, the centre of mass on a circle of at most a module's length);
+            then a seeded sample of 8 trees each of 5, 6 and 7 modules, which turn in place
   goals     every catalog robot to a goal 2 m away in each of 8 directions, 120 s, friction
             0.3 (target: within 0.15 m)
   rings     rings of 4-12 modules rolled by RingRoller (control/rolling.py), 5 perturbed
@@ -106,6 +107,25 @@ def turning(robots):
               f"{where:>15}", flush=True)
 
 
+def turning_trees(per_size, sizes=(5, 6, 7), seed=11):
+    """Which trees turn in place: a seeded sample per size, each calibrated (friction 0.3)."""
+    print(f"\n## Turning in place, trees: a seeded sample of {per_size} per size {sizes} "
+          f"(seed {seed}), synthesized gaits")
+    rng = random.Random(seed)
+    for n in sizes:
+        configs = shapes_of(n)
+        spins = []
+        for i in rng.sample(range(len(configs)), per_size):
+            cal = calibrated(from_configuration(configs[i]), 0.3)
+            spins.append(sorted(cal.in_place().values()) if cal is not None else [])
+        both = sum(len(r) == 2 for r in spins)
+        one = sum(len(r) == 1 for r in spins)
+        rates = [abs(r) for rs in spins for r in rs]
+        print(f"{n} modules: {both} of {per_size} turn in place both ways, {one} one way only"
+              + (f"; rates {min(rates):.1f}-{max(rates):.1f} deg/s" if rates else ""),
+              flush=True)
+
+
 def goals(robots, directions, metres, seconds, friction=0.3):
     print(f"\n## Goals: {metres:g} m away in {len(directions)} directions, {seconds:g} s, "
           f"friction {friction} (target: within 0.15 m)")
@@ -192,6 +212,7 @@ def main() -> None:
                      "straight chains")
     if "turning" in args.only:
         turning(robots)
+        turning_trees(4 if args.quick else 8)
     if "goals" in args.only:
         goals(robots, [0, 90, 180, 270] if args.quick else [45 * k for k in range(8)], 2.0,
               120.0)

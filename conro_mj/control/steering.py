@@ -9,7 +9,10 @@ one way), and one side's swing scaled up and the other's down (the sides from th
 structure). How much a command turns the robot, how fast it walks and at what angle to its
 estimate it travels are a gait's `Calibration`, measured on the bench. A robot with limbs on
 both sides can also turn in place: a spin reverses one side's swing (that side's feet sweep
-forwards while the other side's sweep back, as a tank turns); the calibration measures both
+forwards while the other side's sweep back, as a tank turns) and stills the yaw swing of the
+modules on the centre line (a girdle swinging there pushes the whole robot on, so the spin
+pivots about a foot: the quadruped's circle 0.15-0.25 m with it, 0.07-0.12 m without); the
+calibration measures both
 spins, and the controller turns in place first where a heading or goal lies far off and a
 spin turns that way in place.
 
@@ -272,7 +275,8 @@ class Steering:
         base_ramp, offset, swing = self._open.parts(obs)  # the base's own ramp (a ring's: 1)
         if self.spinning is not None:  # one side's feet sweep forwards: a turn in place
             swing = swing.copy()
-            swing[:, 0] *= np.where(self._side[:, 0] * self.spinning > 0, -1.0, 1.0)
+            side = self._side[:, 0]
+            swing[:, 0] *= np.where(side * self.spinning > 0, -1.0, np.where(side, 1.0, 0.0))
             self.trace.append((obs.t, self.travel_deg(), *self.position))
             return base_ramp * (offset + swing)
         yaw_u, side_u = self.mix[0] * self.u, self.mix[1] * self.u

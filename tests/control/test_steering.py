@@ -54,16 +54,17 @@ def _spinning(spin_rates, spin_speeds=(0.02, 0.02), tipped=(False, False), goal=
     cal = Calibration((-1.0, -0.5, 0.0, 0.5, 1.0), (-10.0, -5.0, 0.0, 5.0, 10.0), (0.1,) * 5,
                       (0.0,) * 5, spin_rates_dps=spin_rates, spin_speeds_mps=spin_speeds,
                       spin_tipped=tipped)
-    gait = Gait(1.0, {"l": {"yaw": JointWave(0.2)}, "r": {"yaw": JointWave(0.2)}}, "l")
-    steering = Steering(gait, {1: "l", 2: "r"}, cal, heading_deg=heading_deg, goal=goal,
-                        sides={1: 0.1, 2: -0.1})
+    gait = Gait(1.0, {"l": {"yaw": JointWave(0.2)}, "r": {"yaw": JointWave(0.2)},
+                      "c": {"yaw": JointWave(0.2, 0.05)}}, "l")
+    steering = Steering(gait, {1: "l", 2: "r", 3: "c"}, cal, heading_deg=heading_deg,
+                        goal=goal, sides={1: 0.1, 2: -0.1, 3: 0.0})
     return steering, cal
 
 
 def _observation(t: float) -> Observation:
-    level = np.repeat(np.eye(3)[None], 2, axis=0)
-    return Observation(t, t, 0.02, (1, 2), np.zeros((2, 2)), np.zeros((2, 2)), np.zeros((2, 3)),
-                       np.tile([0.0, 0.0, -9.81], (2, 1)), level, level)
+    level = np.repeat(np.eye(3)[None], 3, axis=0)
+    return Observation(t, t, 0.02, (1, 2, 3), np.zeros((3, 2)), np.zeros((3, 2)),
+                       np.zeros((3, 3)), np.tile([0.0, 0.0, -9.81], (3, 1)), level, level)
 
 
 def test_a_spin_turns_in_place_only_fast_enough_on_a_small_enough_circle_upright():
@@ -97,15 +98,17 @@ def test_far_off_headings_are_turned_to_in_place_until_near_then_walked():
     assert not one_way._spin_to(120.0, 120.0) and one_way.spinning is None
 
 
-def test_a_spin_reverses_the_swing_of_one_side_only():
+def test_a_spin_reverses_the_swing_of_one_side_and_stills_the_centre_line():
     s, _ = _spinning((-20.0, 25.0), heading_deg=150.0)
     s.start(_observation(0.0))
-    walked = s.act(_observation(1.25))  # a quarter cycle in: the swing at its peak
+    spun = s.act(_observation(1.25))  # a quarter cycle in: the swing at its peak
     assert s.spinning == 1.0  # 150 deg to the left: spin left (the left side reversed)
-    assert walked[0, 0] == pytest.approx(-0.2) and walked[1, 0] == pytest.approx(0.2)
+    np.testing.assert_allclose(spun[:, 0], [-0.2, 0.2, 0.05])  # the centre: its offset only
     fixed = Steering(s.gait, s.mapping, None, turn=0.0, sides=s.sides, spin=-1.0)
     fixed.start(_observation(0.0))
-    spun = fixed.act(_observation(1.25))
-    assert spun[0, 0] == pytest.approx(0.2) and spun[1, 0] == pytest.approx(-0.2)
+    np.testing.assert_allclose(fixed.act(_observation(1.25))[:, 0], [0.2, -0.2, 0.05])
+    walking = Steering(s.gait, s.mapping, None, turn=0.0, sides=s.sides)
+    walking.start(_observation(0.0))
+    np.testing.assert_allclose(walking.act(_observation(1.25))[:, 0], [0.2, 0.2, 0.25])
     with pytest.raises(ValueError, match="a spin is one of"):
         Steering(s.gait, s.mapping, None, turn=0.0, spin=0.5)
