@@ -32,6 +32,22 @@ def test_the_quadruped_can_turn_both_ways(quadruped_calibration):
     assert lo < -5.0 and hi > 5.0  # measured: -24.6 and 15.8 deg/s (mujoco 4.1.0)
 
 
+def test_the_quadruped_turns_in_place_both_ways(quadruped_calibration):
+    """A spin (one side's swing reversed, the girdles' stilled) turns it on the spot
+    (measured: -26.2 and +30.8 deg/s on circles of 0.045 and 0.015 m, mujoco 4.2.0; with the
+    girdles swinging it pivoted on 0.15-0.25 m circles, not in place)."""
+    spins = quadruped_calibration.in_place()
+    assert spins.get(-1.0, 0.0) < -15.0 and spins.get(1.0, 0.0) > 15.0, spins
+
+
+def test_a_goal_behind_is_reached_after_a_turn_in_place(quadruped_calibration):
+    run = steer.steer(shapes.quadruped(), 40.0, goal=(-1.0, 0.5), seed=3,
+                      calibration=quadruped_calibration)
+    st = run.steering
+    assert st.spins and st.spins[0][1] is not None, st.spins  # it spun, then walked
+    assert st.reached and st.goal_error_m < 0.15, st.goal_error_m
+
+
 def test_a_heading_is_held_where_the_open_loop_gait_does_not_go(quadruped_calibration):
     run = steer.steer(shapes.quadruped(), 30.0, heading_deg=30.0, seed=1,
                       calibration=quadruped_calibration)
