@@ -8,13 +8,11 @@ accelerometer says it lies belly-up turns the other way; the modules of a rollin
 one way), and one side's swing scaled up and the other's down (the sides from the discovered
 structure). How much a command turns the robot, how fast it walks and at what angle to its
 estimate it travels are a gait's `Calibration`, measured on the bench. A robot with limbs on
-both sides can also turn in place: a spin reverses one side's swing (that side's feet sweep
-forwards while the other side's sweep back, as a tank turns) and stills the yaw swing of the
-modules on the centre line (a girdle swinging there pushes the whole robot on, so the spin
-pivots about a foot: the quadruped's circle 0.15-0.25 m with it, 0.07-0.12 m without); the
-calibration measures both
-spins, and the controller turns in place first where a heading or goal lies far off and a
-spin turns that way in place.
+both sides can also turn in place: a spin reverses one side's yaw swing (its feet sweep
+forwards while the other side's sweep back, as a tank turns) and stills the centre line's
+(a girdle swinging there pushes the robot on: it pivots about a foot). The calibration
+measures both spins; the controller turns in place first where a heading or goal lies far
+off and a spin turns that way in place.
 
 Angles and positions are in the start frame: x along the gait's declared heading when the
 gait starts, y to its left; degrees counter-clockwise.
@@ -138,6 +136,7 @@ class Calibration:
         return max(ways)[1] if ways else None
 
     def spin_figure(self, spin: float, figures: tuple[float, float]) -> float:
+        """One of the `spin_*` figures of `spin` (one of SPINS)."""
         return figures[SPINS.index(spin)]
 
     def to_json(self) -> dict:

@@ -21,8 +21,7 @@ from conro_mj.robot.configuration import BELLY_DOWN, ORIENTATIONS, Configuration
 __all__ = [
     "DEFAULT_TYPE", "LOOP_ANGLE_TOLERANCE_DEG", "LOOP_POSITION_TOLERANCE", "MODULE_TYPES",
     "SPARE_RANGE", "Assembly", "AssemblyError", "Dock", "Host", "ModuleSpec", "Placement", "Spare",
-    "from_dict",
-    "load_assembly", "robot_of", "robots", "validate",
+    "from_dict", "load_assembly", "robot_of", "robots", "validate",
 ]
 
 DEFAULT_TYPE = mod.DEFAULT_TYPE
