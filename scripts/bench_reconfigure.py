@@ -5,8 +5,10 @@ stray links over every catalog gait.
   probe periods plus the re-discovery's link time; the 5-module robot's displacement and
   distance along its heading in the 20 s after the event, in robot lengths; and the dropped
   leg: how much further from the robot's centre of mass it is at the end of those 20 s
-  (the target of the shape-change issue: at least 0.3 m) and how far it was pushed along
-  (target: not at all).
+  (the target of the shape-change issue: at least 0.3 m), how far it was pushed along
+  (target: not at all; from the switch, so it includes the leg's own fall once its latch
+  opens, about 27 mm with the robot frozen) and for how long the robot touched it after the
+  switch (simulated seconds with a contact between the two).
 - snake-closes-loop: docked runs of SEEDS, simulated seconds from the request to the latch,
   what it was identified as, and the rolling distance of the ring after it.
 - module-dies: detection latency of a power loss, the module reported missing, distance after.
@@ -44,12 +46,14 @@ def _after(run: reconfigure.Run, since: float, seconds: float):
     com0 = run.sim.com(mods)
     part = sorted(run.gone)  # modules that left the host's robot (measured, not controlled)
     part0 = run.sim.com(part) if part else None
-    carried = 0.0
+    carried = touched = 0.0
     end = since + seconds
     while run.time < end - 1e-9:
+        before = run.time
         run.step()
         if part:
             carried = max(carried, float(np.linalg.norm((run.sim.com(part) - part0)[:2])))
+            touched += (run.time - before) * _touching(run.sim, part, mods)
     if run.running is not r:
         return None
     com1 = run.sim.com(mods)
@@ -60,7 +64,19 @@ def _after(run: reconfigure.Run, since: float, seconds: float):
         apart = (float(np.linalg.norm((run.sim.com(part) - com1)[:2]))
                  - float(np.linalg.norm((part0 - com0)[:2])))
     return (float(np.linalg.norm(moved)), float(moved @ r.heading), r.segment.robot_length_m,
-            apart, carried if part else None)
+            apart, carried if part else None, touched if part else None)
+
+
+def _touching(sim, part, robot) -> bool:
+    """Whether a contact joins a module of `part` to one of `robot` now (measured, as the
+    bench's figures are; no controller reads it)."""
+    import numpy as np
+
+    if sim.data.ncon == 0:
+        return False
+    owner = sim.robot.module_of_body()[sim.model.geom_bodyid[sim.data.contact.geom]]
+    a, b = np.isin(owner, part), np.isin(owner, robot)
+    return bool(np.any((a[:, 0] & b[:, 1]) | (a[:, 1] & b[:, 0])))
 
 
 def _event_row(name: str, sc: scenario.Scenario, catalog, window: float) -> dict:
@@ -83,7 +99,7 @@ def _event_row(name: str, sc: scenario.Scenario, catalog, window: float) -> dict
     if moved is not None:
         row.update(displacement_m=moved[0], distance_m=moved[1], robot_length_m=moved[2],
                    tipped=run.running.segment.tipped, part_apart_m=moved[3],
-                   part_carried_m=moved[4])
+                   part_carried_m=moved[4], part_touched_s=moved[5])
     return row
 
 
@@ -125,7 +141,7 @@ def main(argv=None) -> int:
         print(f"\n{name}: {len(ok)}/{len(rs)} events done")
         print(f"{'seed':>4} {'done s':>7} {'latency s':>9} {'<= 2P+link':>10} {'identified':>12} "
               f"{'disp m':>7} {'dist m':>7} {'lengths':>7} {'tipped':>6} {'part +m':>7} "
-              f"{'pushed m':>8}  reason")
+              f"{'pushed m':>8} {'touch s':>7}  reason")
         for r in rs:
             lat, link = r["latency_s"], r["rediscovery_link_s"]
             within = (lat is not None and link is not None and lat <= bound + link + 1e-9)
@@ -134,8 +150,8 @@ def main(argv=None) -> int:
             print(f"{r['seed']:>4} {_f(r['done_s'], 2):>7} {_f(lat, 3):>9} {str(within):>10} "
                   f"{str(r['identified']):>12} {_f(disp, 3):>7} {_f(r.get('distance_m'), 3):>7}"
                   f" {_f(lengths, 1):>7} {str(r.get('tipped')):>6} "
-                  f"{_f(r.get('part_apart_m'), 3):>7} {_f(r.get('part_carried_m'), 3):>8}  "
-                  f"{r['reason'] or ''}")
+                  f"{_f(r.get('part_apart_m'), 3):>7} {_f(r.get('part_carried_m'), 3):>8} "
+                  f"{_f(r.get('part_touched_s'), 2):>7}  {r['reason'] or ''}")
         lat = [r["latency_s"] for r in ok if r["latency_s"] is not None]
         if lat:
             print(f"latency median {statistics.median(lat):.3f} s, max {max(lat):.3f} s "
