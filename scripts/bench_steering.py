@@ -90,7 +90,8 @@ def heading_hold(robots, seeds, seconds, limit_deg, label):
 
 def turning(robots):
     print("\n## Turning (bench calibration, friction 0.3): heading rates of the walking turn "
-          "commands, and of the two spins (one side's swing reversed); in place: at least "
+          "commands, and of the two spins (one side's swing reversed, the centre line's "
+          "stilled); in place: at least "
           f"{IN_PLACE_RATE_DPS:g} deg/s, the centre of mass on a circle of at most "
           f"{IN_PLACE_RADIUS_M:g} m, upright")
     print(f"{'robot':<12} {'right deg/s':>11} {'left deg/s':>10} {'straight m/s':>12} "
@@ -102,8 +103,8 @@ def turning(robots):
         spun = cal.in_place()
         where = " / ".join(f"{r:+.1f}" for r in sorted(spun.values())) if spun else "no"
         rates = " / ".join(f"{r:+.1f}" for r in cal.spin_rates_dps)
-        speeds = " / ".join(f"{cal.spin_radius_m(s):.3f}" for s in SPINS)
-        print(f"{name:<12} {lo:>11.2f} {hi:>10.2f} {v0:>12.3f} {rates:>15} {speeds:>13} "
+        radii = " / ".join(f"{cal.spin_radius_m(s):.3f}" for s in SPINS)
+        print(f"{name:<12} {lo:>11.2f} {hi:>10.2f} {v0:>12.3f} {rates:>15} {radii:>13} "
               f"{where:>15}", flush=True)
 
 
