@@ -311,7 +311,7 @@ class Steering:
         if self.spinning is not None:  # where it walks once the spin ends
             theta = self.estimate + cal.travel(0.0)
         err = wrap_deg(want - theta)
-        if self._spin_to(err if turn is None else turn, err):
+        if self._spin_to(err):
             return 0.0
         want_rate = (err if turn is None else turn) / HEADING_TAU_S + self._integral
         lo, hi = cal.turn_range_dps
@@ -319,8 +319,9 @@ class Steering:
             self._integral += err / (HEADING_TAU_S * INTEGRAL_TAU_S) * dt
         return cal.command_for(want_rate)
 
-    def _spin_to(self, turn: float, err: float) -> bool:
-        """Whether to turn in place now (setting `spinning`): from SPIN_ABOVE_DEG off, with a
+    def _spin_to(self, err: float) -> bool:
+        """Whether to turn in place now (setting `spinning`): from SPIN_ABOVE_DEG off (`err`,
+        the shorter way: a turn in place has no circle to keep clear of the goal), with a
         spin that turns that way in place, until SPIN_UNTIL_DEG off; never for a ring or a
         controller with a fixed command or told not to."""
         if self.fixed is not None or self.gait.rolls or not self.in_place:
@@ -332,7 +333,7 @@ class Steering:
             self.spinning = None  # there (or past it): walk on
             self.spins[-1][1] = self._t
             return False
-        if abs(turn) > SPIN_ABOVE_DEG:
+        if abs(err) > SPIN_ABOVE_DEG:
             self.spinning = self.cal.spin_towards(err)
             if self.spinning is not None:
                 self.spins.append([self._t, None, self.spinning])

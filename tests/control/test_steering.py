@@ -86,16 +86,28 @@ def test_a_spin_turns_in_place_only_fast_enough_on_a_small_enough_circle_upright
 
 def test_far_off_headings_are_turned_to_in_place_until_near_then_walked():
     s, _ = _spinning((-20.0, 25.0))
-    assert s._spin_to(90.0, 90.0) and s.spinning == 1.0  # beyond SPIN_ABOVE_DEG: spin left
-    assert s._spin_to(30.0, 30.0)  # still spinning until SPIN_UNTIL_DEG
-    assert not s._spin_to(5.0, 5.0) and s.spinning is None  # near: walk on
-    assert not s._spin_to(30.0, 30.0)  # within SPIN_ABOVE_DEG: the walking turn
-    assert s._spin_to(-120.0, -120.0) and s.spinning == -1.0
-    assert not s._spin_to(20.0, 20.0) and s.spinning is None  # overshot: stop
+    assert s._spin_to(90.0) and s.spinning == 1.0  # beyond SPIN_ABOVE_DEG: spin left
+    assert s._spin_to(30.0)  # still spinning until SPIN_UNTIL_DEG
+    assert not s._spin_to(5.0) and s.spinning is None  # near: walk on
+    assert not s._spin_to(30.0)  # within SPIN_ABOVE_DEG: the walking turn
+    assert s._spin_to(-120.0) and s.spinning == -1.0
+    assert not s._spin_to(20.0) and s.spinning is None  # overshot: stop
+    assert [sp for _, _, sp in s.spins] == [1.0, -1.0] and s.spins[-1][1] is not None
     ring = Steering(dataclasses.replace(s.gait, rolls=True), s.mapping, s.cal)
-    assert not ring._spin_to(120.0, 120.0)  # a ring never spins
+    assert not ring._spin_to(120.0)  # a ring never spins
     one_way, _ = _spinning((-20.0, 2.0))  # no left spin: a left turn is walked
-    assert not one_way._spin_to(120.0, 120.0) and one_way.spinning is None
+    assert not one_way._spin_to(120.0) and one_way.spinning is None
+
+
+def test_a_goal_just_off_the_heading_never_starts_a_spin_it_would_stop_at_once():
+    """A goal 5 deg to the right inside the right turn's circle: the walking controller turns
+    the long way (355 deg left), a turn in place would be the short one: no spin (a spin
+    chosen on the long way and stopped on the short one restarted every period)."""
+    s, _ = _spinning((-20.0, 25.0), goal=(0.05, -0.004))
+    s.start(_observation(0.0))
+    for k in range(1, 20):
+        s.act(_observation(0.02 * k))
+    assert s.spins == []
 
 
 def test_a_spin_reverses_the_swing_of_one_side_and_stills_the_centre_line():
