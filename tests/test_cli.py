@@ -35,6 +35,28 @@ def test_bad_file_prints_one_error_line_and_exits_2(tmp_path):
     assert not (tmp_path / "x.xml").exists()
 
 
+def test_a_placed_robot_is_built_where_placed_and_an_overlap_is_one_error_line(tmp_path,
+                                                                            capsys):
+    scene = {"modules": [{"id": m} for m in (1, 2, 3, 10, 11)],
+             "docks": [{"active": 1, "passive": 2, "port": 3},
+                       {"active": 2, "passive": 3, "port": 3},
+                       {"active": 10, "passive": 11, "port": 3}],
+             "host": {"module": 1, "port": 3},
+             "place": [{"module": 10, "position": [0.05, 0.3], "heading_deg": 45}]}
+    path, out = tmp_path / "scene.json", tmp_path / "scene.xml"
+    path.write_text(json.dumps(scene))
+    assert cli.main(["assemble", str(path), "--out", str(out)]) == 0
+    assert "1 more robot of 2 modules placed or beside it" in capsys.readouterr().out
+    scene["place"][0]["position"] = [0.05, 0.02]  # on the host's robot
+    path.write_text(json.dumps(scene))
+    r = subprocess.run([sys.executable, "-m", "conro_mj.cli", "assemble", str(path),
+                        "--out", str(tmp_path / "x.xml")], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        "error: the robot of module 10 overlaps the robot of module 1 (see its place entry)"]
+    assert not (tmp_path / "x.xml").exists()
+
+
 def test_unknown_robot_name_exits_2(capsys):
     assert cli.main(["assemble", "octopus"]) == 2
     assert capsys.readouterr().err.startswith("error: 'octopus' is neither")

@@ -72,8 +72,9 @@ def cmd_assemble(args) -> int:
     else:
         others = info["scene_modules"] - info["modules"] - info["spare"]
         more = info["robots"] - 1
+        where = "placed or beside it" if assembly.place else "beside it"
         extra = (f" (and {more} more robot{'s' if more > 1 else ''} of {others} modules "
-                 "beside it)" if more else "")
+                 f"{where})" if more else "")
         print(f"wrote {out}: {info['modules']} modules{extra}, {info['welds']} loop welds, "
               f"{info['mass_kg']} kg, root module {robot.root}")
     return 0
