@@ -198,7 +198,7 @@ class Steering:
     the centre line, m, from the structure; None: no side modulation). `turn` and `mix` fix
     the command instead (calibration runs), `spin` (one of SPINS) a turn in place. `base` is
     the controller steered (anything with GaitController's `parts`, such as a RingRoller);
-    None: the gait, open loop. `in_place=False` never turns in place (a spin sweeps the
+    None: the gait, open loop. `turn_in_place=False` never turns in place (a spin sweeps the
     robot's whole footprint: not next to something it must not push). `spinning` is the spin
     now under way (None: walking), `spins` the turns in place made: [start s, end s or None
     while under way, spin]."""
@@ -207,7 +207,7 @@ class Steering:
                  heading_deg: float = 0.0, goal: tuple[float, float] | None = None,
                  turn: float | None = None,
                  sides: dict[int, float] | None = None, mix: tuple[float, float] | None = None,
-                 base=None, spin: float | None = None, in_place: bool = True):
+                 base=None, spin: float | None = None, turn_in_place: bool = True):
         if calibration is None and turn is None:
             raise ValueError("steering needs a calibration (or a fixed turn command)")
         if spin is not None and spin not in SPINS:
@@ -216,7 +216,7 @@ class Steering:
         self.sides = sides
         self.mix = mix if mix is not None else (calibration.mix if calibration else (1.0, 0.0))
         self.heading_deg, self.goal, self.fixed = heading_deg, goal, turn
-        self.fixed_spin, self.spinning, self.in_place = spin, spin, in_place
+        self.spinning, self.turn_in_place = spin, turn_in_place
         self.spins: list[list] = []
         self.bias = math.radians(TURN_BIAS_DEG[gait.rolls])
         self._open = GaitController(gait, mapping) if base is None else base
@@ -324,7 +324,7 @@ class Steering:
         the shorter way: a turn in place has no circle to keep clear of the goal), with a
         spin that turns that way in place, until SPIN_UNTIL_DEG off; never for a ring or a
         controller with a fixed command or told not to."""
-        if self.fixed is not None or self.gait.rolls or not self.in_place:
+        if self.fixed is not None or self.gait.rolls or not self.turn_in_place:
             return False
         if self.spinning is not None:
             rate = self.cal.spin_figure(self.spinning, self.cal.spin_rates_dps)

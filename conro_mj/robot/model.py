@@ -380,13 +380,11 @@ def layout(assembly: Assembly) -> Layout:
             t = geometry.transform(geometry.rot_z(math.radians(where.heading_deg)),
                                    [*where.position, 0.0])
             tree, boxes = _moved(tree, boxes, t)
-        elif edge_y is not None:  # beside the robots before it
-            corners = _corners(boxes)
-            tree, boxes = _moved(tree, boxes, geometry.transform(
-                None, [0.0, edge_y + SCENE_GAP - corners[:, 1].min(), 0.0]))
-        if where is None:
-            edge_y = max(edge_y if edge_y is not None else -np.inf,
-                         float(_corners(boxes)[:, 1].max()))
+        else:
+            if edge_y is not None:  # beside the robots before it
+                tree, boxes = _moved(tree, boxes, geometry.transform(
+                    None, [0.0, edge_y + SCENE_GAP - _corners(boxes)[:, 1].min(), 0.0]))
+            edge_y = float(_corners(boxes)[:, 1].max())
         if assembly.place:
             for other, others in kept:
                 if _overlap(boxes, others):

@@ -477,7 +477,7 @@ class Run:
         r.steering = Steering(gait, mapping, calibration, heading_deg=heading,
                               sides=lateral, base=pipeline.base_controller(gait, mapping,
                                                                            r.source),
-                              in_place=False)  # a spin would sweep the part beside it
+                              turn_in_place=False)  # a spin would sweep the part beside it
         r.steering.start(first)
 
     def _monitor(self, r: _Running) -> None:

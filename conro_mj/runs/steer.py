@@ -3,7 +3,8 @@ a goal with the steering controller (control/steering.py).
 
 The calibration is a test-bench measurement, as a user would make it with a tape on the
 floor: nine 8 s runs of an unperturbed copy of the robot on the run's floor at fixed turn
-commands (control/steering.calibrate), whose paths are measured. The controller gets only
+commands, and two spins for a robot with sides (control/steering.calibrate), whose paths
+are measured. The controller gets only
 the numbers. The run itself is closed loop on the modules' reports alone; its figures (the
 final error, the path) are measured afterwards, like every walk's.
 """

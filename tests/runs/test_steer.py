@@ -16,15 +16,19 @@ from conro_mj.sense.observe import Observer
 from tests.truth import hidden_truth
 
 
-@pytest.fixture(scope="module")
-def quadruped_calibration():
-    """The quadruped's gait measured on the bench (friction 0.3): nine 8 s runs."""
-    asm = shapes.quadruped()
+def _bench_calibration(asm):
+    """A robot's gait measured on the bench (friction 0.3): nine 8 s runs, and two spins for
+    a robot with sides."""
     sensed = pipeline.sense(asm)
     found = pipeline.discover_links(sensed)
     gait, mapping, _ = pipeline.choose_gait(found, pipeline.identify(found))
     lateral = steer.sides(found, gait, mapping, sensed.down)
     return steer.bench_calibration(asm, gait, mapping, lateral)
+
+
+@pytest.fixture(scope="module")
+def quadruped_calibration():
+    return _bench_calibration(shapes.quadruped())
 
 
 def test_the_quadruped_can_turn_both_ways(quadruped_calibration):
@@ -153,18 +157,13 @@ def test_a_bad_command_is_an_input_error(kwargs, says):
 
 @pytest.fixture(scope="module")
 def hexapod_calibration():
-    """The hexapod's gait measured on the bench (friction 0.3): nine runs and two spins."""
-    asm = shapes.hexapod()
-    sensed = pipeline.sense(asm)
-    found = pipeline.discover_links(sensed)
-    gait, mapping, _ = pipeline.choose_gait(found, pipeline.identify(found))
-    lateral = steer.sides(found, gait, mapping, sensed.down)
-    return steer.bench_calibration(asm, gait, mapping, lateral)
+    return _bench_calibration(shapes.hexapod())
 
 
 def test_the_hexapod_turns_in_place_both_ways(hexapod_calibration):
-    """Reversing one side's swing spins it (measured: -24.8 and +28.6 deg/s on circles of
-    0.055 and 0.067 m, mujoco 4.2.0); its walking turns reach only -6.7 and 9.5 deg/s."""
+    """A spin (one side's swing reversed, the centre line's stilled) turns it on the spot
+    (measured: -28.1 and +25.3 deg/s on circles of 0.048 and 0.051 m, mujoco 4.2.0); its
+    walking turns reach only -6.7 and 9.5 deg/s."""
     spins = hexapod_calibration.in_place()
     assert spins[-1.0] < -15.0 and spins[1.0] > 15.0, spins
     lo, hi = hexapod_calibration.turn_range_dps
