@@ -9,6 +9,10 @@ stray links over every catalog gait.
   (target: not at all; from the switch, so it includes the leg's own fall once its latch
   opens, about 27 mm with the robot frozen) and for how long the robot touched it after the
   switch (simulated seconds with a contact between the two).
+- undock variants (held out: the shipped scenario's leg is where the backing-away rule was
+  tried): every other undock of the quadruped and of the hexapod that splits the robot,
+  at 8 s (the quadruped's shipped leg also at 6 and 10 s, a hexapod leg at 5 s), seed 0:
+  the same part figures, and whether the robot backed away (its gait played backwards).
 - snake-closes-loop: docked runs of SEEDS, simulated seconds from the request to the latch,
   what it was identified as, and the rolling distance of the ring after it.
 - module-dies: detection latency of a power loss, the module reported missing, distance after.
@@ -30,6 +34,14 @@ import time
 from conro_mj.control import catalog as cat
 from conro_mj.robot import module as mod
 from conro_mj.runs import reconfigure, scenario
+
+# (robot, undocking module, time s): every split of the two legged catalog robots but the
+# shipped scenario's, which is where the backing-away rule was chosen
+UNDOCK_VARIANTS = [("quadruped", 3, 8.0), ("quadruped", 1, 8.0), ("quadruped", 5, 8.0),
+                   ("quadruped", 9, 6.0), ("quadruped", 9, 10.0), ("quadruped", 2, 8.0),
+                   ("hexapod", 4, 8.0), ("hexapod", 5, 8.0), ("hexapod", 6, 8.0),
+                   ("hexapod", 7, 8.0), ("hexapod", 7, 5.0), ("hexapod", 8, 8.0),
+                   ("hexapod", 9, 8.0), ("hexapod", 2, 8.0), ("hexapod", 1, 8.0)]
 
 
 def _after(run: reconfigure.Run, since: float, seconds: float):
@@ -99,14 +111,15 @@ def _event_row(name: str, sc: scenario.Scenario, catalog, window: float) -> dict
     if moved is not None:
         row.update(displacement_m=moved[0], distance_m=moved[1], robot_length_m=moved[2],
                    tipped=run.running.segment.tipped, part_apart_m=moved[3],
-                   part_carried_m=moved[4], part_touched_s=moved[5])
+                   part_carried_m=moved[4], part_touched_s=moved[5],
+                   reversed=run.running.segment.reversed)
     return row
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=10)
-    names = ("quadruped-drops-leg", "module-dies", "snake-closes-loop", "stray")
+    names = ("quadruped-drops-leg", "variants", "module-dies", "snake-closes-loop", "stray")
     p.add_argument("--only", nargs="+", default=list(names), choices=names)
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
@@ -121,6 +134,11 @@ def main(argv=None) -> int:
         for seed in range(args.seeds):
             sc = dataclasses.replace(base, seed=seed, seconds=1e9)
             rows.append(_event_row(name, sc, catalog, window))
+    variants = [_event_row("variant", scenario.from_dict(
+        {"robot": robot, "seconds": 3600, "seed": 0,
+         "events": [{"at": at, "undock": {"module": m}}]}, catalog=catalog), catalog, 20.0)
+        | {"robot": robot, "module": m, "at": at}
+        for robot, m, at in UNDOCK_VARIANTS] if "variants" in args.only else []
     stray = {}
     for entry in sorted(e.name for e in catalog) if "stray" in args.only else ():
         sc = scenario.from_dict({"robot": entry, "seconds": 20.0}, catalog=catalog)
@@ -162,6 +180,18 @@ def main(argv=None) -> int:
                 apart, [r for r in rs if r.get("part_apart_m") is not None], strict=True))
             print(f"the dropped part left behind (>= 0.3 m further, pushed < 0.02 m): "
                   f"{left} of {len(apart)}")
+    if variants:
+        print("\nundock variants (held out), seed 0: the dropped part after 20 s")
+        print(f"{'robot':>10} {'undock':>6} {'at s':>5} {'part +m':>7} {'pushed m':>8} "
+              f"{'touch s':>7} {'backed':>6}  reason")
+        for r in variants:
+            print(f"{r['robot']:>10} {r['module']:>6} {r['at']:>5.1f} "
+                  f"{_f(r.get('part_apart_m'), 3):>7} {_f(r.get('part_carried_m'), 3):>8} "
+                  f"{_f(r.get('part_touched_s'), 2):>7} {str(r.get('reversed')):>6}  "
+                  f"{r['reason'] or ''}")
+        left = sum((r.get("part_apart_m") or 0.0) >= 0.3 and r["part_carried_m"] < 0.02
+                   for r in variants)
+        print(f"left behind (>= 0.3 m further, pushed < 0.02 m): {left} of {len(variants)}")
     if stray:
         print("\n20 s of each catalog gait with the watch and no event: gait switches, and "
               "re-discoveries a change report started")

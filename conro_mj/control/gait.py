@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -22,7 +22,7 @@ from conro_mj.robot import module as mod
 __all__ = [
     "CONTROL_PERIOD", "MAX_SECONDS", "MONITOR_PERIOD", "TIPPED_DEG", "Gait", "JointWave",
     "WalkResult", "cost_of_transport", "cost_text", "footprint_length", "heading_vector", "moved",
-    "run_controller", "run_gait", "tilt_deg", "transport_cost",
+    "reversed_gait", "run_controller", "run_gait", "tilt_deg", "transport_cost",
 ]
 
 TIPPED_DEG = 60.0  # a body up-vector further than this from vertical has tipped over
@@ -84,6 +84,15 @@ class Gait:
                 off.append(w.offset)
                 ph.append(w.phase)
         return np.array(amp), np.array(off), np.array(ph)
+
+
+def reversed_gait(gait: Gait) -> Gait:
+    """The same waves played backwards in time (every phase negated): a travelling wave
+    runs the other way, a leg's stance and swing swap. Its heading is left as declared;
+    which way it actually goes is for a bench run to measure (steering.calibrate)."""
+    roles = {role: {j: replace(w, phase=(-w.phase) % 1.0) for j, w in waves.items()}
+             for role, waves in gait.roles.items()}
+    return replace(gait, roles=roles)
 
 
 class _LazyTargets(Mapping):

@@ -32,6 +32,7 @@ from conro_mj.control.gait import (
     TIPPED_DEG,
     Gait,
     heading_vector,
+    reversed_gait,
     tilt_deg,
 )
 from conro_mj.errors import InputError
@@ -53,6 +54,9 @@ __all__ = [
 ]
 
 SWITCH_RAMP_S = 1.0  # s over which the targets blend from the old gait into the new one
+# a robot backs away from a part it dropped with its gait played backwards when that goes
+# nearer the way away and at least this fraction of the forward speed (bench-measured)
+BACK_AWAY_SPEED = 0.5
 # the firmware runs ahead to this much before the next IR snapshot or event (the control
 # step that takes them is at or after their time, to float rounding)
 _AHEAD_MARGIN_S = 1e-6
@@ -101,6 +105,7 @@ class Segment:
     displacement_m: float = 0.0  # total horizontal displacement of that centre of mass
     robot_length_m: float = 0.0  # the driven robot's footprint_length at the segment's start
     validity: Validity = field(default_factory=Validity)  # worst cases over the segment
+    reversed: bool = False  # the gait played backwards (backing away from a dropped part)
 
     def to_json(self) -> dict:
         return {"from_s": round(self.from_s, 4), "to_s": round(self.to_s, 4),
@@ -108,7 +113,7 @@ class Segment:
                 "distance_m": round(self.distance_m, 4),
                 "displacement_m": round(self.displacement_m, 4),
                 "robot_length_m": round(self.robot_length_m, 4), "tipped": self.tipped,
-                "modules": self.modules} | self.validity.to_json()
+                "modules": self.modules, "reversed": self.reversed} | self.validity.to_json()
 
 
 @dataclass
@@ -460,7 +465,7 @@ class Run:
         away from the modules that `left`, from where they were on the robot `before` (the
         host's last discovered structure): it walks away from what it dropped instead of
         pushing it, turning as it walks (never in place: the part lies beside it)."""
-        from conro_mj.control.steering import Steering
+        from conro_mj.control.steering import Steering, wrap_deg
         from conro_mj.runs import steer
         from conro_mj.topology.enumerate import from_configuration
 
@@ -471,9 +476,23 @@ class Run:
         first = r.observer.observe()
         angles = {m: tuple(first.angles[k]) for k, m in enumerate(first.modules)}
         heading = away_heading(before, gait, mapping, left, down, angles)
-        calibration = steer.bench_calibration(
-            from_configuration(result.configuration(), host=None), gait, mapping, lateral,
-            self.scenario.friction, source=r.source, spins=False)
+        shape = from_configuration(result.configuration(), host=None)
+
+        def calibrated(g: Gait):
+            return g, steer.bench_calibration(shape, g, mapping, lateral,
+                                              self.scenario.friction, source=r.source,
+                                              spins=False)
+
+        gait, calibration = calibrated(gait)
+        if abs(wrap_deg(heading - calibration.travel(0.0))) > 90.0:
+            # backing away from the part beats turning round beside it, where the gait
+            # played backwards goes nearer that way (and at half the speed, or faster)
+            back, back_cal = calibrated(reversed_gait(gait))
+            if (abs(wrap_deg(heading - back_cal.travel(0.0)))
+                    < abs(wrap_deg(heading - calibration.travel(0.0)))
+                    and back_cal.speed(0.0) >= BACK_AWAY_SPEED * calibration.speed(0.0)):
+                gait, calibration = back, back_cal
+                r.segment.reversed = True
         r.steering = Steering(gait, mapping, calibration, heading_deg=heading,
                               sides=lateral, base=pipeline.base_controller(gait, mapping,
                                                                            r.source),

@@ -108,3 +108,22 @@ def test_live_commands_agree_with_gait_targets(name):
             for j, angle in joints.items():
                 lo, hi = mod.joint_range(j)
                 assert sent[m][j] == pytest.approx(min(hi, max(lo, angle)), abs=1e-12)
+
+
+def test_a_reversed_gait_plays_the_same_waves_backwards_in_time():
+    """Each joint's swing about its offset at t is the mirror of the original's at -t (a
+    sine played backwards): the wave order reverses, nothing else changes."""
+    g = Gait(0.8, {"a": {"yaw": JointWave(0.4, 0.1, 0.15), "pitch": JointWave(0.3, -0.2, 0.7)},
+                   "b": {"pitch": JointWave(0.5, 0.0, 0.4)}}, heading_role="a", heading_deg=30.0,
+             ramp_s=0)
+    back = gait.reversed_gait(g)
+    assert (back.period, back.heading_role, back.heading_deg) == (0.8, "a", 30.0)
+    mapping = {1: "a", 2: "b"}
+    for t in (0.0, 0.13, 0.5, 1.37):
+        ahead, behind = back.targets(t, mapping), g.targets(-t, mapping)
+        for m, role in mapping.items():
+            for j, w in g.roles[role].items():
+                assert ahead[m][j] - w.offset == pytest.approx(-(behind[m][j] - w.offset))
+    twice = gait.reversed_gait(back).roles  # back where it started, to rounding
+    assert all(twice[r][j].phase == pytest.approx(w.phase) for r, ws in g.roles.items()
+               for j, w in ws.items())

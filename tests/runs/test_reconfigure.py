@@ -172,19 +172,21 @@ def test_the_command_prints_one_json_object():
     assert np.isclose(out["segments"][-1]["to_s"], 30.0)
 
 
-def test_the_robot_walks_away_from_the_leg_it_dropped():
+@pytest.mark.parametrize("leg", [9, 3])
+def test_the_robot_walks_away_from_the_leg_it_dropped(leg):
     """The host knows where the leg was on its last discovered structure: it steers its new
-    gait away from there (open loop, from this drop at 8 s it pushed the leg 0.48-0.68 m
-    in 8 of 10 seeds and ended 0.02-0.03 m further from it; scripts/bench_reconfigure.py)."""
-    sc = _scenario("quadruped", 28.5, [{"at": 8.0, "undock": {"module": 9}}])
+    gait away from there, backing away (the gait played backwards) where that is nearer
+    the way. Turning round beside it instead pushed leg 9 0.064-0.077 m and leg 3 0.125 m;
+    open loop leg 9 went 0.48-0.68 m in 8 of 10 seeds (scripts/bench_reconfigure.py)."""
+    sc = _scenario("quadruped", 28.5, [{"at": 8.0, "undock": {"module": leg}}])
     track = {}
 
     def hook(run, t):
         r = run.running
-        if r is not None and 9 not in r.mapping and "start" not in track:
-            track["start"] = (run.sim.com([9]).copy(), run.sim.com(list(r.mapping)))
+        if r is not None and leg not in r.mapping and "start" not in track:
+            track["start"] = (run.sim.com([leg]).copy(), run.sim.com(list(r.mapping)))
         if "start" in track:
-            track["end"] = (run.sim.com([9]).copy(), run.sim.com(list(r.mapping)))
+            track["end"] = (run.sim.com([leg]).copy(), run.sim.com(list(r.mapping)))
             track["pushed"] = max(track.get("pushed", 0.0), float(np.linalg.norm(
                 (track["end"][0] - track["start"][0])[:2])))
 
@@ -192,8 +194,9 @@ def test_the_robot_walks_away_from_the_leg_it_dropped():
     (p0, c0), (p1, c1) = track["start"], track["end"]
     assert out.segments[1].to_s - out.segments[1].from_s >= 20.0
     apart = np.linalg.norm((p1 - c1)[:2]) - np.linalg.norm((p0 - c0)[:2])
-    assert apart >= 0.3 and track["pushed"] < 0.1
-    assert not out.tipped
+    assert apart >= 0.3 and track["pushed"] < 0.02
+    assert out.segments[1].reversed and out.segments[1].to_json()["reversed"]
+    assert not out.segments[0].reversed and not out.tipped
 
 
 def test_the_film_of_a_scenario_has_every_frame_and_is_named_in_the_json(tmp_path, capsys):
