@@ -732,6 +732,7 @@ def summary_lines(outcome: Outcome) -> list[str]:
         name = s.identified or "unknown shape"
         lines.append(f"{s.from_s:6.2f}-{s.to_s:6.2f} s  {name} ({s.gait_source}): "
                      f"{s.distance_m:.3f} m along its heading, {s.displacement_m:.3f} m in all"
+                     f"{' (backing away: its gait played backwards)' if s.reversed else ''}"
                      f"{'  TIPPED' if s.tipped else ''}"
                      f"{'' if s.validity.physical else '  NOT PHYSICAL'}")
     if not outcome.segments:

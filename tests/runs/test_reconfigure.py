@@ -196,6 +196,8 @@ def test_the_robot_walks_away_from_the_leg_it_dropped(leg):
     apart = np.linalg.norm((p1 - c1)[:2]) - np.linalg.norm((p0 - c0)[:2])
     assert apart >= 0.3 and track["pushed"] < 0.02
     assert out.segments[1].reversed and out.segments[1].to_json()["reversed"]
+    lines = reconfigure.summary_lines(out)
+    assert sum("backing away" in line for line in lines) == 1  # the second segment's line
     assert not out.segments[0].reversed and not out.tipped
 
 
