@@ -32,7 +32,6 @@ from conro_mj.control.gait import (
     TIPPED_DEG,
     Gait,
     heading_vector,
-    reversed_gait,
     tilt_deg,
 )
 from conro_mj.errors import InputError
@@ -42,6 +41,7 @@ from conro_mj.physics.sim import Sim
 from conro_mj.physics.validity import Validity
 from conro_mj.robot import module as mod
 from conro_mj.runs import pipeline
+from conro_mj.runs.leave import away_gait, away_heading
 from conro_mj.runs.scenario import Event, Scenario
 from conro_mj.runs.world import IR_PERIOD_S, World
 from conro_mj.sense.observe import Observer
@@ -54,9 +54,6 @@ __all__ = [
 ]
 
 SWITCH_RAMP_S = 1.0  # s over which the targets blend from the old gait into the new one
-# a robot backs away from a part it dropped with its gait played backwards when that goes
-# nearer the way away and at least this fraction of the forward speed (bench-measured)
-BACK_AWAY_SPEED = 0.5
 # the firmware runs ahead to this much before the next IR snapshot or event (the control
 # step that takes them is at or after their time, to float rounding)
 _AHEAD_MARGIN_S = 1e-6
@@ -464,8 +461,9 @@ class Run:
         shape, then heading hold on the modules' sensors) towards the heading that points
         away from the modules that `left`, from where they were on the robot `before` (the
         host's last discovered structure): it walks away from what it dropped instead of
-        pushing it, turning as it walks (never in place: the part lies beside it)."""
-        from conro_mj.control.steering import Steering, wrap_deg
+        pushing it, turning as it walks (never in place: the part lies beside it), or backing
+        away (runs/leave.py)."""
+        from conro_mj.control.steering import Steering
         from conro_mj.runs import steer
         from conro_mj.topology.enumerate import from_configuration
 
@@ -479,20 +477,10 @@ class Run:
         shape = from_configuration(result.configuration(), host=None)
 
         def calibrated(g: Gait):
-            return g, steer.bench_calibration(shape, g, mapping, lateral,
-                                              self.scenario.friction, source=r.source,
-                                              spins=False)
+            return steer.bench_calibration(shape, g, mapping, lateral, self.scenario.friction,
+                                           source=r.source, spins=False)
 
-        gait, calibration = calibrated(gait)
-        if abs(wrap_deg(heading - calibration.travel(0.0))) > 90.0:
-            # backing away from the part beats turning round beside it, where the gait
-            # played backwards goes nearer that way (and at half the speed, or faster)
-            back, back_cal = calibrated(reversed_gait(gait))
-            if (abs(wrap_deg(heading - back_cal.travel(0.0)))
-                    < abs(wrap_deg(heading - calibration.travel(0.0)))
-                    and back_cal.speed(0.0) >= BACK_AWAY_SPEED * calibration.speed(0.0)):
-                gait, calibration = back, back_cal
-                r.segment.reversed = True
+        gait, calibration, r.segment.reversed = away_gait(gait, heading, calibrated)
         r.steering = Steering(gait, mapping, calibration, heading_deg=heading,
                               sides=lateral, base=pipeline.base_controller(gait, mapping,
                                                                            r.source),
@@ -643,30 +631,6 @@ class GuidedDock:
         e = self.event
         return Aim(self.world.known, e.module, e.passive, e.port, tuple(joints),
                    lambda: self.world.world.joint_angles(self.chain))
-
-
-def away_heading(before, gait: Gait, mapping: dict[int, str], left: set[int], down,
-                 angles: dict[int, tuple[float, float]] | None = None) -> float:
-    """The heading (degrees counter-clockwise from `gait`'s) that points from the modules
-    that `left` through the remaining robot's centre: away from what it dropped. Where they
-    were comes from the robot `before` they left (its discovered structure) bent by the
-    joint `angles` the modules report ((yaw, pitch) rad per module; the part's own as
-    straight), seen in the heading module's x-y plane (`down`: the tilt reports, a belly-up
-    heading module turns the other way). 0 when the structure does not say."""
-    from conro_mj.robot import geometry
-
-    ref = next(m for m, role in mapping.items() if role == gait.heading_role)
-    poses, _ = geometry.module_poses(before, angles or {})
-    stay = [m for m in mapping if m in poses]
-    gone = [m for m in left if m in poses]
-    if ref not in poses or not stay or not gone:
-        return 0.0
-    away = (np.mean([poses[m][:3, 3] for m in stay], axis=0)
-            - np.mean([poses[m][:3, 3] for m in gone], axis=0))
-    x, y, _ = poses[ref][:3, :3].T @ away  # in the heading module's frame
-    flip = -1.0 if down.get(ref, (0.0, 0.0, -1.0))[2] > 0 else 1.0
-    bearing = math.atan2(y, x) - flip * math.radians(gait.heading_deg)
-    return math.degrees(math.atan2(math.sin(bearing), math.cos(bearing))) * flip
 
 
 def _neighbours(config, module: int) -> set[int]:
