@@ -11,8 +11,9 @@ stray links over every catalog gait.
   switch (simulated seconds with a contact between the two).
 - undock variants (held out: the shipped scenario's leg is where the backing-away rule was
   tried): every other undock of the quadruped and of the hexapod that splits the robot,
-  at 8 s (the quadruped's shipped leg also at 6 and 10 s, a hexapod leg at 5 s), seed 0:
-  the same part figures, and whether the robot backed away (its gait played backwards).
+  at 8 s (the quadruped's shipped leg also at 6 and 10 s, a hexapod leg at 5 s), seed 0;
+  then the same undocks and the shipped one each 1 s earlier, seed 1: the same part
+  figures, and whether the robot backed away (its gait played backwards).
 - snake-closes-loop: docked runs of SEEDS, simulated seconds from the request to the latch,
   what it was identified as, and the rolling distance of the ring after it.
 - module-dies: detection latency of a power loss, the module reported missing, distance after.
@@ -134,11 +135,13 @@ def main(argv=None) -> int:
         for seed in range(args.seeds):
             sc = dataclasses.replace(base, seed=seed, seconds=1e9)
             rows.append(_event_row(name, sc, catalog, window))
+    sets = [(0, UNDOCK_VARIANTS),
+            (1, [(r, m, at - 1.0) for r, m, at in [*UNDOCK_VARIANTS, ("quadruped", 9, 8.0)]])]
     variants = [_event_row("variant", scenario.from_dict(
-        {"robot": robot, "seconds": 3600, "seed": 0,
+        {"robot": robot, "seconds": 3600, "seed": seed,
          "events": [{"at": at, "undock": {"module": m}}]}, catalog=catalog), catalog, 20.0)
-        | {"robot": robot, "module": m, "at": at}
-        for robot, m, at in UNDOCK_VARIANTS] if "variants" in args.only else []
+        | {"robot": robot, "module": m, "at": at, "set_seed": seed}
+        for seed, cases in sets for robot, m, at in cases] if "variants" in args.only else []
     stray = {}
     for entry in sorted(e.name for e in catalog) if "stray" in args.only else ():
         sc = scenario.from_dict({"robot": entry, "seconds": 20.0}, catalog=catalog)
@@ -180,18 +183,19 @@ def main(argv=None) -> int:
                 apart, [r for r in rs if r.get("part_apart_m") is not None], strict=True))
             print(f"the dropped part left behind (>= 0.3 m further, pushed < 0.02 m): "
                   f"{left} of {len(apart)}")
-    if variants:
-        print("\nundock variants (held out), seed 0: the dropped part after 20 s")
+    for seed in sorted({r["set_seed"] for r in variants}):
+        rs = [r for r in variants if r["set_seed"] == seed]
+        print(f"\nundock variants (held out), seed {seed}: the dropped part after 20 s")
         print(f"{'robot':>10} {'undock':>6} {'at s':>5} {'part +m':>7} {'pushed m':>8} "
               f"{'touch s':>7} {'backed':>6}  reason")
-        for r in variants:
+        for r in rs:
             print(f"{r['robot']:>10} {r['module']:>6} {r['at']:>5.1f} "
                   f"{_f(r.get('part_apart_m'), 3):>7} {_f(r.get('part_carried_m'), 3):>8} "
                   f"{_f(r.get('part_touched_s'), 2):>7} {str(r.get('reversed')):>6}  "
                   f"{r['reason'] or ''}")
         left = sum((r.get("part_apart_m") or 0.0) >= 0.3 and r["part_carried_m"] < 0.02
-                   for r in variants)
-        print(f"left behind (>= 0.3 m further, pushed < 0.02 m): {left} of {len(variants)}")
+                   for r in rs)
+        print(f"left behind (>= 0.3 m further, pushed < 0.02 m): {left} of {len(rs)}")
     if stray:
         print("\n20 s of each catalog gait with the watch and no event: gait switches, and "
               "re-discoveries a change report started")

@@ -19,23 +19,28 @@ from conro_mj.control.gait import Gait, reversed_gait
 from conro_mj.control.steering import Calibration, wrap_deg
 from conro_mj.robot import geometry
 
-__all__ = ["BACK_AWAY_SPEED", "away_gait", "away_heading"]
+__all__ = ["BACK_AWAY_BEYOND_DEG", "BACK_AWAY_SPEED", "away_gait", "away_heading"]
 
-# Control choice, made on quadruped-drops-leg (its leg 9 at 8 s) only: a robot backs away
+# Control choices, made on quadruped-drops-leg (its leg 9 at 8 s) only: a robot backs away
 # with its gait played backwards when that goes nearer the way away and at least this
-# fraction of the forward gait's speed (both bench-measured)
+# fraction of the forward gait's speed (both bench-measured) ...
 BACK_AWAY_SPEED = 0.5
+# ... tried where the way away is more than this from where the gait goes (behind the
+# robot). 120 (only a part ahead) was tried on the held-out undocks of
+# scripts/bench_reconfigure.py: 8 of 15 and 9 of 16 left behind, against 10 and 11 at 90
+BACK_AWAY_BEYOND_DEG = 90.0
 
 
 def away_gait(gait: Gait, heading_deg: float, calibrate: Callable[[Gait], Calibration]
               ) -> tuple[Gait, Calibration, bool]:
     """The gait to walk `heading_deg` with (degrees from `gait`'s heading), its calibration
     (`calibrate(gait)`: a bench run of each) and whether it is the gait played backwards.
-    That is tried where the heading is more than 90 degrees from where `gait` travels, and
-    taken where it travels nearer the heading at BACK_AWAY_SPEED of the speed or more."""
+    That is tried where the heading is more than BACK_AWAY_BEYOND_DEG from where `gait`
+    travels, and taken where it travels nearer the heading at BACK_AWAY_SPEED of the speed
+    or more."""
     ahead = calibrate(gait)
     off = abs(wrap_deg(heading_deg - ahead.travel(0.0)))
-    if off <= 90.0:
+    if off <= BACK_AWAY_BEYOND_DEG:
         return gait, ahead, False
     back = reversed_gait(gait)
     behind = calibrate(back)

@@ -6,7 +6,7 @@ import pytest
 from conro_mj.control import catalog as cat
 from conro_mj.control.gait import Gait, JointWave, reversed_gait
 from conro_mj.control.steering import COMMANDS, Calibration
-from conro_mj.runs.leave import BACK_AWAY_SPEED, away_gait, away_heading
+from conro_mj.runs.leave import BACK_AWAY_BEYOND_DEG, BACK_AWAY_SPEED, away_gait, away_heading
 
 GAIT = Gait(0.5, {"a": {"yaw": JointWave(0.3, 0.0, 0.25)}}, "a")
 
@@ -26,11 +26,16 @@ def _bench(travel_ahead, travel_behind, speed_behind):
     return calibrate, made
 
 
-def test_a_way_within_a_right_angle_is_walked_forwards_without_trying_backwards():
+@pytest.mark.parametrize("off, backs", [(BACK_AWAY_BEYOND_DEG - 5.0, False),
+                                         (BACK_AWAY_BEYOND_DEG + 5.0, True)])
+def test_backing_away_is_tried_only_beyond_the_angle(off, backs):
+    """Within BACK_AWAY_BEYOND_DEG of where the gait goes the robot walks forwards and the
+    bench runs once; beyond it, the gait played backwards (here nearer the way) is taken."""
     calibrate, made = _bench(10.0, 190.0, 0.1)
-    gait, cal, backwards = away_gait(GAIT, 95.0, calibrate)
-    assert gait == GAIT and not backwards and made == [GAIT]
-    assert cal.travel(0.0) == 10.0
+    gait, cal, backwards = away_gait(GAIT, 10.0 + off, calibrate)
+    assert backwards == backs and len(made) == 1 + backs
+    assert gait == (reversed_gait(GAIT) if backs else GAIT)
+    assert cal.travel(0.0) == (190.0 if backs else 10.0)
 
 
 def test_a_way_behind_is_backed_away_when_the_gait_backwards_goes_nearer_and_fast_enough():
