@@ -9,11 +9,12 @@ stray links over every catalog gait.
   (target: not at all; from the switch, so it includes the leg's own fall once its latch
   opens, about 27 mm with the robot frozen) and for how long the robot touched it after the
   switch (simulated seconds with a contact between the two).
-- undock variants (held out: the shipped scenario's leg is where the backing-away rule was
-  tried): every other undock of the quadruped and of the hexapod that splits the robot,
-  at 8 s (the quadruped's shipped leg also at 6 and 10 s, a hexapod leg at 5 s), seed 0;
-  then the same undocks and the shipped one each 1 s earlier, seed 1: the same part
-  figures, and whether the robot backed away (its gait played backwards).
+- undock variants (held out for the backing-away rule, chosen on the shipped scenario's
+  leg; its angle was kept at 90 degrees after 120 was tried on them): every other undock
+  of the quadruped and of the hexapod that splits the robot, at 8 s (the quadruped's
+  shipped leg also at 6 and 10 s, a hexapod leg at 5 s), seed 0; then the same undocks and
+  the shipped one each 1 s earlier, seed 1: the same part figures, and whether the robot
+  backed away (its gait played backwards).
 - snake-closes-loop: docked runs of SEEDS, simulated seconds from the request to the latch,
   what it was identified as, and the rolling distance of the ring after it.
 - module-dies: detection latency of a power loss, the module reported missing, distance after.
@@ -140,7 +141,7 @@ def main(argv=None) -> int:
     variants = [_event_row("variant", scenario.from_dict(
         {"robot": robot, "seconds": 3600, "seed": seed,
          "events": [{"at": at, "undock": {"module": m}}]}, catalog=catalog), catalog, 20.0)
-        | {"robot": robot, "module": m, "at": at, "set_seed": seed}
+        | {"robot": robot, "module": m, "at": at}
         for seed, cases in sets for robot, m, at in cases] if "variants" in args.only else []
     stray = {}
     for entry in sorted(e.name for e in catalog) if "stray" in args.only else ():
@@ -150,8 +151,8 @@ def main(argv=None) -> int:
             r.reason == "change" for r in out.rediscoveries)}
     wall = time.perf_counter() - t0
     if args.json:
-        print(json.dumps({"runs": rows, "stray_rediscoveries": stray, "wall_s": wall},
-                         indent=1))
+        print(json.dumps({"runs": rows, "variants": variants, "stray_rediscoveries": stray,
+                          "wall_s": wall}, indent=1))
         return 0
     bound = 2 * mod.WATCH_PERIOD
     for name in ("quadruped-drops-leg", "module-dies", "snake-closes-loop"):
@@ -183,8 +184,8 @@ def main(argv=None) -> int:
                 apart, [r for r in rs if r.get("part_apart_m") is not None], strict=True))
             print(f"the dropped part left behind (>= 0.3 m further, pushed < 0.02 m): "
                   f"{left} of {len(apart)}")
-    for seed in sorted({r["set_seed"] for r in variants}):
-        rs = [r for r in variants if r["set_seed"] == seed]
+    for seed in sorted({r["seed"] for r in variants}):
+        rs = [r for r in variants if r["seed"] == seed]
         print(f"\nundock variants (held out), seed {seed}: the dropped part after 20 s")
         print(f"{'robot':>10} {'undock':>6} {'at s':>5} {'part +m':>7} {'pushed m':>8} "
               f"{'touch s':>7} {'backed':>6}  reason")
@@ -193,9 +194,10 @@ def main(argv=None) -> int:
                   f"{_f(r.get('part_apart_m'), 3):>7} {_f(r.get('part_carried_m'), 3):>8} "
                   f"{_f(r.get('part_touched_s'), 2):>7} {str(r.get('reversed')):>6}  "
                   f"{r['reason'] or ''}")
-        left = sum((r.get("part_apart_m") or 0.0) >= 0.3 and r["part_carried_m"] < 0.02
-                   for r in rs)
-        print(f"left behind (>= 0.3 m further, pushed < 0.02 m): {left} of {len(rs)}")
+        measured = [r for r in rs if r.get("part_apart_m") is not None]
+        left = sum(r["part_apart_m"] >= 0.3 and r["part_carried_m"] < 0.02 for r in measured)
+        print(f"left behind (>= 0.3 m further, pushed < 0.02 m): {left} of {len(measured)}"
+              f" measured ({len(rs) - len(measured)} without a walk after the switch)")
     if stray:
         print("\n20 s of each catalog gait with the watch and no event: gait switches, and "
               "re-discoveries a change report started")

@@ -175,12 +175,14 @@ def test_a_real_ctrl_c_from_the_shell(tmp_path):
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          preexec_fn=default_sigint)
     try:
-        # the recording is staged in a hidden file beside run.rrd until it closes (waiting
-        # for run.rrd itself waited for the end of the walk on a fast machine)
+        # the recording is staged in a hidden file beside run.rrd until it closes
+        # (paths.Staged: ".run.rrd.<random>"); waiting for run.rrd itself waited for the end
+        # of the walk on a fast machine
         deadline = time.monotonic() + 90
         while (not list(tmp_path.glob(".run.rrd.*")) and time.monotonic() < deadline
                and p.poll() is None):
             time.sleep(0.1)
+        assert list(tmp_path.glob(".run.rrd.*")), "the recording was never started"
         time.sleep(1.0)  # into settling or the gait
         assert p.poll() is None, "the walk ended before the signal"
         p.send_signal(signal.SIGINT)

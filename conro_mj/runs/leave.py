@@ -4,8 +4,9 @@ After an undock the host knows where the part was: on its last discovered struct
 by the joint angles the modules report. `away_heading` points from there through the robot
 that is left; `away_gait` picks the new gait, or the same gait played backwards where that
 goes nearer the way away (backing away, rather than turning round beside the part), on the
-bench calibrations of the two. Both read the discovered structure and the modules' reports
-only; runs/reconfigure.py drives the chosen gait closed loop (control/steering.py).
+bench calibrations of the two (runs of a model of the discovered shape on a test floor, as
+the steering layer calibrates any gait). Neither reads the scene's state; runs/reconfigure.py
+drives the chosen gait closed loop (control/steering.py).
 """
 
 from __future__ import annotations
@@ -21,13 +22,14 @@ from conro_mj.robot import geometry
 
 __all__ = ["BACK_AWAY_BEYOND_DEG", "BACK_AWAY_SPEED", "away_gait", "away_heading"]
 
-# Control choices, made on quadruped-drops-leg (its leg 9 at 8 s) only: a robot backs away
-# with its gait played backwards when that goes nearer the way away and at least this
-# fraction of the forward gait's speed (both bench-measured) ...
+# Control choices, made on quadruped-drops-leg (its leg 9 at 8 s): a robot backs away with
+# its gait played backwards when that goes nearer the way away, at least this fraction of
+# the forward gait's speed, and upright and steerable both ways on the bench ...
 BACK_AWAY_SPEED = 0.5
 # ... tried where the way away is more than this from where the gait goes (behind the
-# robot). 120 (only a part ahead) was tried on the held-out undocks of
-# scripts/bench_reconfigure.py: 8 of 15 and 9 of 16 left behind, against 10 and 11 at 90
+# robot). 120 (only a part ahead) was also tried, on the undocks of
+# scripts/bench_reconfigure.py's variants: 8 of 15 and 9 of 16 left behind, against 10 and
+# 11 at 90 (for this angle those sets are a validation set, not held out)
 BACK_AWAY_BEYOND_DEG = 90.0
 
 
@@ -37,15 +39,17 @@ def away_gait(gait: Gait, heading_deg: float, calibrate: Callable[[Gait], Calibr
     (`calibrate(gait)`: a bench run of each) and whether it is the gait played backwards.
     That is tried where the heading is more than BACK_AWAY_BEYOND_DEG from where `gait`
     travels, and taken where it travels nearer the heading at BACK_AWAY_SPEED of the speed
-    or more."""
+    or more, and its bench runs stayed upright from some left to some right command (a
+    gait played backwards was never tuned, and may tip or fail to steer)."""
     ahead = calibrate(gait)
     off = abs(wrap_deg(heading_deg - ahead.travel(0.0)))
     if off <= BACK_AWAY_BEYOND_DEG:
         return gait, ahead, False
     back = reversed_gait(gait)
     behind = calibrate(back)
+    lo, hi = behind.limits
     if (abs(wrap_deg(heading_deg - behind.travel(0.0))) < off
-            and behind.speed(0.0) >= BACK_AWAY_SPEED * ahead.speed(0.0)):
+            and behind.speed(0.0) >= BACK_AWAY_SPEED * ahead.speed(0.0) and lo < 0.0 < hi):
         return back, behind, True
     return gait, ahead, False
 

@@ -481,6 +481,7 @@ class Run:
                                            source=r.source, spins=False)
 
         gait, calibration, r.segment.reversed = away_gait(gait, heading, calibrated)
+        r.gait = gait  # the gait in effect (a dock resumes it)
         r.steering = Steering(gait, mapping, calibration, heading_deg=heading,
                               sides=lateral, base=pipeline.base_controller(gait, mapping,
                                                                            r.source),

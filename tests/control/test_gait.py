@@ -117,7 +117,8 @@ def test_a_reversed_gait_plays_the_same_waves_backwards_in_time():
                    "b": {"pitch": JointWave(0.5, 0.0, 0.4)}}, heading_role="a", heading_deg=30.0,
              ramp_s=0)
     back = gait.reversed_gait(g)
-    assert (back.period, back.heading_role, back.heading_deg) == (0.8, "a", 30.0)
+    assert (back.period, back.heading_role, back.heading_deg, back.ramp_s, back.rolls) == (
+        0.8, "a", 30.0, 0, False)
     mapping = {1: "a", 2: "b"}
     for t in (0.0, 0.13, 0.5, 1.37):
         ahead, behind = back.targets(t, mapping), g.targets(-t, mapping)

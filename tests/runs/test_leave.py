@@ -11,9 +11,9 @@ from conro_mj.runs.leave import BACK_AWAY_BEYOND_DEG, BACK_AWAY_SPEED, away_gait
 GAIT = Gait(0.5, {"a": {"yaw": JointWave(0.3, 0.0, 0.25)}}, "a")
 
 
-def _bench(travel_ahead, travel_behind, speed_behind):
+def _bench(travel_ahead, travel_behind, speed_behind, limits_behind=(-1.0, 1.0)):
     """A bench that calibrates the gait (0.1 m/s, travelling `travel_ahead` deg) and the gait
-    played backwards; it counts the runs."""
+    played backwards (upright over `limits_behind`); it counts the runs."""
     made = []
 
     def calibrate(g):
@@ -21,7 +21,8 @@ def _bench(travel_ahead, travel_behind, speed_behind):
         back = g == reversed_gait(GAIT)
         travel, speed = (travel_behind, speed_behind) if back else (travel_ahead, 0.1)
         n = len(COMMANDS)
-        return Calibration(COMMANDS, (0.0,) * n, (speed,) * n, (travel,) * n)
+        return Calibration(COMMANDS, (0.0,) * n, (speed,) * n, (travel,) * n,
+                           limits=limits_behind if back else (-1.0, 1.0))
 
     return calibrate, made
 
@@ -45,13 +46,15 @@ def test_a_way_behind_is_backed_away_when_the_gait_backwards_goes_nearer_and_fas
     assert len(made) == 2
 
 
-@pytest.mark.parametrize("travel_behind, speed_behind", [
-    (175.0, BACK_AWAY_SPEED * 0.1 - 1e-6),  # too slow
-    (-20.0, 0.1),  # goes further from the way than forwards does (170 deg off, not 150)
+@pytest.mark.parametrize("travel_behind, speed_behind, limits", [
+    (175.0, BACK_AWAY_SPEED * 0.1 - 1e-6, (-1.0, 1.0)),  # too slow
+    (-20.0, 0.1, (-1.0, 1.0)),  # goes further from the way than forwards (170 deg off)
+    (175.0, 0.1, (0.0, 0.0)),  # tipped on the bench at the straight command
+    (175.0, 0.1, (0.0, 1.0)),  # tipped turning right: it could not steer both ways
 ])
 def test_a_way_behind_is_walked_forwards_when_backwards_is_no_better(travel_behind,
-                                                                      speed_behind):
-    calibrate, _ = _bench(0.0, travel_behind, speed_behind)
+                                                                      speed_behind, limits):
+    calibrate, _ = _bench(0.0, travel_behind, speed_behind, limits)
     gait, _, backwards = away_gait(GAIT, 150.0, calibrate)
     assert gait == GAIT and not backwards
 
@@ -68,4 +71,5 @@ def test_the_way_away_from_a_leg_mirrors_with_the_leg():
         mapping = {m: r for m, r in entry.roles.items() if m != leg}
         ways[leg] = away_heading(config, entry.gait, mapping, {leg}, down)
     assert ways[3] == pytest.approx(-ways[9], abs=1e-9)
-    assert 90.0 < abs(ways[3]) < 180.0
+    # leg 3 is on port 2, the +y face: away is to -y (right) and back
+    assert -180.0 < ways[3] < -90.0
