@@ -81,6 +81,14 @@ def _after(run: reconfigure.Run, since: float, seconds: float):
             apart, carried if part else None, touched if part else None)
 
 
+def _left_behind(rows: list[dict]) -> tuple[int, int]:
+    """Of the rows with a dropped part measured: how many left it behind (the shape-change
+    issue's target: at least 0.3 m further, pushed under 0.02 m), and how many there are."""
+    measured = [r for r in rows if r.get("part_apart_m") is not None]
+    return sum(r["part_apart_m"] >= 0.3 and r["part_carried_m"] < 0.02
+               for r in measured), len(measured)
+
+
 def _touching(sim, part, robot) -> bool:
     """Whether a contact joins a module of `part` to one of `robot` now (measured, as the
     bench's figures are; no controller reads it)."""
@@ -178,12 +186,10 @@ def main(argv=None) -> int:
         if lat:
             print(f"latency median {statistics.median(lat):.3f} s, max {max(lat):.3f} s "
                   f"(two probe periods: {bound:.2f} s)")
-        apart = [r["part_apart_m"] for r in rs if r.get("part_apart_m") is not None]
-        if apart:
-            left = sum(a >= 0.3 and r["part_carried_m"] < 0.02 for a, r in zip(
-                apart, [r for r in rs if r.get("part_apart_m") is not None], strict=True))
+        left, measured = _left_behind(rs)
+        if measured:
             print(f"the dropped part left behind (>= 0.3 m further, pushed < 0.02 m): "
-                  f"{left} of {len(apart)}")
+                  f"{left} of {measured}")
     for seed in sorted({r["seed"] for r in variants}):
         rs = [r for r in variants if r["seed"] == seed]
         print(f"\nundock variants (held out), seed {seed}: the dropped part after 20 s")
@@ -194,10 +200,9 @@ def main(argv=None) -> int:
                   f"{_f(r.get('part_apart_m'), 3):>7} {_f(r.get('part_carried_m'), 3):>8} "
                   f"{_f(r.get('part_touched_s'), 2):>7} {str(r.get('reversed')):>6}  "
                   f"{r['reason'] or ''}")
-        measured = [r for r in rs if r.get("part_apart_m") is not None]
-        left = sum(r["part_apart_m"] >= 0.3 and r["part_carried_m"] < 0.02 for r in measured)
-        print(f"left behind (>= 0.3 m further, pushed < 0.02 m): {left} of {len(measured)}"
-              f" measured ({len(rs) - len(measured)} without a walk after the switch)")
+        left, measured = _left_behind(rs)
+        print(f"left behind (>= 0.3 m further, pushed < 0.02 m): {left} of {measured}"
+              f" measured ({len(rs) - measured} without a walk after the switch)")
     if stray:
         print("\n20 s of each catalog gait with the watch and no event: gait switches, and "
               "re-discoveries a change report started")
