@@ -264,8 +264,11 @@ def map_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], *, workers: int | 
                 results[pending.pop(ref)] = ray.get(ref)
                 bar.update(1)
     except KeyboardInterrupt:
-        for ref in pending:
-            ray.cancel(ref, force=True)
+        if info.address:  # a cluster's workers outlive this process: stop its tasks
+            for ref in pending:
+                ray.cancel(ref, force=True)
+        # A local instance's workers end with ray.shutdown; force-cancelling them first
+        # raced their replies ("Check failed ... not pending", exit 1) about 1 run in 12.
         raise
     finally:
         bar.close()
