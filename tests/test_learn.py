@@ -3,6 +3,7 @@ identified as; `conro-mj tune` on the command line."""
 
 import json
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -10,6 +11,8 @@ from conro_mj import cli
 from conro_mj.control import catalog as cat
 from conro_mj.robot import shapes
 from conro_mj.runs import pipeline
+
+TUNED_SNAKE6 = Path(__file__).resolve().parent / "data" / "snake6_tuned_gait.json"
 
 
 @pytest.fixture()
@@ -103,12 +106,17 @@ def test_tune_command_writes_the_catalog_file(catalog_dir, capsys):
 
 
 def test_tune_command_takes_an_objective(catalog_dir, capsys):
+    # snake6 with its former tuned gait, which drifts off its heading (the pitch wave of
+    # its catalog entry goes straight on, displacement and distance alike)
+    entry = json.loads((catalog_dir / "snake6.json").read_text())
+    entry["gait"] = json.loads(TUNED_SNAKE6.read_text())
+    (catalog_dir / "snake6.json").write_text(json.dumps(entry))
     code = cli.main(["tune", "snake6", "--evals", "1", "--seconds", "1", "--seeds", "1",
                      "--catalog", str(catalog_dir), "--objective", "displacement", "--json"])
     assert code == 0
     info = json.loads(capsys.readouterr().out)
     assert info["objective"] == "displacement"
-    # one start, no tipping or tilt in 1 s of snake6: the score is the displacement
+    # one start, no tipping or tilt in 1 s: the score is the displacement
     assert info["score"] == pytest.approx(info["displacements_m"][0], abs=1e-3)
     assert info["displacements_m"][0] > info["distances_m"][0]
     assert cli.main(["tune", "snake6", "--objective", "speed"]) == 2

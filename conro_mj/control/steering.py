@@ -33,7 +33,7 @@ from conro_mj.robot import module as mod
 from conro_mj.sense.observe import Observation
 
 __all__ = [
-    "COMMANDS", "GOAL_RADIUS_M", "IN_PLACE_RADIUS_M", "IN_PLACE_RATE_DPS", "SPINS",
+    "COMMANDS", "GOAL_RADIUS_M", "REFINE_MIN", "IN_PLACE_RADIUS_M", "IN_PLACE_RATE_DPS", "SPINS",
     "TURN_BIAS_DEG", "Calibration", "HeadingEstimate", "Steering", "calibrate", "wrap_deg",
 ]
 
@@ -62,6 +62,10 @@ def wrap_deg(a: float) -> float:
 
 
 COMMANDS = (-1.0, -0.5, 0.0, 0.5, 1.0)  # the turn commands a calibration measures
+# Where the gentlest of them tips the robot over, a calibration halves it until one stays
+# upright, down to REFINE_MIN: a short chain crawling a tall wave rolls over under a
+# 10 deg yaw bias, yet turns both ways, upright, under 5 deg (the synthesized snake6).
+REFINE_MIN = 0.125
 _GRID = np.linspace(-1.0, 1.0, 41)  # the commands the controller chooses among
 
 
@@ -368,7 +372,9 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool
     `run(steering)` drives a fresh copy of the robot with the steering controller for
     CALIBRATION_S and returns (times, start-frame centre-of-mass path (k, 2), the
     controller's trace, whether it tipped over). Commands +-1 on each modulation alone, then
-    COMMANDS on their mix (each weighted by how much it turned, signed so they add); the
+    COMMANDS on their mix (each weighted by how much it turned, signed so they add; where
+    the gentlest command of a side tipped the robot, halved until one did not, down to
+    REFINE_MIN); the
     turn rates come from the robot's own heading estimate, the speed and travel angle from
     the path; then (unless `spins` is False) each of SPINS where the robot has modules off
     its centre line. `base` makes the controller steered in each run (None: the gait, open
@@ -402,14 +408,20 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool
     g_side = 0.0 if not sides or gait.rolls else gain((0.0, 1.0))
     top = max(abs(g_yaw), abs(g_side), 1e-9)
     mix = (math.copysign(abs(g_yaw) / top, g_yaw), math.copysign(abs(g_side) / top, g_side))
-    rows = [one(u, mix) for u in COMMANDS]
-    rates, speeds, travel, tipped = zip(*rows, strict=True)
+    measured = {u: one(u, mix) for u in COMMANDS}
+    for sign in (-1.0, 1.0):  # a side whose gentlest command tipped: try gentler ones
+        u = sign * min(abs(c) for c in COMMANDS if c)
+        while measured[u][3] and abs(u) / 2 >= REFINE_MIN - 1e-12:
+            u /= 2
+            measured[u] = one(u, mix)
+    commands = tuple(sorted(measured))
+    rates, speeds, travel, tipped = zip(*(measured[u] for u in commands), strict=True)
     sided = bool(sides) and any(abs(y) >= SIDE_MIN_M for y in sides.values())
     spun = ([one(0.0, mix, spin) for spin in SPINS] if spins and sided and not gait.rolls
             else [(0.0, 0.0, 0.0, False)] * len(SPINS))
     s_rates, s_speeds, s_travel, s_tipped = zip(*spun, strict=True)
-    return Calibration(COMMANDS, rates, speeds, _unwrapped(travel), mix,
-                       _untipped(COMMANDS, tipped), s_rates, s_speeds, s_travel,
+    return Calibration(commands, rates, speeds, _unwrapped(travel), mix,
+                       _untipped(commands, tipped), s_rates, s_speeds, s_travel,
                        tuple(bool(t) for t in s_tipped))
 
 

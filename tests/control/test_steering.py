@@ -124,3 +124,36 @@ def test_a_spin_reverses_the_swing_of_one_side_and_stills_the_centre_line():
     np.testing.assert_allclose(walking.act(_observation(1.25))[:, 0], [0.2, 0.2, 0.25])
     with pytest.raises(ValueError, match="a spin is one of"):
         Steering(s.gait, s.mapping, None, turn=0.0, spin=0.5)
+
+
+def _bench(tips_beyond: float, side: float):
+    """A fake bench run for steering.calibrate: the robot turns 10 deg/s per unit of
+    command and tips over at commands of at least `tips_beyond` on the `side` (+1, -1)."""
+    def run(s: Steering):
+        t = np.linspace(0.0, 8.0, 401)
+        heading = 10.0 * s.fixed * t
+        a = np.radians(heading)
+        path = np.cumsum(0.002 * np.stack([np.cos(a), np.sin(a)], 1), axis=0)
+        trace = [(ti, hi) for ti, hi in zip(t, heading, strict=True)]
+        return t, path, trace, s.fixed * side >= tips_beyond - 1e-12
+    return run
+
+
+@pytest.mark.parametrize("tips_beyond,side,want", [
+    (0.5, 1.0, (-1.0, 0.25)),  # the gentlest left turn tips it: halved once
+    (0.25, -1.0, (-0.125, 1.0)),  # halved twice on the right
+    (0.1, 1.0, (-1.0, 0.0)),  # still tipping at REFINE_MIN: no left turn at all
+    (2.0, 1.0, (-1.0, 1.0)),  # never tips: the plain commands only
+])
+def test_a_calibration_tries_gentler_commands_where_the_gentlest_tipped_the_robot(
+        tips_beyond, side, want):
+    from conro_mj.control.steering import COMMANDS, REFINE_MIN, calibrate
+
+    gait = Gait(1.0, {"a": {"yaw": JointWave(0.1)}}, "a")
+    cal = calibrate(_bench(tips_beyond, side), gait, {1: "a"}, spins=False)
+    assert cal.limits == pytest.approx(want)
+    extra = sorted(set(cal.commands) - set(COMMANDS), key=abs)
+    assert all(abs(u) >= REFINE_MIN - 1e-12 for u in extra)
+    assert (extra == []) == (tips_beyond > 1.0)
+    assert cal.command_for(20.0) <= want[1] + 1e-9  # nothing beyond the limits is sent
+    assert cal.rate(0.25) == pytest.approx(2.5, abs=0.1)

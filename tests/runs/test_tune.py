@@ -1,8 +1,9 @@
 """CMA-ES tuning: the wave vector round trip, scores over perturbed starts, a seeded search
 that improves, and the same result with 1 and 2 workers."""
 
-import copy
 import dataclasses
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -51,11 +52,15 @@ def test_the_displacement_objective_scores_any_direction_and_still_penalises_tip
         tune.run_score(sideways, "speed")
 
 
+TUNED_SNAKE6 = Path(__file__).resolve().parents[1] / "data" / "snake6_tuned_gait.json"
+
+
 def weak_snake_target():
-    """snake6 with its gait's amplitudes halved: room to improve."""
+    """snake6 with the amplitudes of its former (CMA-ES tuned, until 2026-12-24) catalog gait
+    halved: room to improve. (Its catalog gait is now the synthesized pitch wave.)"""
     spec = cat.find(CATALOG, "snake6")
     target = tune.target_for(spec.assembly, CATALOG, "snake6")
-    weak = copy.deepcopy(target.gait)
+    weak = json.loads(TUNED_SNAKE6.read_text())
     for joints in weak["roles"].values():
         for w in joints.values():
             w["amplitude_deg"] = round(w["amplitude_deg"] / 2, 3)
