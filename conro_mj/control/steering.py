@@ -33,7 +33,7 @@ from conro_mj.robot import module as mod
 from conro_mj.sense.observe import Observation
 
 __all__ = [
-    "COMMANDS", "GOAL_RADIUS_M", "REFINE_MIN", "IN_PLACE_RADIUS_M", "IN_PLACE_RATE_DPS", "SPINS",
+    "COMMANDS", "GOAL_RADIUS_M", "IN_PLACE_RADIUS_M", "IN_PLACE_RATE_DPS", "REFINE_MIN", "SPINS",
     "TURN_BIAS_DEG", "Calibration", "HeadingEstimate", "Steering", "calibrate", "wrap_deg",
 ]
 
@@ -374,11 +374,10 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool
     controller's trace, whether it tipped over). Commands +-1 on each modulation alone, then
     COMMANDS on their mix (each weighted by how much it turned, signed so they add; where
     the gentlest command of a side tipped the robot, halved until one did not, down to
-    REFINE_MIN); the
-    turn rates come from the robot's own heading estimate, the speed and travel angle from
-    the path; then (unless `spins` is False) each of SPINS where the robot has modules off
-    its centre line. `base` makes the controller steered in each run (None: the gait, open
-    loop)."""
+    REFINE_MIN); the turn rates come from the robot's own heading estimate, the speed and
+    travel angle from the path; then (unless `spins` is False) each of SPINS where the robot
+    has modules off its centre line. `base` makes the controller steered in each run (None:
+    the gait, open loop)."""
     skip = gait.ramp_s + gait.period
 
     def one(u: float, mix: tuple[float, float], spin: float | None = None):
