@@ -28,7 +28,7 @@ from conro_mj.robot import module as mod
 
 __all__ = [
     "DockParams", "DockResult", "Joint", "Reading", "angle_reader", "curl_targets", "dock",
-    "ir_reader", "standing_curl_stages",
+    "ir_reader", "lift_torques", "standing_curl_stages", "standing_rectangle",
 ]
 
 Reading = tuple[float, float | None]  # (M hears T, T hears M or None before a link)
@@ -288,19 +288,55 @@ def curl_targets(chain: list[int], standoff_deg: float = mod.CURL_STANDOFF_DEG, 
     return out
 
 
-def standing_curl_stages(chain: list[int], corner_deg: float = mod.STAND_CORNER_DEG
-                         ) -> list[tuple[float, dict[int, dict[str, float]]]]:
-    """Open-loop stages that curl a belly-down 6-snake into a ring standing like a wheel:
-    a 2L x L rectangle (the two middle modules on the floor, one upright each side, the head
-    and the tail across the top, meeting in the middle). Each stage: (ramp seconds, pitch
-    targets of the modules it moves). First the ends bend up (each lifts one module), then
-    the two corners by the floor lift a two-module hook each: the heaviest lift, 2 * 0.115 kg
-    at a 0.79 L lever (0.19 N*m), fits the 0.22 N*m servos where a hexagon's three-module
-    half (0.4 N*m measured) does not. `chain` runs tail to head; pitch joint k bends the
-    junction of modules k and k + 1."""
-    if len(chain) != 6:
-        raise ValueError(f"the standing curl is made for 6 modules, got {len(chain)}")
+def lift_torques(upright: int, top: int) -> tuple[float, float]:
+    """Static estimates (N*m) of a standing curl's two lifts on one side: the top corner
+    raising `top` modules lying straight from the floor to the vertical, then the bottom
+    corner raising `upright` modules with those `top` ones standing at their far end. Each
+    lifted part taken horizontal, as the lift starts (the worst moment), modules as point
+    masses at their centres, LENGTH apart."""
+    w = mod.MASS * 9.81 * mod.LENGTH
+    return w * top * top / 2, w * (upright * upright / 2 + top * upright)
+
+
+def standing_rectangle(n: int, torque: float = mod.SERVO_TORQUE
+                       ) -> tuple[int, int, int, int] | None:
+    """The standing rectangle a belly-down n-chain can curl into in pitch with every lift
+    within `torque` (lift_torques): (bottom, upright, tail_top, head_top) module counts,
+    the tail and head meeting face to face in the middle of the top side, which is as long
+    as the bottom; of those that fit, the one whose heaviest lift is lightest. None when no
+    rectangle fits (n odd, too short, or every lift too heavy for the servos)."""
+    best = None
+    for bottom in range(2, n // 2):
+        upright = n // 2 - bottom
+        if 2 * (bottom + upright) != n:
+            continue
+        for tail_top in range(1, bottom):
+            head_top = bottom - tail_top
+            peak = max(max(lift_torques(upright, k)) for k in (tail_top, head_top))
+            if peak <= torque and (best is None or peak < best[0]):
+                best = (peak, (bottom, upright, tail_top, head_top))
+    return None if best is None else best[1]
+
+
+def standing_curl_stages(chain: list[int], corner_deg: float = mod.STAND_CORNER_DEG,
+                         torque: float = mod.SERVO_TORQUE
+                         ) -> list[tuple[float, dict[int, dict[str, float]]]] | None:
+    """Open-loop stages that curl a belly-down snake into a ring standing like a wheel, the
+    standing_rectangle its servos can lift (with 0.22 N*m only six modules' 2L x L: the two
+    middle modules on the floor, one upright each side, the head and the tail across the
+    top); None when none fits. Each stage: (ramp seconds, pitch targets of the modules it
+    moves). First the top corners bend, each lifting its top part (0.06 N*m for one
+    module), then the two corners by the floor, each lifting an upright with its top part
+    (0.18 N*m for one and one: the heaviest lift, where a hexagon's three-module half
+    needs 0.4 N*m, measured). `chain` runs tail to head; pitch joint k bends the junction
+    of modules k and k + 1."""
+    shape = standing_rectangle(len(chain), torque)
+    if shape is None:
+        return None
+    bottom, upright, tail_top, _ = shape
     c = -math.radians(corner_deg)
-    ends = {chain[0]: c, chain[4]: c}
-    floor = {chain[1]: c, chain[3]: c}
+    tail_foot = tail_top + upright - 1  # the junction's index along the chain
+    head_foot = tail_foot + bottom
+    ends = {chain[tail_top - 1]: c, chain[head_foot + upright]: c}
+    floor = {chain[tail_foot]: c, chain[head_foot]: c}
     return [(mod.STAND_ENDS_S, ends), (mod.STAND_LIFT_S, floor)]

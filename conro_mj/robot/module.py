@@ -309,10 +309,12 @@ DOCK_AIM_HOLD_S = 0.4
 # joint: 8 deg on three yaws puts the head ~95 mm and ~38 deg off the tail's face, outside
 # the receiver's cone, so the approach starts with the scan. ASSUMPTION, a choice.
 CURL_STANDOFF_DEG = 8.0
-# The standing curl (docking.standing_curl_stages): a 6-snake bends four pitch joints by
-# 90 deg into a standing 2L x L rectangle, ends first (STAND_ENDS_S ramp), then the two
-# corners by the floor (STAND_LIFT_S ramp: slow, the lift is near the servo's torque).
-# ASSUMPTION, found in simulation (a hexagon curl needs 0.4 N*m, measured).
+# The standing curl (docking.standing_curl_stages): a snake bends four pitch joints by
+# 90 deg into a standing rectangle whose lifts its servos can make (docking.lift_torques
+# against SERVO_TORQUE: with 0.22 N*m only a 6-snake's 2L x L), the top corners first
+# (STAND_ENDS_S ramp), then the two corners by the floor (STAND_LIFT_S ramp: slow, the lift
+# is near the servo's torque). ASSUMPTION, found in simulation (a hexagon curl needs
+# 0.4 N*m, measured).
 STAND_CORNER_DEG = 90.0
 STAND_ENDS_S = 1.0
 STAND_LIFT_S = 3.0

@@ -529,10 +529,11 @@ class GuidedDock:
     """A dock event: module M brings its active face to port p of module T, guided by IR.
 
     Which modules bend comes from what the host discovered (the chain from T to M in the
-    known configuration), never from the plan. A 6-module chain curls in pitch into a
-    standing 2L x L rectangle (docking.standing_curl_stages: it stands, the flat curl cannot
-    with 0.22 N*m servos) and the approach moves the pitch joints of M and the two modules
-    behind it; any other chain of 3 or more curls flat (docking.curl_targets), is aimed by
+    known configuration), never from the plan. A chain whose servos can lift it into a
+    standing rectangle curls in pitch (docking.standing_curl_stages: it stands, a flat ring
+    cannot; with 0.22 N*m servos only a 6-chain's 2L x L fits) and the approach moves the
+    pitch joints of M and the two modules behind it; any other chain of 3 or more curls flat
+    (docking.curl_targets), is aimed by
     the known configuration's kinematics on the angles its modules report (control/aim.py,
     every yaw of the chain), and the approach moves the three yaws nearest M; anything else
     approaches with M's neighbours' yaws only. Beyond the aim, the controller reads IR
@@ -604,8 +605,9 @@ class GuidedDock:
         limit = self.world.scenario.dock_timeout_s
         params = docking.DockParams(timeout_s=limit)
         aim = None
-        if len(chain) == 6:
-            for seconds, pitch in docking.standing_curl_stages(chain):
+        standing = docking.standing_curl_stages(chain) if len(chain) > 2 else None
+        if standing:
+            for seconds, pitch in standing:
                 self._ramp(seconds, {m: {"yaw": 0.0, "pitch": v} for m, v in pitch.items()}
                            | {m: {"yaw": 0.0} for m in chain if m not in pitch})
             joints = [(m, "pitch") for m in chain[::-1][:3]]

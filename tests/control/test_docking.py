@@ -230,3 +230,30 @@ def test_a_signal_heard_once_and_lost_for_good_ends_at_the_time_out():
     assert not worker.is_alive(), "the controller hangs without advancing the clock"
     assert not out["r"].ok and "not reached" in out["r"].reason
     assert 1.0 <= out["r"].time_s <= 1.0 + 2.0  # the time-out, and the probes under way
+
+
+def test_the_standing_rectangle_is_the_one_the_servos_can_lift():
+    """Chosen by the lifts' static torques against the servos', not by the chain's length:
+    with 0.22 N*m only six modules' 2L x L fits (0.18 N*m, its corner lifting an upright
+    and a top module); eight need about 0.3, a hexagon's half 0.4 (measured)."""
+    w = mod.MASS * 9.81 * mod.LENGTH
+    assert docking.lift_torques(1, 1) == pytest.approx((0.5 * w, 1.5 * w))
+    assert docking.lift_torques(1, 2) == pytest.approx((2.0 * w, 2.5 * w))
+    assert docking.standing_rectangle(6) == (2, 1, 1, 1)
+    assert max(docking.lift_torques(1, 1)) < mod.SERVO_TORQUE
+    fits = {n: docking.standing_rectangle(n) for n in range(3, 13)}
+    assert [n for n, r in fits.items() if r] == [6]
+    assert docking.standing_rectangle(8, torque=2.5 * w + 1e-9) == (3, 1, 1, 2)
+    assert docking.standing_rectangle(8, torque=2.5 * w - 1e-9) is None
+    assert docking.standing_curl_stages(list(range(1, 9))) is None
+
+
+def test_the_standing_curl_bends_the_four_corners_of_its_rectangle():
+    six = list(range(11, 17))  # tail to head
+    (_, ends), (_, floor) = docking.standing_curl_stages(six)
+    assert set(ends) == {11, 15} and set(floor) == {12, 14}  # the 2L x L: 12, 15 upright
+    eight = list(range(1, 9))
+    (_, ends), (_, floor) = docking.standing_curl_stages(eight, torque=0.5)
+    # (3, 1, 1, 2): the tail on top, 2 upright, 3-5 on the floor, 6 upright, 7-8 on top
+    assert set(ends) == {1, 6} and set(floor) == {2, 5}
+    assert all(v == pytest.approx(-math.pi / 2) for v in {**ends, **floor}.values())
