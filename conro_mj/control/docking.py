@@ -302,8 +302,8 @@ def standing_rectangle(n: int, torque: float = mod.SERVO_TORQUE
                        ) -> tuple[int, int, int, int] | None:
     """The standing rectangle a belly-down n-chain can curl into in pitch with every lift
     within `torque` (lift_torques): (bottom, upright, tail_top, head_top) module counts,
-    the tail and head meeting face to face in the middle of the top side, which is as long
-    as the bottom; of those that fit, the one whose heaviest lift is lightest. None when no
+    the tail and the head meeting face to face on the top side, which is as long as the
+    bottom; of those that fit, the one whose heaviest lift is lightest. None when no
     rectangle fits (n odd, too short, or every lift too heavy for the servos)."""
     best = None
     for bottom in range(2, n // 2):
