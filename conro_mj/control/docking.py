@@ -294,7 +294,7 @@ def lift_torques(upright: int, top: int) -> tuple[float, float]:
     corner raising `upright` modules with those `top` ones standing at their far end. Each
     lifted part taken horizontal, as the lift starts (the worst moment), modules as point
     masses at their centres, LENGTH apart."""
-    w = mod.MASS * 9.81 * mod.LENGTH
+    w = mod.MASS * -mod.GRAVITY[2] * mod.LENGTH
     return w * top * top / 2, w * (upright * upright / 2 + top * upright)
 
 

@@ -533,11 +533,10 @@ class GuidedDock:
     standing rectangle curls in pitch (docking.standing_curl_stages: it stands, a flat ring
     cannot; with 0.22 N*m servos only a 6-chain's 2L x L fits) and the approach moves the
     pitch joints of M and the two modules behind it; any other chain of 3 or more curls flat
-    (docking.curl_targets), is aimed by
-    the known configuration's kinematics on the angles its modules report (control/aim.py,
-    every yaw of the chain), and the approach moves the three yaws nearest M; anything else
-    approaches with M's neighbours' yaws only. Beyond the aim, the controller reads IR
-    strengths only."""
+    (docking.curl_targets), is aimed by the known configuration's kinematics on the angles
+    its modules report (control/aim.py, every yaw of the chain), and the approach moves the
+    three yaws nearest M; anything else approaches with M's neighbours' yaws only. Beyond
+    the aim, the controller reads IR strengths only."""
 
     def __init__(self, run: Run, e: Event):
         self.world, self.event = run, e

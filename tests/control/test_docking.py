@@ -236,7 +236,7 @@ def test_the_standing_rectangle_is_the_one_the_servos_can_lift():
     """Chosen by the lifts' static torques against the servos', not by the chain's length:
     with 0.22 N*m only six modules' 2L x L fits (0.18 N*m, its corner lifting an upright
     and a top module); eight need about 0.3, a hexagon's half 0.4 (measured)."""
-    w = mod.MASS * 9.81 * mod.LENGTH
+    w = mod.MASS * -mod.GRAVITY[2] * mod.LENGTH
     assert docking.lift_torques(1, 1) == pytest.approx((0.5 * w, 1.5 * w))
     assert docking.lift_torques(1, 2) == pytest.approx((2.0 * w, 2.5 * w))
     assert docking.standing_rectangle(6) == (2, 1, 1, 1)
