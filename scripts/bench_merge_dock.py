@@ -35,7 +35,7 @@ from scipy.optimize import least_squares  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from conro_mj.control import docking  # noqa: E402
-from conro_mj.control.aim import ANGLE_WEIGHT_M  # noqa: E402
+from conro_mj.control.aim import ANGLE_WEIGHT_M, STAY_WEIGHT_M  # noqa: E402
 from conro_mj.physics import latches  # noqa: E402
 from conro_mj.robot import geometry, shapes  # noqa: E402
 from conro_mj.robot import module as mod  # noqa: E402
@@ -78,11 +78,10 @@ class Head:
                 a[m] = (float(v), a[m][1])
             rel = np.linalg.inv(want) @ self.face(a)
             turn = Rotation.from_matrix(rel[:3, :3]).as_rotvec()
-            return np.concatenate([rel[:3, 3], ANGLE_WEIGHT_M * turn, 1e-3 * (x - x0)])
+            return np.concatenate([rel[:3, 3], ANGLE_WEIGHT_M * turn, STAY_WEIGHT_M * (x - x0)])
 
-        half = math.pi / 2
-        fit = least_squares(residual, np.clip(x0, -half, half), bounds=(-half, half),
-                            x_scale=0.1)
+        lo, hi = np.radians(mod.YAW_RANGE_DEG)
+        fit = least_squares(residual, np.clip(x0, lo, hi), bounds=(lo, hi), x_scale=0.1)
         return {j: float(v) for j, v in zip(self.arm, fit.x, strict=True)}
 
 

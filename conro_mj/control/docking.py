@@ -305,11 +305,11 @@ def standing_rectangle(n: int, torque: float = mod.SERVO_TORQUE
     the tail and the head meeting face to face on the top side, which is as long as the
     bottom; of those that fit, the one whose heaviest lift is lightest. None when no
     rectangle fits (n odd, too short, or every lift too heavy for the servos)."""
+    if n % 2:
+        return None
     best = None
     for bottom in range(2, n // 2):
         upright = n // 2 - bottom
-        if 2 * (bottom + upright) != n:
-            continue
         for tail_top in range(1, bottom):
             head_top = bottom - tail_top
             peak = max(max(lift_torques(upright, k)) for k in (tail_top, head_top))

@@ -604,7 +604,7 @@ class GuidedDock:
         limit = self.world.scenario.dock_timeout_s
         params = docking.DockParams(timeout_s=limit)
         aim = None
-        standing = docking.standing_curl_stages(chain) if len(chain) > 2 else None
+        standing = docking.standing_curl_stages(chain)  # None for a chain too short
         if standing:
             for seconds, pitch in standing:
                 self._ramp(seconds, {m: {"yaw": 0.0, "pitch": v} for m, v in pitch.items()}
