@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from conro_mj.control.rolling import RingRoller
+from conro_mj.control.rolling import AMPLITUDE_DEG, PHASE_DEG, RingRoller
 from conro_mj.robot import module as mod
 from conro_mj.robot import shapes
 from conro_mj.runs import pipeline
@@ -15,7 +15,7 @@ def test_a_synthesized_ring_of_seven_rolls_forward_by_feedback():
     run = pipeline.walk(shapes.loop(7), seconds=10.0, seed=1)
     assert run.gait_source == "synthesized" and run.gait.rolls
     diameters = run.walk.distance_m / (7 * mod.LENGTH / math.pi)
-    assert diameters > 5.0 and not run.walk.tipped  # measured 11.5 in 10 s (mujoco 4.2.0)
+    assert diameters > 5.0 and not run.walk.tipped  # measured 42.0 in 10 s (mujoco 4.2.0)
     assert run.walk.validity.physical
 
 
@@ -49,5 +49,6 @@ def test_each_module_bends_by_its_own_attitude_only():
     r.start(Obs)
     out = r.act(Obs)
     # forward is y x up = +x; alpha = the angle of x from forward towards up
-    want = -2 * math.pi / 6 + math.radians(40) * np.sin(2 * angles + math.radians(45))
+    want = -2 * math.pi / 6 + math.radians(AMPLITUDE_DEG) * np.sin(
+        2 * angles + math.radians(PHASE_DEG))
     assert out[:, 1] == pytest.approx(want) and not out[:, 0].any()
