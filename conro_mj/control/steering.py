@@ -39,6 +39,9 @@ __all__ = [
 
 # Control choices, not physical numbers (chosen on the quadruped and snake8 at friction 0.3):
 TURN_BIAS_DEG = {False: 20.0, True: 3.0}  # the yaw bias of a full turn command: walker, ring
+# s for a turn command to swing from straight to full: a rolling ring leans into its turn
+# and falls over when the lean is reversed at once (a walker's commands change at once)
+COMMAND_SLEW_S = {False: 0.0, True: 2.0}
 SIDE_GAIN = 0.5  # a full turn command scales one side's swing by 1 + this, the other's 1 - it
 SIDE_MIN_M = 0.02  # modules closer than this to the centre line belong to neither side
 HEADING_TAU_S = 2.0  # s to correct a heading error (proportional part)
@@ -79,7 +82,9 @@ class Calibration:
     `mix` weighs the yaw bias and the side swing in a command; `limits` are the commands
     ever sent: the widest range about 0 none of whose bench runs tipped the robot over.
     The `spin_*` figures are the same three of each of SPINS (zeros: not measured, a gait
-    without sides), `spin_tipped` whether its run tipped."""
+    without sides), `spin_tipped` whether its run tipped. `roll_scale` is a rolling ring's
+    effective radius over the round ring's (n x LENGTH / 2 pi): the path it rolled going
+    straight over the path its wheel odometry counted (1: not a ring)."""
 
     commands: tuple[float, ...]
     rates_dps: tuple[float, ...]
@@ -91,6 +96,7 @@ class Calibration:
     spin_speeds_mps: tuple[float, float] = (0.0, 0.0)
     spin_travel_deg: tuple[float, float] = (0.0, 0.0)
     spin_tipped: tuple[bool, bool] = (False, False)
+    roll_scale: float = 1.0
 
     def rate(self, u):
         return np.interp(u, self.commands, self.rates_dps)
@@ -152,7 +158,7 @@ class Calibration:
                 "spin_rates_dps": [round(x, 3) for x in self.spin_rates_dps],
                 "spin_speeds_mps": [round(x, 4) for x in self.spin_speeds_mps],
                 "spin_travel_deg": [round(x, 2) for x in self.spin_travel_deg],
-                "spin_tipped": list(self.spin_tipped)}
+                "spin_tipped": list(self.spin_tipped), "roll_scale": round(self.roll_scale, 4)}
 
 
 class HeadingEstimate:
@@ -270,10 +276,16 @@ class Steering:
         self._t, self._obs = obs.t, obs
         self.estimate = self._heading.update(obs)
         ramp = min(1.0, obs.t / self.gait.ramp_s) if self.gait.ramp_s > 0 else 1.0
+        if self.fixed is None or self.gait.rolls:  # a ring's odometry needs no calibration
+            self._dead_reckon(ramp)
         if self.fixed is not None:
             self.u = self.fixed
         else:
-            self.u = self._command(ramp)
+            u, slew = self._command(ramp), COMMAND_SLEW_S[self.gait.rolls]
+            if slew > 0:
+                step = self.dt / slew
+                u = min(self.u + step, max(self.u - step, u))
+            self.u = u
         self._recent.append(self.u)
         base_ramp, offset, swing = self._open.parts(obs)  # the base's own ramp (a ring's: 1)
         if self.spinning is not None:  # one side's feet sweep forwards: a turn in place
@@ -289,18 +301,24 @@ class Steering:
         self.trace.append((obs.t, self.travel_deg(), *self.position))
         return targets
 
-    def _command(self, ramp: float) -> float:
-        cal, dt = self.cal, self.dt
-        theta = self.travel_deg()
+    def _dead_reckon(self, ramp: float) -> None:
+        """Advance the position estimate by one control period along the travel direction."""
+        cal = self.cal
         if self.gait.rolls:  # a wheel's odometry: how fast the ring turns over, times its
-            # radius; rolling along y x up turns it about +y (no slip at the floor)
-            speed = float(np.mean(self._obs.gyro[:, 1])) * self._radius
+            # radius (its effective one as the bench measured it); rolling along y x up
+            # turns it about +y (no slip at the floor)
+            scale = 1.0 if cal is None else cal.roll_scale
+            speed = float(np.mean(self._obs.gyro[:, 1])) * self._radius * scale
         elif self.spinning is not None:  # the spin's own drift, as the bench measured it
             speed = cal.spin_figure(self.spinning, cal.spin_speeds_mps)
         else:
             speed = cal.speed(self._u_mean())
-        self.position += ramp * speed * dt * np.array([math.cos(math.radians(theta)),
-                                                       math.sin(math.radians(theta))])
+        theta = math.radians(self.travel_deg())
+        self.position += ramp * speed * self.dt * np.array([math.cos(theta), math.sin(theta)])
+
+    def _command(self, ramp: float) -> float:
+        cal, dt = self.cal, self.dt
+        theta = self.travel_deg()
         want = self.heading_deg
         turn = None  # the way to turn to the goal (degrees, + counter-clockwise)
         if self.goal is not None:
@@ -379,6 +397,7 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool
     has modules off its centre line. `base` makes the controller steered in each run (None:
     the gait, open loop)."""
     skip = gait.ramp_s + gait.period
+    odometry, rolled = {}, {}  # a ring's path as its odometry counted it and as it rolled
 
     def one(u: float, mix: tuple[float, float], spin: float | None = None):
         s = Steering(gait, mapping, None, turn=u, sides=sides, mix=mix,
@@ -393,7 +412,13 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool
         seg = np.diff(p, axis=0)
         run_s = t[-1] - t[0] if len(t) > 1 else 0.0
         speed = float(np.hypot(seg[:, 0], seg[:, 1]).sum()) / run_s if run_s > 0 else 0.0
-        heading_at = np.interp(t[1:], tr[:, 0], tr[:, 1])
+        if gait.rolls:  # the path its wheel odometry counted (the trace's x, y)
+            counted = np.diff(np.stack([np.interp(t, tr[:, 0], tr[:, k]) for k in (2, 3)], 1),
+                              axis=0)
+            odometry[u, mix] = float(np.hypot(counted[:, 0], counted[:, 1]).sum())
+            rolled[u, mix] = float(np.hypot(seg[:, 0], seg[:, 1]).sum())
+        # a chord of an arc runs along the heading halfway along it
+        heading_at = np.interp((t[1:] + t[:-1]) / 2, tr[:, 0], tr[:, 1])
         travel = np.radians(np.degrees(np.arctan2(seg[:, 1], seg[:, 0])) - heading_at)
         weight = np.hypot(seg[:, 0], seg[:, 1])
         offset = math.degrees(math.atan2(float(np.sum(weight * np.sin(travel))),
@@ -419,9 +444,12 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool
     spun = ([one(0.0, mix, spin) for spin in SPINS] if spins and sided and not gait.rolls
             else [(0.0, 0.0, 0.0, False)] * len(SPINS))
     s_rates, s_speeds, s_travel, s_tipped = zip(*spun, strict=True)
+    straight = (0.0, mix)
+    scale = (rolled[straight] / odometry[straight]
+             if gait.rolls and odometry[straight] > 0 and not measured[0.0][3] else 1.0)
     return Calibration(commands, rates, speeds, _unwrapped(travel), mix,
                        _untipped(commands, tipped), s_rates, s_speeds, s_travel,
-                       tuple(bool(t) for t in s_tipped))
+                       tuple(bool(t) for t in s_tipped), scale)
 
 
 def _untipped(commands, tipped) -> tuple[float, float]:

@@ -157,3 +157,60 @@ def test_a_calibration_tries_gentler_commands_where_the_gentlest_tipped_the_robo
     assert (extra == []) == (tips_beyond > 1.0)
     assert cal.command_for(20.0) <= want[1] + 1e-9  # nothing beyond the limits is sent
     assert cal.rate(0.25) == pytest.approx(2.5, abs=0.1)
+
+
+def _arc_bench(turn_dps: float, odometry: float = 1.0):
+    """A fake bench run: the robot walks 0.1 m/s exactly along its heading, which turns
+    `turn_dps` per unit of command; its trace's x, y (a ring's wheel odometry) count
+    `odometry` times the path."""
+    def run(s: Steering):
+        t = np.linspace(0.0, 8.0, 401)
+        heading = turn_dps * s.fixed * t
+        a = np.radians(heading)
+        path = np.cumsum(0.002 * np.stack([np.cos(a), np.sin(a)], 1), axis=0)
+        trace = [(ti, hi, odometry * x, odometry * y)
+                 for ti, hi, (x, y) in zip(t, heading, path, strict=True)]
+        return t, path, trace, False
+    return run
+
+
+def test_a_walk_along_its_heading_has_no_travel_offset_however_fast_it_turns():
+    """The travel angle is the chord's against the heading halfway along it: measured at the
+    chord's end it would read half a cycle's turn (here -10 deg at full command)."""
+    from conro_mj.control.steering import calibrate
+
+    gait = Gait(1.0, {"a": {"yaw": JointWave(0.1)}}, "a")
+    cal = calibrate(_arc_bench(20.0), gait, {1: "a"}, spins=False)
+    assert cal.rate(1.0) == pytest.approx(20.0, abs=0.1)
+    assert cal.travel_deg == pytest.approx((0.0,) * 5, abs=0.5)  # the path leads by 0.2
+    assert cal.roll_scale == 1.0  # not a ring
+
+
+def test_a_ring_calibrates_its_wheel_odometry_against_the_path_it_rolled():
+    from conro_mj.control.steering import calibrate
+
+    ring = Gait(1.0, {"a": {"pitch": JointWave(0.1)}}, "a", rolls=True)
+    for counted in (0.8, 1.25):
+        cal = calibrate(_arc_bench(5.0, odometry=counted), ring, {1: "a"}, spins=False)
+        assert cal.roll_scale == pytest.approx(1.0 / counted, rel=1e-3)
+
+
+def test_a_rings_turn_command_swings_at_most_at_the_slew_rate_a_walkers_at_once():
+    from conro_mj.control.steering import COMMAND_SLEW_S
+
+    cal = Calibration((-1.0, -0.5, 0.0, 0.5, 1.0), (-10.0, -5.0, 0.0, 5.0, 10.0), (0.1,) * 5,
+                      (0.0,) * 5)
+    for rolls in (True, False):
+        gait = Gait(1.0, {"a": {"pitch": JointWave(0.1)}}, "a", rolls=rolls)
+        s = Steering(gait, {1: "a", 2: "a", 3: "a"}, cal, heading_deg=90.0)  # far left
+        s.start(_observation(0.0))
+        commands = []
+        for k in range(1, 200):
+            s.act(_observation(0.02 * k))
+            commands.append(s.u)
+        steps = np.abs(np.diff([0.0, *commands]))
+        if rolls:
+            assert steps.max() <= 0.02 / COMMAND_SLEW_S[True] + 1e-12
+            assert commands[0] < 0.05 and max(commands) == pytest.approx(1.0)
+        else:
+            assert commands[0] == pytest.approx(1.0)  # at once
