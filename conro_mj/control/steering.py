@@ -24,6 +24,7 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
@@ -70,6 +71,7 @@ COMMANDS = (-1.0, -0.5, 0.0, 0.5, 1.0)  # the turn commands a calibration measur
 # 10 deg yaw bias, yet turns both ways, upright, under 5 deg (the synthesized snake6).
 REFINE_MIN = 0.125
 _GRID = np.linspace(-1.0, 1.0, 41)  # the commands the controller chooses among
+STRAIGHT_CLOSE = 0.1  # a measured command this near the straight one stands in for it
 
 
 @dataclass(frozen=True)
@@ -438,6 +440,8 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool
         while measured[u][3] and abs(u) / 2 >= REFINE_MIN - 1e-12:
             u /= 2
             measured[u] = one(u, mix)
+    for u in _straight_commands(measured):  # where it walks straight, measured, not guessed
+        measured[u] = one(u, mix)
     commands = tuple(sorted(measured))
     rates, speeds, travel, tipped = zip(*(measured[u] for u in commands), strict=True)
     sided = bool(sides) and any(abs(y) >= SIDE_MIN_M for y in sides.values())
@@ -450,6 +454,25 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool
     return Calibration(commands, rates, speeds, _unwrapped(travel), mix,
                        _untipped(commands, tipped), s_rates, s_speeds, s_travel,
                        tuple(bool(t) for t in s_tipped), scale)
+
+
+def _straight_commands(measured: dict) -> list[float]:
+    """Commands, interpolated, at which the heading rate crosses zero between two measured
+    neighbours that stayed upright (command -> (rate, ..., tipped)), unless one of them is
+    within STRAIGHT_CLOSE of it: the calibration measures there too, since a gait whose
+    zero command turns walks straight at another whose travel angle and speed a straight
+    line between its neighbours can miss by many degrees (the hexapod's: 17 between -1
+    and -0.5)."""
+    us = sorted(measured)
+    out = []
+    for a, b in pairwise(us):
+        (ra, *_, ta), (rb, *_, tb) = measured[a], measured[b]
+        if ta or tb or ra * rb > 0 or ra == rb:
+            continue
+        u = a + (b - a) * ra / (ra - rb)
+        if min(abs(u - a), abs(u - b)) > STRAIGHT_CLOSE:
+            out.append(round(u, 4))
+    return out
 
 
 def _untipped(commands, tipped) -> tuple[float, float]:

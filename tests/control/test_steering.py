@@ -214,3 +214,22 @@ def test_a_rings_turn_command_swings_at_most_at_the_slew_rate_a_walkers_at_once(
             assert commands[0] < 0.05 and max(commands) == pytest.approx(1.0)
         else:
             assert commands[0] == pytest.approx(1.0)  # at once
+
+
+def test_a_calibration_measures_where_a_gait_that_turns_at_zero_walks_straight():
+    """Heading rate 10 (u + 0.7) deg/s, travel angle 30 |u + 0.7| deg: straight at u = -0.7,
+    where it walks along its heading, which a line between -1 and -0.5 would put at 7.8."""
+    from conro_mj.control.steering import COMMANDS, calibrate
+
+    def run(s: Steering):
+        t = np.linspace(0.0, 8.0, 401)
+        heading = 10.0 * (s.fixed + 0.7) * t
+        a = np.radians(heading + 30.0 * abs(s.fixed + 0.7))
+        path = np.cumsum(0.002 * np.stack([np.cos(a), np.sin(a)], 1), axis=0)
+        return t, path, [(ti, hi) for ti, hi in zip(t, heading, strict=True)], False
+
+    gait = Gait(1.0, {"a": {"yaw": JointWave(0.1)}}, "a")
+    cal = calibrate(run, gait, {1: "a"}, spins=False)
+    assert sorted(set(cal.commands) - set(COMMANDS)) == [pytest.approx(-0.7)]
+    assert cal.command_for(0.0) == pytest.approx(-0.7)
+    assert cal.travel(-0.7) == pytest.approx(0.0, abs=0.5)
