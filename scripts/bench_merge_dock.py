@@ -63,9 +63,7 @@ class Head:
     def face(self, angles=None) -> np.ndarray:
         angles = self.angles() if angles is None else angles
         poses, _ = geometry.module_poses(self.config, angles, root=self.base)
-        return poses[N] @ geometry.segment_pose(
-            geometry.SEGMENT_OF_PORT[mod.ACTIVE_PORT], *angles[N]) @ geometry.face_pose(
-            mod.ACTIVE_PORT)
+        return geometry.port_face_pose(poses[N], mod.ACTIVE_PORT, *angles[N])
 
     def solve(self, want: np.ndarray) -> dict:
         """Yaw targets that bring the face to `want` (or as near as the joints reach)."""

@@ -140,8 +140,8 @@ def _gaps(chain: Configuration, angles: Angles, active: int, target: int, port: 
           standoff_m: float, ways) -> dict[str, np.ndarray]:
     """face_gap's 6-vector for each dock orientation of `ways`, the chain placed once."""
     poses, _ = geometry.module_poses(chain, angles, root=target)
-    a = _face(poses[active], mod.ACTIVE_PORT, angles.get(active, (0.0, 0.0)))
-    b = _face(poses[target], port, angles.get(target, (0.0, 0.0)))
+    a = geometry.port_face_pose(poses[active], mod.ACTIVE_PORT, *angles.get(active, (0.0, 0.0)))
+    b = geometry.port_face_pose(poses[target], port, *angles.get(target, (0.0, 0.0)))
     rel = np.linalg.inv(b) @ a
     out = {}
     for way in ways:
@@ -173,9 +173,7 @@ def _with(angles: Angles, joints: list[Joint], x) -> Angles:
     return out
 
 
-def _face(pose: np.ndarray, port: int, joint: tuple[float, float]) -> np.ndarray:
-    return pose @ geometry.segment_pose(geometry.SEGMENT_OF_PORT[port], *joint) @ \
-        geometry.face_pose(port)
+
 
 
 def _rotvec(r: np.ndarray) -> np.ndarray:

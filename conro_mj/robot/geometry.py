@@ -21,8 +21,8 @@ __all__ = [
     "OVERLAP_TOLERANCE", "SEGMENT_CENTER_X", "SEGMENT_OF_PORT", "SEGMENT_SIZE", "Box", "Edge",
     "box_corners", "box_penetration", "child_pose", "coincident_free_faces", "dock_pose",
     "euler_xyz_deg", "face_pose", "find_overlap", "module_boxes", "module_poses", "planned_down",
-    "port_adjacency", "port_order_bfs", "resting_root", "rot_x", "rot_y", "rot_z",
-    "rotation_to_quat", "transform",
+    "port_adjacency", "port_face_pose", "port_face_world", "port_order_bfs", "resting_root",
+    "rot_x", "rot_y", "rot_z", "rotation_to_quat", "transform",
 ]
 
 SEGMENT_OF_PORT = {p: g.segment for p, g in mod.PORT_GEOMETRY.items()}
@@ -365,9 +365,16 @@ def find_overlap(
 FACE_MATCH_TOLERANCE = 0.001  # m: faces this close, normals opposite, meet like a dock
 
 
+def port_face_pose(pose: np.ndarray, port: int, yaw: float = 0.0, pitch: float = 0.0
+                   ) -> np.ndarray:
+    """The world pose (4x4) of a port's face frame of a module at `pose` (its body segment's)
+    with these joint angles (rad)."""
+    return pose @ segment_pose(SEGMENT_OF_PORT[port], yaw, pitch) @ face_pose(port)
+
+
 def port_face_world(pose: np.ndarray, port: int, yaw: float = 0.0, pitch: float = 0.0):
     """World (centre, outward normal, up) of a port face of a module at `pose`."""
-    t = pose @ segment_pose(SEGMENT_OF_PORT[port], yaw, pitch) @ face_pose(port)
+    t = port_face_pose(pose, port, yaw, pitch)
     return t[:3, 3], t[:3, 0], t[:3, 2]
 
 
