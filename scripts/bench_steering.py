@@ -130,23 +130,25 @@ def turning_trees(per_size, sizes=(5, 6, 7), seed=11):
 def goals(robots, directions, metres, seconds, friction=0.3):
     print(f"\n## Goals: {metres:g} m away in {len(directions)} directions, {seconds:g} s, "
           f"friction {friction} (target: within 0.15 m)")
-    print(f"{'robot':<12} {'worst m':>7} {'mean m':>6} {'within':>7} {'mean s':>6}")
+    print(f"{'robot':<12} {'worst m':>7} {'mean m':>6} {'within':>7} {'mean s':>6} "
+          f"{'tipped':>6}")
     misses = []
     for name, asm in robots:
         cal = calibrated(asm, friction)
-        errs, secs = [], []
+        errs, secs, tipped = [], [], 0
         for k, deg in enumerate(directions):
             a = math.radians(deg)
             run = steer.steer(asm, seconds, goal=(metres * math.cos(a), metres * math.sin(a)),
                               seed=k + 1, friction=friction, calibration=cal)
             errs.append(run.steering.goal_error_m)
             secs.append(run.walk.seconds)
+            tipped += bool(run.walk.tipped)
             if errs[-1] > 0.15:
                 misses.append(f"{name} {deg:g} deg: {errs[-1]:.3f} m"
                               + ("" if run.steering.reached else " (not reached)"))
         ok = sum(e <= 0.15 for e in errs)
         print(f"{name:<12} {max(errs):>7.3f} {sum(errs) / len(errs):>6.3f} "
-              f"{ok:>3}/{len(errs):<3} {sum(secs) / len(secs):>6.1f}", flush=True)
+              f"{ok:>3}/{len(errs):<3} {sum(secs) / len(secs):>6.1f} {tipped:>6}", flush=True)
     print("missed: " + ("; ".join(misses) if misses else "none"))
 
 

@@ -24,10 +24,10 @@ needs_dev_full = pytest.mark.skipif(not FULL.exists(), reason="no /dev/full here
 
 def cli(*args: str, env: dict | None = None, **kw) -> subprocess.Popen:
     """`conro-mj ARGS` as a process of its own session (a Ctrl-C reaches all of it)."""
+    kw.setdefault("stdout", subprocess.PIPE)
     return subprocess.Popen([sys.executable, "-m", "conro_mj.cli", *args], cwd=ROOT,
                             env=dict(os.environ, MUJOCO_GL="egl", **(env or {})),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, **kw)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True, **kw)
 
 
 def finish(p: subprocess.Popen, timeout: float = 240) -> tuple[int, str, str]:
@@ -73,6 +73,27 @@ def test_a_full_disk_is_one_line_and_exit_2(args, tmp_path):
     assert_one_error_line(code, err)
     assert "No space left on device" in err
     assert not list(Path("/dev").glob(".full.*"))  # no temporary file left beside it
+
+
+@pytest.mark.parametrize("args", [
+    ("catalog", "list", "--json"),
+    ("walk", "quadruped", "--seconds", "0.2", "--no-record"),
+], ids=["catalog", "walk"])
+def test_stdout_that_cannot_be_written_is_one_line_or_a_quiet_broken_pipe(args):
+    from conro_mj.cli import EXIT_BROKEN_PIPE
+
+    if FULL.exists():
+        with FULL.open("w") as full:
+            code, _, err = finish(cli(*args, stdout=full))
+        assert_one_error_line(code, err)
+        assert "No space left on device" in err
+    read, write = os.pipe()
+    os.close(read)  # the reader is gone before the first line (`| head` that finished)
+    try:
+        code, _, err = finish(cli(*args, stdout=write))
+    finally:
+        os.close(write)
+    assert code == EXIT_BROKEN_PIPE and err == ""
 
 
 def _file_size_limit(limit: int):

@@ -1,8 +1,9 @@
 """The `conro-mj` command line: thin subcommands over the package's public functions.
 
 Exit codes: 0 success, 2 bad input (an InputError: bad file, unknown name, invalid assembly,
-bad option or output path), 3 unknown configuration, 4 physics diverged, 130 interrupted
-(Ctrl-C). Any other exception is a bug: it shows its traceback (exit 1).
+bad option or output path; or stdout that cannot be written), 3 unknown configuration, 4
+physics diverged, 130 interrupted (Ctrl-C), 141 stdout's reader went away (a broken pipe).
+Any other exception is a bug: it shows its traceback (exit 1).
 
 This module is the public face and the run around a command (exit codes, Ctrl-C, Ray and
 MuJoCo's warnings); each family of commands is a module with its handlers (`cmd_*`) and a
@@ -14,6 +15,7 @@ MuJoCo's warnings); each family of commands is a module with its handlers (`cmd_
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import signal
 import sys
@@ -24,7 +26,8 @@ from conro_mj.robot import shapes
 from conro_mj.robot.assembly import Assembly
 
 __all__ = [
-    "EXIT_BAD_INPUT", "EXIT_DIVERGED", "EXIT_INTERRUPTED", "EXIT_UNKNOWN", "UsageError",
+    "EXIT_BAD_INPUT", "EXIT_BROKEN_PIPE", "EXIT_DIVERGED", "EXIT_INTERRUPTED", "EXIT_UNKNOWN",
+    "UsageError",
     "build_parser", "console", "main", "robot_from_arg",
 ]
 
@@ -32,6 +35,8 @@ EXIT_BAD_INPUT = 2
 EXIT_UNKNOWN = 3
 EXIT_DIVERGED = 4
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report a Ctrl-C
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE: the reader of stdout went away (`| head`)
+_STDOUT_FAILURES = (errno.ENOSPC, errno.EIO, errno.EFBIG, errno.EDQUOT)
 
 
 class UsageError(InputError):
@@ -148,3 +153,23 @@ def _main(argv: list[str] | None) -> int:
         _decided()
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # stop quietly, as a pipe's writer does when the reader leaves
+        _discard_stdout()
+        return EXIT_BROKEN_PIPE
+    except OSError as e:  # files are written whole or refused (InputError): this is stdout
+        if e.errno not in _STDOUT_FAILURES:
+            raise
+        _discard_stdout()
+        print(f"error: cannot write the output to stdout: {e.strerror}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def _discard_stdout() -> None:
+    """Point stdout at the null device, so the interpreter's flush at exit cannot fail on
+    the output that could not be written."""
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+    except (OSError, ValueError):  # no file descriptor (a captured stdout)
+        pass

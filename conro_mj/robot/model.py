@@ -12,7 +12,9 @@ equality, in the same structural order. A scene is a `Layout`: one tree per sepa
 
 from __future__ import annotations
 
+import contextlib
 import math
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -168,7 +170,8 @@ class Robot:
         from conro_mj.paths import write_files
 
         path = Path(path)
-        xml, files = portable_xml(self.mjcf_model)
+        with _recursion_for(len(self.modules)):
+            xml, files = portable_xml(self.mjcf_model)
         # all or nothing (paths.write_files): a failed write leaves no XML without meshes
         write_files({path: xml} | {path.parent / name: data for name, data in files.items()})
         return path
@@ -558,19 +561,51 @@ def _check_spares(robot: Robot, spares: set[int]) -> None:
                                 "module lies where it is given, in world coordinates)")
 
 
+def _depth(tree: Tree) -> int:
+    """Modules on the longest nested path of a tree, its root included."""
+    depth = {tree.root: 1}
+    for e in tree.edges:  # parents before children
+        depth[e.v] = depth[e.u] + 1
+    return max(depth.values())
+
+
+@contextlib.contextmanager
+def _recursion_for(depth: int):
+    """PyMJCF recurses through nested attachments, about six frames per module (a 200-module
+    chain from one end passes Python's default limit of 1000): room for `depth` modules
+    nested (any bound on it, such as the number of modules)."""
+    before = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(before, 1000 + 20 * depth))
+    try:
+        yield
+    finally:
+        sys.setrecursionlimit(before)
+
+
 def compile_layout(lay: Layout, assembly: Assembly, timestep: float, friction: float,
                    angles: dict[int, dict[str, float]]) -> Robot:
     """Compose and compile a layout into a Robot whose initial state has the trees at their
     poses, the joints at `angles` (rad, module -> joint -> angle; missing: 0) and the servo
     commands there too. `assembly` is the scene's plan (its host cable, its module types)."""
-    scene, prefixes = compose(lay, timestep, friction)
+    depth = max(_depth(t) for t in lay.trees)
+    with _recursion_for(depth):
+        scene, prefixes = compose(lay, timestep, friction)
     # The initial-state keyframe is declared before the one compile, at its known size (a
     # free joint per tree, two hinges and two servo activations per module), and filled in
     # below both in the compiled model and in the MJCF that `save` writes.
     n_modules = len(prefixes)
     key = scene.keyframe.add("key", name="init", qpos=[0.0] * (7 * len(lay.trees) + 2 * n_modules),
                              act=[0.0] * (2 * n_modules))
-    model = compile_mjcf(scene)
+    try:
+        with _recursion_for(depth):
+            model = compile_mjcf(scene)
+    except ValueError as e:
+        if "XML_ELEMENT_DEPTH_EXCEEDED" not in str(e):
+            raise
+        raise AssemblyError(f"the robot's body tree nests {depth} modules deep from its root "
+                            "module, deeper than MuJoCo's XML parser takes (a chain is rooted "
+                            "near its middle: chains of 244 modules build, of 248 do not)"
+                            ) from None
     host = assembly.host.module if assembly.host is not None else lay.trees[0].root
     on_robot = next(set(t.modules) for t in lay.trees if host in t.modules)
     joined = True

@@ -234,3 +234,14 @@ def test_a_spare_module_that_overlaps_another_is_refused(spares, pair):
     apart = dict(plan, spare=[{"id": 5 + k, "position": [1.0, 0.3 * k, 0.03]}
                               for k in range(len(spares))])
     assert len(build_model(from_dict(apart)).modules) == 2 + len(spares)
+
+
+def test_a_long_chain_builds_and_saves_and_one_too_deep_for_mujoco_is_refused(tmp_path):
+    """PyMJCF recurses through the nesting (a 200-chain passed Python's default limit, a
+    RecursionError); MuJoCo's XML parser takes about 124 modules deep."""
+    limit = sys.getrecursionlimit()
+    robot = build_model(shapes.snake(200))
+    assert robot.model.nu == 400 and robot.save(tmp_path / "r.xml").exists()
+    assert sys.getrecursionlimit() == limit  # raised only while composing and writing
+    with pytest.raises(AssemblyError, match="nests 125 modules deep"):
+        build_model(shapes.snake(248))
