@@ -55,6 +55,18 @@ def test_bad_friction_is_refused_with_exit_2(bad, capsys):
         build_model(shapes.snake(2), friction=float(bad))
 
 
+def test_a_friction_beyond_the_physical_range_is_refused(capsys):
+    from conro_mj.robot import module as mod
+
+    over = mod.FLOOR_FRICTION_MAX * 1.5
+    assert cli.main(["walk", "snake6", "--no-record", "--friction", f"{over:g}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "must be at most" in err[0], err
+    with pytest.raises(InputError, match="friction must be at most"):
+        build_model(shapes.snake(2), friction=over)
+    assert build_model(shapes.snake(2), friction=mod.FLOOR_FRICTION_MAX).friction == 2.0
+
+
 def test_walk_json_reports_the_friction(capsys):
     assert cli.main(["walk", "snake6", "--seconds", "0.1", "--friction", "0.5",
                      "--no-record", "--json"]) == 0

@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from conro_mj.errors import check_number
+from conro_mj.errors import InputError, check_number
 from conro_mj.robot import geometry
 from conro_mj.robot import module as mod
 from conro_mj.robot.assembly import Assembly, AssemblyError, robot_of, robots, validate
@@ -178,8 +178,13 @@ class Robot:
 
 
 def check_friction(friction) -> float:
-    """The floor's sliding friction as a float; InputError unless a positive finite number."""
-    return check_number(friction, "friction", low=0, strict=True)
+    """The floor's sliding friction as a float; InputError unless a positive finite number
+    of at most module.FLOOR_FRICTION_MAX."""
+    value = check_number(friction, "friction", low=0, strict=True)
+    if value > mod.FLOOR_FRICTION_MAX:
+        raise InputError(f"friction must be at most {mod.FLOOR_FRICTION_MAX:g} (beyond it the "
+                         f"contacts sink past the physical thresholds), got {value:g}")
+    return value
 
 
 PATH_ATTRIBUTES = {"file", "meshdir", "texturedir", "assetdir"}  # values that are file paths

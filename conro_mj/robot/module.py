@@ -21,7 +21,7 @@ __all__ = [
     "DOCK_AIM_HOLD_S", "DOCK_AIM_ROUNDS", "DOCK_AIM_STANDOFFS_M",
     "DOCK_DWELL_S", "DOCK_MIN_STEP_DEG", "DOCK_SCAN_POINTS", "DOCK_SCAN_STEP_DEG", "DOCK_STEP_DEG",
     "DOCK_TIMEOUT_S", "DOCK_WIGGLE_DEG", "DROP_HEIGHT", "E2E_RETRIES", "FLOOR_FRICTION",
-    "FRAME_OVERHEAD_BYTES", "GRAVITY", "HALF_LENGTH", "HOP_LATENCY", "ID_BYTES",
+    "FLOOR_FRICTION_MAX", "FRAME_OVERHEAD_BYTES", "GRAVITY", "HALF_LENGTH", "HOP_LATENCY", "ID_BYTES",
     "IR_ACCEPT_HALF_ANGLE_DEG", "IR_BEAM_HALF_ANGLE_DEG", "IR_BITS_PER_BYTE", "IR_BIT_RATE",
     "IR_CONTACT_LATERAL", "IR_OFFSET", "IR_RANGE", "IR_RECESS", "IR_SENSE_FLOOR",
     "IR_SENSE_HALF_ANGLE_DEG", "IR_SENSE_RANGE", "IR_STRENGTH_EXPONENT", "IR_STRENGTH_NEAR",
@@ -140,6 +140,11 @@ SENSOR_REPORT_BYTES = 24
 # like steel is an ASSUMPTION. The floor geom has contact priority 1, so MuJoCo uses the
 # floor's coefficients (not the max of the two geoms') for every module-floor contact.
 FLOOR_FRICTION = 0.3
+# The largest floor friction a scene takes: rubber on concrete is about 1 (the test floor
+# here is 1.0); at 2.0 the catalog robots stay within the physical-validity thresholds
+# (deepest floor contact 0.48-0.64 mm over 10 s: quadruped, hexapod, snake8), at 3 the
+# quadruped's reaches 1.07 mm and at 1000 it sinks 182 m. Measured, 2026-12-24.
+FLOOR_FRICTION_MAX = 2.0
 # Torsional and rolling coefficients of every contact. ASSUMPTION (no published value).
 TORSIONAL_FRICTION = 0.005
 ROLLING_FRICTION = 0.0001
