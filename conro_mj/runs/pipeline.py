@@ -243,8 +243,13 @@ def summary_lines(run: Walked) -> list[str]:
     unrounded (discovery, identification or the nearest entries, the walk, the outputs)."""
     who, w, d = run.identification, run.walk, run.discovery
     near = ", ".join(f"{n} ({s:.2f})" for n, s in who.nearest) or "none"
-    lines = [f"discovered {len(d.order) - 1} modules in DFS order {' '.join(map(str, d.order))} "
-             f"({d.messages} messages, {d.link_time_s:.2f} s of link time)"]
+    found = len(d.order) - 1
+    lines = [f"discovered {found} module{'s' * (found != 1)} in DFS order "
+             f"{' '.join(map(str, d.order))} ({d.messages} messages, {d.link_time_s:.2f} s of "
+             f"link time)"]
+    if d.not_reached:
+        lines.append(f"incomplete: powered but not reached: {' '.join(map(str, d.not_reached))}"
+                     f"; only the modules found are driven (`conro-mj discover` says why)")
     roles = ", ".join(f"{m}={r}" for m, r in sorted(run.mapping.items()))
     if who.match is not None:
         lines.append(f"identified: {who.match} ({roles})")
@@ -259,7 +264,7 @@ def summary_lines(run: Walked) -> list[str]:
         lengths = w.distance_m / length if length else 0.0
         lines.append(f"walked {w.distance_m:.3f} m in {w.seconds:.1f} s: {w.speed_mps:.3f} "
                      f"m/s ({w.speed_mps / length if length else 0.0:.3f} robot lengths/s, "
-                     f"{lengths:.1f} lengths), heading error {w.heading_error_deg:.1f} deg, "
+                     f"{lengths:.2f} lengths), heading error {w.heading_error_deg:.1f} deg, "
                      f"tipped: {w.tipped}")
         lines.append(f"mean mechanical power {w.mean_power_w:.3f} W, {cost_text(w)}")
         v = w.validity

@@ -53,3 +53,21 @@ def test_the_cost_of_transport_of_a_walk_is_over_its_displacement():
     g = -mod.GRAVITY[2]
     assert w.cost_of_transport == pytest.approx(
         w.mean_power_w / (w.mass_kg * g * w.displacement_m / w.seconds), rel=1e-9)
+
+
+def test_the_summary_says_when_discovery_missed_a_powered_module():
+    """A module docked belly-up is not reached (its emitters meet the cube's): the walk
+    drives the others and says so, not only in the JSON."""
+    from conro_mj.robot.assembly import from_dict
+
+    flipped = from_dict({"modules": [{"id": 1}, {"id": 2}, {"id": 3}],
+                         "docks": [{"active": 1, "passive": 2, "port": 3},
+                                   {"active": 3, "passive": 2, "port": 2,
+                                    "orientation": "belly-up"}],
+                         "host": {"module": 2, "port": 4}})
+    run = pipeline.walk(flipped, seconds=0.2, settle_s=0.3)
+    lines = pipeline.summary_lines(run)
+    assert run.discovery.not_reached == [3] and lines[0].startswith("discovered 2 modules")
+    assert lines[1].startswith("incomplete: powered but not reached: 3")
+    whole = pipeline.summary_lines(pipeline.walk(shapes.snake(2), seconds=0.2, settle_s=0.3))
+    assert not any(line.startswith("incomplete") for line in whole)
