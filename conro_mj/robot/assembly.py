@@ -198,6 +198,11 @@ def _type(value, where: str) -> str:
 
 def from_dict(data) -> Assembly:
     """Parse and validate the JSON form; raises AssemblyError naming the bad entry."""
+    if isinstance(data, dict) and "modules" not in data and {"assembly", "gait"} <= set(data):
+        name = data.get("name")
+        raise AssemblyError("this is a catalog entry, not an assembly: name it "
+                            + (f"({name!r}) " if isinstance(name, str) else "")
+                            + "instead, or use the object under its 'assembly' key")
     data = check_object(data, "assembly", {"modules"}, TOP_KEYS - {"modules"}, error=AssemblyError)
     if not isinstance(data["modules"], list):
         raise AssemblyError("modules must be a list")

@@ -153,3 +153,13 @@ def test_every_builder_shape_round_trips_through_to_json(name, tmp_path):
     assert from_dict(a.to_json()) == a
     a.save(tmp_path / "a.json")
     assert json.loads((tmp_path / "a.json").read_text()) == a.to_json()
+
+
+def test_a_catalog_entry_given_as_an_assembly_says_what_it_is():
+    from conro_mj.control.catalog import CATALOG_DIR
+
+    entry = json.loads((CATALOG_DIR / "snake6.json").read_text())
+    with pytest.raises(AssemblyError, match="a catalog entry, not an assembly: name it "
+                                            "\\('snake6'\\)"):
+        from_dict(entry)
+    assert len(from_dict(entry["assembly"]).modules) == 6
