@@ -155,7 +155,9 @@ def test_walk_bad_seconds_and_unwritable_output_exit_2(capsys):
         assert cli.main([*command, "--seed", "-1"]) == 2  # (discover crashed in numpy)
         assert "--seed: must be a non-negative integer" in capsys.readouterr().err
     assert cli.main(["reconfigure", "module-dies", "--colour", "red"]) == 2
-    assert "unrecognized arguments: --colour red" in capsys.readouterr().err
+    err = capsys.readouterr().err  # named after the subcommand, whose help lists its options
+    assert "conro-mj reconfigure: unrecognized arguments: --colour red" in err
+    assert "(see conro-mj reconfigure --help)" in err
     assert cli.main(["assemble", "quadruped", "--out", "/proc/no/such/robot.xml"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: --out /proc/no/such/robot.xml: cannot write in /proc")

@@ -18,8 +18,21 @@ class _Parser(argparse.ArgumentParser):
     """Bad options are bad input like any other: one line `error: ...`, exit 2 (argparse
     would print its usage first); --help still shows the usage."""
 
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.set_defaults(_prog=self.prog)  # a subcommand's overrides its parent's
+
     def error(self, message: str):
         raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
+
+    def parse_args(self, args=None, namespace=None):
+        """As argparse's, but words left over name the subcommand they were given to."""
+        parsed, extra = self.parse_known_args(args, namespace)
+        if extra:
+            where = getattr(parsed, "_prog", self.prog)
+            raise UsageError(f"{where}: unrecognized arguments: {' '.join(extra)} "
+                             f"(see {where} --help)")
+        return parsed
 
 
 def _seconds(text: str) -> float:

@@ -253,4 +253,6 @@ def cmd_atlas(args) -> int:
               f"their own length in {args.seconds:g} s without tipping ({info['fraction']:.1%}); "
               f"{info['tipped']} tipped, {info['failed']} failed; {info['wall_s']:.1f} s"
               + (f"; rows in {args.out}" if args.out else ""))
+        if args.plot:
+            print(f"plot: {args.plot}")
     return 0

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from conro_mj.robot.assembly import Assembly, Dock, Host, ModuleSpec, validate
+from conro_mj.errors import check_int
+from conro_mj.robot.assembly import Assembly, AssemblyError, Dock, Host, ModuleSpec, validate
 from conro_mj.robot.configuration import BELLY_DOWN
 
 __all__ = ["BUILDERS", "HostSpec", "builder_or_file", "hexapod", "loop", "quadruped", "snake"]
@@ -19,7 +20,7 @@ HostSpec = tuple[int, int] | None  # (module id, port) or no host
 def _ids(ids: Sequence[int] | None, n: int, default: Sequence[int], name: str) -> list[int]:
     ids = list(default if ids is None else ids)
     if len(ids) != n:
-        raise ValueError(f"{name} needs {n} module ids, got {len(ids)}")
+        raise AssemblyError(f"{name} needs {n} module ids, got {len(ids)}")
     return ids
 
 
@@ -39,8 +40,8 @@ def snake(n: int, ids: Sequence[int] | None = None, host: HostSpec | str = "tail
 
     The host cable goes by default into port 3 of the first module (the tail end).
     """
-    if n < 1:
-        raise ValueError(f"snake needs at least 1 module, got {n}")
+    if check_int(n, "a snake's number of modules", AssemblyError) < 1:
+        raise AssemblyError(f"snake needs at least 1 module, got {n}")
     ids = _ids(ids, n, range(1, n + 1), "snake")
     docks = [Dock(ids[k], ids[k + 1], 3, BELLY_DOWN) for k in range(n - 1)]
     if host == "tail":
@@ -94,8 +95,8 @@ def loop(
     Every pitch joint bends by 360/n degrees so the ring closes (n >= 4 keeps the bend
     within the joint range). The host goes on port 2 of the first module by default.
     """
-    if n < 4:
-        raise ValueError(f"a loop needs at least 4 modules to close, got {n}")
+    if check_int(n, "a loop's number of modules", AssemblyError) < 4:
+        raise AssemblyError(f"a loop needs at least 4 modules to close, got {n}")
     ids = _ids(ids, n, range(1, n + 1), "loop")
     docks = [Dock(ids[k], ids[(k + 1) % n], 3) for k in range(n)]
     joints = {i: {"yaw": 0.0, "pitch": -360.0 / n} for i in ids}

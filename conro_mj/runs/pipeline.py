@@ -22,7 +22,7 @@ from conro_mj.control.gait import (
     heading_vector,
     run_gait,
 )
-from conro_mj.errors import InputError
+from conro_mj.errors import InputError, check_number
 from conro_mj.physics.ir import IRLinks, IRSensor
 from conro_mj.physics.sim import Sim
 from conro_mj.robot import module as mod
@@ -353,6 +353,7 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
         InputError: no host cable, a bad assembly, friction or gait_source.
         PhysicsDiverged: the simulation went NaN or unstable.
     """
+    seconds = check_number(seconds, "a walk's seconds", low=0, strict=True)
     require_host(assembly)
     if steer is not None and controller is not None:
         raise InputError("a walk is steered or driven by a controller, not both")

@@ -38,3 +38,12 @@ def test_builders_refuse_bad_arguments():
     with pytest.raises(AssemblyError, match="host: port 3 of module 2 is already used"):
         shapes.snake(3, host=(2, 3))  # module 1's dock is in port 3 of module 2
 
+
+
+@pytest.mark.parametrize("build,bad", [(shapes.snake, 0), (shapes.snake, 2.5), (shapes.loop, 2),
+                                       (shapes.loop, "6")])
+def test_a_builder_given_a_bad_size_raises_an_input_error(build, bad):
+    from conro_mj.errors import InputError
+
+    with pytest.raises(InputError):
+        build(bad)

@@ -161,6 +161,10 @@ def test_the_atlas_plot_is_written_whole_and_refuses_other_formats(tmp_path, cap
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
     assert [p.name for p in tmp_path.iterdir()] == ["atlas.png"]  # no temporary left
     capsys.readouterr()
+    svg = tmp_path / "atlas.svg"
+    assert cli.main(["atlas", "--modules", "2", "--seconds", "0.5", "--workers", "0",
+                     "--plot", str(svg)]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == f"plot: {svg}"  # as walk and sweep say
     assert cli.main(["atlas", "--modules", "2", "--plot", str(tmp_path / "a.jpg")]) == 2
     err = capsys.readouterr().err
     assert "--plot" in err and "must end in .png, .svg, .pdf" in err

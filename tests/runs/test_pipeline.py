@@ -3,6 +3,7 @@
 import dataclasses
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -305,3 +306,11 @@ def test_the_text_of_an_unknown_shape_names_the_nearest_entries():
                          f"entries: {near}"]
     run.recording = "runs/x.rrd"
     assert pipeline.summary_lines(run)[-1].startswith("recording (discovery only): runs/x.rrd")
+
+
+@pytest.mark.parametrize("seconds", [-1.0, 0.0, float("nan"), "5"])
+def test_a_walk_of_no_positive_finite_duration_is_an_input_error(seconds):
+    from conro_mj.errors import InputError
+
+    with pytest.raises(InputError, match="a walk's seconds must be a positive finite number"):
+        pipeline.walk(shapes.snake(2), seconds=seconds)
