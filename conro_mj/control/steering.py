@@ -41,8 +41,9 @@ __all__ = [
 # Control choices, not physical numbers (chosen on the quadruped and snake8 at friction 0.3):
 TURN_BIAS_DEG = {False: 20.0, True: 3.0}  # the yaw bias of a full turn command: walker, ring
 # s for a turn command to swing from straight to full: a rolling ring leans into its turn
-# and falls over when the lean is reversed at once (a walker's commands change at once)
-COMMAND_SLEW_S = {False: 0.0, True: 2.0}
+# and falls over when the lean is reversed at once; a walker thrown into a full turn at once
+# tilted past 60 degrees now and then (2 of 48 development goals, none slewed over 0.5 s)
+COMMAND_SLEW_S = {False: 0.5, True: 2.0}
 SIDE_GAIN = 0.5  # a full turn command scales one side's swing by 1 + this, the other's 1 - it
 SIDE_MIN_M = 0.02  # modules closer than this to the centre line belong to neither side
 HEADING_TAU_S = 2.0  # s to correct a heading error (proportional part)

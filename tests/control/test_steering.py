@@ -195,7 +195,7 @@ def test_a_ring_calibrates_its_wheel_odometry_against_the_path_it_rolled():
         assert cal.roll_scale == pytest.approx(1.0 / counted, rel=1e-3)
 
 
-def test_a_rings_turn_command_swings_at_most_at_the_slew_rate_a_walkers_at_once():
+def test_a_turn_command_swings_at_most_at_the_slew_rate_a_rings_slower():
     from conro_mj.control.steering import COMMAND_SLEW_S
 
     cal = Calibration((-1.0, -0.5, 0.0, 0.5, 1.0), (-10.0, -5.0, 0.0, 5.0, 10.0), (0.1,) * 5,
@@ -209,11 +209,11 @@ def test_a_rings_turn_command_swings_at_most_at_the_slew_rate_a_walkers_at_once(
             s.act(_observation(0.02 * k))
             commands.append(s.u)
         steps = np.abs(np.diff([0.0, *commands]))
-        if rolls:
-            assert steps.max() <= 0.02 / COMMAND_SLEW_S[True] + 1e-12
-            assert commands[0] < 0.05 and max(commands) == pytest.approx(1.0)
-        else:
-            assert commands[0] == pytest.approx(1.0)  # at once
+        rate = 0.02 / COMMAND_SLEW_S[rolls]  # per 20 ms report
+        assert steps.max() == pytest.approx(rate) and max(commands) == pytest.approx(1.0)
+        assert np.argmax(np.array(commands) > 1.0 - 1e-9) == pytest.approx(1.0 / rate - 1,
+                                                                          abs=1)
+    assert COMMAND_SLEW_S[True] > COMMAND_SLEW_S[False] > 0
 
 
 def test_a_calibration_measures_where_a_gait_that_turns_at_zero_walks_straight():
