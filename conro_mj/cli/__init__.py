@@ -27,8 +27,7 @@ from conro_mj.robot.assembly import Assembly
 
 __all__ = [
     "EXIT_BAD_INPUT", "EXIT_BROKEN_PIPE", "EXIT_DIVERGED", "EXIT_INTERRUPTED", "EXIT_UNKNOWN",
-    "UsageError",
-    "build_parser", "console", "main", "robot_from_arg",
+    "UsageError", "build_parser", "console", "main", "robot_from_arg",
 ]
 
 EXIT_BAD_INPUT = 2
@@ -156,11 +155,11 @@ def _main(argv: list[str] | None) -> int:
     except BrokenPipeError:  # stop quietly, as a pipe's writer does when the reader leaves
         _discard_stdout()
         return EXIT_BROKEN_PIPE
-    except OSError as e:  # files are written whole or refused (InputError): this is stdout
+    except OSError as e:  # files are written whole or refused (InputError): here stdout
         if e.errno not in _STDOUT_FAILURES:
             raise
         _discard_stdout()
-        print(f"error: cannot write the output to stdout: {e.strerror}", file=sys.stderr)
+        print(f"error: cannot write the output: {e.strerror}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 
