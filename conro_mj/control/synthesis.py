@@ -143,7 +143,12 @@ _BOUNDS = {
 # In-plane direction (deg) of each port's outward normal in the module frame (mod.PORT_GEOMETRY).
 _PORT_ANGLE = {p: math.degrees(math.atan2(g.normal[1], g.normal[0]))
                for p, g in mod.PORT_GEOMETRY.items()}
-TURN_PENALTY = 1.5  # spine score: modules on the chain less this per 90-degree turn
+# Spine score: modules on the chain less this per 90-degree turn. Chosen on the 261
+# five-module trees (scripts/choose_synthesis.py with it as a parameter, 2026-12-24, mujoco
+# 4.2.0): 0.5 moved 125, the former 1.5 and 2.0 162, 2.5, 3.0, 3.5, 4.0 and 6.0 168; 3.5
+# inside that plateau. Held out: 721 of the 1274 six-module trees (660 with 1.5), 519 of
+# the sample of 1000 seven-module trees (511).
+TURN_PENALTY = 3.5
 _SIDES = ("left", "axial", "right")
 
 
