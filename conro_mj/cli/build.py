@@ -73,9 +73,9 @@ def cmd_assemble(args) -> int:
         others = info["scene_modules"] - info["modules"] - info["spare"]
         more = info["robots"] - 1
         where = "placed or beside it" if assembly.place else "beside it"
-        extra = (f" (and {more} more robot{'s' if more > 1 else ''} of {others} modules "
+        extra = (f" (and {more} more robot{'s' if more > 1 else ''} of {_modules(others)} "
                  f"{where})" if more else "")
-        print(f"wrote {out}: {info['modules']} modules{extra}, {info['welds']} loop welds, "
+        print(f"wrote {out}: {_modules(info['modules'])}{extra}, {info['welds']} loop welds, "
               f"{info['mass_kg']} kg, root module {robot.root}")
     return 0
 
@@ -142,3 +142,8 @@ def cmd_identify(args) -> int:
         if who.match is None:
             worst = EXIT_UNKNOWN
     return EXIT_BAD_INPUT if failed else worst
+
+
+def _modules(n: int) -> str:
+    """'1 module', '3 modules'."""
+    return f"{n} module{'s' * (n != 1)}"
