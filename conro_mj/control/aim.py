@@ -173,9 +173,6 @@ def _with(angles: Angles, joints: list[Joint], x) -> Angles:
     return out
 
 
-
-
-
 def _rotvec(r: np.ndarray) -> np.ndarray:
     """The rotation vector (axis * angle, rad) of a rotation matrix."""
     from scipy.spatial.transform import Rotation

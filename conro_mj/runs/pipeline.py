@@ -249,7 +249,7 @@ def summary_lines(run: Walked) -> list[str]:
              f"link time)"]
     if d.not_reached:
         lines.append(f"incomplete: powered but not reached: {' '.join(map(str, d.not_reached))}"
-                     f"; only the modules found are driven (`conro-mj discover` says why)")
+                     "; only the modules found are driven (`conro-mj discover` says why)")
     roles = ", ".join(f"{m}={r}" for m, r in sorted(run.mapping.items()))
     if who.match is not None:
         lines.append(f"identified: {who.match} ({roles})")
