@@ -322,8 +322,9 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     gait_source="catalog" an unknown robot comes back with walk=None; a robot without a
     host cable is an InputError (nothing can be discovered).
 
-    During the gait the IR layer recomputes the links every `ir_period_s` of simulated time;
-    `on_control(sim, t, targets, links)` sees them at every control update (recording);
+    With `on_control(sim, t, targets, links)` (a recording) the IR layer recomputes the links
+    every `ir_period_s` of simulated time during the gait, and it sees them at every
+    control update (without one they are not computed: the walk is the same);
     `on_gait(walked)` once, before the gait runs, with what was identified and chosen (the
     Walked of the end, its `walk` still None: a film's captions).
     `trace` keeps every discovery frame in the result; `progress` shows a bar on stderr;
@@ -374,11 +375,13 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
     bar = _progress_bar(seconds, who.match or "(synthesized gait)") if progress else None
 
     def control(sim, t, targets):
-        links = ir.update(sim.data)
         if on_control is not None:
-            on_control(sim, t, targets, links)
+            on_control(sim, t, targets, ir.update(sim.data))
         if bar is not None and t - bar.n >= 0.5:
             bar.update(round(t - bar.n, 1))
+
+    # links nobody reads are not computed (the IR layer only looks at the state)
+    hook = None if on_control is None and bar is None else control
 
     steered = None
     try:
@@ -386,16 +389,16 @@ def walk(assembly: Assembly, seconds: float = 20.0, catalog: ident.Catalog | Non
             controller = base_controller(gait, mapping, source)
         if controller is not None:
             result = drive(sensed, gait, mapping, controller, seconds, seed=seed,
-                           on_control=control)
+                           on_control=hook)
         elif steer is None:
-            result = run_gait(sensed.sim, gait, mapping, seconds, on_control=control)
+            result = run_gait(sensed.sim, gait, mapping, seconds, on_control=hook)
         else:
             from conro_mj.runs import steer as closed_loop
 
             result, steered = closed_loop.run(
                 sensed, found, gait, mapping, seconds, steer, assembly,
                 calibration=calibration, friction=friction, settle_s=settle_s, seed=seed,
-                on_control=control, source=source)
+                on_control=hook, source=source)
         if bar is not None:
             bar.update(bar.total - bar.n)  # the last half second; not on an error
     finally:

@@ -314,3 +314,14 @@ def test_a_walk_of_no_positive_finite_duration_is_an_input_error(seconds):
 
     with pytest.raises(InputError, match="a walk's seconds must be a positive finite number"):
         pipeline.walk(shapes.snake(2), seconds=seconds)
+
+
+def test_a_listener_to_the_links_changes_nothing_in_the_walk():
+    """The links are computed only for a listener (a recording); the IR layer reads the
+    state and writes nothing, so the walk is the same to the bit either way."""
+    heard = []
+    quiet = pipeline.walk(shapes.quadruped(), seconds=1.0, settle_s=0.3).walk
+    told = pipeline.walk(shapes.quadruped(), seconds=1.0, settle_s=0.3,
+                         on_control=lambda sim, t, targets, links: heard.append(links)).walk
+    assert len(heard) == 50 and heard[-1].pairs()  # every control period, links in it
+    assert told.distance_m == quiet.distance_m and (told.com_path == quiet.com_path).all()
