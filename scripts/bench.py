@@ -4,7 +4,8 @@ Robots: catalog snake6 with its gait; 30- and 100-module snakes with the caterpi
 `caterpillar` (a pitch wave, one role per module). Keys of the JSON (`--json`):
 
 - `pipeline_vs_bare`: physics steps per second of the full pipeline (conro_mj.control.gait.run_gait
-  driving the gait at 50 Hz, the IR layer recomputing links at 5 Hz as in pipeline.walk)
+  driving the gait at 50 Hz, the IR layer recomputing links at 5 Hz as pipeline.walk does
+  for a listener, a recording)
   over bare MuJoCo (mujoco.rollout, one thread) replaying the very same control sequence from
   the same state on the same compiled model: the median over `--repeat` rounds of the
   ratio between neighbouring passes (a round: bare, pipeline, bare, watch), since this
