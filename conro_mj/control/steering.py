@@ -279,12 +279,13 @@ class Steering:
         self._t, self._obs = obs.t, obs
         self.estimate = self._heading.update(obs)
         ramp = min(1.0, obs.t / self.gait.ramp_s) if self.gait.ramp_s > 0 else 1.0
+        theta = self.travel_deg()  # the direction it went in the period just ended
         if self.fixed is None or self.gait.rolls:  # a ring's odometry needs no calibration
-            self._dead_reckon(ramp)
+            self._dead_reckon(ramp, theta)
         if self.fixed is not None:
             self.u = self.fixed
         else:
-            u, slew = self._command(ramp), COMMAND_SLEW_S[self.gait.rolls]
+            u, slew = self._command(ramp, theta), COMMAND_SLEW_S[self.gait.rolls]
             if slew > 0:
                 step = self.dt / slew
                 u = min(self.u + step, max(self.u - step, u))
@@ -304,8 +305,9 @@ class Steering:
         self.trace.append((obs.t, self.travel_deg(), *self.position))
         return targets
 
-    def _dead_reckon(self, ramp: float) -> None:
-        """Advance the position estimate by one control period along the travel direction."""
+    def _dead_reckon(self, ramp: float, theta_deg: float) -> None:
+        """Advance the position estimate by one control period along `theta_deg`, the
+        travel direction."""
         cal = self.cal
         if self.gait.rolls:  # a wheel's odometry: how fast the ring turns over, times its
             # radius (its effective one as the bench measured it); rolling along y x up
@@ -316,12 +318,12 @@ class Steering:
             speed = cal.spin_figure(self.spinning, cal.spin_speeds_mps)
         else:
             speed = cal.speed(self._u_mean())
-        theta = math.radians(self.travel_deg())
+        theta = math.radians(theta_deg)
         self.position += ramp * speed * self.dt * np.array([math.cos(theta), math.sin(theta)])
 
-    def _command(self, ramp: float) -> float:
+    def _command(self, ramp: float, theta: float) -> float:
+        """The turn command for this period; `theta` is the travel direction (deg)."""
         cal, dt = self.cal, self.dt
-        theta = self.travel_deg()
         want = self.heading_deg
         turn = None  # the way to turn to the goal (degrees, + counter-clockwise)
         if self.goal is not None:
@@ -414,12 +416,13 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool
         p = np.stack([np.interp(t, times, path[:, 0]), np.interp(t, times, path[:, 1])], 1)
         seg = np.diff(p, axis=0)
         run_s = t[-1] - t[0] if len(t) > 1 else 0.0
-        speed = float(np.hypot(seg[:, 0], seg[:, 1]).sum()) / run_s if run_s > 0 else 0.0
+        path = float(np.hypot(seg[:, 0], seg[:, 1]).sum())
+        speed = path / run_s if run_s > 0 else 0.0
         if gait.rolls:  # the path its wheel odometry counted (the trace's x, y)
             counted = np.diff(np.stack([np.interp(t, tr[:, 0], tr[:, k]) for k in (2, 3)], 1),
                               axis=0)
             odometry[u, mix] = float(np.hypot(counted[:, 0], counted[:, 1]).sum())
-            rolled[u, mix] = float(np.hypot(seg[:, 0], seg[:, 1]).sum())
+            rolled[u, mix] = path
         # a chord of an arc runs along the heading halfway along it
         heading_at = np.interp((t[1:] + t[:-1]) / 2, tr[:, 0], tr[:, 1])
         travel = np.radians(np.degrees(np.arctan2(seg[:, 1], seg[:, 0])) - heading_at)

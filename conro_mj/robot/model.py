@@ -593,16 +593,16 @@ def compile_layout(lay: Layout, assembly: Assembly, timestep: float, friction: f
     poses, the joints at `angles` (rad, module -> joint -> angle; missing: 0) and the servo
     commands there too. `assembly` is the scene's plan (its host cable, its module types)."""
     depth = max(_depth(t) for t in lay.trees)
-    with _recursion_for(depth):
-        scene, prefixes = compose(lay, timestep, friction)
-    # The initial-state keyframe is declared before the one compile, at its known size (a
-    # free joint per tree, two hinges and two servo activations per module), and filled in
-    # below both in the compiled model and in the MJCF that `save` writes.
-    n_modules = len(prefixes)
-    key = scene.keyframe.add("key", name="init", qpos=[0.0] * (7 * len(lay.trees) + 2 * n_modules),
-                             act=[0.0] * (2 * n_modules))
     try:
         with _recursion_for(depth):
+            scene, prefixes = compose(lay, timestep, friction)
+            # The initial-state keyframe is declared before the one compile, at its known
+            # size (a free joint per tree, two hinges and two servo activations per module),
+            # and filled in below both in the compiled model and in the MJCF `save` writes.
+            n_modules = len(prefixes)
+            key = scene.keyframe.add("key", name="init",
+                                     qpos=[0.0] * (7 * len(lay.trees) + 2 * n_modules),
+                                     act=[0.0] * (2 * n_modules))
             model = compile_mjcf(scene)
     except ValueError as e:
         if "XML_ELEMENT_DEPTH_EXCEEDED" not in str(e):

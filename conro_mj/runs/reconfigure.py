@@ -604,7 +604,7 @@ class GuidedDock:
         limit = self.world.scenario.dock_timeout_s
         params = docking.DockParams(timeout_s=limit)
         aim = None
-        standing = docking.standing_curl_stages(chain)  # None for a chain too short
+        standing = docking.standing_curl_stages(chain)  # None where no rectangle fits
         if standing:
             for seconds, pitch in standing:
                 self._ramp(seconds, {m: {"yaw": 0.0, "pitch": v} for m, v in pitch.items()}
