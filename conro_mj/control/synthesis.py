@@ -149,6 +149,13 @@ _PORT_ANGLE = {p: math.degrees(math.atan2(g.normal[1], g.normal[0]))
 # inside that plateau. Held out: 721 of the 1274 six-module trees (660 with 1.5), 519 of
 # the sample of 1000 seven-module trees (511).
 TURN_PENALTY = 3.5
+# A chain-shaped robot (no module with more than two neighbours) runs its spine the way that
+# leaves the modules off it furthest behind, compared in steps of this (m; under it, ties go
+# to the lead rule of `_choose_spine`). Chosen on the 150 chain-shaped five-module trees
+# (2026-12-24, mujoco 4.2.0): the lead rule alone moved 85, the modules off the spine behind
+# 101 exactly compared, 105 in steps of 0.05 m, 97 of 0.1 m; on the branched trees the same
+# rule moved 75 of 111 (83 without), so it is kept to chains.
+BEHIND_STEP_M = 0.05
 _SIDES = ("left", "axial", "right")
 
 
@@ -354,11 +361,12 @@ def _forward(jn, pose, j0, path) -> tuple[float, float]:
     return ((x1 - x0) / d, (y1 - y0) / d)
 
 
-def _choose_spine(jn, paths, pose, rank):
-    """The best path, rear to front. A limbless chain leads with its passive ends (measured:
-    its caterpillar wave then goes 2.6 times as far on snake8); a spine with limbs leads with
-    its active ends (the step templates were measured that way). Then the canonical ranks
-    from the front."""
+def _choose_spine(jn, paths, pose, rank, chain: bool):
+    """The best path, rear to front. A chain-shaped robot first puts the modules off its
+    spine behind it (`BEHIND_STEP_M`). Then a limbless chain leads with its passive ends
+    (measured: its caterpillar wave then goes 2.6 times as far on snake8); a spine with limbs
+    leads with its active ends (the step templates were measured that way). Then the
+    canonical ranks from the front."""
     limbless = any(len(path) == len(pose) for _, path in paths)
     lead = -1.0 if limbless else 1.0
 
@@ -366,8 +374,18 @@ def _choose_spine(jn, paths, pose, rank):
         j0, path = item
         fx, fy = _forward(jn, pose, j0, path)
         leading = sum(lead * _along(pose[m], (fx, fy)) > 0.5 for m in path)
-        return (-leading, tuple(rank[m] for m in reversed(path)))
+        behind = round(_ahead(pose, path, (fx, fy)) / BEHIND_STEP_M) if chain else 0
+        return (behind, -leading, tuple(rank[m] for m in reversed(path)))
     return min(paths, key=key)
+
+
+def _ahead(pose, path, forward) -> float:
+    """How far (m) the centroid of the modules off a spine lies ahead of the spine's
+    centroid, along the heading (0 for a limbless spine)."""
+    def centroid(ms):
+        return sum(pose[m][0] * forward[0] + pose[m][1] * forward[1] for m in ms) / len(ms)
+    rest = [m for m in pose if m not in path]
+    return centroid(rest) - centroid(path) if rest else 0.0
 
 
 def analyse(config: Configuration) -> Structure:
@@ -386,7 +404,8 @@ def _analyse(config: Configuration, canon: tuple[int, ...]) -> Structure:
     tree = _spanning_tree(adj, canon[0])
     pose = _planar_poses(tree, canon[0])
     jn = _junctions(tree, canon)
-    j0, spine = _choose_spine(jn, _best_paths(jn, pose), pose, rank)
+    chain = max(len(ports) for ports in adj.values()) <= 2
+    j0, spine = _choose_spine(jn, _best_paths(jn, pose), pose, rank, chain)
     forward = _forward(jn, pose, j0, spine)
     limbs = _limbs(jn, pose, j0, spine, forward, rank)
     return Structure(tuple(spine), limbs, False, forward, pose, canon)

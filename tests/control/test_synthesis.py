@@ -194,6 +194,33 @@ def test_a_snake_has_no_limbs_and_leads_with_its_passive_end():
     assert abs(syn.gait.heading_deg) == 180.0 and not syn.gait.rolls
 
 
+def test_a_chain_shaped_tree_leaves_the_modules_off_its_spine_behind():
+    # both directions of a spine score the same; a chain takes the one with the modules off
+    # the spine behind (under the lead rule alone they were ahead in some of these trees)
+    from conro_mj.control.synthesis import BEHIND_STEP_M
+    from conro_mj.runs.atlas import shapes_of
+
+    def along(st, ms):
+        fx, fy = st.forward
+        return sum(st.pose[m][0] * fx + st.pose[m][1] * fy for m in ms) / len(ms)
+
+    chains = [c for c in shapes_of(5) if max(_degrees(c).values()) <= 2]
+    assert len(chains) == 150
+    for c in chains:
+        st = analyse(c)
+        rest = [m for m in c.modules if m not in st.spine]
+        if rest:
+            assert along(st, rest) - along(st, st.spine) < BEHIND_STEP_M / 2
+
+
+def _degrees(config: Configuration) -> dict[int, int]:
+    out = dict.fromkeys(config.modules, 0)
+    for c in config.connections:
+        out[c.a] += 1
+        out[c.b] += 1
+    return out
+
+
 def test_a_ring_rolls():
     for n in (4, 6, 8):
         syn = synthesize(ring(n))
