@@ -573,7 +573,7 @@ def _synthesize(config: Configuration, canon: tuple[int, ...], p: SynthParams) -
     fwd = st.forward
     taper = min(1.0, (p.chain_modules / len(st.spine)) ** 0.7)
     pitch_amp = p.legged_pitch_deg if st.limbs else p.spine_pitch_deg * taper
-    girdles = {limb.spine_index for limb in st.limbs if limb.side != "axial" and limb.port != 1}
+    girdles = _girdles(st)
     paired = {i for i in girdles
               if {limb.side for limb in st.limbs if limb.spine_index == i} >= {"left", "right"}}
     roles: dict[int, str] = {}
@@ -626,6 +626,17 @@ def _synthesize(config: Configuration, canon: tuple[int, ...], p: SynthParams) -
 
 
 _OTHER = {"left": "right", "right": "left"}
+
+
+def _girdles(st: Structure) -> set[int]:
+    """Spine junctions whose cube's module swings its side limbs with its yaw: those with a
+    limb docked into a side port, unless a limb there has more modules than the spine (its
+    swing would swing the spine instead). Chosen on the 261 five-module trees (2026-12-24,
+    mujoco 4.2.0): 188 moved with every girdle swinging, 196 with this rule, 188 where only
+    one-module limbs swing."""
+    sided = {limb.spine_index for limb in st.limbs if limb.side != "axial" and limb.port != 1}
+    heavy = {limb.spine_index for limb in st.limbs if len(limb.modules) > len(st.spine)}
+    return sided - heavy
 
 
 def _reference_side(st: Structure) -> str:

@@ -213,6 +213,24 @@ def test_a_chain_shaped_tree_leaves_the_modules_off_its_spine_behind():
             assert along(st, rest) - along(st, st.spine) < BEHIND_STEP_M / 2
 
 
+def test_a_girdle_holds_still_where_its_limb_outweighs_the_spine():
+    # trees with one limb, docked into a side port of a spine cube: the spine's yaw swings it
+    # when it has no more modules than the spine, and holds still when it has more
+    from conro_mj.runs.atlas import shapes_of
+
+    seen = {True: 0, False: 0}
+    for c in shapes_of(5):
+        syn = synthesize(c)
+        st = syn.structure
+        if len(st.limbs) != 1 or st.limbs[0].side == "axial" or st.limbs[0].port == 1:
+            continue
+        heavy = len(st.limbs[0].modules) > len(st.spine)
+        swings = [syn.gait.roles[syn.roles[m]]["yaw"].amplitude != 0 for m in st.spine]
+        assert any(swings) != heavy
+        seen[heavy] += 1
+    assert seen[True] > 0 and seen[False] > 0
+
+
 def _degrees(config: Configuration) -> dict[int, int]:
     out = dict.fromkeys(config.modules, 0)
     for c in config.connections:
