@@ -147,12 +147,13 @@ _PORT_ANGLE = {p: math.degrees(math.atan2(g.normal[1], g.normal[0]))
 # Spine score: modules on the chain less this per 90-degree turn. Chosen on the 261
 # five-module trees (scripts/choose_synthesis.py with it as a parameter, 2026-12-24, mujoco
 # 4.2.0): 0.5 moved 125, the former 1.5 and 2.0 162, 2.5, 3.0, 3.5, 4.0 and 6.0 168; 3.5
-# inside that plateau. Held out: 721 of the 1274 six-module trees (660 with 1.5), 519 of
-# the sample of 1000 seven-module trees (511).
+# inside that plateau. Held out, before the two rules below: 721 of the 1274 six-module
+# trees (660 with 1.5), 519 of the sample of 1000 seven-module trees (511).
 TURN_PENALTY = 3.5
-# A chain-shaped robot (no module with more than two neighbours) runs its spine the way that
-# leaves the modules off it furthest behind, compared in steps of this (m; under it, ties go
-# to the lead rule of `_choose_spine`). Chosen on the 150 chain-shaped five-module trees
+# A chain-shaped robot (no module with more than two links) takes, of the best-scoring
+# spines each both ways, one that leaves the modules off it furthest behind: how far their
+# centroid lies ahead of the spine's, rounded to steps of this (m; a tie goes to the lead
+# rule of `_choose_spine`). Chosen on the 150 chain-shaped five-module trees
 # (2026-12-24, mujoco 4.2.0): the lead rule alone moved 85, the modules off the spine behind
 # 101 exactly compared, 105 in steps of 0.05 m, 97 of 0.1 m; on the branched trees the same
 # rule moved 75 of 111 (83 without), so it is kept to chains.
@@ -363,8 +364,9 @@ def _forward(jn, pose, j0, path) -> tuple[float, float]:
 
 
 def _choose_spine(jn, paths, pose, rank, chain: bool):
-    """The best path, rear to front. A chain-shaped robot first puts the modules off its
-    spine behind it (`BEHIND_STEP_M`). Then a limbless chain leads with its passive ends
+    """Of the best-scoring paths, each both ways, one rear to front. A chain-shaped robot
+    first takes one that leaves the modules off it furthest behind (`BEHIND_STEP_M`), which
+    may be another path of the same score. Then a limbless chain leads with its passive ends
     (measured: its caterpillar wave then goes 2.6 times as far on snake8); a spine with limbs
     leads with its active ends (the step templates were measured that way). Then the
     canonical ranks from the front."""
@@ -375,8 +377,8 @@ def _choose_spine(jn, paths, pose, rank, chain: bool):
         j0, path = item
         fx, fy = _forward(jn, pose, j0, path)
         leading = sum(lead * _along(pose[m], (fx, fy)) > 0.5 for m in path)
-        behind = round(_ahead(pose, path, (fx, fy)) / BEHIND_STEP_M) if chain else 0
-        return (behind, -leading, tuple(rank[m] for m in reversed(path)))
+        ahead_steps = round(_ahead(pose, path, (fx, fy)) / BEHIND_STEP_M) if chain else 0
+        return (ahead_steps, -leading, tuple(rank[m] for m in reversed(path)))
     return min(paths, key=key)
 
 
@@ -574,8 +576,9 @@ def _synthesize(config: Configuration, canon: tuple[int, ...], p: SynthParams) -
     fwd = st.forward
     taper = min(1.0, (p.chain_modules / len(st.spine)) ** 0.7)
     pitch_amp = p.legged_pitch_deg if st.limbs else p.spine_pitch_deg * taper
-    girdles = _girdles(st)
-    paired = {i for i in girdles
+    sided = _side_docked(st)
+    girdles = _girdles(st, sided)
+    paired = {i for i in sided
               if {limb.side for limb in st.limbs if limb.spine_index == i} >= {"left", "right"}}
     roles: dict[int, str] = {}
     waves: dict[str, dict[str, JointWave]] = {}
@@ -629,15 +632,18 @@ def _synthesize(config: Configuration, canon: tuple[int, ...], p: SynthParams) -
 _OTHER = {"left": "right", "right": "left"}
 
 
-def _girdles(st: Structure) -> set[int]:
-    """Spine junctions whose cube's module swings its side limbs with its yaw: those with a
-    limb docked into a side port, unless a limb there has more modules than the spine (its
-    swing would swing the spine instead). Chosen on the 261 five-module trees (2026-12-24,
-    mujoco 4.2.0): 188 moved with every girdle swinging, 196 with this rule, 188 where only
-    one-module limbs swing."""
-    sided = {limb.spine_index for limb in st.limbs if limb.side != "axial" and limb.port != 1}
+def _side_docked(st: Structure) -> set[int]:
+    """Spine junctions with a limb docked into a side port of the cube there."""
+    return {limb.spine_index for limb in st.limbs if limb.side != "axial" and limb.port != 1}
+
+
+def _girdles(st: Structure, side_docked: set[int]) -> set[int]:
+    """Side-docked junctions whose cube's module swings the limbs with its yaw: all but those
+    where a limb has more modules than the spine (its swing would swing the spine instead).
+    Chosen on the 261 five-module trees (2026-12-24, mujoco 4.2.0): 188 moved with every
+    girdle swinging, 196 with this rule, 188 where only one-module limbs swing."""
     heavy = {limb.spine_index for limb in st.limbs if len(limb.modules) > len(st.spine)}
-    return sided - heavy
+    return side_docked - heavy
 
 
 def _reference_side(st: Structure) -> str:
