@@ -205,7 +205,7 @@ def test_a_chain_shaped_tree_leaves_the_modules_off_its_spine_behind():
         return sum(st.pose[m][0] * fx + st.pose[m][1] * fy for m in ms) / len(ms)
 
     chains = [c for c in shapes_of(5) if max(_degrees(c).values()) <= 2]
-    assert len(chains) == 150
+    assert len(chains) == 150  # the chain-shaped trees of the choice set (docs/synthesis.md)
     for c in chains:
         st = analyse(c)
         rest = [m for m in c.modules if m not in st.spine]
@@ -229,6 +229,29 @@ def test_a_girdle_holds_still_where_its_limb_outweighs_the_spine():
         assert any(swings) != heavy
         seen[heavy] += 1
     assert seen[True] > 0 and seen[False] > 0
+
+
+def test_a_cube_with_limbs_on_both_sides_keeps_its_pitch_when_its_girdle_holds_still():
+    # the paired amplitude (a pitch wave would break the two sides' symmetry) holds at a cube
+    # with a left and a right limb, also where a heavy limb there stops the girdle's swing
+    from conro_mj.runs.atlas import shapes_of
+
+    paired = math.radians(7.0)
+    p = SynthParams(paired_pitch_deg=7.0)
+    found = 0
+    for c in shapes_of(6):
+        syn = synthesize(c, p)
+        st = syn.structure
+        for i in {limb.spine_index for limb in st.limbs}:
+            at = [limb for limb in st.limbs if limb.spine_index == i]
+            if ({limb.side for limb in at} >= {"left", "right"}
+                    and all(limb.port != 1 for limb in at)
+                    and any(len(limb.modules) > len(st.spine) for limb in at)):
+                found += 1
+                waves = [syn.gait.roles[syn.roles[m]] for m in st.spine]
+                assert any(math.isclose(abs(w["pitch"].amplitude), paired)
+                           and w["yaw"].amplitude == 0 for w in waves)
+    assert found > 0
 
 
 def _degrees(config: Configuration) -> dict[int, int]:
