@@ -11,10 +11,10 @@ quarter cycle apart). A shape's mirror image gets the mirrored gait.
 
 Structure: a module is a segment between two junctions, its passive cube (ports 2-4, with
 the active ends docked into it) and its active end. The spine is the path of segments with
-the best score (modules less 1.5 per junction where it turns 90 degrees), so a chain through
-port 3 and two modules docked into the ports 2 and 4 of one cube both run straight; limbs
-are the subtrees off its junctions. A chain-shaped robot runs along its spine the way that
-leaves the limbs behind.
+the best score (modules less TURN_PENALTY per junction where it turns 90 degrees), so a
+chain through port 3 and two modules docked into the ports 2 and 4 of one cube both run
+straight; limbs are the subtrees off its junctions. A chain-shaped robot runs along its
+spine the way that leaves the limbs behind.
 
 Physics used (all modules belly-down, joints straight, so every module lies flat): a module's
 pitch axis is horizontal (+y), its yaw axis vertical. A module lying along the heading bends

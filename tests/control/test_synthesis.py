@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from conro_mj.control.gait import run_gait
-from conro_mj.control.synthesis import SynthParams, analyse, mirror, synthesize
+from conro_mj.control.synthesis import BEHIND_STEP_M, SynthParams, analyse, mirror, synthesize
 from conro_mj.robot import shapes
 from conro_mj.robot.configuration import Configuration, Connection
+from conro_mj.runs.atlas import shapes_of
 from conro_mj.runs.pipeline import discover_links, sense
 from conro_mj.topology.canonical import canonical_key
 from conro_mj.topology.enumerate import from_configuration, random_tree, relabelled, ring
@@ -195,11 +196,8 @@ def test_a_snake_has_no_limbs_and_leads_with_its_passive_end():
 
 
 def test_a_chain_shaped_tree_leaves_the_modules_off_its_spine_behind():
-    # both directions of a spine score the same; a chain takes the one with the modules off
-    # the spine behind (under the lead rule alone they were ahead in some of these trees)
-    from conro_mj.control.synthesis import BEHIND_STEP_M
-    from conro_mj.runs.atlas import shapes_of
-
+    # of the best-scoring spines, each both ways, a chain takes one with the modules off it
+    # behind (under the lead rule alone they were ahead in some of these trees)
     def along(st, ms):
         fx, fy = st.forward
         return sum(st.pose[m][0] * fx + st.pose[m][1] * fy for m in ms) / len(ms)
@@ -216,8 +214,6 @@ def test_a_chain_shaped_tree_leaves_the_modules_off_its_spine_behind():
 def test_a_girdle_holds_still_where_its_limb_outweighs_the_spine():
     # trees with one limb, docked into a side port of a spine cube: the spine's yaw swings it
     # when it has no more modules than the spine, and holds still when it has more
-    from conro_mj.runs.atlas import shapes_of
-
     seen = {True: 0, False: 0}
     for c in shapes_of(5):
         syn = synthesize(c)
@@ -234,8 +230,6 @@ def test_a_girdle_holds_still_where_its_limb_outweighs_the_spine():
 def test_a_cube_with_limbs_on_both_sides_keeps_its_pitch_when_its_girdle_holds_still():
     # the paired amplitude (a pitch wave would break the two sides' symmetry) holds at a cube
     # with a left and a right limb, also where a heavy limb there stops the girdle's swing
-    from conro_mj.runs.atlas import shapes_of
-
     paired = math.radians(7.0)
     p = SynthParams(paired_pitch_deg=7.0)
     found = 0
