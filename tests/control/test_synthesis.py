@@ -14,6 +14,7 @@ from conro_mj.runs.atlas import shapes_of
 from conro_mj.runs.pipeline import discover_links, sense
 from conro_mj.topology.canonical import canonical_key
 from conro_mj.topology.enumerate import from_configuration, random_tree, relabelled, ring
+from conro_mj.topology.graphs import connectivity_graph
 
 
 def role_graph(config: Configuration, roles: dict[int, str]) -> set:
@@ -202,7 +203,8 @@ def test_a_chain_shaped_tree_leaves_the_modules_off_its_spine_behind():
         fx, fy = st.forward
         return sum(st.pose[m][0] * fx + st.pose[m][1] * fy for m in ms) / len(ms)
 
-    chains = [c for c in shapes_of(5) if max(_degrees(c).values()) <= 2]
+    chains = [c for c in shapes_of(5)
+              if max(d for _, d in connectivity_graph(c).degree) <= 2]
     assert len(chains) == 150  # the chain-shaped trees of the choice set (docs/synthesis.md)
     for c in chains:
         st = analyse(c)
@@ -246,14 +248,6 @@ def test_a_cube_with_limbs_on_both_sides_keeps_its_pitch_when_its_girdle_holds_s
                 assert any(math.isclose(abs(w["pitch"].amplitude), paired)
                            and w["yaw"].amplitude == 0 for w in waves)
     assert found > 0
-
-
-def _degrees(config: Configuration) -> dict[int, int]:
-    out = dict.fromkeys(config.modules, 0)
-    for c in config.connections:
-        out[c.a] += 1
-        out[c.b] += 1
-    return out
 
 
 def test_a_ring_rolls():
