@@ -26,7 +26,10 @@ __all__ = [
     "IR_ACCEPT_HALF_ANGLE_DEG", "IR_BEAM_HALF_ANGLE_DEG", "IR_BITS_PER_BYTE", "IR_BIT_RATE",
     "IR_CONTACT_LATERAL", "IR_OFFSET", "IR_RANGE", "IR_RECESS", "IR_SENSE_FLOOR",
     "IR_SENSE_HALF_ANGLE_DEG", "IR_SENSE_RANGE", "IR_STRENGTH_EXPONENT", "IR_STRENGTH_NEAR",
-    "IR_UPDATE_PERIOD", "JOINTS", "JOINT_ARMATURE", "JOINT_DAMPING", "JOINT_GAP",
+    "IR_UPDATE_PERIOD", "JOINTS", "MERGE_ARM_MODULES", "MERGE_CORRECTIONS", "MERGE_FIRST_SCAN",
+    "MERGE_HOLD_S", "MERGE_KEEP_READINGS", "MERGE_LOOK_AHEAD_M", "MERGE_PRESS_M", "MERGE_RAMP_S",
+    "MERGE_REACH_HOLD_S", "MERGE_RETRACT_M", "MERGE_RETRACT_S", "MERGE_STAGES", "MERGE_TIMEOUT_S",
+    "MERGE_WIGGLE", "JOINT_ARMATURE", "JOINT_DAMPING", "JOINT_GAP",
     "JOINT_LIMIT_SOLIMP", "JOINT_LIMIT_SOLREF", "JOINT_RANGE_DEG", "LARGE_ROBOT_MODULES",
     "LARGE_TIMESTEP", "LATCH_ANGLE_TOL_DEG", "LATCH_CENTRE_TOL", "LENGTH", "LOOP_WELD_SOLIMP",
     "LOOP_WELD_SOLREF", "MASS", "MAX_FLOOR_PENETRATION_MM", "MAX_JOINT_OVERSHOOT_DEG",
@@ -325,6 +328,35 @@ STAND_CORNER_DEG = 90.0
 STAND_ENDS_S = 1.0
 STAND_LIFT_S = 3.0
 CURL_SECONDS = 1.0  # simulated seconds the open-loop curl is given before the approach
+# Docking onto another robot's module (control/merge_dock.py). ASSUMPTION, chosen on seed 0
+# of scripts/bench_merge_dock.py (10 placements): the arm is the yaws of the active module
+# and the two behind it; the face is first drawn MERGE_RETRACT_M back (a straight chain
+# cannot push its face forwards) over MERGE_RETRACT_S; every move ramps its targets over
+# MERGE_RAMP_S (a step slid the chain's far end 3.4 mm, this ramp 0.6 mm) and holds
+# MERGE_HOLD_S (scans) or MERGE_REACH_HOLD_S (moves onto a standoff, each re-aimed
+# MERGE_CORRECTIONS times by where the face went). The first scan: face offsets of +-15 mm
+# by turns of +-24 deg, 5 x 5, the module looked for within 6 cm of a point
+# MERGE_LOOK_AHEAD_M ahead. Then stages (search span m, grid step m, standoff m, the scan
+# there: offset m, turn deg, points per axis; None: press from there), each fitting the
+# newest MERGE_KEEP_READINGS readings (the far end still slides a few mm over a dock);
+# the press goes MERGE_PRESS_M past the face, then sweeps MERGE_WIGGLE (m, deg) through the
+# latch's tolerance.
+MERGE_ARM_MODULES = 3
+MERGE_RETRACT_M = 0.05
+MERGE_RETRACT_S = 1.0
+MERGE_RAMP_S = 0.3
+MERGE_HOLD_S = 0.12
+MERGE_REACH_HOLD_S = 0.2
+MERGE_CORRECTIONS = 3
+MERGE_FIRST_SCAN = (0.015, 24.0, 5)
+MERGE_LOOK_AHEAD_M = 0.08
+MERGE_STAGES = ((0.06, 0.004, 0.012, (0.004, 6.0, 3)), (0.02, 0.0015, 0.006, (0.003, 4.0, 3)),
+                (0.01, 0.001, 0.004, None))
+MERGE_KEEP_READINGS = 18
+MERGE_PRESS_M = 0.007
+MERGE_WIGGLE = ((0.001, 0.0), (-0.001, 0.0), (0.002, 0.0), (-0.002, 0.0), (0.0, 2.0),
+                (0.0, -2.0), (0.001, 2.0), (-0.001, -2.0), (0.001, -2.0), (-0.001, 2.0))
+MERGE_TIMEOUT_S = 40.0  # simulated seconds before a merge dock gives up
 # Link protocol over the IR pair. ASSUMPTION: 9600 baud 8N1 serial (10 bits per byte),
 # 1 ms processing per hop in the module firmware.
 IR_BIT_RATE = 9600.0  # bit/s

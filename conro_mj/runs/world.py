@@ -113,6 +113,38 @@ class World:
         fw = self.watch.net.modules.get(module)
         return fw is not None and fw.latched()
 
+    def heard_by(self, active: int) -> float:
+        """What the active face's receiver reads in all: the sum over every emitter it hears
+        (a receiver cannot tell whose light it is)."""
+        return sum(self.ir.strengths(self.sim.data).get((active, mod.ACTIVE_PORT), {}).values())
+
+    def latch_switch(self, active: int) -> bool:
+        """The active connector's latch switch with no target named: the face its IR pair
+        links to is a passive one, within the latch's tolerance (latch_can_close)."""
+        far = self.ir.links(self.sim.data).across(active, mod.ACTIVE_PORT)
+        return (far is not None and far[1] in mod.PASSIVE_PORTS
+                and self.latch_can_close(active, *far))
+
+    def merge_body(self, arm, seed: int = 0):
+        """A merge dock's senses and servos (control.merge_dock.Body): the arm's
+        potentiometers, the reference module's attitude sensor (physics.imu), the active
+        face's receiver, servo targets, and a servo period of physics that ends True when
+        the latch switch closes."""
+        from conro_mj.control import docking, merge_dock
+        from conro_mj.physics.imu import Imu
+
+        sim, imu = self.sim, Imu(self.sim, [arm.reference], seed=seed)
+
+        def step() -> bool:
+            sim.step(sim.control_steps)
+            return self.latch_switch(arm.active)
+
+        return merge_dock.Body(
+            angles=docking.angle_reader(sim, list(arm.config.modules)),
+            attitude=lambda: imu.read()[2][0], heard=lambda: self.heard_by(arm.active),
+            set_targets=lambda t: sim.set_targets({m: {j: v} for (m, j), v in t.items()}),
+            step=step)
+
     def latch_can_close(self, active: int, passive: int, port: int) -> bool:
         """The active connector's latch switch: its faces within the latch's tolerance and
         their IR pair linked (module.LATCH_CENTRE_TOL, LATCH_ANGLE_TOL_DEG; an ASSUMPTION of
