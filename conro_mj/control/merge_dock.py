@@ -119,7 +119,7 @@ class _Controller:
         return (geometry.transform(self.body.attitude()) @ poses[a] @ geometry.segment_pose(
             "active", *angles.get(a, (0.0, 0.0))) @ geometry.face_pose(mod.ACTIVE_PORT))
 
-    def solve(self, want: np.ndarray) -> dict[Joint, float]:
+    def solve(self, want: np.ndarray, start: np.ndarray | None = None) -> dict[Joint, float]:
         """Joint targets that bring the face to `want` (level frame), the others held."""
         from scipy.optimize import least_squares
         from scipy.spatial.transform import Rotation
@@ -130,6 +130,7 @@ class _Controller:
         att = geometry.transform(self.body.attitude())
         a, joints = self.arm.active, self.arm.joints
         x0 = np.array([now[m][0] for m, _ in joints])
+        first = x0 if start is None else start
         lo, hi = np.radians(mod.YAW_RANGE_DEG)
         inv_want = np.linalg.inv(want)
 
@@ -145,7 +146,7 @@ class _Controller:
             return np.concatenate([rel[:3, 3], ANGLE_WEIGHT_M * turn,
                                    STAY_WEIGHT_M * (x - x0)])
 
-        best = least_squares(residual, np.clip(x0, lo, hi), bounds=(lo, hi), x_scale=0.1)
+        best = least_squares(residual, np.clip(first, lo, hi), bounds=(lo, hi), x_scale=0.1)
         return {j: float(v) for j, v in zip(joints, best.x, strict=True)}
 
     def wait(self, periods: int) -> None:
@@ -157,9 +158,9 @@ class _Controller:
                 raise TimeoutError
 
     def move(self, want: np.ndarray, ramp_s: float = mod.MERGE_RAMP_S,
-             hold_s: float = mod.MERGE_HOLD_S) -> None:
+             hold_s: float = mod.MERGE_HOLD_S, start: np.ndarray | None = None) -> None:
         """Ramp the joints to the targets that bring the face to `want`, then hold."""
-        targets = self.solve(want)
+        targets = self.solve(want, start)
         now = self.body.angles()
         start = {j: self.commanded.get(j, now[j[0]][0]) for j in targets}
         n = max(1, round(ramp_s / mod.SERVO_COMMAND_PERIOD))
@@ -193,11 +194,13 @@ class _Controller:
 def draw_back(arm: Arm, body: Body) -> None:
     """Bend the arm so that its face sits MERGE_RETRACT_M behind where it was: a straight
     chain cannot push its face forwards, a bent one can (the pose a merge dock starts
-    from)."""
+    from). Of the two mirror-image bends, the one near MERGE_BEND_DEG."""
     c = _Controller(arm, body, mod.MERGE_TIMEOUT_S)
     try:
         c.move(c.face() @ geometry.transform(None, [-mod.MERGE_RETRACT_M, 0.0, 0.0]),
-               ramp_s=mod.MERGE_RETRACT_S, hold_s=mod.MERGE_RETRACT_S / 2)
+               ramp_s=mod.MERGE_RETRACT_S, hold_s=mod.MERGE_RETRACT_S / 2,
+               start=np.radians(mod.MERGE_BEND_DEG) if len(arm.joints) == len(
+                   mod.MERGE_BEND_DEG) else None)
     except (_Latched, TimeoutError):
         pass
 
