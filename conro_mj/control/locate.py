@@ -45,7 +45,7 @@ class Fix:
 
 def module_pose(x: float, y: float, heading: float) -> np.ndarray:
     """The 4x4 pose of a module lying belly-down at (x, y) turned `heading` about z, in a
-    level frame whose origin sits at a module's height above the floor."""
+    level frame whose origin is at the height of a module's centre (one lying on the floor)."""
     return geometry.transform(geometry.rot_z(heading), [x, y, 0.0])
 
 

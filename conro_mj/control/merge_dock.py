@@ -91,6 +91,9 @@ class Body:
 
 @dataclass
 class MergeDockResult:
+    """How a merge dock ended: latched or not, after how many simulated seconds, the fixes
+    it located the module by (one per stage), how many readings it took, and why."""
+
     latched: bool
     seconds: float
     fixes: list[locate.Fix] = field(default_factory=list)
@@ -103,6 +106,8 @@ class _Latched(Exception):
 
 
 class _Controller:
+    """The arm moved through a Body, the readings it took and the servo periods it used."""
+
     def __init__(self, arm: Arm, body: Body, timeout_s: float):
         self.arm, self.body = arm, body
         self.periods = 0
@@ -119,8 +124,9 @@ class _Controller:
         return (geometry.transform(self.body.attitude()) @ poses[a] @ geometry.segment_pose(
             "active", *angles.get(a, (0.0, 0.0))) @ geometry.face_pose(mod.ACTIVE_PORT))
 
-    def solve(self, want: np.ndarray, start: np.ndarray | None = None) -> dict[Joint, float]:
-        """Joint targets that bring the face to `want` (level frame), the others held."""
+    def solve(self, want: np.ndarray, guess: np.ndarray | None = None) -> dict[Joint, float]:
+        """Joint targets that bring the face to `want` (level frame), the others held; of the
+        solutions, the one nearest the reported angles, searched from `guess` if given."""
         from scipy.optimize import least_squares
         from scipy.spatial.transform import Rotation
 
@@ -130,7 +136,7 @@ class _Controller:
         att = geometry.transform(self.body.attitude())
         a, joints = self.arm.active, self.arm.joints
         x0 = np.array([now[m][0] for m, _ in joints])
-        first = x0 if start is None else start
+        first = x0 if guess is None else guess
         lo, hi = np.radians(mod.YAW_RANGE_DEG)
         inv_want = np.linalg.inv(want)
 
@@ -158,9 +164,9 @@ class _Controller:
                 raise TimeoutError
 
     def move(self, want: np.ndarray, ramp_s: float = mod.MERGE_RAMP_S,
-             hold_s: float = mod.MERGE_HOLD_S, start: np.ndarray | None = None) -> None:
+             hold_s: float = mod.MERGE_HOLD_S, guess: np.ndarray | None = None) -> None:
         """Ramp the joints to the targets that bring the face to `want`, then hold."""
-        targets = self.solve(want, start)
+        targets = self.solve(want, guess)
         now = self.body.angles()
         start = {j: self.commanded.get(j, now[j[0]][0]) for j in targets}
         n = max(1, round(ramp_s / mod.SERVO_COMMAND_PERIOD))
@@ -191,18 +197,20 @@ class _Controller:
                 self.readings.append(self.body.heard())
 
 
-def draw_back(arm: Arm, body: Body) -> None:
+def draw_back(arm: Arm, body: Body) -> bool:
     """Bend the arm so that its face sits MERGE_RETRACT_M behind where it was: a straight
     chain cannot push its face forwards, a bent one can (the pose a merge dock starts
-    from). Of the two mirror-image bends, the one near MERGE_BEND_DEG."""
+    from). Of the two mirror-image bends, the one near MERGE_BEND_DEG. True if the latch
+    closed on the way (something lay behind the face)."""
     c = _Controller(arm, body, mod.MERGE_TIMEOUT_S)
+    bend = mod.MERGE_BEND_DEG
     try:
         c.move(c.face() @ geometry.transform(None, [-mod.MERGE_RETRACT_M, 0.0, 0.0]),
                ramp_s=mod.MERGE_RETRACT_S, hold_s=mod.MERGE_RETRACT_S / 2,
-               start=np.radians(mod.MERGE_BEND_DEG) if len(arm.joints) == len(
-                   mod.MERGE_BEND_DEG) else None)
-    except (_Latched, TimeoutError):
-        pass
+               guess=np.radians(bend) if len(arm.joints) == len(bend) else None)
+    except _Latched:
+        return True
+    return False
 
 
 def merge_dock(arm: Arm, body: Body, timeout_s: float = mod.MERGE_TIMEOUT_S) -> MergeDockResult:
@@ -219,7 +227,7 @@ def merge_dock(arm: Arm, body: Body, timeout_s: float = mod.MERGE_TIMEOUT_S) -> 
             return MergeDockResult(False, c.periods * mod.SERVO_COMMAND_PERIOD, fixes,
                                    len(c.readings), "nothing heard ahead of the face")
         ahead = home @ geometry.transform(None, [mod.MERGE_LOOK_AHEAD_M, 0.0, 0.0])
-        centre, prior = ahead[:2, 3], None
+        centre, prior, command = ahead[:2, 3], None, None
         for stage, (span, step, standoff, scan) in enumerate(mod.MERGE_STAGES):
             keep = slice(None) if stage == 0 else slice(-mod.MERGE_KEEP_READINGS, None)
             fix = locate.fit(c.faces[keep], c.readings[keep], centre, span, step,
@@ -228,11 +236,13 @@ def merge_dock(arm: Arm, body: Body, timeout_s: float = mod.MERGE_TIMEOUT_S) -> 
             centre, prior = (fix.x, fix.y), fix.heading if prior is None else prior
             dock = locate.facing_face(fix, c.face()) @ _FACE_TO_FACE
             standing = dock @ geometry.transform(None, [-standoff, 0.0, 0.0])
-            if scan is None:
+            if scan is None:  # the last stage: press from here
                 command = c.reach(standing, mod.MERGE_CORRECTIONS + 2)
                 break
             c.reach(standing)
             c.scan(standing, *scan)
+        if command is None:
+            raise ValueError("module.MERGE_STAGES must end with a stage that presses (scan None)")
         press = mod.MERGE_PRESS_M
         for k in range(1, 11):
             c.move(command @ geometry.transform(None, [press * k / 10, 0.0, 0.0]), 0.05, 0.02)
