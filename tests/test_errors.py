@@ -9,6 +9,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from conro_mj import cli
+from conro_mj.control import merge_dock
 from conro_mj.control.catalog import CatalogError
 from conro_mj.errors import InputError
 from conro_mj.physics.latches import LatchError
@@ -21,7 +22,7 @@ from conro_mj.runs.sweep import SpecError, load_spec
 
 # The package's exceptions that are not bad input: a diverged simulation exits 4; a guided
 # dock's stop signal never leaves the dock (GuidedDock.run turns it into the event's reason).
-NOT_INPUT = {PhysicsDiverged, reconfigure._DockAborted}
+NOT_INPUT = {PhysicsDiverged, reconfigure._DockAborted, merge_dock._Latched}
 
 
 def package_exceptions() -> set[type]:

@@ -102,7 +102,7 @@ class MergeDockResult:
 
 
 class _Latched(Exception):
-    pass
+    """The latch closed: the dock is done, wherever the controller was in its stages."""
 
 
 class _Controller:
