@@ -76,6 +76,8 @@ def main(argv=None) -> int:
     p.add_argument("--port", type=int, choices=mod.PASSIVE_PORTS, default=3,
                    help="the free module's face put towards the head")
     args = p.parse_args(argv)
+    if args.trials < 1 or args.seed < 0:
+        p.error("--trials must be at least 1 and --seed at least 0")
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
     print(f"{'gap mm':>6} {'side mm':>7} {'turn deg':>8} {'first fix':>16} {'latched':>7} "
