@@ -27,7 +27,8 @@ from conro_mj.physics.ir import IRSensor
 from conro_mj.robot import module as mod
 
 __all__ = [
-    "DockParams", "DockResult", "Joint", "Reading", "angle_reader", "curl_targets", "dock",
+    "DockParams", "DockResult", "Joint", "Reading", "angle_reader", "by_module", "curl_targets",
+    "dock",
     "ir_reader", "lift_torques", "standing_curl_stages", "standing_rectangle",
 ]
 
@@ -91,7 +92,7 @@ class DockResult:
     trace: list[tuple[float, float, float | None]] = field(default_factory=list, repr=False)
 
 
-def _by_module(values: dict[Joint, float]) -> dict[int, dict[str, float]]:
+def by_module(values: dict[Joint, float]) -> dict[int, dict[str, float]]:
     """{(module, joint): v} as Sim.set_targets takes it, {module: {joint: v}}."""
     out: dict[int, dict[str, float]] = {}
     for (m, j), v in values.items():
@@ -157,7 +158,7 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
         return r
 
     def go(values: dict[Joint, float]) -> Reading | None:
-        sim.set_targets(_by_module(values))
+        sim.set_targets(by_module(values))
         return hold(p.dwell_s)
 
     def result(ok: bool, reason: str, last: Reading) -> DockResult:
@@ -178,7 +179,7 @@ def dock(sim, joints: list[Joint], read: Callable[[], Reading], latched: Callabl
         x.update({j: min(max(v, lo[j]), hi[j]) for j, v in goal.items()})
         # ramped over half the hold: a chain flung at the servos' full speed slides
         for k in range(1, ticks + 1):
-            sim.set_targets(_by_module({j: was[j] + k / ticks * (x[j] - was[j])
+            sim.set_targets(by_module({j: was[j] + k / ticks * (x[j] - was[j])
                                         for j in goal}))
             if hold(mod.SERVO_COMMAND_PERIOD) is None:
                 return result(True, "", read())

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from conro_mj.control import locate
+from conro_mj.control.aim import ANGLE_WEIGHT_M, STAY_WEIGHT_M
 from conro_mj.robot import geometry
 from conro_mj.robot import module as mod
 from conro_mj.robot.configuration import Configuration
@@ -116,13 +117,18 @@ class _Controller:
         self.faces: list[np.ndarray] = []
         self.readings: list[float] = []
 
-    def face(self, angles: Angles | None = None) -> np.ndarray:
-        """The active face's frame in the level frame at the reference module."""
+    def face(self, angles: Angles | None = None, level: np.ndarray | None = None
+             ) -> np.ndarray:
+        """The active face's frame in the level frame at the reference module (`level`: the
+        reference module's attitude as a 4x4, read now if None)."""
         angles = self.body.angles() if angles is None else angles
+        level = geometry.transform(self.body.attitude()) if level is None else level
         poses, _ = geometry.module_poses(self.arm.config, angles, root=self.arm.reference)
         a = self.arm.active
-        return (geometry.transform(self.body.attitude()) @ poses[a] @ geometry.segment_pose(
-            "active", *angles.get(a, (0.0, 0.0))) @ geometry.face_pose(mod.ACTIVE_PORT))
+        # multiplied left to right, as the bench's figures were measured: port_face_pose
+        # groups the product otherwise, and a last-bit change alters a dock's course
+        return (level @ poses[a] @ geometry.segment_pose("active", *angles.get(a, (0.0, 0.0)))
+                @ geometry.face_pose(mod.ACTIVE_PORT))
 
     def solve(self, want: np.ndarray, guess: np.ndarray | None = None) -> dict[Joint, float]:
         """Joint targets that bring the face to `want` (level frame), the others held; of the
@@ -130,11 +136,9 @@ class _Controller:
         from scipy.optimize import least_squares
         from scipy.spatial.transform import Rotation
 
-        from conro_mj.control.aim import ANGLE_WEIGHT_M, STAY_WEIGHT_M
-
         now = self.body.angles()
-        att = geometry.transform(self.body.attitude())
-        a, joints = self.arm.active, self.arm.joints
+        level = geometry.transform(self.body.attitude())
+        joints = self.arm.joints
         x0 = np.array([now[m][0] for m, _ in joints])
         first = x0 if guess is None else guess
         lo, hi = np.radians(mod.YAW_RANGE_DEG)
@@ -144,16 +148,17 @@ class _Controller:
             angles = dict(now)
             for (m, _), v in zip(joints, x, strict=True):
                 angles[m] = (float(v), angles[m][1])
-            p, _ = geometry.module_poses(self.arm.config, angles, root=self.arm.reference)
-            f = att @ p[a] @ geometry.segment_pose("active", *angles[a]) @ geometry.face_pose(
-                mod.ACTIVE_PORT)
-            rel = inv_want @ f
+            rel = inv_want @ self.face(angles, level)
             turn = Rotation.from_matrix(rel[:3, :3]).as_rotvec()
             return np.concatenate([rel[:3, 3], ANGLE_WEIGHT_M * turn,
                                    STAY_WEIGHT_M * (x - x0)])
 
         best = least_squares(residual, np.clip(first, lo, hi), bounds=(lo, hi), x_scale=0.1)
         return {j: float(v) for j, v in zip(joints, best.x, strict=True)}
+
+    def result(self, latched: bool, fixes: list[locate.Fix], reason: str) -> MergeDockResult:
+        return MergeDockResult(latched, self.periods * mod.SERVO_COMMAND_PERIOD, fixes,
+                               len(self.readings), reason)
 
     def wait(self, periods: int) -> None:
         for _ in range(periods):
@@ -224,8 +229,7 @@ def merge_dock(arm: Arm, body: Body, timeout_s: float = mod.MERGE_TIMEOUT_S) -> 
         home = c.face()
         c.scan(home, *mod.MERGE_FIRST_SCAN)
         if not any(r > 0 for r in c.readings):
-            return MergeDockResult(False, c.periods * mod.SERVO_COMMAND_PERIOD, fixes,
-                                   len(c.readings), "nothing heard ahead of the face")
+            return c.result(False, fixes, "nothing heard ahead of the face")
         ahead = home @ geometry.transform(None, [mod.MERGE_LOOK_AHEAD_M, 0.0, 0.0])
         centre, prior, command = ahead[:2, 3], None, None
         for stage, (span, step, standoff, scan) in enumerate(mod.MERGE_STAGES):
@@ -252,9 +256,7 @@ def merge_dock(arm: Arm, body: Body, timeout_s: float = mod.MERGE_TIMEOUT_S) -> 
                                                 [press, y, 0.0]), 0.1, 0.1)
         reason = "pressed and swept without the latch closing"
     except _Latched:
-        return MergeDockResult(True, c.periods * mod.SERVO_COMMAND_PERIOD, fixes,
-                               len(c.readings), "latched")
+        return c.result(True, fixes, "latched")
     except TimeoutError:
         reason = f"no latch in {timeout_s:.0f} s"
-    return MergeDockResult(False, c.periods * mod.SERVO_COMMAND_PERIOD, fixes,
-                           len(c.readings), reason)
+    return c.result(False, fixes, reason)

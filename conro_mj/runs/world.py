@@ -142,7 +142,7 @@ class World:
         return merge_dock.Body(
             angles=docking.angle_reader(sim, list(arm.config.modules)),
             attitude=lambda: imu.read()[2][0], heard=lambda: self.heard_by(arm.active),
-            set_targets=lambda t: sim.set_targets({m: {j: v} for (m, j), v in t.items()}),
+            set_targets=lambda t: sim.set_targets(docking.by_module(t)),
             step=step)
 
     def latch_can_close(self, active: int, passive: int, port: int) -> bool:
