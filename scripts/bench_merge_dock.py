@@ -11,7 +11,8 @@ tolerance and their IR pair links (latches.latch_tolerance, the latch's mechanic
     python scripts/bench_merge_dock.py [--trials 10] [--seed 0] [--port 3]
 
 Prints one row per placement (the located face's error against the module's real face
-after the first scan, simulated seconds, how it ended) and the count latched.
+after the first scan, simulated seconds, how it ended, and the validity report where the
+run was not physical) and the count latched and physical.
 """
 
 from __future__ import annotations
@@ -41,7 +42,8 @@ TARGET = 20  # the free module's ID
 
 def trial(gap: float, side: float, turn_deg: float, seed: int = 0, port: int = 3
           ) -> tuple[bool, float, str, str]:
-    """One approach: (latched, simulated seconds, first fix's face error, how it ended)."""
+    """One approach: (latched, simulated seconds, first fix's face error, how it ended, with
+    the run's validity report where it was not physical)."""
     assembly = dataclasses.replace(shapes.snake(N), spare=(Spare(TARGET, (0.0, 0.5, 0.02)),))
     world = World(assembly, seed, None)
     sim = world.sim
@@ -63,6 +65,11 @@ def trial(gap: float, side: float, turn_deg: float, seed: int = 0, port: int = 3
         first = (f"{np.linalg.norm(got[:3, 3] - true[:3, 3]) * 1000:.1f} mm "
                  f"{math.degrees(math.acos(np.clip(got[:3, 0] @ true[:3, 0], -1, 1))):.1f} deg")
     how = result.reason
+    v = sim.validity()
+    if not v.physical:
+        how += (f" [not physical: floor {v.max_floor_penetration_mm:.2f} mm, modules "
+                f"{v.max_module_penetration_mm:.2f} mm, joints {v.max_joint_overshoot_deg:.2f} "
+                "deg]")
     if not result.latched:
         centre, angle, _ = latches.face_error(sim, N, TARGET, port)
         how += f" ({centre * 1000:.1f} mm, {angle:.1f} deg off port {port})"
@@ -82,15 +89,17 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     print(f"{'gap mm':>6} {'side mm':>7} {'turn deg':>8} {'first fix':>16} {'latched':>7} "
           f"{'sim s':>6}  end")
-    ok = 0
+    ok = physical = 0
     for _ in range(args.trials):
         gap, side, turn = (rng.uniform(0.015, 0.035), rng.uniform(-0.015, 0.015),
                            rng.uniform(-20, 20))
         done, seconds, first, how = trial(gap, side, turn, args.seed, args.port)
         ok += done
+        physical += "not physical" not in how
         print(f"{gap * 1000:>6.1f} {side * 1000:>7.1f} {turn:>8.1f} {first:>16} {done!s:>7} "
               f"{seconds:>6.2f}  {how}", flush=True)
-    print(f"latched {ok} of {args.trials} ({time.perf_counter() - t0:.0f} s wall)")
+    print(f"latched {ok} of {args.trials}, physical {physical} of {args.trials} "
+          f"({time.perf_counter() - t0:.0f} s wall)")
     return 0
 
 
