@@ -16,14 +16,14 @@ from conro_mj.physics.latches import LatchError
 from conro_mj.physics.sim import PhysicsDiverged
 from conro_mj.robot import shapes
 from conro_mj.robot.assembly import AssemblyError, load_assembly
-from conro_mj.runs import pipeline, reconfigure, record
+from conro_mj.runs import merge, pipeline, reconfigure, record
 from conro_mj.runs.scenario import ScenarioError
 from conro_mj.runs.sweep import SpecError, load_spec
 
 # The package's exceptions that are not bad input: a diverged simulation exits 4; a guided
 # dock's stop signal never leaves the dock (GuidedDock.run turns it into the event's reason),
 # nor does a merge dock's latch signal (merge_dock turns it into its result).
-NOT_INPUT = {PhysicsDiverged, reconfigure._DockAborted, merge_dock._Latched}
+NOT_INPUT = {PhysicsDiverged, reconfigure._DockAborted, merge_dock._Latched, merge._RunEnded}
 
 
 def package_exceptions() -> set[type]:

@@ -80,14 +80,17 @@ def arm_of(config: Configuration, active: int, moved: int = mod.MERGE_ARM_MODULE
 class Body:
     """What the controller can sense and do: the joints' reported angles, the reference
     module's attitude (module frame to a level frame), the summed strength the active
-    face's receiver reads, servo targets, and one servo period of time (True when the
-    latch closed in it)."""
+    face's receiver reads, servo targets, one servo period of time (True when the latch
+    closed in it), and whom the face's IR link reaches."""
 
     angles: Callable[[], Angles]
     attitude: Callable[[], np.ndarray]
     heard: Callable[[], float]
     set_targets: Callable[[dict[Joint, float]], None]
     step: Callable[[], bool]
+    # the module and port the face's IR pair links to, as the link's handshake tells (within
+    # IR_RANGE), or None
+    across: Callable[[], tuple[int, int] | None] = lambda: None
 
 
 @dataclass
@@ -255,6 +258,11 @@ def merge_dock(arm: Arm, body: Body, timeout_s: float = mod.MERGE_TIMEOUT_S) -> 
             c.move(command @ geometry.transform(geometry.rot_z(math.radians(t)),
                                                 [press, y, 0.0]), 0.1, 0.1)
         reason = "pressed and swept without the latch closing"
+        far = body.across()
+        if far is None:
+            reason += ": no IR link at the face"
+        elif far[1] not in mod.PASSIVE_PORTS:
+            reason += f": its IR pair links to module {far[0]}'s port {far[1]}, an active face"
     except _Latched:
         return c.result(True, fixes, "latched")
     except TimeoutError:

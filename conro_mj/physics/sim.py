@@ -44,6 +44,11 @@ def weld_turn(relative: np.ndarray, relpose: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(0.0, 1.0 - w * w))
 
 
+def _weld_key(e) -> frozenset:
+    """A weld's two faces, whichever way round it was written."""
+    return frozenset(((e.u, e.port_u), (e.v, e.port_v)))
+
+
 def _as_index(idx) -> slice | np.ndarray:
     """A contiguous, increasing index list as a slice (a view, cheaper than fancy indexing)."""
     a = np.asarray(idx, dtype=int)
@@ -139,6 +144,10 @@ class Sim:
             raise ValueError("the validity report knows the layout's welds only")
         self._weld_gap = np.zeros(len(welds))  # m
         self._weld_turn = np.zeros(len(welds))  # sin of half the angle
+        # a weld latched during the run counts from when its faces first meet (the latch
+        # pulls them together from within its tolerance), or LATCH_PULL_IN_S after it closed
+        self._weld_pending = np.zeros(len(welds), dtype=bool)
+        self._weld_deadline = np.zeros(len(welds))
         self._bind_weld_history(len(welds))
 
     def rebuild(self, robot: Robot) -> None:
@@ -185,6 +194,12 @@ class Sim:
         self.work = work
         for mid in self.unpowered:
             self._limp(mid)
+        if self._metered and old.layout is not None:
+            before = {_weld_key(e) for e in old.layout.welds}
+            for k, e in enumerate(robot.layout.welds):
+                if _weld_key(e) not in before:
+                    self._weld_pending[k] = True
+                    self._weld_deadline[k] = time + mod.LATCH_PULL_IN_S
         mujoco.mj_forward(m, d)
 
     def cut_power(self, module: int) -> None:
@@ -375,6 +390,15 @@ class Sim:
         active = bool(self._eq_active.all())
         gap, turn = self._weld_gap, self._weld_turn
         for k, (offset, relative) in enumerate(self._weld_history):
+            if self._weld_pending[k]:  # still pulling in: counted once the faces meet
+                now = int(self._cursor[0])
+                met = (1000.0 * float(np.linalg.norm(offset[now])) <= mod.MAX_WELD_GAP_MM
+                       and math.degrees(2.0 * math.asin(min(1.0, float(weld_turn(
+                           relative[now:now + 1], self._weld_relquat[k])[0]))))
+                       <= mod.MAX_WELD_ANGLE_DEG)
+                if met or self.data.time >= self._weld_deadline[k] - 1e-9:
+                    self._weld_pending[k] = False
+                continue
             d = offset[at]
             gap[k] = max(gap[k], math.sqrt(float((d * d).sum(axis=1).max())))
             if active:

@@ -16,33 +16,39 @@ import numpy as np
 
 __all__ = [
     "DEFAULT_TYPE", "PortRef", "ACTIVE_CENTER_X", "ACTIVE_MASS", "ACTIVE_PORT", "ACTIVE_SIZE",
-    "BODY_CENTER_X", "BODY_MASS", "BODY_SIZE", "BODY_X",
-    "CONTACT_SOLIMP", "CONTACT_SOLREF", "CURL_SECONDS", "CURL_STANDOFF_DEG",
-    "DOCK_AIM_HOLD_S", "DOCK_AIM_ROUNDS", "DOCK_AIM_STANDOFFS_M",
-    "DOCK_DWELL_S", "DOCK_MIN_STEP_DEG", "DOCK_SCAN_POINTS", "DOCK_SCAN_STEP_DEG", "DOCK_STEP_DEG",
+    "APPROACH_PITCH_SCALE", "APPROACH_STRIDE_M", "APPROACH_LINE_DEG", "APPROACH_SEARCH_M",
+    "APPROACH_LOOK_EVERY_M", "APPROACH_LOOK_DEG", "APPROACH_LOOK_POINTS", "APPROACH_HEAR",
+    "APPROACH_FALLING", "APPROACH_LOOK_AHEAD_M", "APPROACH_SPAN_M", "APPROACH_GRID_M",
+    "APPROACH_STOP_M", "APPROACH_MAX_CYCLES", "APPROACH_STEER_GAIN", "APPROACH_MAX_BIAS_DEG",
+    "APPROACH_READY_M", "APPROACH_READY_SIDE_M", "APPROACH_READY_TURN_DEG", "APPROACH_LEAD",
+    "APPROACH_LEAD_FROM_M", "APPROACH_BACK_OFFS", "APPROACH_BACK_CYCLES",
+    "APPROACH_LOST_SCANS", "APPROACH_TIMEOUT_S", "BODY_CENTER_X", "BODY_MASS", "BODY_SIZE",
+    "BODY_X", "CONTACT_SOLIMP", "CONTACT_SOLREF", "CURL_SECONDS", "CURL_STANDOFF_DEG",
+    "DOCK_AIM_HOLD_S", "DOCK_AIM_ROUNDS", "DOCK_AIM_STANDOFFS_M", "DOCK_DWELL_S",
+    "DOCK_MIN_STEP_DEG", "DOCK_SCAN_POINTS", "DOCK_SCAN_STEP_DEG", "DOCK_STEP_DEG",
     "DOCK_TIMEOUT_S", "DOCK_WIGGLE_DEG", "DROP_HEIGHT", "E2E_RETRIES", "FLOOR_FRICTION",
     "FLOOR_FRICTION_MAX", "FRAME_OVERHEAD_BYTES", "GRAVITY", "HALF_LENGTH", "HOP_LATENCY",
-    "ID_BYTES",
-    "IR_ACCEPT_HALF_ANGLE_DEG", "IR_BEAM_HALF_ANGLE_DEG", "IR_BITS_PER_BYTE", "IR_BIT_RATE",
-    "IR_CONTACT_LATERAL", "IR_OFFSET", "IR_RANGE", "IR_RECESS", "IR_SENSE_FLOOR",
-    "IR_SENSE_HALF_ANGLE_DEG", "IR_SENSE_RANGE", "IR_STRENGTH_EXPONENT", "IR_STRENGTH_NEAR",
-    "IR_UPDATE_PERIOD", "JOINTS", "JOINT_ARMATURE", "JOINT_DAMPING", "JOINT_GAP",
-    "JOINT_LIMIT_SOLIMP", "JOINT_LIMIT_SOLREF", "JOINT_RANGE_DEG", "LARGE_ROBOT_MODULES",
-    "LARGE_TIMESTEP", "LATCH_ANGLE_TOL_DEG", "LATCH_CENTRE_TOL", "LENGTH", "LOOP_WELD_SOLIMP",
-    "LOOP_WELD_SOLREF", "MASS", "MAX_FLOOR_PENETRATION_MM", "MAX_JOINT_OVERSHOOT_DEG",
-    "MAX_MODULE_ID", "MAX_MODULE_PENETRATION_MM", "MAX_RETRIES", "MAX_WELD_ANGLE_DEG",
-    "MAX_WELD_GAP_MM", "MERGE_ARM_MODULES", "MERGE_BEND_DEG", "MERGE_CORRECTIONS",
-    "MERGE_FIRST_SCAN", "MERGE_HOLD_S", "MERGE_KEEP_READINGS", "MERGE_LOOK_AHEAD_M",
-    "MERGE_PRESS_M", "MERGE_RAMP_S", "MERGE_REACH_HOLD_S", "MERGE_RETRACT_M", "MERGE_RETRACT_S",
-    "MERGE_STAGES", "MERGE_TIMEOUT_S", "MERGE_WIGGLE", "MESSAGE_TIMEOUT", "MODULE_FRICTION",
-    "PASSIVE_CENTER_X", "PASSIVE_MASS",
-    "PASSIVE_PORTS", "PASSIVE_SIZE", "PITCH_AXIS", "PITCH_RANGE_DEG", "PITCH_X", "PORTS",
-    "PORTS_PER_BYTE", "PORT_GEOMETRY", "ROLLING_FRICTION", "SEGMENTS", "SERVO_COMMAND_PERIOD",
-    "SERVO_KP", "SERVO_SPEED", "SERVO_TORQUE", "SILENT_MASK_BYTES", "STAND_CORNER_DEG",
-    "STAND_ENDS_S", "STAND_LIFT_S", "TIMESTEP", "TORSIONAL_FRICTION", "WATCH_FREE_EVERY",
-    "WATCH_FREE_RETRIES", "WATCH_HEARD_SLACK", "WATCH_MISSED_RETRIES", "WATCH_PERIOD",
-    "WATCH_PHASE_STEP", "WATCH_RETRIES", "WATCH_TIMEOUT", "YAW_AXIS", "YAW_RANGE_DEG", "YAW_X",
-    "Port", "face_frame", "floor_friction", "ir_sites", "joint_range",
+    "ID_BYTES", "IR_ACCEPT_HALF_ANGLE_DEG", "IR_BEAM_HALF_ANGLE_DEG", "IR_BITS_PER_BYTE",
+    "IR_BIT_RATE", "IR_CONTACT_LATERAL", "IR_OFFSET", "IR_RANGE", "IR_RECESS",
+    "IR_SENSE_FLOOR", "IR_SENSE_HALF_ANGLE_DEG", "IR_SENSE_RANGE", "IR_STRENGTH_EXPONENT",
+    "IR_STRENGTH_NEAR", "IR_UPDATE_PERIOD", "JOINTS", "JOINT_ARMATURE", "JOINT_DAMPING",
+    "JOINT_GAP", "JOINT_LIMIT_SOLIMP", "JOINT_LIMIT_SOLREF", "JOINT_RANGE_DEG",
+    "LARGE_ROBOT_MODULES", "LARGE_TIMESTEP", "LATCH_ANGLE_TOL_DEG", "LATCH_CENTRE_TOL",
+    "LATCH_PULL_IN_S", "LENGTH", "LOOP_WELD_SOLIMP", "LOOP_WELD_SOLREF", "MASS",
+    "MAX_FLOOR_PENETRATION_MM", "MAX_JOINT_OVERSHOOT_DEG", "MAX_MODULE_ID",
+    "MAX_MODULE_PENETRATION_MM", "MAX_RETRIES", "MAX_WELD_ANGLE_DEG", "MAX_WELD_GAP_MM",
+    "MERGE_ARM_MODULES", "MERGE_BEND_DEG", "MERGE_CORRECTIONS", "MERGE_FIRST_SCAN",
+    "MERGE_HOLD_S", "MERGE_KEEP_READINGS", "MERGE_LOOK_AHEAD_M", "MERGE_PRESS_M",
+    "MERGE_RAMP_S", "MERGE_REACH_HOLD_S", "MERGE_RETRACT_M", "MERGE_RETRACT_S", "MERGE_STAGES",
+    "MERGE_TIMEOUT_S", "MERGE_WIGGLE", "MESSAGE_TIMEOUT", "MODULE_FRICTION",
+    "PASSIVE_CENTER_X", "PASSIVE_MASS", "PASSIVE_PORTS", "PASSIVE_SIZE", "PITCH_AXIS",
+    "PITCH_RANGE_DEG", "PITCH_X", "PORTS", "PORTS_PER_BYTE", "PORT_GEOMETRY",
+    "ROLLING_FRICTION", "SEGMENTS", "SERVO_COMMAND_PERIOD", "SERVO_KP", "SERVO_SPEED",
+    "SERVO_TORQUE", "SILENT_MASK_BYTES", "STAND_CORNER_DEG", "STAND_ENDS_S", "STAND_LIFT_S",
+    "TIMESTEP", "TORSIONAL_FRICTION", "WATCH_FREE_EVERY", "WATCH_FREE_RETRIES",
+    "WATCH_HEARD_SLACK", "WATCH_MISSED_RETRIES", "WATCH_PERIOD", "WATCH_PHASE_STEP",
+    "WATCH_RETRIES", "WATCH_TIMEOUT", "YAW_AXIS", "YAW_RANGE_DEG", "YAW_X", "Port",
+    "face_frame", "floor_friction", "ir_sites", "joint_range",
 ]
 
 # --- Overall size and mass -------------------------------------------------------------
@@ -287,6 +293,11 @@ IR_SENSE_HALF_ANGLE_DEG = 60.0
 # IR pair of the two faces linked (which also refuses a face turned over).
 LATCH_CENTRE_TOL = 0.003  # m
 LATCH_ANGLE_TOL_DEG = 5.0
+# A latch closing pulls its faces together from within that tolerance: the validity report
+# holds its weld to MAX_WELD_GAP_MM / MAX_WELD_ANGLE_DEG from when they first meet, or from
+# LATCH_PULL_IN_S after it closed at the latest. ASSUMPTION (the pins' travel is not
+# documented; the merge scenario's weld met well within it, measured).
+LATCH_PULL_IN_S = 0.5
 # Approach controller (pattern search on the log of the strengths). ASSUMPTION, tuned in
 # simulation: a probe steps one joint target by DOCK_STEP_DEG (halved down to
 # DOCK_MIN_STEP_DEG when a whole sweep finds nothing better), holds it DOCK_DWELL_S (the
@@ -363,6 +374,52 @@ MERGE_PRESS_M = 0.007
 MERGE_WIGGLE = ((0.001, 0.0), (-0.001, 0.0), (0.002, 0.0), (-0.002, 0.0), (0.0, 2.0),
                 (0.0, -2.0), (0.001, 2.0), (-0.001, -2.0), (0.001, -2.0), (-0.001, 2.0))
 MERGE_TIMEOUT_S = 40.0  # simulated seconds before a merge dock gives up
+# Crawling to another robot's module before that dock (control/approach.py). ASSUMPTION,
+# chosen on a few probe placements (0.2-0.5 m, and 3-9 cm ahead of the drawn-back face),
+# not on the bench (scripts/bench_merge.py). The host's gait crawls face first at
+# APPROACH_PITCH_SCALE of its pitch amplitudes, the arm held bent (snake8: 84 mm in 6
+# cycles, so APPROACH_STRIDE_M a cycle, measured), when the face points within
+# APPROACH_LINE_DEG of the gait's line. Each cycle the yaws behind the arm are biased
+# APPROACH_STEER_GAIN x the error of the line's heading (at most APPROACH_MAX_BIAS_DEG:
+# 10 deg turned snake8 10-19 deg in 6 cycles, measured). The search: up to
+# APPROACH_SEARCH_M, the face turned through +-APPROACH_LOOK_DEG (APPROACH_LOOK_POINTS
+# turns) every APPROACH_LOOK_EVERY_M; while crawling it stops when it hears APPROACH_HEAR
+# (the strength on axis at 10 cm: fits from farther were poor) or the reading falls below
+# APPROACH_FALLING of its peak (passing by). Each stop scans (MERGE_FIRST_SCAN) and fits
+# the module within APPROACH_SPAN_M of a point APPROACH_LOOK_AHEAD_M ahead; the dock takes
+# over within APPROACH_READY_M ahead, APPROACH_READY_SIDE_M to a side and
+# APPROACH_READY_TURN_DEG turned (its bench: 1.5-3.5 cm ahead, +-20 deg; it reached 45 mm
+# sideways); in line it crawls on towards a point APPROACH_STOP_M short; otherwise it
+# steers the arm's base for where the face stands APPROACH_STOP_M off, by way of a point
+# APPROACH_LEAD x (distance - APPROACH_LEAD_FROM_M) behind that along its line; at most
+# APPROACH_MAX_CYCLES between fixes. Too close but not lined up, it backs off
+# APPROACH_BACK_CYCLES (at most APPROACH_BACK_OFFS times); nothing heard in a scan,
+# it crawls a cycle and looks again (APPROACH_LOST_SCANS times).
+APPROACH_PITCH_SCALE = 0.5
+APPROACH_STRIDE_M = 0.014
+APPROACH_LINE_DEG = 30.0
+APPROACH_SEARCH_M = 0.6
+APPROACH_LOOK_EVERY_M = 0.08
+APPROACH_LOOK_DEG = 45.0
+APPROACH_LOOK_POINTS = 5
+APPROACH_HEAR = 1.0 / (1.0 + (0.10 / IR_STRENGTH_NEAR) ** 2)
+APPROACH_FALLING = 0.8
+APPROACH_LOOK_AHEAD_M = 0.09
+APPROACH_SPAN_M = 0.09
+APPROACH_GRID_M = 0.004
+APPROACH_STOP_M = 0.025
+APPROACH_MAX_CYCLES = 4.0
+APPROACH_STEER_GAIN = 1.0
+APPROACH_MAX_BIAS_DEG = 8.0
+APPROACH_READY_M = 0.035
+APPROACH_READY_SIDE_M = 0.045
+APPROACH_READY_TURN_DEG = 25.0
+APPROACH_LEAD = 0.3
+APPROACH_LEAD_FROM_M = 0.06
+APPROACH_BACK_OFFS = 3
+APPROACH_BACK_CYCLES = 4.0
+APPROACH_LOST_SCANS = 2
+APPROACH_TIMEOUT_S = 120.0  # simulated seconds of crawling and scanning before it gives up
 # Link protocol over the IR pair. ASSUMPTION: 9600 baud 8N1 serial (10 bits per byte),
 # 1 ms processing per hop in the module firmware.
 IR_BIT_RATE = 9600.0  # bit/s

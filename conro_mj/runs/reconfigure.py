@@ -229,7 +229,7 @@ class Run:
         """One control period: due events, the world's news, the gait's targets, physics."""
         t = self.time
         for item in [p for p in self.pending if p[0].at <= t + 1e-9]:
-            if item[0].kind == "dock" and self.known is None:
+            if item[0].kind in ("dock", "merge") and self.known is None:
                 continue  # M's controller needs the chain: it waits for the first discovery
             if item in self.pending:  # (a guided dock run meanwhile may have applied it)
                 self.pending.remove(item)
@@ -277,7 +277,8 @@ class Run:
         """One control period of the world without the gait (a guided dock drives): other
         due events still happen on time (a dock waits for the one running)."""
         t = self.time
-        due = [(e, out) for e, out in self.pending if e.at <= t + 1e-9 and e.kind != "dock"]
+        due = [(e, out) for e, out in self.pending
+               if e.at <= t + 1e-9 and e.kind not in ("dock", "merge")]
         for e, out in due:
             self.pending.remove((e, out))
             self._apply(e, out)
@@ -289,7 +290,7 @@ class Run:
         t = self.time
         if self.known is None:
             out.reason = BEFORE_FIRST_DISCOVERY
-        elif e.kind != "dock" and e.module not in self.known.modules:  # (a spare may dock)
+        elif e.kind in ("undock", "kill") and e.module not in self.known.modules:
             out.reason = (f"module {e.module} is not on the host's robot (as last discovered): "
                           "the host cannot see this change")
         try:
@@ -299,6 +300,8 @@ class Run:
             elif e.kind == "kill":
                 self.world.kill(e.module, t)
                 self._changed(out, t)
+            elif e.kind == "merge":
+                self._start_merge(e, out)
             else:
                 self._start_docking(e, out, t)
         except latches.LatchError as err:
@@ -329,11 +332,7 @@ class Run:
         if self.world.latch_sensor(e.module):  # the docking module's own sensor
             out.ok, out.reason = False, f"module {e.module}'s latch is already closed"
             return
-        if self.running is not None:
-            r = self.running
-            self._close_segment(r)
-            self.running = None
-            self._paused = (r.gait, r.mapping, r.source, r.identified)
+        self._pause()
         approach = GuidedDock(self, e)
         self.docking = approach
         try:
@@ -351,10 +350,66 @@ class Run:
             except latches.LatchError as err:
                 ok, reason = False, str(err)
         out.ok, out.reason = False, reason
+        self._walk_on()
+
+    def _pause(self) -> None:
+        """The gait stops (its segment closes) until a dock in progress ends."""
+        if self.running is not None:
+            r = self.running
+            self._close_segment(r)
+            self.running = None
+            self._paused = (r.gait, r.mapping, r.source, r.identified)
+
+    def _walk_on(self) -> None:
+        """After a dock that did not latch: the paused gait goes on, if the run does."""
         if (self._paused is not None and self.running is None
-                and self.time < self.scenario.seconds - 1e-9):  # walk on with the latest
+                and self.time < self.scenario.seconds - 1e-9):
             spec, self._paused = self._paused, None
             self.running = self._begin(*spec, self.time)
+
+    def _start_merge(self, e: Event, out: EventOutcome) -> None:
+        """A merge, run to its end on the run's clock: module M's free active face searches
+        for another robot by IR, crawls to it with the host's gait and docks onto the face it
+        found (runs/merge.py); the latch closes on whichever passive face the IR pair then
+        links to. The host learns of the new robot by re-discovery, as after any dock."""
+        from conro_mj.runs.merge import Merge
+
+        if e.module in self.missing:
+            out.ok, out.reason = False, (f"the docking module {e.module} was reported silent "
+                                         "(no power?) by the host's last discovery")
+            return
+        if e.module not in self.known.modules:
+            out.ok, out.reason = False, (f"module {e.module} is not on the host's robot as "
+                                         "last discovered")
+            return
+        if self.world.latch_sensor(e.module):
+            out.ok, out.reason = False, f"module {e.module}'s latch is already closed"
+            return
+        r = self.running
+        if r is None:
+            out.ok, out.reason = False, "no gait is running to crawl with"
+            return
+        try:
+            merge = Merge(self, e.module, r.gait, r.mapping)
+        except ValueError as err:
+            out.ok, out.reason = False, str(err)
+            return
+        self._pause()
+        self.docking = merge
+        try:
+            ok, reason = merge.run()
+        finally:
+            self.docking = None
+        if ok:
+            try:
+                self.world.latch_found(e.module)
+                self._changed(out, self.time)
+                self._resume_at = self.time + 3 * mod.WATCH_PERIOD
+                return
+            except latches.LatchError as err:
+                ok, reason = False, str(err)
+        out.ok, out.reason = False, reason
+        self._walk_on()
 
     # --- the host -----------------------------------------------------------------------
     def _react(self, found, t: float) -> None:
@@ -648,7 +703,7 @@ def _shows(before, config, out: EventOutcome) -> bool:
     nor is a first discovery (it has nothing to compare with)."""
     if before is None:
         return False
-    if out.kind == "dock":  # (the docking module may join the robot: a spare)
+    if out.kind in ("dock", "merge"):  # (the docking module may join the robot: a spare)
         return _port1_docked(config, out.module) and not _port1_docked(before, out.module)
     if out.module not in before.modules:
         return False

@@ -4,9 +4,12 @@ The JSON form (docs/reconfiguration.md):
     {"robot": "quadruped" | {assembly}, "seconds": 30, "seed": 0,
      "events": [{"at": 8.0, "undock": {"module": 9}},
                 {"at": 15.0, "kill": {"module": 3}},
-                {"at": 2.0, "dock": {"active": 6, "passive": 1, "port": 3}}]}
+                {"at": 2.0, "dock": {"active": 6, "passive": 1, "port": 3}},
+                {"at": 1.0, "merge": {"module": 8}}]}
 optionally "loss" (message loss rate), "friction" (the floor's) and "dock_timeout_s". Events
-run in time order. `load_scenario` checks them against the dock state they meet, before
+run in time order. A merge names the host's module whose free active face docks onto
+another robot of the scene, which the host is not told of (it searches by IR). `load_scenario`
+checks them against the dock state they meet, before
 anything runs: an unknown module, a latch already open, a port already used, an event for a
 module whose power was cut.
 """
@@ -28,7 +31,7 @@ __all__ = [
 ]
 
 SCENARIO_DIR = cat.CATALOG_DIR / "scenarios"
-EVENT_KINDS = ("undock", "dock", "kill")
+EVENT_KINDS = ("undock", "dock", "kill", "merge")
 DOCK_TIMEOUT_S = 20.0  # simulated seconds a guided approach may take before the dock fails
 TOP_KEYS = {"robot", "seconds", "seed", "events", "loss", "friction", "dock_timeout_s",
             "description"}
@@ -40,8 +43,9 @@ class ScenarioError(InputError):
 
 @dataclass(frozen=True)
 class Event:
-    """One shape change at run time `at` (s): `kind` undock/kill of `module`, or a dock of
-    `module`'s active face into port `port` of module `passive`."""
+    """One shape change at run time `at` (s): `kind` undock/kill of `module`, a dock of
+    `module`'s active face into port `port` of module `passive`, or a merge of `module`'s
+    active face onto whatever other robot it finds."""
 
     at: float
     kind: str
@@ -152,6 +156,7 @@ def check_events(assembly: asm.Assembly, events: list[Event], index: list[int],
     used = {(d.passive, d.port) for d in assembly.docks}
     cable = None if assembly.host is None else (assembly.host.module, assembly.host.port)
     dead: set[int] = set()
+    alone = len(asm.robots(assembly)) < 2 and not assembly.spare
     for e, i in zip(events, index, strict=True):
         where = f"events[{i}] ({e.kind} at {e.at:g} s)"
         if e.at >= seconds:
@@ -165,6 +170,13 @@ def check_events(assembly: asm.Assembly, events: list[Event], index: list[int],
             raise ScenarioError(f"{where}: module {e.module}'s latch is already open")
         if e.kind == "undock":
             used.discard(latched.pop(e.module))
+        elif e.kind == "merge":
+            if alone:
+                raise ScenarioError(f"{where}: the scene holds no other robot to merge with "
+                                    "(add one, placed, or a spare module)")
+            if e.module in latched:
+                raise ScenarioError(f"{where}: module {e.module}'s latch is already closed")
+            latched[e.module] = (None, None)  # onto a face found during the run
         elif e.kind == "kill":
             dead.add(e.module)
         else:

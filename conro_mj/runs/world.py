@@ -125,25 +125,38 @@ class World:
         return (far is not None and far[1] in mod.PASSIVE_PORTS
                 and self.latch_can_close(active, *far))
 
-    def merge_body(self, arm, seed: int = 0):
+    def merge_body(self, arm, seed: int = 0, tick=None):
         """A merge dock's senses and servos (control.merge_dock.Body): the arm's
         potentiometers, the reference module's attitude sensor (physics.imu), the active
-        face's receiver, servo targets, and a servo period of physics that ends True when
-        the latch switch closes."""
+        face's receiver, servo targets, a servo period (`tick()`, else the physics alone)
+        that ends True when the latch switch closes, and the IR link's far end (the
+        module and port the handshake names: the firmware's, as in discovery)."""
         from conro_mj.control import docking, merge_dock
         from conro_mj.physics.imu import Imu
 
         sim, imu = self.sim, Imu(self.sim, [arm.reference], seed=seed)
 
         def step() -> bool:
-            sim.step(sim.control_steps)
+            if tick is None:
+                sim.step(sim.control_steps)
+            else:
+                tick()
             return self.latch_switch(arm.active)
 
         return merge_dock.Body(
             angles=docking.angle_reader(sim, list(arm.config.modules)),
             attitude=lambda: imu.read()[2][0], heard=lambda: self.heard_by(arm.active),
             set_targets=lambda t: sim.set_targets(docking.by_module(t)),
-            step=step)
+            step=step,
+            across=lambda: self.ir.links(sim.data).across(arm.active, mod.ACTIVE_PORT))
+
+    def latch_found(self, active: int) -> None:
+        """Close the active module's latch on the passive face its IR pair links to (its
+        latch switch closed there); LatchError when there is none."""
+        far = self.ir.links(self.sim.data).across(active, mod.ACTIVE_PORT)
+        if far is None or far[1] not in mod.PASSIVE_PORTS:
+            raise latches.LatchError(f"module {active}'s active face faces no passive face")
+        self.latch(active, *far)
 
     def latch_can_close(self, active: int, passive: int, port: int) -> bool:
         """The active connector's latch switch: its faces within the latch's tolerance and

@@ -93,7 +93,7 @@ def test_the_arm_is_the_head_and_the_two_behind_it_hung_from_the_far_end():
         merge_dock.arm_of(pipeline.discover(shapes.snake(3)).configuration(), 3)
 
 
-def merge_scene(gap, side, turn_deg):
+def merge_scene(gap, side, turn_deg, port=3):
     """An 8-snake with its head drawn back and a free module ahead of it: (world, arm, body)."""
     assembly = dataclasses.replace(shapes.snake(8), spare=(Spare(20, (0.0, 0.5, 0.02)),))
     world = World(assembly, 0, None)
@@ -103,7 +103,7 @@ def merge_scene(gap, side, turn_deg):
     head = world.sim.module_pose(8) @ geometry.face_pose(mod.ACTIVE_PORT)
     face = head @ geometry.transform(geometry.rot_z(math.radians(turn_deg)),
                                      [gap, side, 0.0]) @ HALF_TURN
-    world.sim.place_free_module(20, face @ np.linalg.inv(geometry.face_pose(3)))
+    world.sim.place_free_module(20, face @ np.linalg.inv(geometry.face_pose(port)))
     return world, arm, body
 
 
@@ -122,3 +122,15 @@ def test_without_its_receiver_the_dock_finds_nothing_and_stays_clear():
     assert not result.latched and result.reason == "nothing heard ahead of the face"
     centre, _, _ = latches.face_error(world.sim, 8, 20, 3)
     assert centre > 0.02  # it never went for the module
+
+
+def test_a_dock_onto_an_active_face_fails_and_says_what_the_link_shows():
+    """The four faces look alike by IR strength, so the dock may reach an active face,
+    where no latch closes; the reason then says what the face's IR link shows."""
+    world, arm, body = merge_scene(0.027, 0.007, 1.7, port=1)
+    result = merge_dock.merge_dock(arm, body)
+    assert not result.latched
+    assert result.reason.startswith("pressed and swept without the latch closing: ")
+    assert ("no IR link at the face" in result.reason
+            or "module 20's port 1, an active face" in result.reason)
+    assert latches.face_error(world.sim, 8, 20, 1)[0] < 0.015  # it reached that face

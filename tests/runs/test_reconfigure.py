@@ -381,3 +381,28 @@ def test_each_event_is_credited_to_the_discovery_that_shows_it():
     undock, kill, gone = reconfigure.run_scenario(sc).events
     assert undock.rediscovered_s < kill.detected_s < kill.rediscovered_s
     assert gone.ok and gone.detected_s is None and "not on the host's robot" in gone.reason
+
+
+def test_a_snake_finds_a_module_it_was_not_told_of_docks_and_walks_the_merged_robot():
+    """The merge (runs/merge.py): searched for and located by IR alone, with the plan, the
+    layout, power and latch state hidden; the host then discovers nine modules."""
+    base = scenario.load_scenario("snake-merges-module")
+    with hidden_truth():
+        out = reconfigure.Run(dataclasses.replace(base, seconds=100.0)).run()
+    (e,) = out.events
+    assert e.ok, e.reason
+    assert e.at < e.done_s < e.detected_s < e.rediscovered_s < 100.0
+    assert e.identified is None and e.gait_source == "synthesized"  # no catalog 9-chain
+    merged = out.segments[-1]
+    assert sorted(merged.modules) == list(range(1, 10)) and merged.from_s >= e.done_s
+    assert out.validity.physical
+
+
+def test_a_merge_from_a_module_off_the_hosts_robot_is_refused_at_once():
+    robot = dict(LOOP_SNAKE) | {"spare": [{"id": 9, "position": [0.0, 0.5, 0.02]}]}
+    sc = _scenario(robot, 4.0, [{"at": 2.0, "merge": {"module": 9}}])
+    out = reconfigure.run_scenario(sc)
+    (merge,) = out.events
+    assert not merge.ok and "not on the host's robot" in merge.reason
+    assert out.segments[-1].from_s <= 2.5 and out.segments[-1].to_s == pytest.approx(4.0,
+                                                                                       abs=0.021)

@@ -28,6 +28,43 @@ def test_events_come_in_time_order_and_keep_their_fields():
                                       "dock": {"active": 9, "passive": 7, "port": 4}}
 
 
+def _with_spare(events):
+    from conro_mj.robot import shapes
+
+    robot = shapes.snake(8).to_json() | {"host": {"module": 1, "port": 4},
+                                         "spare": [{"id": 9, "position": [0.7, 0.0, 0.02]}]}
+    return {"robot": robot, "seconds": 20, "events": events}
+
+
+def test_a_merge_names_the_module_and_closes_its_latch_for_later_events():
+    sc = from_dict(_with_spare([{"at": 1.0, "merge": {"module": 8}}]))
+    assert [(e.kind, e.module) for e in sc.events] == [("merge", 8)]
+    assert sc.events[0].to_json() == {"at": 1.0, "merge": {"module": 8}}
+    with pytest.raises(ScenarioError, match="module 8's latch is already closed"):
+        from_dict(_with_spare([{"at": 1.0, "merge": {"module": 8}},
+                               {"at": 2.0, "merge": {"module": 8}}]))
+    later = from_dict(_with_spare([{"at": 1.0, "merge": {"module": 8}},
+                                   {"at": 5.0, "undock": {"module": 8}}]))
+    assert [e.kind for e in later.events] == ["merge", "undock"]
+
+
+@pytest.mark.parametrize("events, fragment", [
+    ([{"at": 1, "merge": {"module": 8}}], "no other robot to merge with"),
+    ([{"at": 1, "merge": {"module": 3}}], "module 3's latch is already closed"),
+    ([{"at": 1, "merge": {"module": 99}}], "module 99 is not in the scene"),
+    ([{"at": 1, "merge": {"active": 8}}], "events[0].merge is missing key 'module'"),
+])
+def test_bad_merges_are_refused(events, fragment):
+    from conro_mj.robot import shapes
+
+    data = {"robot": shapes.snake(8).to_json(), "seconds": 20, "events": events}
+    if "alone" not in fragment and "other robot" not in fragment:
+        data = _with_spare(events)
+    with pytest.raises(ScenarioError) as e:
+        from_dict(data)
+    assert fragment in str(e.value)
+
+
 def test_an_inline_assembly_is_a_robot():
     from conro_mj.robot import shapes
 
