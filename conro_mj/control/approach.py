@@ -2,14 +2,16 @@
 
 The host's chain crawls with its own gait, played the way that carries the free active face
 forwards (the gait's declared heading against the face's direction, from the chain's
-kinematics), its arm held in the merge dock's bend (merge_dock.draw_back). The face's
-receiver is read every servo period. Nothing heard: the chain crawls on, straight (the
-search). Heard: it stops, scans and locates the module (locate.fit), then crawls a few
-cycles towards it, the yaws behind the arm biased to turn it, and locates it again, until
-the module's face lies within the merge dock's reach ahead (merge_dock.merge_dock).
+kinematics), its arm held in the merge dock's bend (merge_dock.draw_back), its line of
+travel held by the yaws behind the arm against the far module's attitude sensor. The
+search: the face turned through a fan every few centimetres, and listening while it
+crawls. Heard: the chain stops, scans and locates the module (locate.fit); within the
+dock's reach it hands over (merge_dock.merge_dock); in line it crawls on; otherwise it
+steers the arm's base for where it must stand, and locates the module again.
 
-The controller sees the same `merge_dock.Body` as the dock: potentiometers, the far
-module's attitude, the face's receiver; it writes joint targets.
+The controller sees the same `merge_dock.Body` as the dock (potentiometers, the far
+module's attitude, the face's receiver) and writes joint targets; it extends the dock's
+own controller (its moves, scans and time-outs).
 """
 
 from __future__ import annotations
@@ -221,10 +223,8 @@ def approach(
     arm: Arm, body: Body, crawl: Crawl, timeout_s: float = mod.APPROACH_TIMEOUT_S
 ) -> ApproachResult:
     """Search, then close in on a free module until its face lies within the merge dock's
-    reach (APPROACH_READY_M ahead of the drawn-back face, APPROACH_READY_SIDE_M to a side);
-    the arm drawn back first (merge_dock.draw_back). The chain crawls along its own line,
-    which the bend turns away from the face's: it is steered so that the line passes
-    APPROACH_STOP_M short of the located face."""
+    reach (APPROACH_READY_M ahead of the drawn-back face, APPROACH_READY_SIDE_M to a side,
+    APPROACH_READY_TURN_DEG turned); the arm drawn back first (merge_dock.draw_back)."""
     c = _Approach(arm, body, crawl, timeout_s)
     fixes: list[locate.Fix] = []
 

@@ -129,8 +129,8 @@ class ScenarioRecorder:
                   for m in run.sim.robot.modules}
         changes = [(0.0, dict(closed))]
         for e in outcome.events:
-            if e.ok and e.kind in ("undock", "dock"):
-                closed[e.module] = e.kind == "dock"
+            if e.ok and e.kind in ("undock", "dock", "merge"):
+                closed[e.module] = e.kind != "undock"
                 changes.append((e.done_s, dict(closed)))
         times = np.array([t for t, _ in changes])
         for m in run.sim.robot.modules:

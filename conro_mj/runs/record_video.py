@@ -284,7 +284,7 @@ def gait_title(identified: str | None, source: str | None) -> str:
     return f"{name} ({source} gait)" if source else f"{name} (no gait)"
 
 
-_DONE = {"dock": "latched", "undock": "latch opened", "kill": "power cut"}  # by event kind
+_DONE = {"dock": "latched", "merge": "latched", "undock": "latch opened", "kill": "power cut"}
 
 
 class ScenarioFilm:
