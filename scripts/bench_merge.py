@@ -61,6 +61,10 @@ def main(argv=None) -> int:
         p.error("--trials must be at least 1 and --seed at least 0")
     if not 0.1 <= args.near <= args.far:
         p.error("--near must be at least 0.1 and at most --far")
+    if not 0.0 <= args.cone <= 180.0:
+        p.error("--cone must be within 0-180 degrees")
+    if not AT_S < args.seconds <= scenario.MAX_SECONDS:
+        p.error(f"--seconds must be above {AT_S:g} and at most {scenario.MAX_SECONDS:g}")
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
     print(f"{'dist m':>6} {'bearing':>7} {'turn':>6} {'merged':>6} {'s to latch':>10} "

@@ -23,7 +23,7 @@ from conro_mj.runs.sweep import SpecError, load_spec
 # The package's exceptions that are not bad input: a diverged simulation exits 4; a guided
 # dock's stop signal never leaves the dock (GuidedDock.run turns it into the event's reason),
 # nor does a merge dock's latch signal (merge_dock turns it into its result).
-NOT_INPUT = {PhysicsDiverged, reconfigure._DockAborted, merge_dock._Latched, merge._RunEnded}
+NOT_INPUT = {PhysicsDiverged, reconfigure._DockAborted, merge_dock.Latched, merge._RunEnded}
 
 
 def package_exceptions() -> set[type]:

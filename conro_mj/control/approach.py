@@ -23,11 +23,11 @@ import numpy as np
 
 from conro_mj.control import locate
 from conro_mj.control.gait import Gait, reversed_gait
-from conro_mj.control.merge_dock import _FACE_TO_FACE, Arm, Body, _Controller, _Latched
+from conro_mj.control.merge_dock import FACE_TO_FACE, Arm, Body, Controller, Latched
 from conro_mj.robot import geometry
 from conro_mj.robot import module as mod
 
-__all__ = ["ApproachResult", "Crawl", "approach", "crawl_of"]
+__all__ = ["ApproachResult", "Crawl", "Crawler", "approach", "crawl_of"]
 
 
 @dataclass(frozen=True)
@@ -60,12 +60,17 @@ def _heading(pose: np.ndarray) -> float:
 
 
 def crawl_of(arm: Arm, gait: Gait, mapping: dict[int, str], angles) -> Crawl:
-    """The crawl of `arm`'s chain by `gait` (its roles on `mapping`): reversed when its
-    declared heading runs away from the face; steered by every yaw of the mapping off the
-    arm. ValueError when the face does not point along the gait's line of travel (within
-    APPROACH_LINE_DEG) or no yaw is left to steer with."""
-    c = _Controller(arm, None, 1.0)
+    """The crawl of `arm`'s chain by `gait` (its roles on `mapping`), judged on the pose it
+    will crawl in (`angles` with the arm in MERGE_BEND_DEG): reversed when its declared
+    heading runs away from the face; steered by every yaw of the mapping off the arm.
+    ValueError when the gait has no heading, the face does not point along its line of
+    travel (within APPROACH_LINE_DEG), or no yaw off the arm turns the face."""
+    c = Controller(arm, None, 1.0)
     level = np.eye(4)
+    angles = dict(angles)
+    if len(arm.joints) == len(mod.MERGE_BEND_DEG):
+        for (m, _), v in zip(arm.joints, mod.MERGE_BEND_DEG, strict=True):
+            angles[m] = (math.radians(v), angles.get(m, (0.0, 0.0))[1])
     poses, _ = geometry.module_poses(arm.config, angles, root=arm.reference)
     ref = next((m for m, r in mapping.items() if r == gait.heading_role), None)
     if ref is None or gait.rolls:
@@ -87,11 +92,15 @@ def crawl_of(arm: Arm, gait: Gait, mapping: dict[int, str], angles) -> Crawl:
     if not steer:
         raise ValueError("no yaw is left off the arm to steer the crawl")
     bent = {m: (a[0] + (0.1 if m in steer else 0.0), a[1]) for m, a in angles.items()}
-    turn = _heading(c.face(bent, level)) - _heading(c.face(angles, level))
-    # the way it crawls, in the frame of the arm's base (the front of what crawls: the
-    # yaws behind it bend the chain, and the tail swings with them)
+    turn = (_heading(c.face(bent, level)) - _heading(c.face(angles, level)) + math.pi) % (
+        2 * math.pi) - math.pi
+    if abs(turn) < 0.01:  # the yaws off the arm move legs, not the line the face is on
+        raise ValueError(f"no yaw off module {arm.active}'s arm turns its face: the crawl "
+                         "cannot be steered")
+    # the way it crawls, in the frame of the arm's base with its own yaw at zero (its
+    # passive connector's: the front of what crawls, whatever the arm's bend)
     base = arm.joints[-1][0]
-    along = poses[base][:3, :3].T @ (travel if cos > 0 else -travel)
+    along = _base_frame(arm, angles)[:3, :3].T @ (travel if cos > 0 else -travel)
     return Crawl(
         gait if cos > 0 else reversed_gait(gait),
         dict(mapping),
@@ -99,6 +108,15 @@ def crawl_of(arm: Arm, gait: Gait, mapping: dict[int, str], angles) -> Crawl:
         1.0 if turn > 0 else -1.0,
         (base, tuple(float(v) for v in along)),
     )
+
+
+def _base_frame(arm: Arm, angles) -> np.ndarray:
+    """The arm's base module's frame, its own yaw taken as zero, in the reference's frame."""
+    straight = dict(angles)
+    for m, _ in arm.joints:
+        straight[m] = (0.0, straight.get(m, (0.0, 0.0))[1])
+    poses, _ = geometry.module_poses(arm.config, straight, root=arm.reference)
+    return poses[arm.joints[-1][0]]
 
 
 def _same_face(fix: locate.Fix, face: np.ndarray, before: np.ndarray | None) -> np.ndarray:
@@ -114,7 +132,7 @@ def _same_face(fix: locate.Fix, face: np.ndarray, before: np.ndarray | None) -> 
     return best
 
 
-class _Approach(_Controller):
+class Crawler(Controller):
     """The chain's crawl on top of the dock's moves and scans."""
 
     def __init__(self, arm: Arm, body: Body, crawl: Crawl, timeout_s: float):
@@ -130,9 +148,9 @@ class _Approach(_Controller):
         wave = gait.targets(t, self.crawl.mapping)
         out = {}
         for m in self.crawl.mapping:
-            out[(m, "pitch")] = amount * mod.APPROACH_PITCH_SCALE * wave[m]["pitch"]
-            if m in self.crawl.steer:
-                out[(m, "yaw")] = bias
+            out[(m, "pitch")] = amount * mod.APPROACH_AMPLITUDE_SCALE * wave[m]["pitch"]
+            if m in self.crawl.steer:  # the gait's own yaw wave, the steering bias on it
+                out[(m, "yaw")] = amount * mod.APPROACH_AMPLITUDE_SCALE * wave[m]["yaw"] + bias
         out.update(self.held)
         return out
 
@@ -194,10 +212,9 @@ class _Approach(_Controller):
         return math.atan2(u[1], u[0])
 
     def base(self) -> np.ndarray:
-        """The arm's base module's frame in the level frame, from the kinematics."""
-        poses, _ = geometry.module_poses(self.arm.config, self.body.angles(),
-                                         root=self.arm.reference)
-        return geometry.transform(self.body.attitude()) @ poses[self.crawl.along[0]]
+        """The arm's base module's frame (its own yaw taken as zero) in the level frame."""
+        return geometry.transform(self.body.attitude()) @ _base_frame(self.arm,
+                                                                      self.body.angles())
 
     def travel(self) -> np.ndarray:
         """The way the chain crawls (unit x, y in the level frame)."""
@@ -224,8 +241,9 @@ def approach(
 ) -> ApproachResult:
     """Search, then close in on a free module until its face lies within the merge dock's
     reach (APPROACH_READY_M ahead of the drawn-back face, APPROACH_READY_SIDE_M to a side,
-    APPROACH_READY_TURN_DEG turned); the arm drawn back first (merge_dock.draw_back)."""
-    c = _Approach(arm, body, crawl, timeout_s)
+    APPROACH_READY_TURN_DEG turned). It expects the arm drawn back (merge_dock.draw_back)
+    and leaves it in the dock's pose."""
+    c = Crawler(arm, body, crawl, timeout_s)
     fixes: list[locate.Fix] = []
 
     def ended(ready: bool, reason: str, latched: bool = False) -> ApproachResult:
@@ -236,7 +254,7 @@ def approach(
         crawled, step = 0.0, mod.APPROACH_LOOK_EVERY_M / mod.APPROACH_STRIDE_M
         while not c.look():
             if crawled >= mod.APPROACH_SEARCH_M / mod.APPROACH_STRIDE_M:
-                return ended(False, f"nothing heard in {mod.APPROACH_SEARCH_M:g} m of crawling")
+                return ended(False, f"nothing heard in {crawled:.0f} gait cycles of crawling")
             if c.go(step, line, listen=True):
                 break
             crawled += step
@@ -253,7 +271,7 @@ def approach(
             fixes.append(fix)
             face = c.face()
             target = _same_face(fix, face, target)
-            dock = target @ _FACE_TO_FACE
+            dock = target @ FACE_TO_FACE
             rel = np.linalg.inv(face) @ dock
             turn = math.degrees(math.atan2(rel[1, 0], rel[0, 0]))
             near = rel[0, 3] < mod.APPROACH_READY_M
@@ -292,7 +310,7 @@ def approach(
             ahead = float(to @ c.travel())
             c.go(float(np.clip(ahead / mod.APPROACH_STRIDE_M, 1.0, mod.APPROACH_MAX_CYCLES)),
                  math.atan2(to[1], to[0]))
-    except _Latched:
+    except Latched:
         return ended(True, "latched", latched=True)
     except TimeoutError:
         return ended(False, f"not within reach in {timeout_s:.0f} s")

@@ -31,13 +31,16 @@ from conro_mj.robot import geometry
 from conro_mj.robot import module as mod
 from conro_mj.robot.configuration import Configuration
 
-__all__ = ["Arm", "Body", "MergeDockResult", "arm_of", "draw_back", "merge_dock"]
+__all__ = [
+    "FACE_TO_FACE", "Arm", "Body", "Controller", "Latched", "MergeDockResult", "arm_of",
+    "draw_back", "merge_dock",
+]
 
 Joint = tuple[int, str]
 Angles = dict[int, tuple[float, float]]
 # the active face's frame when docked, in the passive face's frame (every passive face
 # alike, belly-down): turned half round about the face's up axis
-_FACE_TO_FACE = geometry.transform(geometry.rot_z(math.pi))
+FACE_TO_FACE = geometry.transform(geometry.rot_z(math.pi))
 
 
 @dataclass(frozen=True)
@@ -105,11 +108,11 @@ class MergeDockResult:
     reason: str = ""
 
 
-class _Latched(Exception):
+class Latched(Exception):
     """The latch closed: the dock is done, wherever the controller was in its stages."""
 
 
-class _Controller:
+class Controller:
     """The arm moved through a Body, the readings it took and the servo periods it used."""
 
     def __init__(self, arm: Arm, body: Body, timeout_s: float):
@@ -167,7 +170,7 @@ class _Controller:
         for _ in range(periods):
             self.periods += 1
             if self.body.step():
-                raise _Latched
+                raise Latched
             if self.periods >= self.limit:
                 raise TimeoutError
 
@@ -210,13 +213,13 @@ def draw_back(arm: Arm, body: Body) -> bool:
     chain cannot push its face forwards, a bent one can (the pose a merge dock starts
     from). Of the two mirror-image bends, the one near MERGE_BEND_DEG. True if the latch
     closed on the way (something lay behind the face)."""
-    c = _Controller(arm, body, mod.MERGE_TIMEOUT_S)
+    c = Controller(arm, body, mod.MERGE_TIMEOUT_S)
     bend = mod.MERGE_BEND_DEG
     try:
         c.move(c.face() @ geometry.transform(None, [-mod.MERGE_RETRACT_M, 0.0, 0.0]),
                ramp_s=mod.MERGE_RETRACT_S, hold_s=mod.MERGE_RETRACT_S / 2,
                guess=np.radians(bend) if len(arm.joints) == len(bend) else None)
-    except _Latched:
+    except Latched:
         return True
     return False
 
@@ -226,7 +229,7 @@ def merge_dock(arm: Arm, body: Body, timeout_s: float = mod.MERGE_TIMEOUT_S) -> 
     lying 1.5-3.5 cm ahead of it: locate the module from a scan, then in stages nearer,
     each stage re-scanned and the module located again from the newest readings, then
     press and sweep the face through the latch's tolerance."""
-    c = _Controller(arm, body, timeout_s)
+    c = Controller(arm, body, timeout_s)
     fixes: list[locate.Fix] = []
     try:
         home = c.face()
@@ -241,7 +244,7 @@ def merge_dock(arm: Arm, body: Body, timeout_s: float = mod.MERGE_TIMEOUT_S) -> 
                              prior=prior)
             fixes.append(fix)
             centre, prior = (fix.x, fix.y), fix.heading if prior is None else prior
-            dock = locate.facing_face(fix, c.face()) @ _FACE_TO_FACE
+            dock = locate.facing_face(fix, c.face()) @ FACE_TO_FACE
             standing = dock @ geometry.transform(None, [-standoff, 0.0, 0.0])
             if scan is None:  # the last stage: press from here
                 command = c.reach(standing, mod.MERGE_CORRECTIONS + 2)
@@ -263,7 +266,7 @@ def merge_dock(arm: Arm, body: Body, timeout_s: float = mod.MERGE_TIMEOUT_S) -> 
             reason += ": no IR link at the face"
         elif far[1] not in mod.PASSIVE_PORTS:
             reason += f": its IR pair links to module {far[0]}'s port {far[1]}, an active face"
-    except _Latched:
+    except Latched:
         return c.result(True, fixes, "latched")
     except TimeoutError:
         reason = f"no latch in {timeout_s:.0f} s"

@@ -177,6 +177,9 @@ class Sim:
                            self._targets[h.actuator[j]])
                   for m, h in old.modules.items() for j in mod.JOINTS}
         time, work, validity = float(old_d.time), self.work, self.validity()
+        pulling = ({_weld_key(e): self._weld_deadline[k] for k, e in enumerate(old.layout.welds)
+                    if self._weld_pending[k]}
+                   if self._metered and old.layout is not None else {})
         self._bind(robot)
         self._validity_before = validity
         m, d = self.model, self.data
@@ -197,9 +200,10 @@ class Sim:
         if self._metered and old.layout is not None:
             before = {_weld_key(e) for e in old.layout.welds}
             for k, e in enumerate(robot.layout.welds):
-                if _weld_key(e) not in before:
+                key = _weld_key(e)
+                if key not in before or key in pulling:  # new, or still pulling in
                     self._weld_pending[k] = True
-                    self._weld_deadline[k] = time + mod.LATCH_PULL_IN_S
+                    self._weld_deadline[k] = pulling.get(key, time + mod.LATCH_PULL_IN_S)
         mujoco.mj_forward(m, d)
 
     def cut_power(self, module: int) -> None:
@@ -390,15 +394,16 @@ class Sim:
         active = bool(self._eq_active.all())
         gap, turn = self._weld_gap, self._weld_turn
         for k, (offset, relative) in enumerate(self._weld_history):
-            if self._weld_pending[k]:  # still pulling in: counted once the faces meet
+            if self._weld_pending[k] and self.data.time < self._weld_deadline[k] - 1e-9:
+                # still pulling in: counted from the period after its faces first meet
                 now = int(self._cursor[0])
-                met = (1000.0 * float(np.linalg.norm(offset[now])) <= mod.MAX_WELD_GAP_MM
-                       and math.degrees(2.0 * math.asin(min(1.0, float(weld_turn(
-                           relative[now:now + 1], self._weld_relquat[k])[0]))))
-                       <= mod.MAX_WELD_ANGLE_DEG)
-                if met or self.data.time >= self._weld_deadline[k] - 1e-9:
-                    self._weld_pending[k] = False
+                self._weld_pending[k] = not (
+                    1000.0 * float(np.linalg.norm(offset[now])) <= mod.MAX_WELD_GAP_MM
+                    and math.degrees(2.0 * math.asin(min(1.0, float(weld_turn(
+                        relative[now:now + 1], self._weld_relquat[k])[0]))))
+                    <= mod.MAX_WELD_ANGLE_DEG)
                 continue
+            self._weld_pending[k] = False
             d = offset[at]
             gap[k] = max(gap[k], math.sqrt(float((d * d).sum(axis=1).max())))
             if active:

@@ -16,7 +16,7 @@ import numpy as np
 
 __all__ = [
     "DEFAULT_TYPE", "PortRef", "ACTIVE_CENTER_X", "ACTIVE_MASS", "ACTIVE_PORT", "ACTIVE_SIZE",
-    "APPROACH_PITCH_SCALE", "APPROACH_STRIDE_M", "APPROACH_LINE_DEG", "APPROACH_SEARCH_M",
+    "APPROACH_AMPLITUDE_SCALE", "APPROACH_STRIDE_M", "APPROACH_LINE_DEG", "APPROACH_SEARCH_M",
     "APPROACH_LOOK_EVERY_M", "APPROACH_LOOK_DEG", "APPROACH_LOOK_POINTS", "APPROACH_HEAR",
     "APPROACH_FALLING", "APPROACH_LOOK_AHEAD_M", "APPROACH_SPAN_M", "APPROACH_GRID_M",
     "APPROACH_STOP_M", "APPROACH_MAX_CYCLES", "APPROACH_STEER_GAIN", "APPROACH_MAX_BIAS_DEG",
@@ -377,13 +377,15 @@ MERGE_TIMEOUT_S = 40.0  # simulated seconds before a merge dock gives up
 # Crawling to another robot's module before that dock (control/approach.py). ASSUMPTION,
 # chosen on a few probe placements (0.2-0.5 m, and 3-9 cm ahead of the drawn-back face),
 # not on the bench (scripts/bench_merge.py). The host's gait crawls face first at
-# APPROACH_PITCH_SCALE of its pitch amplitudes, the arm held bent (snake8: 84 mm in 6
+# APPROACH_AMPLITUDE_SCALE of its amplitudes, the arm held bent (snake8: 84 mm in 6
 # cycles, so APPROACH_STRIDE_M a cycle, measured), when the face points within
 # APPROACH_LINE_DEG of the gait's line. Each cycle the yaws behind the arm are biased
 # APPROACH_STEER_GAIN x the error of the line's heading (at most APPROACH_MAX_BIAS_DEG:
-# 10 deg turned snake8 10-19 deg in 6 cycles, measured). The search: up to
-# APPROACH_SEARCH_M, the face turned through +-APPROACH_LOOK_DEG (APPROACH_LOOK_POINTS
-# turns) every APPROACH_LOOK_EVERY_M; while crawling it stops when it hears APPROACH_HEAR
+# 10 deg turned snake8 10-19 deg in 6 cycles and 5 deg 5-10 deg, measured; 15 deg with
+# gain 1.5 overshot on the probes). The search: up to APPROACH_SEARCH_M / APPROACH_STRIDE_M
+# gait cycles (0.6 m at snake8's stride), the face turned through +-APPROACH_LOOK_DEG
+# (APPROACH_LOOK_POINTS turns) every APPROACH_LOOK_EVERY_M / APPROACH_STRIDE_M cycles;
+# while crawling it stops when it hears APPROACH_HEAR
 # (the strength on axis at 10 cm: fits from farther were poor) or the reading falls below
 # APPROACH_FALLING of its peak (passing by). Each stop scans (MERGE_FIRST_SCAN) and fits
 # the module within APPROACH_SPAN_M of a point APPROACH_LOOK_AHEAD_M ahead; the dock takes
@@ -395,7 +397,7 @@ MERGE_TIMEOUT_S = 40.0  # simulated seconds before a merge dock gives up
 # APPROACH_MAX_CYCLES between fixes. Too close but not lined up, it backs off
 # APPROACH_BACK_CYCLES (at most APPROACH_BACK_OFFS times); nothing heard in a scan,
 # it crawls a cycle and looks again (APPROACH_LOST_SCANS times).
-APPROACH_PITCH_SCALE = 0.5
+APPROACH_AMPLITUDE_SCALE = 0.5
 APPROACH_STRIDE_M = 0.014
 APPROACH_LINE_DEG = 30.0
 APPROACH_SEARCH_M = 0.6

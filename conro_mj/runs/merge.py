@@ -21,9 +21,9 @@ class _RunEnded(Exception):
 
 class Merge:
     """Module `active`'s merge in `run` (reconfigure.Run), crawling with the `gait` the host
-    walks with on its `mapping`. ValueError when the robot cannot: no chain behind the face
-    to move it (merge_dock.arm_of), or a face that does not point along the gait's line
-    (approach.crawl_of)."""
+    walks with on its `mapping`. ValueError, with the reason, when the robot cannot: no
+    chain behind the face to move it (merge_dock.arm_of), or no crawl that carries the face
+    forwards and can be steered (approach.crawl_of)."""
 
     def __init__(self, run, active: int, gait, mapping: dict[int, str]):
         self.run_, self.active = run, active
@@ -37,7 +37,7 @@ class Merge:
         r = self.run_
         if r.time >= r.scenario.seconds - 1e-9:
             raise _RunEnded
-        r._tick(r._steps)
+        r.tick()
 
     def heard(self) -> float:
         """What the face's receiver reads now (the recording's strength curve)."""

@@ -208,8 +208,11 @@ class Run:
         end = self.scenario.seconds
         while self.time < end - 1e-9:
             self.step()
-        for _, out in self.pending:  # a guided dock held the clock past them
-            out.reason = "not run: the run ended while a guided dock held the clock"
+        for e, out in self.pending:  # a guided dock held the clock past them, or they
+            # waited for the host's first discovery
+            out.reason = ("not run: the run ended before the host's first discovery, which "
+                          f"a {e.kind} waits for" if self.known is None else
+                          "not run: the run ended while a guided dock held the clock")
         for out in self.outcomes:  # a reason says why an event was not detected
             if out.ok and out.detected_s is not None and out.reason == BEFORE_FIRST_DISCOVERY:
                 out.reason = None
@@ -272,6 +275,10 @@ class Run:
         if self.time + 1e-9 >= self._next_monitor and self.running is not None:
             self._monitor(self.running)
             self._next_monitor += MONITOR_PERIOD
+
+    def tick(self) -> None:
+        """One control period of the world while a dock or merge drives the joints."""
+        self._tick(self._steps)
 
     def _tick(self, steps: int) -> None:
         """One control period of the world without the gait (a guided dock drives): other
@@ -386,11 +393,13 @@ class Run:
             out.ok, out.reason = False, f"module {e.module}'s latch is already closed"
             return
         r = self.running
-        if r is None:
-            out.ok, out.reason = False, "no gait is running to crawl with"
+        walking = (r.gait, r.mapping) if r is not None else (
+            self._paused[:2] if self._paused is not None else None)
+        if walking is None:
+            out.ok, out.reason = False, "the host has no gait to crawl with"
             return
         try:
-            merge = Merge(self, e.module, r.gait, r.mapping)
+            merge = Merge(self, e.module, *walking)
         except ValueError as err:
             out.ok, out.reason = False, str(err)
             return

@@ -156,7 +156,6 @@ def check_events(assembly: asm.Assembly, events: list[Event], index: list[int],
     used = {(d.passive, d.port) for d in assembly.docks}
     cable = None if assembly.host is None else (assembly.host.module, assembly.host.port)
     dead: set[int] = set()
-    alone = len(asm.robots(assembly)) < 2 and not assembly.spare
     for e, i in zip(events, index, strict=True):
         where = f"events[{i}] ({e.kind} at {e.at:g} s)"
         if e.at >= seconds:
@@ -171,9 +170,10 @@ def check_events(assembly: asm.Assembly, events: list[Event], index: list[int],
         if e.kind == "undock":
             used.discard(latched.pop(e.module))
         elif e.kind == "merge":
-            if alone:
+            if len(_parts(ids, latched)) < 2:
                 raise ScenarioError(f"{where}: the scene holds no other robot to merge with "
-                                    "(add one, placed, or a spare module)")
+                                    "then (add another robot, `place`, or a free module, "
+                                    "`spare`)")
             if e.module in latched:
                 raise ScenarioError(f"{where}: module {e.module}'s latch is already closed")
             latched[e.module] = (None, None)  # onto a face found during the run
@@ -195,6 +195,16 @@ def check_events(assembly: asm.Assembly, events: list[Event], index: list[int],
                                     "used")
             latched[e.module] = (e.passive, e.port)
             used.add((e.passive, e.port))
+
+
+def _parts(ids: set[int], latched: dict) -> list[set[int]]:
+    """The separate robots of the scene as the docks then latched join them."""
+    import networkx as nx
+
+    g = nx.Graph()
+    g.add_nodes_from(ids)
+    g.add_edges_from((a, p) for a, (p, _) in latched.items() if p is not None)
+    return list(nx.connected_components(g))
 
 
 def named() -> list[str]:

@@ -130,7 +130,8 @@ class World:
         potentiometers, the reference module's attitude sensor (physics.imu), the active
         face's receiver, servo targets, a servo period (`tick()`, else the physics alone)
         that ends True when the latch switch closes, and the IR link's far end (the
-        module and port the handshake names: the firmware's, as in discovery)."""
+        module and port the IR layer links the face to now: what the link's handshake
+        would name)."""
         from conro_mj.control import docking, merge_dock
         from conro_mj.physics.imu import Imu
 

@@ -47,7 +47,7 @@ def test_the_crawl_carries_the_face_forwards_and_turns_the_way_it_was_told(snake
     for turn in (-1, 0, 1):
         world, arm, body = _drawn_back()
         crawl = approach.crawl_of(arm, snake8.gait, snake8.roles, body.angles())
-        c = approach._Approach(arm, body, crawl, 60.0)
+        c = approach.Crawler(arm, body, crawl, 60.0)
         start, heading = _face(world), c.heading()
         c.go(6.0, heading + math.radians(20) * turn)
         rel = np.linalg.inv(start) @ _face(world)
@@ -60,7 +60,8 @@ def test_a_face_off_the_gaits_line_is_refused(snake8):
     config = pipeline.discover(shapes.snake(8)).configuration()
     arm = merge_dock.arm_of(config, 8)
     straight = {m: (0.0, 0.0) for m in config.modules}
-    for turn, refused in ((0.0, False), (25.0, False), (45.0, True), (90.0, True),
+    # judged with the arm in its bend, which turns the face 20 degrees off the chain's line
+    for turn, refused in ((0.0, False), (25.0, False), (-25.0, True), (90.0, True),
                           (180.0, False)):
         gait = dataclasses.replace(snake8.gait, heading_deg=snake8.gait.heading_deg + turn)
         if refused:
@@ -71,6 +72,15 @@ def test_a_face_off_the_gaits_line_is_refused(snake8):
     with pytest.raises(ValueError, match="no heading"):
         approach.crawl_of(arm, dataclasses.replace(snake8.gait, rolls=True), snake8.roles,
                           straight)
+
+
+def test_a_crawl_whose_yaws_cannot_turn_the_face_is_refused():
+    """The hexapod's spine end: the yaws off its arm swing legs, not the spine's line."""
+    spec = cat.find(cat.load_catalog(), "hexapod")
+    config = pipeline.discover(spec.assembly).configuration()
+    arm = merge_dock.arm_of(config, 3)
+    with pytest.raises(ValueError, match="the crawl cannot be steered"):
+        approach.crawl_of(arm, spec.gait, spec.roles, spec.assembly.joint_angles())
 
 
 def test_nothing_in_range_is_searched_for_then_given_up(snake8):

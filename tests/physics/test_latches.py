@@ -214,3 +214,23 @@ def test_placed_robots_that_overlap_another_are_refused_and_bad_entries_named():
     placed = from_dict(base | {"place": [{"module": 11, "position": [0.4, 0.5],
                                           "heading_deg": 30}]})
     assert from_dict(placed.to_json()) == placed
+
+
+@pytest.mark.parametrize("pull_in_s", [mod.LATCH_PULL_IN_S, 0.0])
+def test_a_latch_pulling_its_faces_in_is_not_a_weld_gap(pull_in_s, monkeypatch):
+    """Closed 0.7 mm and 3 degrees off (within the latch's tolerance), the weld is held to
+    the validity limits from when its faces meet; counted at once (no pull-in time) the
+    closing itself reads as an open weld."""
+    monkeypatch.setattr(mod, "LATCH_PULL_IN_S", pull_in_s)
+    sim = _moving_quadruped()
+    latches.open_latch(sim, 9)
+    sim.run(0.03)
+    centre, angle, _ = latches.face_error(sim, 9, 7, 4)
+    assert 0.0005 < centre < mod.LATCH_CENTRE_TOL and 1.0 < angle < mod.LATCH_ANGLE_TOL_DEG
+    latches.close_latch(sim, 9, 7, 4)
+    sim.run(1.0)
+    v = sim.validity()
+    if pull_in_s > 0:
+        assert v.max_weld_gap_mm < mod.MAX_WELD_GAP_MM and v.physical
+    else:
+        assert v.max_weld_gap_mm > 0.5 * centre * 1000 and not v.physical

@@ -48,6 +48,17 @@ def test_a_merge_names_the_module_and_closes_its_latch_for_later_events():
     assert [e.kind for e in later.events] == ["merge", "undock"]
 
 
+def test_a_merge_may_meet_the_part_an_earlier_undock_left():
+    from conro_mj.robot import shapes
+
+    data = {"robot": shapes.snake(8).to_json(), "seconds": 20,
+            "events": [{"at": 0.5, "undock": {"module": 4}}, {"at": 1, "merge": {"module": 8}}]}
+    assert [e.kind for e in from_dict(data).events] == ["undock", "merge"]
+    data["events"] = data["events"][1:]
+    with pytest.raises(ScenarioError, match="no other robot to merge with then"):
+        from_dict(data)
+
+
 @pytest.mark.parametrize("events, fragment", [
     ([{"at": 1, "merge": {"module": 8}}], "no other robot to merge with"),
     ([{"at": 1, "merge": {"module": 3}}], "module 3's latch is already closed"),
