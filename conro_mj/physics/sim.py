@@ -44,6 +44,11 @@ def weld_turn(relative: np.ndarray, relpose: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(0.0, 1.0 - w * w))
 
 
+def _turn_deg(half_sine: float) -> float:
+    """The angle (deg) whose half has this sine (weld_turn's figure)."""
+    return math.degrees(2.0 * math.asin(min(1.0, half_sine)))
+
+
 def _weld_key(e) -> frozenset:
     """A weld's two faces, whichever way round it was written."""
     return frozenset(((e.u, e.port_u), (e.v, e.port_v)))
@@ -399,8 +404,8 @@ class Sim:
                 now = int(self._cursor[0])
                 self._weld_pending[k] = not (
                     1000.0 * float(np.linalg.norm(offset[now])) <= mod.MAX_WELD_GAP_MM
-                    and math.degrees(2.0 * math.asin(min(1.0, float(weld_turn(
-                        relative[now:now + 1], self._weld_relquat[k])[0]))))
+                    and _turn_deg(float(weld_turn(relative[now:now + 1],
+                                                  self._weld_relquat[k])[0]))
                     <= mod.MAX_WELD_ANGLE_DEG)
                 continue
             self._weld_pending[k] = False
@@ -439,8 +444,7 @@ class Sim:
             max_module_penetration_mm=1000.0 * deepest("modules"),
             max_joint_overshoot_deg=math.degrees(deepest("limit")),
             max_weld_gap_mm=1000.0 * float(self._weld_gap.max(initial=0)),
-            max_weld_angle_deg=math.degrees(2.0 * math.asin(min(1.0, float(
-                self._weld_turn.max(initial=0))))))
+            max_weld_angle_deg=_turn_deg(float(self._weld_turn.max(initial=0))))
         return self._validity_before.worst(now)
 
     def reset_validity(self) -> None:

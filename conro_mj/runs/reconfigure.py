@@ -339,16 +339,21 @@ class Run:
         if self.world.latch_sensor(e.module):  # the docking module's own sensor
             out.ok, out.reason = False, f"module {e.module}'s latch is already closed"
             return
+        self._dock_with(GuidedDock(self, e), out,
+                        lambda: self.world.latch(e.module, e.passive, e.port))
+
+    def _dock_with(self, controller, out: EventOutcome, latch) -> None:
+        """Run a dock's `controller` (run() -> (ok, reason)) with the gait paused; when it
+        ends ok, `latch()` closes the latch (LatchError: why it cannot)."""
         self._pause()
-        approach = GuidedDock(self, e)
-        self.docking = approach
+        self.docking = controller
         try:
-            ok, reason = approach.run()
+            ok, reason = controller.run()
         finally:
             self.docking = None
         if ok:
             try:
-                self.world.latch(e.module, e.passive, e.port)
+                latch()
                 self._changed(out, self.time)
                 # the host's next gait comes with the re-discovery; if none shows a change
                 # within three probe periods, the interrupted gait goes on
@@ -403,22 +408,7 @@ class Run:
         except ValueError as err:
             out.ok, out.reason = False, str(err)
             return
-        self._pause()
-        self.docking = merge
-        try:
-            ok, reason = merge.run()
-        finally:
-            self.docking = None
-        if ok:
-            try:
-                self.world.latch_found(e.module)
-                self._changed(out, self.time)
-                self._resume_at = self.time + 3 * mod.WATCH_PERIOD
-                return
-            except latches.LatchError as err:
-                ok, reason = False, str(err)
-        out.ok, out.reason = False, reason
-        self._walk_on()
+        self._dock_with(merge, out, lambda: self.world.latch_found(e.module))
 
     # --- the host -----------------------------------------------------------------------
     def _react(self, found, t: float) -> None:
