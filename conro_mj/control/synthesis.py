@@ -3,11 +3,12 @@
 `analyse` reads a Configuration (what discovery found, never a plan) and derives a spine, the
 limbs hanging off it with their side and place along the spine, and a forward heading, by
 structure alone (ties broken by the canonical order). `synthesize` fills role templates with a
-small shared parameter vector (`SynthParams`): spine modules carry a travelling wave whose phase
-lags along the spine, limbs a step cycle (lift/plant with the pitch joint, swing with the yaw
-joint) whose phase follows their place on the spine and their side, a ring rolls with a
-travelling wave of its pitch joints, and a long straight chain sidewinds (yaw and pitch waves a
-quarter cycle apart). A shape's mirror image gets the mirrored gait.
+small shared parameter vector (`SynthParams`): spine modules carry a travelling wave whose
+phase lags along the spine, limbs a step cycle (lift/plant with the pitch joint, swing with the
+yaw joint) whose phase follows their place on the spine and their side (a long limb's further
+modules step too, smaller), a ring rolls with a travelling wave of its pitch joints, and a long
+straight chain sidewinds (yaw and pitch waves a quarter cycle apart). A shape's mirror image
+gets the mirrored gait.
 
 Structure: a module is a segment between two junctions, its passive cube (ports 2-4, with
 the active ends docked into it) and its active end. The spine is the path of segments with
@@ -65,7 +66,14 @@ class SynthParams:
     plant_deg: float = 15.0  # limb pitch offset: pushes the body up off the floor
     swing_deg: float = 25.0  # limb yaw amplitude along the heading
     swing_phase: float = -0.25  # limb yaw phase relative to its lift (stance sweeps back)
-    deep_step: float = 0.0  # step cycle of a limb's further cross-lying modules, x the root's
+    deep_step: float = 0.5  # step cycle of a long limb's further cross-lying modules, x the
+    # root's; other limbs' further modules hold still
+    deep_limb_modules: float = 4.0  # a limb of at least this many modules is long. Both chosen
+    # on a dev sample of 400 eight-module trees (`conro-mj atlas --modules 8 --sample 400
+    # --sample-seed 100`, 2026-12-24, mujoco 4.2.0): 209 moved with only limb roots stepping;
+    # limbs of 4+, deep_step 1.0: 229, 0.75: 234, 0.5: 239, 0.25: 231; limbs of 3+ at 0.5:
+    # 232; every limb at 1.0: 197. No five-module tree has a limb of 4 on a spine of 2, and
+    # the eight of 4 on a spine of 1 moved with it as without: the choice set cannot choose it
     limb_lag: float = 0.5  # step phase lag per spine module (0.5: trot / tripod)
     side_phase: float = 0.5  # step phase of the limbs on the far side from the reference
     # side's (antiphase)
@@ -125,6 +133,7 @@ _BOUNDS = {
     "swing_deg": (-60.0, 60.0),
     "swing_phase": (-1.0, 1.0),
     "deep_step": (0.0, 1.5),
+    "deep_limb_modules": (1.0, 100.0),
     "limb_lag": (-1.0, 1.0),
     "side_phase": (0.0, 1.0),
     "ref_phase": (0.0, 1.0),
@@ -606,6 +615,7 @@ def _synthesize(config: Configuration, canon: tuple[int, ...], p: SynthParams) -
         else:
             waves[name] = _step_waves(st.pose[m], fwd, step(i, _OTHER[ref]), p)
     for k, limb in enumerate(st.limbs):
+        long_limb = len(limb.modules) >= p.deep_limb_modules
         for j, m in enumerate(limb.modules):
             name = roles[m] = f"limb_{k}_{limb.side}_{j}"
             c = _along(st.pose[m], fwd)
@@ -613,7 +623,7 @@ def _synthesize(config: Configuration, canon: tuple[int, ...], p: SynthParams) -
                 amp = _sign(c) * p.legged_pitch_deg
                 waves[name] = {"pitch": _wave(amp, 0.0, -limb.spine_index * p.spine_lag),
                                "yaw": _wave(0.0, 0.0, 0.0)}
-            elif j == 0 or p.deep_step:
+            elif j == 0 or (long_limb and abs(c) <= 0.5 and p.deep_step):
                 scale = 1.0 if j == 0 else p.deep_step
                 waves[name] = _step_waves(st.pose[m], fwd, step(limb.spine_index, limb.side), p,
                                           scale)

@@ -229,6 +229,31 @@ def test_a_girdle_holds_still_where_its_limb_outweighs_the_spine():
     assert seen[True] > 0 and seen[False] > 0
 
 
+def test_a_long_limbs_further_modules_step_smaller_and_a_short_limbs_hold_still():
+    # beyond a limb's root, modules lying across the heading step at deep_step x the root's
+    # amplitudes in a limb of at least deep_limb_modules modules, and hold still in shorter
+    # limbs; modules lying along the heading there hold still either way
+    p = SynthParams()
+    lift = math.radians(p.lift_deg)
+    seen = {True: 0, False: 0}
+    for c in shapes_of(6):
+        syn = synthesize(c)
+        st = syn.structure
+        fx, fy = st.forward
+        for limb in st.limbs:
+            long_limb = len(limb.modules) >= p.deep_limb_modules
+            for m in limb.modules[1:]:
+                a = st.pose[m][2]
+                across = abs(math.cos(a) * fx + math.sin(a) * fy) <= 0.5
+                w = syn.gait.roles[syn.roles[m]]
+                steps = long_limb and across
+                assert math.isclose(abs(w["pitch"].amplitude),
+                                    p.deep_step * lift if steps else 0.0, abs_tol=1e-12)
+                assert (w["yaw"].amplitude != 0) == steps
+                seen[long_limb] += across
+    assert seen[True] > 0 and seen[False] > 0
+
+
 def test_a_cube_with_limbs_on_both_sides_keeps_its_pitch_when_its_girdle_holds_still():
     # the paired amplitude (a pitch wave would break the two sides' symmetry) holds at a cube
     # with a left and a right limb, also where a heavy limb there stops the girdle's swing
