@@ -58,6 +58,10 @@ class SynthParams:
     # long chain buckles into tall arches otherwise (snake30 tips at 20-25 deg, not at 18)
     spine_lag: float = 0.2  # phase lag per spine module towards the front (cycles)
     legged_pitch_deg: float = 30.0  # spine pitch wave amplitude when the spine has limbs
+    legged_modules: float = 6.0  # robots of more modules shrink that wave as (this / n)^0.7,
+    # as a long chain's (its servos lift more). Chosen on the dev sample of 400 eight-module
+    # trees (see deep_limb_modules): 239 moved at 30 deg, 250 at 20, 252 with this (24.4 deg
+    # there), 246 with 5.0 (21.5 deg); on the five-module choice set 25 and 35 deg moved fewer
     paired_pitch_deg: float = 0.0  # the same where the module's cube has a left and a right
     # limb: a pitch wave breaks a trot's mirror symmetry (half a cycle apart) and turns it
     spine_yaw_deg: float = 15.0  # spine yaw amplitude (girdle swing / lateral wave)
@@ -125,6 +129,7 @@ _BOUNDS = {
     "chain_modules": (4.0, 100.0),
     "spine_lag": (-0.5, 0.5),
     "legged_pitch_deg": (-45.0, 45.0),
+    "legged_modules": (1.0, 100.0),
     "paired_pitch_deg": (-45.0, 45.0),
     "spine_yaw_deg": (-60.0, 60.0),
     "girdle_phase": (-1.0, 1.0),
@@ -584,7 +589,8 @@ def _synthesize(config: Configuration, canon: tuple[int, ...], p: SynthParams) -
         return _sidewind_gait(st, p)
     fwd = st.forward
     taper = min(1.0, (p.chain_modules / len(st.spine)) ** 0.7)
-    pitch_amp = p.legged_pitch_deg if st.limbs else p.spine_pitch_deg * taper
+    legged_amp = p.legged_pitch_deg * min(1.0, (p.legged_modules / len(st.pose)) ** 0.7)
+    pitch_amp = legged_amp if st.limbs else p.spine_pitch_deg * taper
     sided = _side_docked(st)
     girdles = _girdles(st, sided)
     paired = {i for i in sided
@@ -620,7 +626,7 @@ def _synthesize(config: Configuration, canon: tuple[int, ...], p: SynthParams) -
             name = roles[m] = f"limb_{k}_{limb.side}_{j}"
             c = _along(st.pose[m], fwd)
             if abs(c) > 0.5 and j == 0:
-                amp = _sign(c) * p.legged_pitch_deg
+                amp = _sign(c) * legged_amp
                 waves[name] = {"pitch": _wave(amp, 0.0, -limb.spine_index * p.spine_lag),
                                "yaw": _wave(0.0, 0.0, 0.0)}
             elif j == 0 or (long_limb and abs(c) <= 0.5 and p.deep_step):

@@ -254,6 +254,32 @@ def test_a_long_limbs_further_modules_step_smaller_and_a_short_limbs_hold_still(
     assert seen[True] > 0 and seen[False] > 0
 
 
+@pytest.mark.parametrize("n", [6, 7])
+def test_a_larger_legged_robot_shrinks_its_spine_wave(n):
+    # the pitch wave of a spine with limbs is legged_pitch_deg up to legged_modules modules
+    # and shrinks as (legged_modules / n)^0.7 beyond
+    p = SynthParams()
+    factor = min(1.0, (p.legged_modules / n) ** 0.7)
+    assert (factor < 1.0) == (n > p.legged_modules)
+    flat = SynthParams(legged_modules=100.0)
+    checked = 0
+    for c in shapes_of(n)[:150]:
+        syn, ref = synthesize(c), synthesize(c, flat)
+        st = syn.structure
+        if not st.limbs:
+            continue
+        fx, fy = st.forward
+        for m in st.spine:
+            a = st.pose[m][2]
+            if abs(math.cos(a) * fx + math.sin(a) * fy) > 0.5:
+                role = syn.roles[m]
+                got = syn.gait.roles[role]["pitch"].amplitude
+                want = ref.gait.roles[ref.roles[m]]["pitch"].amplitude * factor
+                assert math.isclose(got, want, abs_tol=1e-12), (role, got, want)
+                checked += got != 0.0
+    assert checked > 0
+
+
 def test_a_cube_with_limbs_on_both_sides_keeps_its_pitch_when_its_girdle_holds_still():
     # the paired amplitude (a pitch wave would break the two sides' symmetry) holds at a cube
     # with a left and a right limb, also where a heavy limb there stops the girdle's swing
