@@ -3,6 +3,12 @@ straight-buildable tree of one size (the choice set), on Ray; a table of how man
 
     python scripts/choose_synthesis.py --modules 5 --try lift_deg=20,30 --try plant_deg=25
     python scripts/choose_synthesis.py --modules 5 --base plant_deg=25 --try period_s=0.5
+    python scripts/choose_synthesis.py --modules 8 --sample 400 --sample-seed 100 \
+        --try deep_step=0.25,0.75
+
+`--sample K --sample-seed S` runs the atlas's seeded sample of K trees (the same trees as
+`conro-mj atlas --sample K --sample-seed S`): the development sample of eight-module trees on
+which the rules for larger robots were chosen.
 
 Each `--try NAME=V1,V2` adds one setting per value, changing that one parameter from the base
 (today's SynthParams with any `--base` overrides); the base itself is always row one. Moved
@@ -14,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import random
 import sys
 import time
 
@@ -40,6 +47,9 @@ def main(argv=None) -> int:
     ap.add_argument("--base", action="append", default=[], help="NAME=VALUE")
     ap.add_argument("--try", dest="tries", action="append", default=[], help="NAME=V1,V2,..")
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--sample", type=int, default=None, metavar="K",
+                    help="a seeded sample of K trees, as the atlas draws it")
+    ap.add_argument("--sample-seed", type=int, default=0)
     args = ap.parse_args(argv)
     base = tuple(p for b in args.base for p in _pairs(b))
     settings = [base] + [tuple((dict(base) | {n: v}).items())
@@ -47,15 +57,23 @@ def main(argv=None) -> int:
     for s in settings:
         dataclasses.replace(SynthParams(), **dict(s))  # fails early on a bad value
     configs = atlas.shapes_of(args.modules)
-    shapes = [(i, canonical_key(c), from_configuration(c).to_json())
-              for i, c in enumerate(configs)]
+    picked = range(len(configs))
+    if args.sample is not None:
+        if not 1 <= args.sample <= len(configs):
+            raise SystemExit(f"error: a sample of {args.sample} trees from the "
+                             f"{len(configs)} of {args.modules} modules")
+        picked = sorted(random.Random(args.sample_seed).sample(picked, args.sample))  # as atlas
+    shapes = [(i, canonical_key(configs[i]), from_configuration(configs[i]).to_json())
+              for i in picked]
     tasks = [atlas.ShapeTask(i, k, a, args.seconds, 1.0, params=s)
              for s in settings for i, k, a in shapes]
     t0 = time.perf_counter()
     rows = engine.map_tasks(atlas.run_shape, tasks, workers=args.workers, progress=True,
                             desc=f"{len(settings)} settings x {len(shapes)} shapes")
     wall = time.perf_counter() - t0
-    print(f"\n{len(shapes)} trees of {args.modules} modules, {args.seconds:g} s of gait, "
+    print(f"\n{len(shapes)} trees of {args.modules} modules"
+          + (f" (sample seed {args.sample_seed})" if args.sample is not None else "") + ","
+          + f" {args.seconds:g} s of gait, "
           f"{wall:.0f} s wall; base {dict(base) or 'the defaults'}")
     print(f"{'setting':<34} {'moved':>6} {'fraction':>9} {'tipped':>7} {'unphysical':>11}")
     for k, s in enumerate(settings):
