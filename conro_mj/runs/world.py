@@ -118,12 +118,16 @@ class World:
         (a receiver cannot tell whose light it is)."""
         return sum(self.ir.strengths(self.sim.data).get((active, mod.ACTIVE_PORT), {}).values())
 
+    def _passive_across(self, active: int) -> tuple[int, int] | None:
+        """The passive face (module, port) the active face's IR pair links to, or None."""
+        far = self.ir.links(self.sim.data).across(active, mod.ACTIVE_PORT)
+        return far if far is not None and far[1] in mod.PASSIVE_PORTS else None
+
     def latch_switch(self, active: int) -> bool:
         """The active connector's latch switch with no target named: the face its IR pair
         links to is a passive one, within the latch's tolerance (latch_can_close)."""
-        far = self.ir.links(self.sim.data).across(active, mod.ACTIVE_PORT)
-        return (far is not None and far[1] in mod.PASSIVE_PORTS
-                and self.latch_can_close(active, *far))
+        far = self._passive_across(active)
+        return far is not None and self.latch_can_close(active, *far)
 
     def merge_body(self, arm, seed: int = 0, tick=None):
         """A merge dock's senses and servos (control.merge_dock.Body): the arm's
@@ -154,8 +158,8 @@ class World:
     def latch_found(self, active: int) -> None:
         """Close the active module's latch on the passive face its IR pair links to (its
         latch switch closed there); LatchError when there is none."""
-        far = self.ir.links(self.sim.data).across(active, mod.ACTIVE_PORT)
-        if far is None or far[1] not in mod.PASSIVE_PORTS:
+        far = self._passive_across(active)
+        if far is None:
             raise latches.LatchError(f"module {active}'s active face faces no passive face")
         self.latch(active, *far)
 
