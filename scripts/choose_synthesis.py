@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import random
 import sys
 import time
 
 from conro_mj.control.synthesis import SynthParams
+from conro_mj.errors import InputError
 from conro_mj.runs import atlas, engine
 from conro_mj.topology.enumerate import from_configuration
 from conro_mj.topology.identification import canonical_key
@@ -57,12 +57,11 @@ def main(argv=None) -> int:
     for s in settings:
         dataclasses.replace(SynthParams(), **dict(s))  # fails early on a bad value
     configs = atlas.shapes_of(args.modules)
-    picked = range(len(configs))
-    if args.sample is not None:
-        if not 1 <= args.sample <= len(configs):
-            raise SystemExit(f"error: a sample of {args.sample} trees from the "
-                             f"{len(configs)} of {args.modules} modules")
-        picked = sorted(random.Random(args.sample_seed).sample(picked, args.sample))  # as atlas
+    try:
+        picked = atlas.pick(len(configs), args.modules, sample=args.sample,
+                            sample_seed=args.sample_seed)
+    except InputError as e:
+        raise SystemExit(f"error: {e}") from None
     shapes = [(i, canonical_key(configs[i]), from_configuration(configs[i]).to_json())
               for i in picked]
     tasks = [atlas.ShapeTask(i, k, a, args.seconds, 1.0, params=s)

@@ -23,7 +23,7 @@ from conro_mj.physics.validity import VALIDITY_KEYS
 
 __all__ = [
     "COLUMNS", "ShapeTask", "TUNE_OBJECTIVE", "TUNE_SECONDS", "TUNE_SEEDS", "atlas",
-    "run_shape", "shapes_of", "summary", "write_csv",
+    "pick", "run_shape", "shapes_of", "summary", "write_csv",
 ]
 
 COLUMNS = ("index", "key", "modules", "robot_length_m", "displacement_m", "distance_m",
@@ -98,20 +98,10 @@ def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 
     from conro_mj.topology.identification import canonical_key
 
     seconds = check_number(seconds, "atlas seconds", low=0, strict=True)
-    if limit is not None and limit < 1:
-        raise InputError(f"an atlas limit keeps the first shapes: it must be at least 1, got "
-                         f"{limit}")
-    if sample is not None and (limit is not None or sample < 1):
-        raise InputError(f"an atlas sample is a number of shapes of at least 1, without a "
-                         f"limit; got sample {sample}, limit {limit}")
+    _check_pick(limit, sample)
     t0 = time.perf_counter()
     configs = shapes_of(n)
-    picked = range(len(configs))[:limit]
-    if sample is not None:
-        if sample > len(configs):
-            raise InputError(f"an atlas sample of {sample} shapes from {len(configs)} trees "
-                             f"of {n} modules")
-        picked = sorted(random.Random(sample_seed).sample(range(len(configs)), sample))
+    picked = pick(len(configs), n, limit=limit, sample=sample, sample_seed=sample_seed)
     tasks = [ShapeTask(i, canonical_key(configs[i]), from_configuration(configs[i]).to_json(),
                        float(seconds), float(settle_s), int(tune_evals), int(seed))
              for i in picked]
@@ -124,6 +114,28 @@ def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 
                                               "modules": n, "error": str(r)}
         rows.append(r)
     return rows, summary(n, rows, time.perf_counter() - t0)
+
+
+def pick(count: int, n: int, limit: int | None = None, sample: int | None = None,
+         sample_seed: int = 0) -> list[int]:
+    """Indices of the trees an atlas of `count` trees of n modules runs: all, the first
+    `limit`, or a seeded sample of `sample` of them (the draw every tool shares)."""
+    _check_pick(limit, sample)
+    if sample is None:
+        return list(range(count)[:limit])
+    if sample > count:
+        raise InputError(f"an atlas sample of {sample} shapes from {count} trees of {n} modules")
+    return sorted(random.Random(sample_seed).sample(range(count), sample))
+
+
+def _check_pick(limit: int | None, sample: int | None) -> None:
+    """Refuse a limit or sample that keeps no shapes, and the two together."""
+    if limit is not None and limit < 1:
+        raise InputError(f"an atlas limit keeps the first shapes: it must be at least 1, got "
+                         f"{limit}")
+    if sample is not None and (limit is not None or sample < 1):
+        raise InputError(f"an atlas sample is a number of shapes of at least 1, without a "
+                         f"limit; got sample {sample}, limit {limit}")
 
 
 def summary(n: int, rows: list[dict], wall_s: float) -> dict:

@@ -325,22 +325,32 @@ class Run:
         firmware, the IR layer, the recording and other due events go on). Refused at once
         when the docking module's latch sensor reads closed, or the host's last discovery
         shows the docking or the target module silent, or the target off its robot."""
-        known = self.known
-        for m, who in ((e.module, "the docking module"), (e.passive, "the target module")):
-            if m in self.missing:
-                out.ok, out.reason = False, (f"{who} {m} was reported silent (no power?) by "
-                                             "the host's last discovery")
-                return
-        if e.passive not in known.modules:  # (the docking module may be a spare)
-            out.ok, out.reason = False, (f"the target module {e.passive} is not on the host's "
-                                         "robot as last discovered: the host knows no chain "
-                                         "to it")
-            return
-        if self.world.latch_sensor(e.module):  # the docking module's own sensor
-            out.ok, out.reason = False, f"module {e.module}'s latch is already closed"
+        reason = self._refusal(e.module, e.passive)
+        if reason is not None:
+            out.ok, out.reason = False, reason
             return
         self._dock_with(GuidedDock(self, e), out,
                         lambda: self.world.latch(e.module, e.passive, e.port))
+
+    def _refusal(self, module: int, target: int | None) -> str | None:
+        """Why a dock from `module` is refused at once, from what the host knows (None: it is
+        not): a module the last discovery reported silent, one off the host's robot (a guided
+        dock's target; a merge's own module, as a guided dock's may be a spare), or the
+        docking module's own latch sensor reading closed."""
+        named = [(module, "the docking module")]
+        if target is not None:
+            named.append((target, "the target module"))
+        for m, who in named:
+            if m in self.missing:
+                return f"{who} {m} was reported silent (no power?) by the host's last discovery"
+        if target is not None and target not in self.known.modules:
+            return (f"the target module {target} is not on the host's robot as last "
+                    "discovered: the host knows no chain to it")
+        if target is None and module not in self.known.modules:
+            return f"module {module} is not on the host's robot as last discovered"
+        if self.world.latch_sensor(module):
+            return f"module {module}'s latch is already closed"
+        return None
 
     def _dock_with(self, controller, out: EventOutcome, latch) -> None:
         """Run a dock's `controller` (run() -> (ok, reason)) with the gait paused; when it
@@ -386,16 +396,9 @@ class Run:
         links to. The host learns of the new robot by re-discovery, as after any dock."""
         from conro_mj.runs.merge import Merge
 
-        if e.module in self.missing:
-            out.ok, out.reason = False, (f"the docking module {e.module} was reported silent "
-                                         "(no power?) by the host's last discovery")
-            return
-        if e.module not in self.known.modules:
-            out.ok, out.reason = False, (f"module {e.module} is not on the host's robot as "
-                                         "last discovered")
-            return
-        if self.world.latch_sensor(e.module):
-            out.ok, out.reason = False, f"module {e.module}'s latch is already closed"
+        reason = self._refusal(e.module, None)
+        if reason is not None:
+            out.ok, out.reason = False, reason
             return
         r = self.running
         walking = (r.gait, r.mapping) if r is not None else (

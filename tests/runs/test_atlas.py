@@ -133,6 +133,7 @@ def test_a_seeded_sample_keeps_its_enumeration_indices():
     assert rows == again
     keys = [canonical_key(atlas.shapes_of(4)[i]) for i in indices]
     assert keys == [r["key"] for r in rows]
+    assert atlas.pick(len(atlas.shapes_of(4)), 4, sample=3, sample_seed=5) == indices
     with pytest.raises(InputError, match="sample of 56"):
         atlas.atlas(4, seconds=0.2, sample=56)
 
@@ -151,6 +152,11 @@ def test_the_synthesis_chooser_prints_one_row_per_setting():
     bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "choose_synthesis.py"),
                           "--try", "speed=1"], capture_output=True, text=True, timeout=60)
     assert bad.returncode != 0 and "not a synthesis parameter" in bad.stderr
+    big = subprocess.run([sys.executable, str(ROOT / "scripts" / "choose_synthesis.py"),
+                          "--modules", "2", "--sample", "9"], capture_output=True, text=True,
+                         timeout=60)
+    assert big.returncode != 0 and big.stderr.strip() == (
+        "error: an atlas sample of 9 shapes from 3 trees of 2 modules")
 
 
 def test_the_atlas_plot_is_written_whole_and_refuses_other_formats(tmp_path, capsys):

@@ -363,6 +363,22 @@ def test_a_dock_whose_latch_is_closed_is_refused_at_once():
     assert second.reason == "module 6's latch is already closed"
 
 
+@pytest.mark.parametrize("event", [scenario.Event(4.0, "dock", 6, 1, 3),
+                                   scenario.Event(4.0, "merge", 6)])
+def test_a_dock_from_a_module_reported_silent_is_refused_at_once(event):
+    """Module 6 lost power at 2 s; asked at 4 s (the host has heard of it), a guided dock or
+    a merge from it is refused with what the host knows, and the gait walks on. (A scenario
+    file with such an event is refused when loaded: this is the run's own check.)"""
+    sc = _scenario(LOOP_SNAKE, 5.0, [{"at": 2.0, "kill": {"module": 6}}])
+    with hidden_truth():
+        out = reconfigure.run_scenario(dataclasses.replace(sc, events=(*sc.events, event)))
+    kill, dock = out.events
+    assert kill.ok and kill.rediscovered_s < 4.0 and not dock.ok
+    assert dock.reason == ("the docking module 6 was reported silent (no power?) by the "
+                           "host's last discovery")
+    assert out.segments[-1].to_s == pytest.approx(5.0, abs=0.021)
+
+
 def test_a_dock_asked_for_before_the_first_discovery_waits_for_it():
     """The controller needs the chain the host discovered: asked at 0.5 s, the curl starts
     once the first discovery is done (1.5 s of link time) and docks."""
