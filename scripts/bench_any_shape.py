@@ -8,6 +8,7 @@ Sections:
   zero        zero-shot synthesized gait, 20 s, on every straight-buildable 5-, 6- and
               7-module tree (--sample-7 K: a seeded sample of K seven-module trees)
   heldout     zero-shot on a seeded sample of 20 trees of each of 5-8 modules (80 in all)
+  (--hold: zero and heldout with each tree held to its start heading, no bench: atlas --hold)
   tuned       CMA-ES (at most 100 candidates of 10 s, scored by displacement as the atlas
               counts) on a seeded sample of 40 six-module trees
   catalog     synthesized gait on the catalog shapes vs the catalog gait (zero-shot, and tuned
@@ -40,28 +41,31 @@ from conro_mj.topology.identification import Catalog
 SECONDS = 20.0
 
 
-def zero_shot(sizes, limit, workers, sample=None):
+def zero_shot(sizes, limit, workers, sample=None, hold=False):
     """Every tree of each size (or the first `limit`); the sizes in `sample` as a seeded
-    sample of that many."""
-    print("\n## Zero-shot, 20 s (moved = displacement >= own length, upright, physical)")
+    sample of that many; `hold`: each held to its start heading with no bench."""
+    print("\n## Zero-shot, 20 s (moved = displacement >= own length, upright, physical)"
+          + (", heading held (no bench)" if hold else ""))
     print(f"{'modules':>8} {'shapes':>7} {'moved':>6} {'fraction':>9} {'tipped':>7} "
           f"{'unphys':>7} {'failed':>7} {'wall_s':>7}  target")
     for n, target in sizes:
         k = (sample or {}).get(n)
         rows, info = atlas.atlas(n, SECONDS, workers=workers, limit=None if k else limit,
-                                 sample=k, progress=True)
+                                 sample=k, progress=True, hold=hold)
         unphysical = sum(1 for r in rows if r["physical"] is False)
         print(f"{n:>8} {info['shapes']:>7} {info['moved']:>6} {info['fraction']:>9.3f} "
               f"{info['tipped']:>7} {unphysical:>7} {info['failed']:>7} {info['wall_s']:>7.1f}"
               f"  >= {target}" + (f"  (seeded sample of {k})" if k else ""))
 
 
-def held_out_sample(per_size, sizes=(5, 6, 7, 8), seed=1):
+def held_out_sample(per_size, sizes=(5, 6, 7, 8), seed=1, hold=False):
     """A seeded random sample of trees over several sizes, zero-shot, as one figure."""
-    print(f"\n## Held out: a seeded sample of {per_size} trees of each of {sizes} modules")
+    print(f"\n## Held out: a seeded sample of {per_size} trees of each of {sizes} modules"
+          + (", heading held (no bench)" if hold else ""))
     moved = shapes_n = tipped = 0
     for n in sizes:
-        rows, info = atlas.atlas(n, SECONDS, sample=per_size, sample_seed=seed, progress=True)
+        rows, info = atlas.atlas(n, SECONDS, sample=per_size, sample_seed=seed, progress=True,
+                                 hold=hold)
         moved, shapes_n, tipped = (moved + info["moved"], shapes_n + info["shapes"],
                                    tipped + info["tipped"])
         print(f"{n:>8} modules: {info['moved']}/{info['shapes']} moved, {info['tipped']} "
@@ -240,6 +244,9 @@ def main(argv=None) -> int:
                    help="catalog section: CMA-ES candidates per robot (0: zero-shot only)")
     p.add_argument("--sample-7", type=int, default=None, metavar="K",
                    help="zero section: a seeded sample of K seven-module trees, not all 6296")
+    p.add_argument("--hold", action="store_true",
+                   help="zero and heldout sections: each tree held to its start heading with "
+                   "no bench (atlas --hold)")
     p.add_argument("--quick", action="store_true", help="small samples")
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--robots", nargs="*", default=None,
@@ -252,9 +259,9 @@ def main(argv=None) -> int:
     print(f"bench_any_shape: {os.cpu_count()} cores, quick={q}")
     if "zero" in only:
         zero_shot([(5, "0.6 (the choice set)"), (6, 0.6), (7, 0.6)], 40 if q else None,
-                  args.workers, {7: args.sample_7} if args.sample_7 else None)
+                  args.workers, {7: args.sample_7} if args.sample_7 else None, args.hold)
     if "heldout" in only:
-        held_out_sample(5 if q else 20)
+        held_out_sample(5 if q else 20, hold=args.hold)
     if "long" in only:
         long_chains((30,) if q else (30, 60, 100))
     if "robust" in only:

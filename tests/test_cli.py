@@ -199,7 +199,10 @@ def test_walk_to_refuses_bad_goals_with_one_line(tmp_path):
     for args, says in [(["--to", "a", "1"], "argument --to: not a number: 'a'"),
                        (["--to", "1"], "argument --to: expected 2 arguments"),
                        (["--to", "nan", "1"], "must be a finite number"),
-                       (["--to", "1", "1", "--heading", "10"], "exclude each other")]:
+                       (["--to", "1", "1", "--heading", "10"], "exclude each other"),
+                       (["--no-bench"], "--no-bench is how --heading is held"),
+                       (["--to", "1", "0", "--no-bench"], "--no-bench is how --heading"),
+                       (["--heading", "0", "--no-bench", "--to", "1", "0"], "exclude")]:
         r = subprocess.run([sys.executable, "-m", "conro_mj.cli", "walk", "quadruped",
                             "--no-record", *args], capture_output=True, text=True, cwd=ROOT)
         assert r.returncode == 2, r.stderr

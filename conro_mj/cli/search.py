@@ -58,6 +58,9 @@ def register(subparsers) -> None:
     at.add_argument("--tune", type=int, default=0, metavar="EVALS",
                     help="tune each shape first with this many CMA-ES candidates of 10 s, "
                     "scored by displacement")
+    at.add_argument("--hold", action="store_true",
+                    help="walk each gait closed loop, held to its start heading by the modules' "
+                    "inertial sensors on the side swing's assumed effect (no bench calibration)")
     at.add_argument("--out", metavar="atlas.csv", help="write one row per shape")
     at.add_argument("--plot", metavar="atlas.png", help="draw displacement against robot "
                     "length per shape (.png, .svg or .pdf)")
@@ -237,20 +240,22 @@ def cmd_atlas(args) -> int:
     rows, info = atlas.atlas(args.modules, args.seconds, tune_evals=args.tune,
                              workers=args.workers, address=args.address, seed=args.seed,
                              progress=not args.json, limit=args.limit, sample=args.sample,
-                             sample_seed=args.sample_seed)
+                             sample_seed=args.sample_seed, hold=args.hold)
     if args.out:
         atlas.write_csv(rows, args.out)
     if args.plot:
         from conro_mj.runs.plots import atlas_figure
 
         atlas_figure(rows, args.plot, f"{info['moved']} of {info['shapes']} trees of "
-                     f"{args.modules} modules moved their own length in {args.seconds:g} s")
+                     f"{args.modules} modules moved their own length in {args.seconds:g} s"
+                     + (", heading held" if args.hold else ""))
     _decided()
     if args.json:
         print(json.dumps(info))
     else:
         print(f"{info['modules']} modules: {info['moved']} of {info['shapes']} shapes moved "
-              f"their own length in {args.seconds:g} s without tipping ({info['fraction']:.1%}); "
+              f"their own length in {args.seconds:g} s without tipping"
+              + (", heading held" if args.hold else "") + f" ({info['fraction']:.1%}); "
               f"{info['tipped']} tipped, {info['failed']} failed; {info['wall_s']:.1f} s"
               + (f"; rows in {args.out}" if args.out else ""))
         if args.plot:

@@ -45,6 +45,9 @@ def register(subparsers) -> None:
     w.add_argument("--heading", type=_finite, metavar="DEG", default=None,
                    help="closed loop: hold this heading (deg counter-clockwise from the "
                    "gait's heading at the start)")
+    w.add_argument("--no-bench", action="store_true",
+                   help="with --heading: hold it with no bench calibration (no simulator "
+                   "truth anywhere), on the side swing's assumed effect (docs/steering.md)")
     w.add_argument("--seed", type=_count, default=None,
                    help="perturb the start pose (each joint up to 0.5 deg) with this seed")
     w.add_argument("--catalog-only", action="store_true",
@@ -81,13 +84,16 @@ def cmd_walk(args) -> int:
     progress = not args.json  # drawn only when stderr is a terminal (conro_mj/progress.py)
     options = {"seed": args.seed, "gait_source": "catalog" if args.catalog_only else "auto",
                "friction": friction}
+    if args.no_bench and args.heading is None:
+        raise UsageError("--no-bench is how --heading is held: give --heading DEG")
     if args.to is not None or args.heading is not None:
         from conro_mj.runs.steer import Command
 
         if args.to is not None and args.heading is not None:
             raise UsageError("--to X Y and --heading DEG exclude each other")
         try:
-            options["steer"] = Command(heading_deg=args.heading or 0.0, goal=args.to)
+            options["steer"] = Command(heading_deg=args.heading or 0.0, goal=args.to,
+                                       bench=not args.no_bench)
         except InputError as e:
             raise UsageError(f"--to/--heading: {e}") from None
     recording = None

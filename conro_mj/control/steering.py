@@ -34,8 +34,9 @@ from conro_mj.robot import module as mod
 from conro_mj.sense.observe import Observation
 
 __all__ = [
-    "COMMANDS", "GOAL_RADIUS_M", "IN_PLACE_RADIUS_M", "IN_PLACE_RATE_DPS", "REFINE_MIN", "SPINS",
-    "TURN_BIAS_DEG", "Calibration", "HeadingEstimate", "Steering", "calibrate", "wrap_deg",
+    "COMMANDS", "GOAL_RADIUS_M", "IN_PLACE_RADIUS_M", "IN_PLACE_RATE_DPS", "PRIOR_RATE_DPS",
+    "REFINE_MIN", "SPINS", "TURN_BIAS_DEG", "Calibration", "HeadingEstimate", "Steering",
+    "calibrate", "side_prior", "wrap_deg",
 ]
 
 # Control choices, not physical numbers (chosen on the quadruped and snake8 at friction 0.3):
@@ -162,6 +163,28 @@ class Calibration:
                 "spin_speeds_mps": [round(x, 4) for x in self.spin_speeds_mps],
                 "spin_travel_deg": [round(x, 2) for x in self.spin_travel_deg],
                 "spin_tipped": list(self.spin_tipped), "roll_scale": round(self.roll_scale, 4)}
+
+
+# Holding a heading with no bench run: the side-swing command's assumed effect on a walker
+# with sides. A wider swing on the left (u > 0) pushes that side on harder, so the robot
+# turns clockwise. Measured on 16 eight-module trees of the development sample (2026-12-24;
+# the side swing alone at u = -1 and +1, 8 s each): 14 turned that way, by 2-25 deg/s per
+# unit command (median 8.7). The rate only sets the controller's gain; chosen on the
+# development sample's 400 trees (docs/synthesis.md).
+PRIOR_RATE_DPS = 20.0
+
+
+def side_prior(rate_dps: float = PRIOR_RATE_DPS) -> Calibration:
+    """The assumed Calibration of a walker with sides, for a heading held without a bench
+    calibration (no simulator truth anywhere): the side swing alone turning it clockwise at
+    `rate_dps` per unit command. Its speed and travel angle are unknown (0): it holds a
+    heading, but dead-reckons no goal and makes no turn in place; a robot without sides (no
+    module off its centre line) is left as its gait runs it."""
+    if not (math.isfinite(rate_dps) and rate_dps > 0):
+        raise ValueError(f"a prior's turn rate is a positive number of deg/s, got {rate_dps!r}")
+    zeros = (0.0,) * len(COMMANDS)
+    return Calibration(COMMANDS, tuple(-rate_dps * u for u in COMMANDS), zeros, zeros,
+                       mix=(0.0, 1.0))
 
 
 class HeadingEstimate:

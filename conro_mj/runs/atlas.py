@@ -4,11 +4,12 @@ It is the honest measure of how general the controller is. Each shape from
 `conro_mj.topology.enumerate` is built with the host cable on its first free port in canonical order
 (`enumerate.from_configuration`), goes through the whole pipeline (IR links, discovery,
 identification) and walks the gait synthesized from what discovery found, optionally tuned
-first by CMA-ES for displacement. A shape "moved" when its centre of mass travelled at
-least its own length (gait.moved: the longer side of its footprint, along or across its
-heading) without tipping, and physically (docs/physics.md, "Physical validity"); its cost of
-transport is over that displacement, empty when it did not move its length (the same figures
-as walk's).
+first by CMA-ES for displacement, and optionally walked closed loop, held to its start
+heading by the modules' inertial sensors (`hold`). A shape "moved" when its centre of mass
+travelled at least its own length (gait.moved: the longer side of its footprint, along or
+across its heading) without tipping, and physically (docs/physics.md, "Physical
+validity"); its cost of transport is over that displacement, empty when it did not move its
+length (the same figures as walk's).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from conro_mj.control.steering import PRIOR_RATE_DPS
 from conro_mj.errors import InputError, check_number
 from conro_mj.physics.validity import VALIDITY_KEYS
 
@@ -27,7 +29,8 @@ __all__ = [
 ]
 
 COLUMNS = ("index", "key", "modules", "robot_length_m", "displacement_m", "distance_m",
-           "tipped", "moved", "cost_of_transport", *VALIDITY_KEYS, "tuned_evals", "error")
+           "tipped", "moved", "cost_of_transport", *VALIDITY_KEYS, "tuned_evals", "held",
+           "error")
 TUNE_SECONDS = 10.0  # gait seconds per tuning run (the issue's budget: 100 x 10 s)
 TUNE_SEEDS = 1
 # the atlas counts displacement in any direction, so its tuning scores that, without the
@@ -47,6 +50,7 @@ class ShapeTask:
     tune_evals: int = 0
     seed: int = 0
     params: tuple[tuple[str, float], ...] = ()  # SynthParams overrides (name, value)
+    hold_dps: float | None = None  # held to its start heading on steering.side_prior(this)
 
 
 def shapes_of(n: int) -> list:
@@ -72,27 +76,35 @@ def run_shape(task: ShapeTask) -> dict:
         best = tune.tune(target, evals=task.tune_evals, seconds=TUNE_SECONDS,
                          seeds=TUNE_SEEDS, seed=task.seed, workers=0, objective=TUNE_OBJECTIVE)
         params, evals = synthesis.SynthParams.from_vector(best.vector), best.evaluations
+    closed = {}
+    if task.hold_dps is not None:
+        from conro_mj.control.steering import side_prior
+        from conro_mj.runs.steer import Command
+
+        closed = {"steer": Command(0.0, bench=False),
+                  "calibration": side_prior(task.hold_dps)}
     run = pipeline.walk(assembly, task.seconds, Catalog(), settle_s=task.settle_s,
-                        gait_source="synthesized", synth_params=params)
+                        gait_source="synthesized", synth_params=params, **closed)
     w = run.walk
     return {"index": task.index, "key": task.key, "modules": len(assembly.modules),
             "robot_length_m": w.robot_length_m, "displacement_m": w.displacement_m,
             "distance_m": w.distance_m, "tipped": bool(w.tipped),
             "moved": bool(w.moved and not w.tipped and w.validity.physical),
             "cost_of_transport": w.cost_of_transport, **w.validity.to_json(),
-            "tuned_evals": evals, "error": "",
+            "tuned_evals": evals, "held": task.hold_dps is not None, "error": "",
             "steps": round(run.sensed.sim.time / run.sensed.sim.model.opt.timestep)}
 
 
 def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 1.0,
           seed: int = 0, workers: int | None = None, address: str | None = None,
           progress: bool = False, limit: int | None = None, sample: int | None = None,
-          sample_seed: int = 0) -> tuple[list[dict], dict]:
+          sample_seed: int = 0, hold: bool = False) -> tuple[list[dict], dict]:
     """Rows (one per shape, in enumeration order) and the summary of an atlas of n modules.
 
     `limit` keeps only the first shapes (for quick looks and tests); `sample` a seeded
     random sample of that many (`sample_seed`; rows keep their enumeration index), for sizes
-    too large to run whole."""
+    too large to run whole. `hold` walks each gait closed loop, held to its start heading
+    by the modules' inertial sensors on `steering.side_prior` (no bench calibration)."""
     from conro_mj.runs import engine
     from conro_mj.topology.enumerate import from_configuration
     from conro_mj.topology.identification import canonical_key
@@ -103,7 +115,8 @@ def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 
     configs = shapes_of(n)
     picked = pick(len(configs), n, limit=limit, sample=sample, sample_seed=sample_seed)
     tasks = [ShapeTask(i, canonical_key(configs[i]), from_configuration(configs[i]).to_json(),
-                       float(seconds), float(settle_s), int(tune_evals), int(seed))
+                       float(seconds), float(settle_s), int(tune_evals), int(seed),
+                       hold_dps=PRIOR_RATE_DPS if hold else None)
              for i in picked]
     results = engine.map_tasks(run_shape, tasks, workers=workers, address=address,
                                progress=progress, desc=f"atlas of {n}")
@@ -113,7 +126,7 @@ def atlas(n: int, seconds: float = 20.0, tune_evals: int = 0, settle_s: float = 
             r = dict.fromkeys(COLUMNS, "") | {"index": t.index, "key": t.key,
                                               "modules": n, "error": str(r)}
         rows.append(r)
-    return rows, summary(n, rows, time.perf_counter() - t0)
+    return rows, summary(n, rows, time.perf_counter() - t0) | {"held": bool(hold)}
 
 
 def pick(count: int, n: int, limit: int | None = None, sample: int | None = None,

@@ -23,6 +23,7 @@ from conro_mj.control.steering import (
     Calibration,
     Steering,
     calibrate,
+    side_prior,
     wrap_deg,
 )
 from conro_mj.errors import InputError
@@ -35,10 +36,13 @@ __all__ = ["Command", "Steered", "bench_calibration", "run", "sides", "start_fra
 class Command:
     """What a closed-loop walk is asked: hold `heading_deg` (start frame: 0 is the gait's
     heading at the start, counter-clockwise), or walk to `goal` (x, y m in the start frame:
-    x along the gait's heading, y to its left, from the centre of mass) and stop there."""
+    x along the gait's heading, y to its left, from the centre of mass) and stop there.
+    `bench=False` holds the heading with no bench calibration (no simulator truth anywhere),
+    on `steering.side_prior`."""
 
     heading_deg: float = 0.0
     goal: tuple[float, float] | None = None
+    bench: bool = True  # False: held with no bench calibration (steering.side_prior; run)
 
     def __post_init__(self):
         try:
@@ -58,6 +62,9 @@ class Command:
             raise InputError(f"a goal is two finite numbers (x y in m), got {self.goal!r}")
         if heading != 0.0:
             raise InputError("a walk holds a heading or goes to a goal, not both")
+        if not self.bench:
+            raise InputError("a goal needs a bench calibration (the speed that dead-reckons "
+                             "it); without one a walk can only hold a heading")
         if math.hypot(*goal) < GOAL_RADIUS_M:
             raise InputError(f"the goal {goal} is where the robot starts (within "
                              f"{GOAL_RADIUS_M} m): nothing to walk to")
@@ -104,8 +111,10 @@ class Steered:
     def summary_lines(self) -> list[str]:
         c, cal = self.command, self.calibration
         lo, hi = cal.turn_range_dps
-        lines = [f"closed loop: turn rates {lo:.1f} to {hi:.1f} deg/s on the bench; path "
-                 f"{self.path_m:.2f} m, ended {self.final_heading_deg:.1f} deg (start frame)"]
+        how = (f"turn rates {lo:.1f} to {hi:.1f} deg/s on the bench" if c.bench else
+               "no bench: the side swing's assumed effect")
+        lines = [f"closed loop: {how}; path {self.path_m:.2f} m, ended "
+                 f"{self.final_heading_deg:.1f} deg (start frame)"]
         if cal.limits == (0.0, 0.0):
             lines.append("no turn command kept the bench copy upright: the gait ran as it is, "
                          "unsteered")
@@ -126,7 +135,7 @@ class Steered:
         c = self.command
         out = {"command": ({"goal": list(c.goal)} if c.goal is not None
                            else {"heading_deg": c.heading_deg}),
-               "calibration": self.calibration.to_json(),
+               "bench": c.bench, "calibration": self.calibration.to_json(),
                "final_heading_deg": round(self.final_heading_deg, 2),
                "path_length_m": round(self.path_m, 4),
                "turns_in_place": [{"from_s": round(a, 3),
@@ -195,9 +204,12 @@ def run(sensed: pipeline.Sensed, found, gait: Gait, mapping: dict[int, str], sec
         friction: float | None = None, settle_s: float = pipeline.SETTLE_S, seed=None,
         on_control=None, source: str = "catalog") -> tuple[WalkResult, Steered]:
     """The closed-loop walk of an identified robot (pipeline.walk with a `steer` command):
-    calibrate (unless given), then drive the steering controller for at most `seconds`."""
+    calibrate (unless given; with `command.bench` False the given calibration or the side
+    prior), then drive the steering controller for at most `seconds`."""
     lateral = sides(found, gait, mapping, sensed.down)
-    if calibration is None:
+    if not command.bench:
+        calibration = side_prior() if calibration is None else calibration
+    elif calibration is None:
         calibration = bench_calibration(assembly, gait, mapping, lateral, friction, settle_s,
                                         source)
     steering = Steering(gait, mapping, calibration, heading_deg=command.heading_deg,
@@ -218,10 +230,13 @@ def run(sensed: pipeline.Sensed, found, gait: Gait, mapping: dict[int, str], sec
 
 
 def steer(assembly, seconds: float = 60.0, heading_deg: float = 0.0,
-          goal: tuple[float, float] | None = None, **walk_options) -> pipeline.Walked:
-    """pipeline.walk closed loop: held to `heading_deg` or walked to `goal` (Command);
-    `walk_options` as pipeline.walk's (catalog, seed, friction, gait_source, ...)."""
-    return pipeline.walk(assembly, seconds, steer=Command(heading_deg, goal), **walk_options)
+          goal: tuple[float, float] | None = None, bench: bool = True,
+          **walk_options) -> pipeline.Walked:
+    """pipeline.walk closed loop: held to `heading_deg` or walked to `goal` (Command; `bench`
+    False: held without a bench calibration); `walk_options` as pipeline.walk's (catalog,
+    seed, friction, gait_source, ...)."""
+    return pipeline.walk(assembly, seconds, steer=Command(heading_deg, goal, bench),
+                         **walk_options)
 
 
 def calibration_seconds(gait: Gait) -> float:

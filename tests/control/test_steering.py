@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conro_mj.control.gait import Gait, JointWave
-from conro_mj.control.steering import Calibration, Steering, wrap_deg
+from conro_mj.control.steering import Calibration, Steering, side_prior, wrap_deg
 from conro_mj.sense.observe import Observation
 
 
@@ -24,6 +24,21 @@ def test_the_command_asked_for_a_rate_is_the_nearest_in_the_table():
     assert cal.command_for(99.0) == pytest.approx(1.0)  # saturates
     _, one_way = _steering((5.0, 8.0, 10.0, 20.0, 30.0))  # turns left whatever it is told
     assert one_way.command_for(-5.0) == pytest.approx(-1.0)  # the slowest left turn
+
+
+def test_the_side_prior_turns_clockwise_on_the_side_swing_alone_and_knows_no_speed():
+    """Heading hold without a bench: a left turn asks for a negative command (the right
+    side's swing wider), on the side modulation only; no goal can be dead-reckoned on it
+    (speed 0) and no turn in place is known."""
+    cal = side_prior(20.0)
+    assert cal.mix == (0.0, 1.0) and cal.turn_range_dps == pytest.approx((-20.0, 20.0))
+    assert cal.command_for(10.0) == pytest.approx(-0.5)
+    assert cal.command_for(-40.0) == pytest.approx(1.0)
+    assert cal.speed(0.3) == 0.0 and cal.in_place() == {}
+    assert side_prior(10.0).command_for(10.0) == pytest.approx(-1.0)  # a lower rate: more u
+    for bad in (0.0, -5.0, float("nan")):
+        with pytest.raises(ValueError, match="positive number of deg/s"):
+            side_prior(bad)
 
 
 def test_commands_beyond_the_limits_are_never_chosen():

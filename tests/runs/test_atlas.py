@@ -1,5 +1,6 @@
 """The atlas: every straight-buildable tree of N modules walks its synthesized gait on Ray."""
 
+import csv
 import dataclasses
 import json
 import math
@@ -10,11 +11,13 @@ from pathlib import Path
 import pytest
 
 from conro_mj import cli
+from conro_mj.control import steering
 from conro_mj.errors import InputError
 from conro_mj.robot import shapes
 from conro_mj.robot.assembly import from_dict
 from conro_mj.runs import atlas
 from conro_mj.topology import enumerate as en
+from conro_mj.topology.enumerate import from_configuration
 from conro_mj.topology.identification import canonical_key
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -136,6 +139,32 @@ def test_a_seeded_sample_keeps_its_enumeration_indices():
     assert atlas.pick(len(atlas.shapes_of(4)), 4, sample=3, sample_seed=5) == indices
     with pytest.raises(InputError, match="sample of 56"):
         atlas.atlas(4, seconds=0.2, sample=56)
+
+
+def test_a_tree_that_circles_open_loop_moves_its_length_held_with_no_bench():
+    """Five-module tree 30 circles under its synthesized gait (0.35 of its length in 20 s);
+    held to its start heading on the side prior (`hold`, no bench run) it moves 2.0
+    lengths (measured, mujoco 4.2.0). The row says which it was."""
+    config = atlas.shapes_of(5)[30]
+    task = atlas.ShapeTask(30, canonical_key(config), from_configuration(config).to_json(),
+                           20.0, 1.0)
+    loose = atlas.run_shape(task)
+    held = atlas.run_shape(dataclasses.replace(task, hold_dps=steering.PRIOR_RATE_DPS))
+    assert not loose["moved"] and loose["held"] is False
+    assert held["moved"] and held["held"] is True
+    assert held["displacement_m"] > 1.5 * held["robot_length_m"]
+    assert loose["displacement_m"] < 0.6 * loose["robot_length_m"]
+
+
+def test_a_held_atlas_says_so_in_its_rows_summary_and_line(tmp_path, capsys):
+    out = tmp_path / "a.csv"
+    assert cli.main(["atlas", "--modules", "3", "--limit", "2", "--hold", "--workers", "0",
+                     "--seconds", "0.5", "--out", str(out)]) == 0
+    assert "heading held (" in capsys.readouterr().out
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == 2 and {r["held"] for r in rows} == {"True"}
+    _, info = atlas.atlas(3, seconds=0.5, settle_s=0.1, workers=0, limit=1, hold=True)
+    assert info["held"] is True
 
 
 def test_the_synthesis_chooser_prints_one_row_per_setting():

@@ -64,6 +64,21 @@ def test_a_heading_is_held_where_the_open_loop_gait_does_not_go(quadruped_calibr
     assert abs(steer.wrap_deg(went - 30.0)) > 10.0  # the gait alone goes elsewhere
 
 
+def test_a_heading_is_held_with_no_bench_run_at_all(monkeypatch):
+    """bench=False: no bench copy is ever run (the simulator's truth enters nowhere); the
+    quadruped's own heading estimate ends within 5 deg of the 30 asked for, on the side
+    prior's sign (measured: 30.6 deg, 2.68 m; mujoco 4.2.0)."""
+    monkeypatch.setattr(steer, "bench_calibration",
+                        lambda *a, **k: pytest.fail("a bench calibration ran"))
+    run = steer.steer(shapes.quadruped(), 20.0, heading_deg=30.0, bench=False, seed=1)
+    st = run.steering
+    assert abs(float(st.trace[-1, 1]) - 30.0) < 5.0
+    assert run.walk.distance_m > 1.5 and not run.walk.tipped
+    out = run.to_json()
+    assert out["bench"] is False
+    assert "no bench: the side swing's assumed effect" in st.summary_lines()[0]
+
+
 def test_a_goal_is_reached_and_reported(quadruped_calibration):
     run = steer.steer(shapes.quadruped(), 60.0, goal=(1.5, 0.4), seed=2,
                       calibration=quadruped_calibration)
@@ -147,6 +162,7 @@ def test_the_steering_hears_only_the_reports(quadruped_calibration):
     ({"heading_deg": 1e300}, "a heading is degrees"),
     ({"heading_deg": 30.0, "goal": (1.0, 0.0)}, "not both"),
     ({"goal": (0.0, 0.0)}, "nothing to walk to"),
+    ({"goal": (1.0, 0.0), "bench": False}, "a goal needs a bench calibration"),
 ])
 def test_a_bad_command_is_an_input_error(kwargs, says):
     from conro_mj.errors import InputError
