@@ -35,8 +35,8 @@ from conro_mj.sense.observe import Observation
 
 __all__ = [
     "COMMANDS", "GOAL_RADIUS_M", "IN_PLACE_RADIUS_M", "IN_PLACE_RATE_DPS", "PRIOR_RATE_DPS",
-    "REFINE_MIN", "SPINS", "TURN_BIAS_DEG", "Calibration", "HeadingEstimate", "Steering",
-    "calibrate", "side_prior", "wrap_deg",
+    "REFINE_MIN", "SIDE_MIN_M", "SPINS", "TURN_BIAS_DEG", "Calibration", "HeadingEstimate",
+    "Steering", "calibrate", "side_prior", "wrap_deg",
 ]
 
 # Control choices, not physical numbers (chosen on the quadruped and snake8 at friction 0.3):

@@ -20,6 +20,7 @@ from conro_mj.control.gait import Gait, WalkResult
 from conro_mj.control.steering import (
     CALIBRATION_S,
     GOAL_RADIUS_M,
+    SIDE_MIN_M,
     Calibration,
     Steering,
     calibrate,
@@ -52,6 +53,8 @@ class Command:
         if not (math.isfinite(heading) and abs(heading) <= 360.0):
             raise InputError(f"a heading is degrees in [-360, 360], got {self.heading_deg!r}")
         object.__setattr__(self, "heading_deg", heading)
+        if not isinstance(self.bench, bool):
+            raise InputError(f"bench is True or False, got {self.bench!r}")
         if self.goal is None:
             return
         try:
@@ -88,7 +91,9 @@ class Steered:
     path_m: length of the centre of mass's path; final_heading_deg: the direction of the
     whole displacement (start frame); trace: (t, estimated travel heading, estimated x, y)
     per control period, the controller's own view; path: the centre of mass's path in the
-    start frame (k, 2); spins: the turns in place made, (from s, to s or None, spin).
+    start frame (k, 2); spins: the turns in place made, (from s, to s or None, spin);
+    sideless: held with no bench, but no module lies off the centre line, so the side swing
+    it steers with does nothing (the gait ran as it is).
     """
 
     command: Command
@@ -101,6 +106,7 @@ class Steered:
     path: np.ndarray = field(repr=False)
     x_axis: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0]), repr=False)
     spins: tuple[tuple[float, float | None, float], ...] = ()
+    sideless: bool = False
 
     def to_world(self, points) -> np.ndarray:
         """Start-frame points (k, 2) as world (x, y) offsets from the start."""
@@ -115,6 +121,9 @@ class Steered:
                "no bench: the side swing's assumed effect")
         lines = [f"closed loop: {how}; path {self.path_m:.2f} m, ended "
                  f"{self.final_heading_deg:.1f} deg (start frame)"]
+        if self.sideless:
+            lines.append("no module lies off the centre line: the side swing steers nothing, "
+                         "the gait ran as it is, unsteered")
         if cal.limits == (0.0, 0.0):
             lines.append("no turn command kept the bench copy upright: the gait ran as it is, "
                          "unsteered")
@@ -135,7 +144,8 @@ class Steered:
         c = self.command
         out = {"command": ({"goal": list(c.goal)} if c.goal is not None
                            else {"heading_deg": c.heading_deg}),
-               "bench": c.bench, "calibration": self.calibration.to_json(),
+               "bench": c.bench, "sideless": self.sideless,
+               "calibration": self.calibration.to_json(),
                "final_heading_deg": round(self.final_heading_deg, 2),
                "path_length_m": round(self.path_m, 4),
                "turns_in_place": [{"from_s": round(a, 3),
@@ -226,7 +236,9 @@ def run(sensed: pipeline.Sensed, found, gait: Gait, mapping: dict[int, str], sec
     return w, Steered(command, calibration, err, steering.done,
                       float(np.hypot(seg[:, 0], seg[:, 1]).sum()), final,
                       np.array(steering.trace), path, x_axis,
-                      tuple(tuple(x) for x in steering.spins))
+                      tuple(tuple(x) for x in steering.spins),
+                      not command.bench and not any(abs(y) >= SIDE_MIN_M
+                                                    for y in lateral.values()))
 
 
 def steer(assembly, seconds: float = 60.0, heading_deg: float = 0.0,

@@ -75,8 +75,11 @@ def test_a_heading_is_held_with_no_bench_run_at_all(monkeypatch):
     assert abs(float(st.trace[-1, 1]) - 30.0) < 5.0
     assert run.walk.distance_m > 1.5 and not run.walk.tipped
     out = run.to_json()
-    assert out["bench"] is False
+    assert out["bench"] is False and out["sideless"] is False
     assert "no bench: the side swing's assumed effect" in st.summary_lines()[0]
+    ring = steer.steer(shapes.loop(6), 2.0, heading_deg=10.0, bench=False).steering
+    assert ring.sideless and ring.to_json()["sideless"] is True  # it says it cannot steer
+    assert any("the side swing steers nothing" in line for line in ring.summary_lines())
 
 
 def test_a_goal_is_reached_and_reported(quadruped_calibration):
@@ -163,6 +166,7 @@ def test_the_steering_hears_only_the_reports(quadruped_calibration):
     ({"heading_deg": 30.0, "goal": (1.0, 0.0)}, "not both"),
     ({"goal": (0.0, 0.0)}, "nothing to walk to"),
     ({"goal": (1.0, 0.0), "bench": False}, "a goal needs a bench calibration"),
+    ({"bench": "no"}, "bench is True or False"),
 ])
 def test_a_bad_command_is_an_input_error(kwargs, says):
     from conro_mj.errors import InputError
