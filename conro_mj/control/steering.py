@@ -36,7 +36,7 @@ from conro_mj.sense.observe import Observation
 __all__ = [
     "COMMANDS", "GOAL_RADIUS_M", "IN_PLACE_RADIUS_M", "IN_PLACE_RATE_DPS", "PRIOR_RATE_DPS",
     "REFINE_MIN", "SIDE_MIN_M", "SPINS", "TURN_BIAS_DEG", "Calibration", "HeadingEstimate",
-    "Steering", "calibrate", "side_prior", "wrap_deg",
+    "Steering", "calibrate", "has_sides", "side_prior", "wrap_deg",
 ]
 
 # Control choices, not physical numbers (chosen on the quadruped and snake8 at friction 0.3):
@@ -60,6 +60,12 @@ IN_PLACE_RADIUS_M = mod.LENGTH
 SPIN_ABOVE_DEG = 60.0  # control choice: a heading this far off is turned to in place ...
 SPIN_UNTIL_DEG = 10.0  # ... until it is this near (then the walking controller takes over)
 SPINS = (-1.0, 1.0)  # reverse the right side's swing, the left side's
+
+
+def has_sides(sides: dict[int, float] | None) -> bool:
+    """Whether any module lies off the centre line (`sides`: module -> offset to the left,
+    m): else the side swing has nothing to turn the robot with."""
+    return bool(sides) and any(abs(y) >= SIDE_MIN_M for y in sides.values())
 
 
 def wrap_deg(a: float) -> float:
@@ -471,7 +477,7 @@ def calibrate(run: Callable[[Steering], tuple[np.ndarray, np.ndarray, list, bool
         measured[u] = one(u, mix)
     commands = tuple(sorted(measured))
     rates, speeds, travel, tipped = zip(*(measured[u] for u in commands), strict=True)
-    sided = bool(sides) and any(abs(y) >= SIDE_MIN_M for y in sides.values())
+    sided = has_sides(sides)
     spun = ([one(0.0, mix, spin) for spin in SPINS] if spins and sided and not gait.rolls
             else [(0.0, 0.0, 0.0, False)] * len(SPINS))
     s_rates, s_speeds, s_travel, s_tipped = zip(*spun, strict=True)

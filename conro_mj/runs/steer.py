@@ -20,10 +20,10 @@ from conro_mj.control.gait import Gait, WalkResult
 from conro_mj.control.steering import (
     CALIBRATION_S,
     GOAL_RADIUS_M,
-    SIDE_MIN_M,
     Calibration,
     Steering,
     calibrate,
+    has_sides,
     side_prior,
     wrap_deg,
 )
@@ -237,8 +237,7 @@ def run(sensed: pipeline.Sensed, found, gait: Gait, mapping: dict[int, str], sec
                       float(np.hypot(seg[:, 0], seg[:, 1]).sum()), final,
                       np.array(steering.trace), path, x_axis,
                       tuple(tuple(x) for x in steering.spins),
-                      not command.bench and not any(abs(y) >= SIDE_MIN_M
-                                                    for y in lateral.values()))
+                      not command.bench and not has_sides(lateral))
 
 
 def steer(assembly, seconds: float = 60.0, heading_deg: float = 0.0,
