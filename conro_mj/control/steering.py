@@ -51,6 +51,11 @@ HEADING_TAU_S = 2.0  # s to correct a heading error (proportional part)
 INTEGRAL_TAU_S = 8.0  # s, the slower integral part (removes a steady drift)
 GOAL_RADIUS_M = 0.03  # the dead-reckoned goal counts as reached this close
 PASS_RADIUS_M = 0.10  # or passed this close, the goal now behind
+# A walker heads for a goal within 90 degrees of its travel on the arc through it (pure
+# pursuit) where that arc needs at most this share of its fastest turn that way, room for
+# the command's and the estimate's lag; a ring (its turn lags a 2 s slew) and sharper arcs
+# turn by the heading law. Chosen on development goals (docs/steering.md).
+PURSUIT_SHARE = 0.5
 CALIBRATION_S = 8.0  # s of each calibration run (the first gait cycle and ramp not measured)
 # Turning in place: a spin counts as one when it turns at least IN_PLACE_RATE_DPS with its
 # centre of mass on a circle of at most IN_PLACE_RADIUS_M (path speed / heading rate: a
@@ -369,11 +374,28 @@ class Steering:
         err = wrap_deg(want - theta)
         if self._spin_to(err):
             return 0.0
+        shorter = turn is not None and abs(turn - err) < 1e-6  # the way round is the shorter
+        if shorter and abs(err) <= 90.0 and not self.gait.rolls:
+            rate = self._pursuit(err, near)
+            if rate is not None:
+                return cal.command_for(rate)
         want_rate = (err if turn is None else turn) / HEADING_TAU_S + self._integral
         lo, hi = cal.turn_range_dps
         if lo < want_rate < hi:  # no wind-up while the command saturates
             self._integral += err / (HEADING_TAU_S * INTEGRAL_TAU_S) * dt
         return cal.command_for(want_rate)
+
+    def _pursuit(self, err: float, near: float) -> float | None:
+        """The heading rate (deg/s) of the arc that leaves along the travel direction and
+        runs through the goal (pure pursuit: 2 v sin(err) / distance), where it needs at most
+        PURSUIT_SHARE of the fastest turn that way; None otherwise (the heading law then)."""
+        lo, hi = self.cal.turn_range_dps
+        fastest = hi if err > 0 else lo
+        if fastest * err <= 0:  # it cannot turn that way at all
+            return None
+        v = self.cal.speed(self._u_mean())
+        rate = math.degrees(2.0 * v * math.sin(math.radians(err)) / max(near, 1e-3))
+        return rate if abs(rate) <= PURSUIT_SHARE * abs(fastest) else None
 
     def _spin_to(self, err: float) -> bool:
         """Whether to turn in place now (setting `spinning`): from SPIN_ABOVE_DEG off (`err`,

@@ -64,6 +64,31 @@ def test_a_goal_is_turned_to_the_quicker_way_and_straight_on_from_inside_the_cir
     assert wrap_deg(270.0) == -90.0
 
 
+def test_a_walker_heads_for_a_goal_on_the_arc_through_it_where_that_arc_is_gentle():
+    """Pure pursuit: the arc leaving along the travel direction through the goal turns at
+    2 v sin(err) / distance; a sharper arc than half the fastest turn that way, a goal more
+    than 90 deg off, and a ring are left to the heading law."""
+    s, cal = _steering((-20.0, -10.0, 0.0, 10.0, 20.0), speed=0.1)
+    s._recent.append(0.0)
+    rate = np.degrees(2 * 0.1 * np.sin(np.radians(30.0)) / 1.0)  # 5.73 deg/s
+    assert s._pursuit(30.0, 1.0) == pytest.approx(rate)
+    assert s._pursuit(-30.0, 1.0) == pytest.approx(-rate)
+    assert s._pursuit(30.0, 0.5) is None  # 11.5 deg/s: more than half of 20
+    one_way, _ = _steering((5.0, 8.0, 10.0, 20.0, 30.0))  # turns left only
+    one_way._recent.append(0.0)
+    assert one_way._pursuit(30.0, 1.0) == pytest.approx(rate)
+    assert one_way._pursuit(-30.0, 1.0) is None  # no right turn at all
+    # in the controller: the pursuit's command, not the heading law's (err / 2 s = 15 deg/s)
+    s.position = np.array([1.0, 0.0]) - np.array([np.cos(np.radians(30.0)),
+                                                    np.sin(np.radians(30.0))])
+    s.dt = 0.02
+    assert s._command(1.0, 0.0) == pytest.approx(cal.command_for(rate))
+    assert cal.command_for(rate) != pytest.approx(cal.command_for(15.0))
+    ring = Steering(dataclasses.replace(s.gait, rolls=True), s.mapping, cal, goal=(1.0, 0.0))
+    ring.position, ring.dt = s.position.copy(), 0.02
+    assert ring._command(1.0, 0.0) == pytest.approx(cal.command_for(15.0))
+
+
 def _spinning(spin_rates, spin_speeds=(0.02, 0.02), tipped=(False, False), goal=None,
               heading_deg=0.0):
     cal = Calibration((-1.0, -0.5, 0.0, 0.5, 1.0), (-10.0, -5.0, 0.0, 5.0, 10.0), (0.1,) * 5,
