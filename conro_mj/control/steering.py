@@ -372,7 +372,7 @@ class Steering:
         if self.spinning is not None:  # where it walks once the spin ends
             theta = self.estimate + cal.travel(0.0)
         err = wrap_deg(want - theta)
-        if self._spin_to(err):
+        if self._spin_to(err, wrap_deg(want - self.estimate - cal.travel(0.0))):
             return 0.0
         shorter = turn is not None and abs(turn - err) < 1e-6  # the way round is the shorter
         if shorter and abs(err) <= 90.0 and not self.gait.rolls:
@@ -397,22 +397,26 @@ class Steering:
         rate = math.degrees(2.0 * v * math.sin(math.radians(err)) / max(near, 1e-3))
         return rate if abs(rate) <= PURSUIT_SHARE * abs(fastest) else None
 
-    def _spin_to(self, err: float) -> bool:
+    def _spin_to(self, err: float, walk_err: float | None = None) -> bool:
         """Whether to turn in place now (setting `spinning`): from SPIN_ABOVE_DEG off (`err`,
         the shorter way: a turn in place has no circle to keep clear of the goal), with a
         spin that turns that way in place, until SPIN_UNTIL_DEG off; never for a ring or a
-        controller with a fixed command or told not to."""
+        controller with a fixed command or told not to. `walk_err` is the error of the way
+        it walks once a spin ends (at command 0; None: `err`): a spin starts only where both
+        lie that far off the same way, and ends on it (a gait whose travel angle changes
+        with the command started and ended a spin every other period on one error each)."""
         if self.fixed is not None or self.gait.rolls or not self.turn_in_place:
             return False
+        walk_err = err if walk_err is None else walk_err
         if self.spinning is not None:
             rate = self.cal.spin_figure(self.spinning, self.cal.spin_rates_dps)
-            if abs(err) > SPIN_UNTIL_DEG and rate * err > 0:
+            if abs(walk_err) > SPIN_UNTIL_DEG and rate * walk_err > 0:
                 return True
             self.spinning = None  # there (or past it): walk on
             self.spins[-1][1] = self._t
             return False
-        if abs(err) > SPIN_ABOVE_DEG:
-            self.spinning = self.cal.spin_towards(err)
+        if min(abs(err), abs(walk_err)) > SPIN_ABOVE_DEG and err * walk_err > 0:
+            self.spinning = self.cal.spin_towards(walk_err)
             if self.spinning is not None:
                 self.spins.append([self._t, None, self.spinning])
         return self.spinning is not None

@@ -139,6 +139,19 @@ def test_far_off_headings_are_turned_to_in_place_until_near_then_walked():
     assert not one_way._spin_to(120.0) and one_way.spinning is None
 
 
+def test_a_spin_starts_and_ends_on_the_way_it_will_walk_once_it_ends():
+    """A gait whose travel angle changes with the command: the error of its present travel
+    and of the way it walks at command 0 once a spin ends differ. A spin starts only where
+    both lie far off the same way and ends on the second, so it does not restart at once."""
+    s, _ = _spinning((-20.0, 25.0))
+    assert not s._spin_to(90.0, 5.0) and s.spinning is None  # it would walk there anyway
+    assert not s._spin_to(90.0, -100.0)  # the two disagree on the way round
+    assert s._spin_to(90.0, 100.0) and s.spinning == 1.0
+    assert s._spin_to(5.0, 30.0)  # its present travel is near, its walk not yet
+    assert not s._spin_to(80.0, 5.0) and s.spinning is None  # the walk is near: it ends
+    assert not s._spin_to(80.0, 5.0) and len(s.spins) == 1  # and does not start again
+
+
 def test_a_goal_just_off_the_heading_never_starts_a_spin_it_would_stop_at_once():
     """A goal 5 deg to the right inside the right turn's circle: the walking controller turns
     the long way (355 deg left), a turn in place would be the short one: no spin (a spin
