@@ -111,3 +111,20 @@ def test_walk_plot_draws_the_path_and_refuses_other_formats(tmp_path, capsys):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
     assert cli.main(["walk", "quadruped", "--no-record", "--plot", str(tmp_path / "w.gif")]) == 2
     assert "--plot" in capsys.readouterr().err and not (tmp_path / "w.gif").exists()
+    assert cli.main(["walk", "quadruped", "--no-record", "--plot", ""]) == 2  # not ignored
+    assert "--plot" in capsys.readouterr().err
+
+
+def test_a_far_goal_is_drawn_on_a_grid_for_its_extent(tmp_path, caplog):
+    """A goal 100 m off: about ten grid lines a side, not one per 0.1 m (thousands of ticks,
+    matplotlib's warnings and minutes of drawing)."""
+    import logging
+
+    from conro_mj.robot import shapes
+    from conro_mj.runs import plots
+
+    walk = pipeline.walk(shapes.snake(3), seconds=0.2, settle_s=0.1).walk
+    with caplog.at_level(logging.WARNING):
+        out = plots.walk_figure(walk, tmp_path / "far.png", goal=(100.0, 0.0))
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not [r for r in caplog.records if "MAXTICKS" in r.getMessage()]

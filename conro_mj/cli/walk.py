@@ -75,9 +75,9 @@ def cmd_walk(args) -> int:
     if args.record and args.no_record:
         raise UsageError("--record PATH and --no-record exclude each other")
     name = Path(robot).stem
-    if args.video:
+    if args.video is not None:
         check_output(args.video, "--video", VIDEO_SUFFIXES)
-    if args.plot:
+    if args.plot is not None:
         from conro_mj.runs.plots import FORMATS
 
         check_output(args.plot, "--plot", FORMATS)

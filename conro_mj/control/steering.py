@@ -56,6 +56,10 @@ PASS_RADIUS_M = 0.10  # or passed this close, the goal now behind
 # the command's and the estimate's lag; a ring (its turn lags a 2 s slew) and sharper arcs
 # turn by the heading law. Chosen on development goals (docs/steering.md).
 PURSUIT_SHARE = 0.5
+# ... and a goal further than this is steered for as if it were this far (a look-ahead): on
+# the arc through a goal 8 m off the correction was too weak to hold its line against the
+# gait's own drift (1 m to one side and back)
+PURSUIT_AHEAD_M = 1.0
 CALIBRATION_S = 8.0  # s of each calibration run (the first gait cycle and ramp not measured)
 # Turning in place: a spin counts as one when it turns at least IN_PLACE_RATE_DPS with its
 # centre of mass on a circle of at most IN_PLACE_RADIUS_M (path speed / heading rate: a
@@ -369,6 +373,8 @@ class Steering:
                                         and abs(wrap_deg(want - theta)) > 90.0):
                 self._done = True
             turn = self._way_round(to, want, theta)
+        if self._done:  # there: no new turn (the run ends with this period)
+            return self.u
         if self.spinning is not None:  # where it walks once the spin ends
             theta = self.estimate + cal.travel(0.0)
         err = wrap_deg(want - theta)
@@ -387,14 +393,16 @@ class Steering:
 
     def _pursuit(self, err: float, near: float) -> float | None:
         """The heading rate (deg/s) of the arc that leaves along the travel direction and
-        runs through the goal (pure pursuit: 2 v sin(err) / distance), where it needs at most
+        runs through the goal (pure pursuit: 2 v sin(err) / distance, the distance at most
+        PURSUIT_AHEAD_M), where it needs at most
         PURSUIT_SHARE of the fastest turn that way; None otherwise (the heading law then)."""
         lo, hi = self.cal.turn_range_dps
         fastest = hi if err > 0 else lo
         if fastest * err <= 0:  # it cannot turn that way at all
             return None
         v = self.cal.speed(self._u_mean())
-        rate = math.degrees(2.0 * v * math.sin(math.radians(err)) / max(near, 1e-3))
+        ahead = min(max(near, 1e-3), PURSUIT_AHEAD_M)
+        rate = math.degrees(2.0 * v * math.sin(math.radians(err)) / ahead)
         return rate if abs(rate) <= PURSUIT_SHARE * abs(fastest) else None
 
     def _spin_to(self, err: float, walk_err: float | None = None) -> bool:

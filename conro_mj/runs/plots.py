@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import math
 from pathlib import Path
 
 import numpy as np
@@ -68,9 +69,12 @@ def walk_figure(walk, path: str | Path, title: str = "", goal=None, estimated=No
     ax.set_ylim(-reach, reach)
     ax.set_aspect("equal")
     step = 0.1 if reach <= 0.6 else 0.25 if reach <= 1.5 else 1.0
+    if reach > 6.0:  # a far goal: about ten major lines a side, no module-length grid
+        step = float(10.0 ** math.floor(math.log10(reach / 2.0)))
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_locator(MultipleLocator(step))
-        axis.set_minor_locator(MultipleLocator(0.1))  # about one module's length
+        if reach <= 6.0:
+            axis.set_minor_locator(MultipleLocator(0.1))  # about one module's length
     ax.grid(which="major", alpha=0.4)
     ax.grid(which="minor", alpha=0.12)
     ax.set_xlabel("x (m)")

@@ -30,7 +30,10 @@ from conro_mj.control.steering import (
 from conro_mj.errors import InputError
 from conro_mj.runs import pipeline
 
-__all__ = ["Command", "Steered", "bench_calibration", "run", "sides", "start_frame", "steer"]
+__all__ = ["MAX_GOAL_M", "Command", "Steered", "bench_calibration", "run", "sides",
+           "start_frame", "steer"]
+
+MAX_GOAL_M = 1000.0  # input check, not physics: a goal further than this is refused
 
 
 @dataclass(frozen=True)
@@ -68,6 +71,9 @@ class Command:
         if not self.bench:
             raise InputError("a goal needs a bench calibration (the speed that dead-reckons "
                              "it); without one a walk can only hold a heading")
+        if math.hypot(*goal) > MAX_GOAL_M:
+            raise InputError(f"the goal {goal} is more than {MAX_GOAL_M:g} m away (a Conro "
+                             "robot walks about 0.1 m/s)")
         if math.hypot(*goal) < GOAL_RADIUS_M:
             raise InputError(f"the goal {goal} is where the robot starts (within "
                              f"{GOAL_RADIUS_M} m): nothing to walk to")

@@ -74,6 +74,7 @@ def test_a_walker_heads_for_a_goal_on_the_arc_through_it_where_that_arc_is_gentl
     assert s._pursuit(30.0, 1.0) == pytest.approx(rate)
     assert s._pursuit(-30.0, 1.0) == pytest.approx(-rate)
     assert s._pursuit(30.0, 0.5) is None  # 11.5 deg/s: more than half of 20
+    assert s._pursuit(30.0, 8.0) == pytest.approx(rate)  # steered for as if 1 m off
     one_way, _ = _steering((5.0, 8.0, 10.0, 20.0, 30.0))  # turns left only
     one_way._recent.append(0.0)
     assert one_way._pursuit(30.0, 1.0) == pytest.approx(rate)
@@ -161,6 +162,17 @@ def test_a_goal_just_off_the_heading_never_starts_a_spin_it_would_stop_at_once()
     for k in range(1, 20):
         s.act(_observation(0.02 * k))
     assert s.spins == []
+
+
+def test_a_goal_passed_ends_the_walk_without_starting_a_turn_in_place():
+    """Passed within PASS_RADIUS_M, the goal now behind: done, and no spin begins in the
+    period that ends the run (it was recorded as a turn in place that never ended)."""
+    s, _ = _spinning((-20.0, 25.0), goal=(1.0, 0.0))
+    s.start(_observation(0.0))
+    s.position = np.array([1.05, 0.0])  # 5 cm past it, walking along +x
+    s._t = 5.0
+    s._command(1.0, 0.0)
+    assert s.done and s.spins == [] and s.spinning is None
 
 
 def test_a_spin_reverses_the_swing_of_one_side_and_stills_the_centre_line():

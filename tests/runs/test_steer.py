@@ -165,6 +165,7 @@ def test_the_steering_hears_only_the_reports(quadruped_calibration):
     ({"heading_deg": 1e300}, "a heading is degrees"),
     ({"heading_deg": 30.0, "goal": (1.0, 0.0)}, "not both"),
     ({"goal": (0.0, 0.0)}, "nothing to walk to"),
+    ({"goal": (1.7e308, 1.7e308)}, "more than 1000 m away"),
     ({"goal": (1.0, 0.0), "bench": False}, "a goal needs a bench calibration"),
     ({"bench": "no"}, "bench is True or False"),
 ])
