@@ -197,8 +197,10 @@ def test_walk_prints_the_runs_json_or_its_summary_lines(monkeypatch, capsys):
 
 def test_walk_to_refuses_bad_goals_with_one_line(tmp_path):
     for args, says in [(["--to", "a", "1"], "argument --to: not a number: 'a'"),
+                       (["--to", "1_0", "0"], "argument --to: not a number: '1_0'"),
                        (["--to", "1"], "argument --to: expected 2 arguments"),
                        (["--to", "nan", "1"], "must be a finite number"),
+                       (["--to", "1.7e308", "1.7e308"], "more than 1000 m away"),
                        (["--to", "1", "1", "--heading", "10"], "exclude each other"),
                        (["--no-bench"], "--no-bench is how --heading is held"),
                        (["--to", "1", "0", "--no-bench"], "--no-bench is how --heading"),

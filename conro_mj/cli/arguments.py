@@ -51,6 +51,8 @@ def _seconds(text: str) -> float:
 
 def _finite(text: str) -> float:
     """argparse type of --to and --heading: a finite number."""
+    if "_" in text:  # float() would read 1_0 as 10
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}")
     try:
         value = float(text)
     except ValueError:
