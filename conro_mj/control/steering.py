@@ -58,8 +58,9 @@ PASS_RADIUS_M = 0.10  # or passed this close, the goal now behind
 PURSUIT_SHARE = 0.5
 # ... and a goal further than this is steered for as if it were this far (a look-ahead): on
 # the arc through a goal 8 m off the correction was too weak to hold its line against the
-# gait's own drift (1 m to one side and back)
-PURSUIT_AHEAD_M = 1.0
+# gait's own drift (1 m to one side and back). As far as the measured goals (2 m): 1 m cost
+# development trees 1 of 34 (docs/steering.md)
+PURSUIT_AHEAD_M = 2.0
 CALIBRATION_S = 8.0  # s of each calibration run (the first gait cycle and ramp not measured)
 # Turning in place: a spin counts as one when it turns at least IN_PLACE_RATE_DPS with its
 # centre of mass on a circle of at most IN_PLACE_RADIUS_M (path speed / heading rate: a

@@ -74,7 +74,7 @@ def test_a_walker_heads_for_a_goal_on_the_arc_through_it_where_that_arc_is_gentl
     assert s._pursuit(30.0, 1.0) == pytest.approx(rate)
     assert s._pursuit(-30.0, 1.0) == pytest.approx(-rate)
     assert s._pursuit(30.0, 0.5) is None  # 11.5 deg/s: more than half of 20
-    assert s._pursuit(30.0, 8.0) == pytest.approx(rate)  # steered for as if 1 m off
+    assert s._pursuit(30.0, 8.0) == pytest.approx(rate / 2)  # steered for as if 2 m off
     one_way, _ = _steering((5.0, 8.0, 10.0, 20.0, 30.0))  # turns left only
     one_way._recent.append(0.0)
     assert one_way._pursuit(30.0, 1.0) == pytest.approx(rate)
