@@ -395,8 +395,8 @@ class Steering:
     def _pursuit(self, err: float, near: float) -> float | None:
         """The heading rate (deg/s) of the arc that leaves along the travel direction and
         runs through the goal (pure pursuit: 2 v sin(err) / distance, the distance at most
-        PURSUIT_AHEAD_M), where it needs at most
-        PURSUIT_SHARE of the fastest turn that way; None otherwise (the heading law then)."""
+        PURSUIT_AHEAD_M), where it needs at most PURSUIT_SHARE of the fastest turn that way;
+        None otherwise (the heading law then)."""
         lo, hi = self.cal.turn_range_dps
         fastest = hi if err > 0 else lo
         if fastest * err <= 0:  # it cannot turn that way at all
