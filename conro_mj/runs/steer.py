@@ -120,6 +120,12 @@ class Steered:
         left = np.array([-self.x_axis[1], self.x_axis[0]])
         return p[:, :1] * self.x_axis + p[:, 1:] * left
 
+    @property
+    def estimated_travel_deg(self) -> float:
+        """The controller's own estimate of its direction of travel at the end (start frame,
+        deg; from the reports: with no bench, its heading estimate)."""
+        return float(self.trace[-1, 1]) if len(self.trace) else 0.0
+
     def summary_lines(self) -> list[str]:
         c, cal = self.command, self.calibration
         lo, hi = cal.turn_range_dps
@@ -139,7 +145,8 @@ class Steered:
                          f"{self.goal_error_m:.3f} m from it")
         else:
             lines.append(f"heading {c.heading_deg:g} deg: ended "
-                         f"{wrap_deg(self.final_heading_deg - c.heading_deg):+.1f} deg off it")
+                         f"{wrap_deg(self.final_heading_deg - c.heading_deg):+.1f} deg off it "
+                         f"(its own estimate of its travel: {self.estimated_travel_deg:.1f} deg)")
         if self.spins:
             end = float(self.trace[-1, 0]) if len(self.trace) else 0.0
             spun = sum((end if b is None else b) - a for a, b, _ in self.spins)
@@ -153,6 +160,7 @@ class Steered:
                "bench": c.bench, "sideless": self.sideless,
                "calibration": self.calibration.to_json(),
                "final_heading_deg": round(self.final_heading_deg, 2),
+               "estimated_travel_deg": round(self.estimated_travel_deg, 2),
                "path_length_m": round(self.path_m, 4),
                "turns_in_place": [{"from_s": round(a, 3),
                                    "to_s": None if b is None else round(b, 3), "spin": sp}

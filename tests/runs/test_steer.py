@@ -73,6 +73,9 @@ def test_a_heading_is_held_with_no_bench_run_at_all(monkeypatch):
     run = steer.steer(shapes.quadruped(), 20.0, heading_deg=30.0, bench=False, seed=1)
     st = run.steering
     assert abs(float(st.trace[-1, 1]) - 30.0) < 5.0
+    assert run.to_json()["estimated_travel_deg"] == round(float(st.trace[-1, 1]), 2)
+    said = f"its own estimate of its travel: {st.trace[-1, 1]:.1f} deg"
+    assert any(said in line for line in st.summary_lines())
     assert run.walk.distance_m > 1.5 and not run.walk.tipped
     out = run.to_json()
     assert out["bench"] is False and out["sideless"] is False
