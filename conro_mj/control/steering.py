@@ -24,6 +24,7 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from itertools import pairwise
 
 import numpy as np
@@ -138,10 +139,10 @@ class Calibration:
         miss = np.abs(self.rate(grid) - rate_dps) + 1e-3 * np.abs(grid)
         return float(grid[int(np.argmin(miss))])
 
-    @property
+    @cached_property
     def turn_range_dps(self) -> tuple[float, float]:
         """The slowest and fastest heading rates a command within `limits` gives (deg/s,
-        counter-clockwise positive)."""
+        counter-clockwise positive; computed once: the controller asks every period)."""
         rates = self.rate(self._grid())
         return float(rates.min()), float(rates.max())
 

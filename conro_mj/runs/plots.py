@@ -68,12 +68,12 @@ def walk_figure(walk, path: str | Path, title: str = "", goal=None, estimated=No
     ax.set_xlim(-reach, reach)
     ax.set_ylim(-reach, reach)
     ax.set_aspect("equal")
-    step = 0.1 if reach <= 0.6 else 0.25 if reach <= 1.5 else 1.0
-    if reach > 6.0:  # a far goal: about ten major lines a side, no module-length grid
-        step = float(10.0 ** math.floor(math.log10(reach / 2.0)))
+    near = reach <= 6.0  # else a far goal: about ten major lines a side, no module grid
+    step = (0.1 if reach <= 0.6 else 0.25 if reach <= 1.5 else 1.0) if near else float(
+        10.0 ** math.floor(math.log10(reach / 2.0)))
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_locator(MultipleLocator(step))
-        if reach <= 6.0:
+        if near:
             axis.set_minor_locator(MultipleLocator(0.1))  # about one module's length
     ax.grid(which="major", alpha=0.4)
     ax.grid(which="minor", alpha=0.12)

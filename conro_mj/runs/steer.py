@@ -71,10 +71,11 @@ class Command:
         if not self.bench:
             raise InputError("a goal needs a bench calibration (the speed that dead-reckons "
                              "it); without one a walk can only hold a heading")
-        if math.hypot(*goal) > MAX_GOAL_M:
+        away = math.hypot(*goal)
+        if away > MAX_GOAL_M:
             raise InputError(f"the goal {goal} is more than {MAX_GOAL_M:g} m away (a Conro "
                              "robot walks about 0.1 m/s)")
-        if math.hypot(*goal) < GOAL_RADIUS_M:
+        if away < GOAL_RADIUS_M:
             raise InputError(f"the goal {goal} is where the robot starts (within "
                              f"{GOAL_RADIUS_M} m): nothing to walk to")
         object.__setattr__(self, "goal", goal)
